@@ -1,0 +1,2 @@
+//! `hps-plant` (placeholder).
+fn main() {}

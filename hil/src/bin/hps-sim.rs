@@ -1,0 +1,2 @@
+//! `hps-sim` (placeholder).
+fn main() {}

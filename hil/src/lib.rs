@@ -1,0 +1,10 @@
+//! # hps-hil — the bench for hpsd
+//!
+//! The hydropneumatic quarter-car plant ([`model`]), the roads that excite it
+//! ([`road`]), the ride metrics of ISO 2631-1 ([`metrics`]), the scenarios
+//! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
+//! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
+//! offline).
+pub mod metrics;
+pub mod model;
+pub mod road;

@@ -1,0 +1,1 @@
+//! Ride metrics (placeholder until the metrics module lands).

@@ -1,0 +1,85 @@
+//! Pure physics of the quarter car: the plants the bench can simulate.
+//!
+//! Every plant is a step function: [`Plant::step`] advances the state by `dt_s`
+//! under the given [`Inputs`] and touches no clock, socket or file. The real-time
+//! plant process and the offline simulator both drive the same plants.
+//!
+//! Coordinates (see `shared/design/model.md`): `z_s`, `z_u` up positive from
+//! static equilibrium on a flat road; stroke `s = z_s - z_u`, positive in
+//! extension. SI units throughout; pressures absolute.
+use serde::Serialize;
+
+pub mod linear;
+
+/// What drives a plant over one step. Held constant over the step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Inputs {
+    /// Commanded spool position, normalised, clamped to [-1, 1] by the plant.
+    /// Positive raises the body. Ignored by passive plants.
+    pub spool_cmd: f64,
+    /// Road height under the tyre after the envelope filter, m, up positive.
+    pub road_m: f64,
+    /// Time derivative of `road_m`, m/s.
+    pub road_rate_m_s: f64,
+    /// Payload force on the body, N, downward positive (0 = nominal load).
+    pub load_n: f64,
+}
+
+/// Ground truth of a plant at one instant: what the CSV records and what the
+/// sensors sample. Fields a plant does not have are `f64::NAN`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Truth {
+    /// Road height under the tyre, m.
+    pub z_r_m: f64,
+    /// Body (sprung mass) displacement from static equilibrium, m.
+    pub z_s_m: f64,
+    /// Wheel (unsprung mass) displacement from static equilibrium, m.
+    pub z_u_m: f64,
+    /// Strut stroke `z_s - z_u`, m, extension positive.
+    pub stroke_m: f64,
+    /// Body vertical acceleration, gravity removed, m/s².
+    pub a_s_m_s2: f64,
+    /// Wheel vertical acceleration, gravity removed, m/s².
+    pub a_u_m_s2: f64,
+    /// Tyre vertical force on the wheel, N (0 in lift-off).
+    pub tyre_force_n: f64,
+    /// Chamber B (full bore, load chamber) pressure, Pa absolute.
+    pub p_b_pa: f64,
+    /// Chamber A (rod annulus) pressure, Pa absolute.
+    pub p_a_pa: f64,
+    /// Gas pressure of accumulator B, Pa absolute.
+    pub p_gb_pa: f64,
+    /// Gas pressure of accumulator A, Pa absolute.
+    pub p_ga_pa: f64,
+    /// Instantaneous suspension stiffness at the wheel, N/m.
+    pub stiffness_n_m: f64,
+    /// Instantaneous damping coefficient at the wheel, N·s/m.
+    pub damping_n_s_m: f64,
+    /// Actual spool position, normalised [-1, 1].
+    pub spool_x: f64,
+    /// Commanded spool position the plant is applying, normalised [-1, 1].
+    pub spool_u: f64,
+}
+
+/// Static equilibrium of a hydropneumatic plant, computed (not integrated to).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StaticState {
+    /// Chamber B pressure at static equilibrium, Pa absolute.
+    pub p_b_pa: f64,
+    /// Chamber A pressure at static equilibrium, Pa absolute.
+    pub p_a_pa: f64,
+}
+
+/// A quarter-car plant: a pure step function over its own state.
+pub trait Plant {
+    /// Advance the state by `dt_s` seconds with `inputs` held constant.
+    fn step(&mut self, dt_s: f64, inputs: &Inputs);
+    /// Simulated time since the start, s.
+    fn time_s(&self) -> f64;
+    /// Ground truth at the current state.
+    fn truth(&self) -> Truth;
+    /// The static equilibrium the plant started from, if it is hydropneumatic.
+    fn static_state(&self) -> Option<StaticState> {
+        None
+    }
+}

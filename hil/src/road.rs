@@ -1,0 +1,1 @@
+//! Road profiles (placeholder until the road module lands).

@@ -1,0 +1,2 @@
+//! `hpsd` (placeholder).
+fn main() {}

@@ -1,0 +1,1 @@
+//! CAN protocol (placeholder until the protocol module lands).
