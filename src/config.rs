@@ -1,1 +1,449 @@
-//! Daemon configuration (placeholder).
+//! hpsd's configuration: raw TOML (serde, unknown keys rejected) → validated
+//! [`Config`].
+//!
+//! Two stages, so that every error names the file, the key and what is
+//! allowed: [`RawConfig`] mirrors the file one to one, [`Config::from_toml_str`]
+//! parses it and checks every value against its range. A [`ConfigError`]
+//! prints as one line, suitable for a terminal or the journal.
+use crate::control::pid::PidGains;
+use crate::control::supervisor::SupervisorConfig;
+use crate::control::CoreConfig;
+use crate::protocol::Corner;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A configuration error. Its `Display` is one line naming file and key.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: cannot read config: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not valid TOML, an unknown key, or a value of the wrong type.
+    #[error("{origin}:{line}:{column}: {message}")]
+    Parse {
+        /// The file (or other origin) of the text.
+        origin: String,
+        /// 1-based line of the offending text.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong, naming the key.
+        message: String,
+    },
+    /// A value outside its allowed range.
+    #[error("{origin}: {key} = {value} is not allowed: {allowed}")]
+    Invalid {
+        /// The file (or other origin).
+        origin: String,
+        /// Dotted key, e.g. `cycle.rate_hz`.
+        key: &'static str,
+        /// The value found.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+}
+
+/// `[can]`: the bus.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawCan {
+    /// SocketCAN interface name (`vcan0`, `can0`).
+    pub interface: String,
+    /// Nominal bitrate of the bus, bit/s (for the bus budget).
+    pub bitrate_bps: u32,
+    /// Corner served: 0 front-left, 1 front-right, 2 rear-left, 3 rear-right.
+    pub corner: u8,
+}
+
+impl Default for RawCan {
+    fn default() -> Self {
+        Self {
+            interface: "vcan0".into(),
+            bitrate_bps: 500_000,
+            corner: 0,
+        }
+    }
+}
+
+/// `[cycle]`: the real-time loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawCycle {
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl Default for RawCycle {
+    fn default() -> Self {
+        Self { rate_hz: 1000.0 }
+    }
+}
+
+/// `[control]`: what the loop regulates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawControl {
+    /// Stroke (ride-height) setpoint, m, extension positive.
+    pub setpoint_m: f64,
+    /// Control strategy. `levelling`: the paper's PID on the stroke.
+    pub strategy: String,
+    /// PID gains on the stroke.
+    pub pid: PidGains,
+}
+
+impl Default for RawControl {
+    fn default() -> Self {
+        Self {
+            setpoint_m: 0.0,
+            strategy: "levelling".into(),
+            pid: PidGains::default(),
+        }
+    }
+}
+
+/// `[supervisor]`: the fail-safe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawSupervisor {
+    /// Longest sensor-data age at which the valve may still be driven, s.
+    pub sensor_timeout_s: f64,
+    /// Consecutive valid sensor frames needed to leave the fail-safe.
+    pub resume_valid_frames: u32,
+    /// Largest spool command magnitude, (0, 1].
+    pub spool_limit: f64,
+    /// Age beyond which strut pressures are reported missing, s.
+    pub pressure_timeout_s: f64,
+    /// Largest alive-counter step accepted as "no frame lost", 1..=14.
+    pub max_counter_jump: u8,
+}
+
+impl Default for RawSupervisor {
+    fn default() -> Self {
+        let s = SupervisorConfig::default();
+        let c = CoreConfig::default();
+        Self {
+            sensor_timeout_s: s.sensor_timeout_s,
+            resume_valid_frames: s.resume_valid_frames,
+            spool_limit: s.spool_limit,
+            pressure_timeout_s: c.pressure_timeout_s,
+            max_counter_jump: c.max_counter_jump,
+        }
+    }
+}
+
+/// `[ride_request]`: the optional ride-height request from the vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawRideRequest {
+    /// Age beyond which the request is ignored, s.
+    pub timeout_s: f64,
+    /// Largest accepted offset, m.
+    pub offset_limit_m: f64,
+}
+
+impl Default for RawRideRequest {
+    fn default() -> Self {
+        let c = CoreConfig::default();
+        Self {
+            timeout_s: c.ride_request_timeout_s,
+            offset_limit_m: c.ride_offset_limit_m,
+        }
+    }
+}
+
+/// `[status]`: the status frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawStatus {
+    /// Status frame rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl Default for RawStatus {
+    fn default() -> Self {
+        Self { rate_hz: 10.0 }
+    }
+}
+
+/// `[log]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawLog {
+    /// `error`, `warn`, `info`, `debug` or `trace` (RUST_LOG overrides).
+    pub level: String,
+}
+
+impl Default for RawLog {
+    fn default() -> Self {
+        Self {
+            level: "info".into(),
+        }
+    }
+}
+
+/// The file as written. Every section and key is optional (defaults apply);
+/// unknown ones are errors.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawConfig {
+    /// `[can]`
+    pub can: RawCan,
+    /// `[cycle]`
+    pub cycle: RawCycle,
+    /// `[control]`
+    pub control: RawControl,
+    /// `[supervisor]`
+    pub supervisor: RawSupervisor,
+    /// `[ride_request]`
+    pub ride_request: RawRideRequest,
+    /// `[status]`
+    pub status: RawStatus,
+    /// `[log]`
+    pub log: RawLog,
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// SocketCAN interface.
+    pub interface: String,
+    /// Bus bitrate, bit/s.
+    pub bitrate_bps: u32,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// Everything the controller core needs.
+    pub core: CoreConfig,
+    /// Log level.
+    pub log_level: String,
+    /// The raw form it came from (printed by `--check-config`).
+    pub raw: RawConfig,
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
+}
+
+/// The `[table]` header in force at `offset`, for naming keys in errors.
+fn table_at(text: &str, offset: usize) -> Option<String> {
+    text[..offset.min(text.len())]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && l.ends_with(']'))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+}
+
+fn check(
+    origin: &str,
+    key: &'static str,
+    value: f64,
+    ok: bool,
+    allowed: &str,
+) -> Result<(), ConfigError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            origin: origin.to_string(),
+            key,
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        })
+    }
+}
+
+impl Config {
+    /// Read and validate a file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Parse and validate TOML text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map_or(0, |s| s.start);
+            let (line, column) = line_col(text, offset);
+            let mut message = e.message().trim().replace('\n', " ");
+            if let Some(span) = e.span() {
+                let key = text[span.clone()].trim();
+                let table = table_at(text, span.start);
+                if message.starts_with("unknown field") {
+                    let dotted = match table {
+                        Some(t) => format!("{t}.{key}"),
+                        None => key.to_string(),
+                    };
+                    message = message.replacen(
+                        &format!("unknown field `{key}`"),
+                        &format!("unknown key `{dotted}`"),
+                        1,
+                    );
+                } else if let Some(t) = table {
+                    message = format!("in [{t}]: {message}");
+                }
+            }
+            ConfigError::Parse {
+                origin: origin.to_string(),
+                line,
+                column,
+                message,
+            }
+        })?;
+        Self::validate(raw, origin)
+    }
+
+    /// Check every value of a parsed file against its range.
+    pub fn validate(raw: RawConfig, origin: &str) -> Result<Config, ConfigError> {
+        let o = origin;
+        let iface = &raw.can.interface;
+        if iface.is_empty() || iface.len() > 15 || iface.contains(['/', ' ']) {
+            return Err(ConfigError::Invalid {
+                origin: o.into(),
+                key: "can.interface",
+                value: format!("{iface:?}"),
+                allowed: "a network interface name of 1 to 15 characters, e.g. \"vcan0\" or \"can0\""
+                    .into(),
+            });
+        }
+        let b = raw.can.bitrate_bps as f64;
+        check(o, "can.bitrate_bps", b, (10_000.0..=1_000_000.0).contains(&b), "10000 to 1000000 bit/s (classic CAN)")?;
+        let corner = Corner::from_index(raw.can.corner).ok_or_else(|| ConfigError::Invalid {
+            origin: o.into(),
+            key: "can.corner",
+            value: raw.can.corner.to_string(),
+            allowed: "0 (front-left), 1 (front-right), 2 (rear-left) or 3 (rear-right)".into(),
+        })?;
+        let rate = raw.cycle.rate_hz;
+        check(o, "cycle.rate_hz", rate, (10.0..=10_000.0).contains(&rate), "10 to 10000 Hz")?;
+        let period_s = 1.0 / rate;
+        let c = &raw.control;
+        check(o, "control.setpoint_m", c.setpoint_m, c.setpoint_m.abs() <= 0.05, "-0.05 to 0.05 m")?;
+        if c.strategy != "levelling" {
+            return Err(ConfigError::Invalid {
+                origin: o.into(),
+                key: "control.strategy",
+                value: format!("{:?}", c.strategy),
+                allowed: "\"levelling\" (the paper's PID on the stroke)".into(),
+            });
+        }
+        let p = &c.pid;
+        check(o, "control.pid.kp", p.kp, (0.0..=1e4).contains(&p.kp), "0 to 10000 per m")?;
+        check(o, "control.pid.ki", p.ki, (0.0..=1e4).contains(&p.ki), "0 to 10000 per m·s")?;
+        check(o, "control.pid.kd", p.kd, (0.0..=1e3).contains(&p.kd), "0 to 1000 s/m")?;
+        check(o, "control.pid.derivative_filter_s", p.derivative_filter_s, (0.0..=1.0).contains(&p.derivative_filter_s), "0 to 1 s")?;
+        check(o, "control.pid.output_limit", p.output_limit, p.output_limit > 0.0 && p.output_limit <= 1.0, "greater than 0, at most 1 (full spool)")?;
+        check(o, "control.pid.integrator_limit", p.integrator_limit, (0.0..=1.0).contains(&p.integrator_limit), "0 to 1 (spool fraction)")?;
+        let s = &raw.supervisor;
+        let min_timeout = 2.0 * period_s;
+        check(o, "supervisor.sensor_timeout_s", s.sensor_timeout_s, s.sensor_timeout_s >= min_timeout && s.sensor_timeout_s <= 1.0,
+            &format!("{min_timeout} s (two control periods) to 1 s"))?;
+        let r = s.resume_valid_frames as f64;
+        check(o, "supervisor.resume_valid_frames", r, (1.0..=1000.0).contains(&r), "1 to 1000 frames")?;
+        check(o, "supervisor.spool_limit", s.spool_limit, s.spool_limit > 0.0 && s.spool_limit <= 1.0, "greater than 0, at most 1")?;
+        check(o, "supervisor.pressure_timeout_s", s.pressure_timeout_s, s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0, "greater than 0, at most 10 s")?;
+        let j = s.max_counter_jump as f64;
+        check(o, "supervisor.max_counter_jump", j, (1.0..=14.0).contains(&j), "1 to 14")?;
+        let rr = &raw.ride_request;
+        check(o, "ride_request.timeout_s", rr.timeout_s, rr.timeout_s > 0.0 && rr.timeout_s <= 10.0, "greater than 0, at most 10 s")?;
+        check(o, "ride_request.offset_limit_m", rr.offset_limit_m, (0.0..=0.1).contains(&rr.offset_limit_m), "0 to 0.1 m")?;
+        let st = raw.status.rate_hz;
+        check(o, "status.rate_hz", st, st >= 0.1 && st <= rate, &format!("0.1 Hz up to the control rate ({rate} Hz)"))?;
+        if !["error", "warn", "info", "debug", "trace"].contains(&raw.log.level.as_str()) {
+            return Err(ConfigError::Invalid {
+                origin: o.into(),
+                key: "log.level",
+                value: format!("{:?}", raw.log.level),
+                allowed: "\"error\", \"warn\", \"info\", \"debug\" or \"trace\"".into(),
+            });
+        }
+        let core = CoreConfig {
+            corner,
+            period_s,
+            setpoint_m: c.setpoint_m,
+            pid: c.pid,
+            supervisor: SupervisorConfig {
+                period_s,
+                sensor_timeout_s: s.sensor_timeout_s,
+                resume_valid_frames: s.resume_valid_frames,
+                spool_limit: s.spool_limit,
+            },
+            status_period_s: 1.0 / st,
+            pressure_timeout_s: s.pressure_timeout_s,
+            ride_request_timeout_s: rr.timeout_s,
+            ride_offset_limit_m: rr.offset_limit_m,
+            max_counter_jump: s.max_counter_jump,
+        };
+        Ok(Config {
+            interface: raw.can.interface.clone(),
+            bitrate_bps: raw.can.bitrate_bps,
+            rate_hz: rate,
+            core,
+            log_level: raw.log.level.clone(),
+            raw,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_gives_the_defaults() {
+        let c = Config::from_toml_str("", "t.toml").unwrap();
+        assert_eq!(c.interface, "vcan0");
+        assert_eq!(c.rate_hz, 1000.0);
+        assert_eq!(c.core.pid.kp, 4.6);
+        assert_eq!(c.core.supervisor.sensor_timeout_s, 0.020);
+    }
+
+    #[test]
+    fn unknown_key_names_table_key_and_line() {
+        let e = Config::from_toml_str("[control]\nsetpoint_m = 0.0\nbogus = 1\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t.toml:3:1: unknown key `control.bogus`"), "{e}");
+        assert!(e.contains("setpoint_m"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_value_names_key_and_range() {
+        let e = Config::from_toml_str("[cycle]\nrate_hz = 50000\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "t.toml: cycle.rate_hz = 50000 is not allowed: 10 to 10000 Hz");
+        let e = Config::from_toml_str("[supervisor]\nsensor_timeout_s = 0.001\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("supervisor.sensor_timeout_s = 0.001"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_a_one_line_error() {
+        let e = Config::from_toml_str("[can]\ninterface = 7\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t.toml:2:"), "{e}");
+        assert!(e.contains("[can]"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn shipped_config_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hpsd.toml");
+        Config::load(&path).unwrap();
+    }
+}

@@ -1,1 +1,387 @@
-//! Controller core (placeholder).
+//! The controller core: frames in, frames out, time passed in.
+//!
+//! [`Core`] is everything hpsd decides, as pure code: it takes received frames
+//! with their receive time ([`Core::on_frame`]), checks them (length, CRC,
+//! alive counter, valid bits), and at each control instant ([`Core::tick`])
+//! runs the supervisor and the PID and returns the valve-command frame (and,
+//! at the status rate, the status frame) to send. The daemon wraps it in a
+//! real-time cycle on SocketCAN; the offline simulator calls the same code with
+//! simulated time. Nothing here reads a clock, touches a socket or allocates.
+pub mod pid;
+pub mod supervisor;
+
+use crate::protocol::{
+    self, AliveCounter, ControllerState, ControllerStatus, Corner, DecodeError, E2eRx, Faults,
+    Frame, Message, RideMode, ValveCommand,
+};
+use pid::{Pid, PidGains};
+use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
+
+/// Everything the core needs, validated (see `config`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreConfig {
+    /// The corner this controller serves.
+    pub corner: Corner,
+    /// Control period, s.
+    pub period_s: f64,
+    /// Stroke setpoint (ride height), m, extension positive; 0 = nominal.
+    pub setpoint_m: f64,
+    /// PID on the stroke.
+    pub pid: PidGains,
+    /// Fail-safe tuning.
+    pub supervisor: SupervisorConfig,
+    /// Period of the status frame, s.
+    pub status_period_s: f64,
+    /// Age beyond which strut pressures count as missing, s.
+    pub pressure_timeout_s: f64,
+    /// Age beyond which a ride request is ignored and the default used, s.
+    pub ride_request_timeout_s: f64,
+    /// Largest accepted ride-height offset from a ride request, m.
+    pub ride_offset_limit_m: f64,
+    /// Largest counter step accepted as "no frames lost".
+    pub max_counter_jump: u8,
+}
+
+impl Default for CoreConfig {
+    fn default() -> Self {
+        Self {
+            corner: Corner::FrontLeft,
+            period_s: 1e-3,
+            setpoint_m: 0.0,
+            pid: PidGains::default(),
+            supervisor: SupervisorConfig::default(),
+            status_period_s: 0.1,
+            pressure_timeout_s: 0.1,
+            ride_request_timeout_s: 0.5,
+            ride_offset_limit_m: 0.05,
+            max_counter_jump: 2,
+        }
+    }
+}
+
+/// Counts of what the receive path saw, since start.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RxCounters {
+    /// Frames of ours that passed every check.
+    pub ok: u64,
+    /// Frames with a wrong CRC.
+    pub crc_errors: u64,
+    /// Frames of a known ID with the wrong length.
+    pub length_errors: u64,
+    /// Frames whose counter repeated the previous one (stale data).
+    pub counter_repeats: u64,
+    /// Frames whose counter jumped beyond the accepted step (frames lost), or
+    /// carried the never-sent value 15.
+    pub counter_jumps: u64,
+    /// Sensor frames with a valid bit cleared or an undecodable enum.
+    pub invalid_signals: u64,
+    /// Valve-command frames for our corner that someone else sent.
+    pub foreign_commands: u64,
+    /// Frames with an ID the protocol does not define (ignored).
+    pub unrelated: u64,
+}
+
+/// Latest valid corner-sensor sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorSample {
+    /// Strut stroke, m.
+    pub stroke_m: f64,
+    /// Body vertical acceleration, m/s².
+    pub body_accel_m_s2: f64,
+    /// Wheel vertical acceleration, m/s².
+    pub wheel_accel_m_s2: f64,
+}
+
+/// What one control instant produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// The valve command after the supervisor (what is sent).
+    pub command: ValveCommand,
+    /// Its frame.
+    pub valve_frame: Frame,
+    /// The status frame, when one is due.
+    pub status_frame: Option<Frame>,
+    /// Supervisor state after this tick.
+    pub state: ControllerState,
+    /// Faults active at this tick.
+    pub faults: Faults,
+}
+
+/// The controller core. See the module doc.
+#[derive(Debug, Clone)]
+pub struct Core {
+    cfg: CoreConfig,
+    pid: Pid,
+    supervisor: Supervisor,
+    sensor_rx: E2eRx,
+    pressure_rx: E2eRx,
+    ride_rx: E2eRx,
+    valve_tx: AliveCounter,
+    status_tx: AliveCounter,
+    counters: RxCounters,
+    health: SensorHealth,
+    sample: SensorSample,
+    last_pressure_s: Option<f64>,
+    ride_offset_m: f64,
+    last_ride_s: Option<f64>,
+    last_foreign_s: Option<f64>,
+    prev_tick_s: Option<f64>,
+    next_status_s: f64,
+    e2e_errors_at_status: u64,
+    overruns: u32,
+    overruns_at_status: u32,
+    worst_period_error_s: f64,
+}
+
+impl Core {
+    /// A core in `Init`, valve neutral.
+    pub fn new(cfg: CoreConfig) -> Self {
+        Self {
+            pid: Pid::new(cfg.pid),
+            supervisor: Supervisor::new(cfg.supervisor),
+            sensor_rx: E2eRx::new(cfg.max_counter_jump),
+            pressure_rx: E2eRx::new(cfg.max_counter_jump),
+            ride_rx: E2eRx::new(cfg.max_counter_jump),
+            valve_tx: AliveCounter::default(),
+            status_tx: AliveCounter::default(),
+            counters: RxCounters::default(),
+            health: SensorHealth::default(),
+            sample: SensorSample::default(),
+            last_pressure_s: None,
+            ride_offset_m: 0.0,
+            last_ride_s: None,
+            last_foreign_s: None,
+            prev_tick_s: None,
+            next_status_s: 0.0,
+            e2e_errors_at_status: 0,
+            overruns: 0,
+            overruns_at_status: 0,
+            worst_period_error_s: 0.0,
+            cfg,
+        }
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &CoreConfig {
+        &self.cfg
+    }
+
+    /// Receive-path counters.
+    pub fn counters(&self) -> &RxCounters {
+        &self.counters
+    }
+
+    /// Supervisor state.
+    pub fn state(&self) -> ControllerState {
+        self.supervisor.state()
+    }
+
+    /// The last valid sensor sample.
+    pub fn sample(&self) -> &SensorSample {
+        &self.sample
+    }
+
+    /// The PID (for its saturation flag and count).
+    pub fn pid(&self) -> &Pid {
+        &self.pid
+    }
+
+    /// Cycle statistics from the shell, reported in the status frame.
+    pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
+        self.overruns = overruns;
+        self.worst_period_error_s = worst_period_error_s;
+    }
+
+    fn e2e_error_total(&self) -> u64 {
+        let c = &self.counters;
+        c.crc_errors + c.length_errors + c.counter_repeats + c.counter_jumps
+    }
+
+    fn sensor_rejected(&mut self) {
+        self.health.consecutive_valid = 0;
+        self.health.last_invalid = true;
+    }
+
+    /// A frame arrived at `rx_time_s` (receive time on the core's clock).
+    pub fn on_frame(&mut self, rx_time_s: f64, id: u32, data: &[u8]) {
+        let corner = self.cfg.corner;
+        let sensor_id = protocol::corner_sensors_id(corner);
+        let decoded = match protocol::decode(id, data) {
+            Ok(d) => d,
+            Err(e) => {
+                match e {
+                    DecodeError::UnknownId(_) => self.counters.unrelated += 1,
+                    DecodeError::Length { .. } => self.counters.length_errors += 1,
+                    DecodeError::Crc { .. } => self.counters.crc_errors += 1,
+                    DecodeError::BadEnum { .. } => self.counters.invalid_signals += 1,
+                }
+                if id == sensor_id {
+                    self.sensor_rejected();
+                }
+                return;
+            }
+        };
+        match decoded.msg {
+            Message::CornerSensors(c, s) if c == corner => {
+                if !self.check_counter(Rx::Sensor, decoded.counter) {
+                    self.sensor_rejected();
+                    return;
+                }
+                if !(s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid) {
+                    self.counters.invalid_signals += 1;
+                    self.sensor_rejected();
+                    return;
+                }
+                self.counters.ok += 1;
+                self.sample = SensorSample {
+                    stroke_m: s.stroke_m,
+                    body_accel_m_s2: s.body_accel_m_s2,
+                    wheel_accel_m_s2: s.wheel_accel_m_s2,
+                };
+                self.health.last_valid_s = Some(rx_time_s);
+                self.health.consecutive_valid = self.health.consecutive_valid.saturating_add(1);
+                self.health.last_invalid = false;
+            }
+            Message::StrutPressures(c, p) if c == corner => {
+                if self.check_counter(Rx::Pressure, decoded.counter) {
+                    self.counters.ok += 1;
+                    if p.p_a_valid && p.p_b_valid {
+                        self.last_pressure_s = Some(rx_time_s);
+                    }
+                }
+            }
+            Message::RideRequest(r) => {
+                if self.check_counter(Rx::Ride, decoded.counter) {
+                    self.counters.ok += 1;
+                    let l = self.cfg.ride_offset_limit_m;
+                    self.ride_offset_m = match r.mode {
+                        RideMode::Default => 0.0,
+                        _ => r.ride_height_offset_m.clamp(-l, l),
+                    };
+                    self.last_ride_s = Some(rx_time_s);
+                }
+            }
+            Message::ValveCommand(c, _) if c == corner => {
+                // Our own frames are not looped back to our socket: a valve
+                // command for our corner on the bus came from another sender.
+                self.counters.foreign_commands += 1;
+                self.last_foreign_s = Some(rx_time_s);
+            }
+            _ => {}
+        }
+    }
+
+    fn check_counter(&mut self, rx: Rx, counter: u8) -> bool {
+        let e2e = match rx {
+            Rx::Sensor => &mut self.sensor_rx,
+            Rx::Pressure => &mut self.pressure_rx,
+            Rx::Ride => &mut self.ride_rx,
+        };
+        match e2e.check(counter) {
+            Ok(()) => true,
+            Err(protocol::E2eError::Repeated { .. }) => {
+                self.counters.counter_repeats += 1;
+                false
+            }
+            Err(_) => {
+                self.counters.counter_jumps += 1;
+                false
+            }
+        }
+    }
+
+    fn faults(&self, now_s: f64) -> Faults {
+        let mut f = self.supervisor.faults();
+        let stale = |t: Option<f64>, limit: f64| t.is_none_or(|t| now_s - t > limit);
+        if stale(self.last_pressure_s, self.cfg.pressure_timeout_s) {
+            f.insert(Faults::PRESSURE_TIMEOUT);
+        }
+        if !stale(self.last_foreign_s, 1.0) {
+            f.insert(Faults::FOREIGN_SENDER);
+        }
+        if self.e2e_error_total() > self.e2e_errors_at_status {
+            f.insert(Faults::E2E);
+        }
+        if self.overruns > self.overruns_at_status {
+            f.insert(Faults::OVERRUN);
+        }
+        f
+    }
+
+    /// One control instant at `now_s`: supervisor, PID, command frame, and the
+    /// status frame when due.
+    pub fn tick(&mut self, now_s: f64) -> Tick {
+        let before = self.supervisor.state();
+        let state = self.supervisor.update(now_s, &self.health);
+        let dt_s = match self.prev_tick_s {
+            Some(p) => (now_s - p).clamp(1e-6, 0.1),
+            None => self.cfg.period_s,
+        };
+        self.prev_tick_s = Some(now_s);
+        let requested = if state == ControllerState::Active {
+            if before != ControllerState::Active {
+                self.pid.reset();
+            }
+            let ride_fresh = self
+                .last_ride_s
+                .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
+            let offset = if ride_fresh { self.ride_offset_m } else { 0.0 };
+            self.pid
+                .step(self.cfg.setpoint_m + offset, self.sample.stroke_m, dt_s)
+        } else {
+            0.0
+        };
+        self.emit(now_s, self.supervisor.gate(requested))
+    }
+
+    /// Shutdown: enter `Stopping` and return the neutral command (and a status
+    /// frame saying so) to send before exiting.
+    pub fn stop(&mut self, now_s: f64) -> Tick {
+        self.supervisor.stop();
+        self.next_status_s = now_s;
+        self.emit(now_s, self.supervisor.gate(0.0))
+    }
+
+    fn emit(&mut self, now_s: f64, command: ValveCommand) -> Tick {
+        let state = self.supervisor.state();
+        let faults = self.faults(now_s);
+        let valve_frame = protocol::encode(
+            &Message::ValveCommand(self.cfg.corner, command),
+            self.valve_tx.next(),
+        );
+        let status_frame = if now_s >= self.next_status_s {
+            self.next_status_s += self.cfg.status_period_s;
+            if self.next_status_s <= now_s {
+                self.next_status_s = now_s + self.cfg.status_period_s;
+            }
+            self.e2e_errors_at_status = self.e2e_error_total();
+            self.overruns_at_status = self.overruns;
+            let status = ControllerStatus {
+                state,
+                faults,
+                overruns: self.overruns.min(u16::MAX as u32) as u16,
+                worst_period_error_s: self.worst_period_error_s,
+            };
+            Some(protocol::encode(
+                &Message::ControllerStatus(status),
+                self.status_tx.next(),
+            ))
+        } else {
+            None
+        };
+        Tick {
+            command,
+            valve_frame,
+            status_frame,
+            state,
+            faults,
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Rx {
+    Sensor,
+    Pressure,
+    Ride,
+}

@@ -59,12 +59,14 @@ pub struct LinearCar {
 }
 
 impl LinearCar {
-    /// At static equilibrium on a flat road, body `body_offset_m` above it
-    /// (wheel at rest on the tyre's static deflection).
+    /// At static equilibrium on a flat road with the ram extended by
+    /// `body_offset_m`, so the body rests that far above ride height (a
+    /// levelling controller has something to correct; with the valve neutral it
+    /// stays there).
     pub fn new(p: LinearParams, body_offset_m: f64) -> Self {
         Self {
             p,
-            x: [body_offset_m, 0.0, 0.0, 0.0, 0.0],
+            x: [body_offset_m, 0.0, 0.0, 0.0, body_offset_m],
             t_s: 0.0,
             last: Inputs::default(),
         }
@@ -152,12 +154,14 @@ mod tests {
 
     #[test]
     fn rests_at_equilibrium_on_a_flat_road() {
-        let mut car = LinearCar::new(LinearParams::default(), 0.0);
-        for _ in 0..5000 {
-            car.step(1e-3, &Inputs::default());
+        for offset in [0.0, 0.01] {
+            let mut car = LinearCar::new(LinearParams::default(), offset);
+            for _ in 0..5000 {
+                car.step(1e-3, &Inputs::default());
+            }
+            let t = car.truth();
+            assert!((t.z_s_m - offset).abs() < 1e-9 && t.z_u_m.abs() < 1e-9, "{t:?}");
         }
-        let t = car.truth();
-        assert!(t.z_s_m.abs() < 1e-9 && t.z_u_m.abs() < 1e-9, "{t:?}");
     }
 
     #[test]

@@ -1,0 +1,111 @@
+#!/usr/bin/env bash
+# HIL run: hpsd and hps-plant close the loop over SocketCAN on vcan0.
+#
+#   hil/run.sh [--vm|--host] [--kill-plant-at S] SCENARIO --out DIR
+#
+# --host   use this machine's vcan0 (created when root and the kernel has vcan)
+# --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
+# neither  the host when it can, else the VM
+# --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
+#
+# Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
+# counts and rates per message, fail-safe timing) and prints a summary.
+set -euo pipefail
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+root=$(cd "$here/.." && pwd)
+
+usage() {
+    sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    exit 2
+}
+
+mode=auto kill_at="" scenario="" out=""
+while [ $# -gt 0 ]; do
+    case $1 in
+        --vm) mode=vm ;;
+        --host) mode=host ;;
+        --kill-plant-at) kill_at=${2:?--kill-plant-at needs seconds}; shift ;;
+        --out) out=${2:?--out needs a directory}; shift ;;
+        -h|--help) usage ;;
+        -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
+        *) [ -z "$scenario" ] || { echo "hil/run.sh: one scenario only" >&2; usage; }
+           scenario=$1 ;;
+    esac
+    shift
+done
+[ -n "$scenario" ] || { echo "hil/run.sh: no SCENARIO given" >&2; usage; }
+[ -f "$scenario" ] || { echo "hil/run.sh: scenario file $scenario not found" >&2; exit 2; }
+[ -n "$out" ] || out="$root/out/$(basename "$scenario" .toml)"
+mkdir -p "$out"
+out=$(cd "$out" && pwd)
+scenario=$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")
+
+host_has_vcan() {
+    if ip link show vcan0 >/dev/null 2>&1; then return 0; fi
+    [ "$(id -u)" -eq 0 ] || return 1
+    command -v ip >/dev/null 2>&1 || return 1
+    modprobe vcan 2>/dev/null || true
+    ip link add dev vcan0 type vcan 2>/dev/null
+}
+
+if [ "$mode" = auto ]; then
+    if host_has_vcan; then mode=host; else mode=vm; fi
+    echo "hil/run.sh: using the $mode"
+fi
+
+need_tools() {
+    local missing=()
+    for t in "$@"; do command -v "$t" >/dev/null 2>&1 || missing+=("$t"); done
+    [ ${#missing[@]} -eq 0 ] && return 0
+    if [ "$(id -u)" -eq 0 ]; then
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq can-utils iproute2 >/dev/null
+    else
+        echo "hil/run.sh: missing ${missing[*]}; install with: sudo apt-get install can-utils iproute2" >&2
+        exit 1
+    fi
+}
+
+echo "hil/run.sh: building release binaries"
+(cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
+bin="$root/target/release"
+rm -f "$out"/candump.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
+
+case $mode in
+    host)
+        need_tools candump ip
+        if ! ip link show vcan0 >/dev/null 2>&1; then
+            host_has_vcan || {
+                echo "hil/run.sh: vcan0 missing and cannot be created here; as root: modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 up (or use --vm)" >&2
+                exit 1
+            }
+        fi
+        if [ "$(id -u)" -eq 0 ]; then ip link set vcan0 up; fi
+        sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
+        ;;
+    vm)
+        "$here/vm/deps.sh"
+        stage="$out/in"
+        rm -rf "$stage"
+        mkdir -p "$stage"
+        cp -r "$root/config" "$stage/config"
+        cp "$here/session.sh" "$stage/session.sh"
+        case $scenario in
+            "$root/config/"*) guest_scenario="/share/in/config/${scenario#"$root/config/"}" ;;
+            *) cp "$scenario" "$stage/config/scenarios/"
+               guest_scenario="/share/in/config/scenarios/$(basename "$scenario")" ;;
+        esac
+        cat > "$out/guest.sh" <<GUEST
+#!/bin/sh
+sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
+GUEST
+        duration=$("$bin/hps-sim" --print-duration "$scenario")
+        timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", d * 4 + 240 }')
+        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" \
+            --bin "$bin/hpsd" --bin "$bin/hps-plant"
+        ;;
+    *) usage ;;
+esac
+
+report_args=(--dir "$out" --scenario "$scenario" --mode "$mode")
+[ -z "$kill_at" ] || report_args+=(--kill-plant-at "$kill_at")
+"$bin/hps-report" "${report_args[@]}"

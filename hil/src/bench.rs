@@ -1,0 +1,328 @@
+//! The bench: a plant, its road and payload, its sensors and its valve driver,
+//! stepped one sensor period at a time. Pure (time is the step count).
+//!
+//! The real-time plant process (`hps-plant`) calls [`Bench::advance`] once per
+//! wall-clock period and moves the frames over SocketCAN; the offline simulator
+//! (`hps-sim`) calls the same function in lockstep with hpsd's controller core.
+//! Both therefore integrate exactly the same physics with the same sensor
+//! noise; only the transport differs.
+//!
+//! Sensors: zero-order hold at the sensor rate, white noise and bias, and the
+//! CAN quantisation (frames are real encoded frames). Valve driver: accepts
+//! valve-command frames for its corner that pass the E2E checks, goes neutral
+//! on a `Neutral` mode or when no valid command arrived for
+//! `command_timeout_s`.
+use crate::model::{Inputs, Plant, Truth};
+use crate::road::Road;
+use crate::scenario::Scenario;
+use hps::protocol::{
+    self, AliveCounter, Corner, CornerSensors, E2eRx, Frame, Message, StrutPressures, ValveMode,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+/// Sensor imperfections. Noise values are standard deviations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorParams {
+    /// Body accelerometer noise, m/s² rms.
+    pub body_accel_noise_m_s2: f64,
+    /// Body accelerometer bias, m/s².
+    pub body_accel_bias_m_s2: f64,
+    /// Wheel accelerometer noise, m/s² rms.
+    pub wheel_accel_noise_m_s2: f64,
+    /// Wheel accelerometer bias, m/s².
+    pub wheel_accel_bias_m_s2: f64,
+    /// Stroke sensor noise, m rms.
+    pub stroke_noise_m: f64,
+    /// Stroke sensor bias, m.
+    pub stroke_bias_m: f64,
+    /// Pressure transducer noise, Pa rms.
+    pub pressure_noise_pa: f64,
+    /// Seed of the noise generator (runs are reproducible).
+    pub seed: u64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self {
+            body_accel_noise_m_s2: 0.02,
+            body_accel_bias_m_s2: 0.0,
+            wheel_accel_noise_m_s2: 0.2,
+            wheel_accel_bias_m_s2: 0.0,
+            stroke_noise_m: 2e-5,
+            stroke_bias_m: 0.0,
+            pressure_noise_pa: 2_000.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Bench timing and the valve driver.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BenchParams {
+    /// Corner simulated.
+    pub corner: u8,
+    /// Sensor (corner-sensor frame) period, s.
+    pub sensor_period_s: f64,
+    /// Strut-pressure frame period, as a multiple of the sensor period.
+    pub pressure_every: u32,
+    /// Valve driver goes neutral without a valid command for this long, s.
+    pub command_timeout_s: f64,
+    /// Plant step calls per sensor period (road re-sampled at each).
+    pub substeps: u32,
+}
+
+impl Default for BenchParams {
+    fn default() -> Self {
+        Self {
+            corner: 0,
+            sensor_period_s: 1e-3,
+            pressure_every: 10,
+            command_timeout_s: 0.05,
+            substeps: 1,
+        }
+    }
+}
+
+/// One recorded sample of ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Record {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Ground truth at `t_s`.
+    pub truth: Truth,
+}
+
+/// What the bench counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct BenchStats {
+    /// Corner-sensor frames produced.
+    pub sensor_frames: u64,
+    /// Strut-pressure frames produced.
+    pub pressure_frames: u64,
+    /// Valve commands accepted.
+    pub commands_ok: u64,
+    /// Valve commands rejected (CRC, length, counter).
+    pub commands_rejected: u64,
+    /// Times the valve driver went neutral for lack of commands.
+    pub command_timeouts: u64,
+}
+
+/// Frames produced by one period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorOut {
+    /// The corner-sensor frame.
+    pub sensors: Frame,
+    /// The strut-pressure frame, at its rate.
+    pub pressures: Option<Frame>,
+}
+
+struct Noise {
+    rng: ChaCha8Rng,
+    unit: Normal<f64>,
+}
+
+impl Noise {
+    fn sample(&mut self, sd: f64) -> f64 {
+        if sd > 0.0 {
+            sd * self.unit.sample(&mut self.rng)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The bench. See the module doc.
+pub struct Bench {
+    plant: Box<dyn Plant + Send>,
+    road: Road,
+    scenario: Scenario,
+    g_m_s2: f64,
+    params: BenchParams,
+    sensors: SensorParams,
+    corner: Corner,
+    noise: Noise,
+    k: u64,
+    sensor_tx: AliveCounter,
+    pressure_tx: AliveCounter,
+    valve_rx: E2eRx,
+    spool_cmd: f64,
+    last_cmd_k: Option<u64>,
+    timed_out: bool,
+    stats: BenchStats,
+    records: Vec<Record>,
+}
+
+impl Bench {
+    /// A bench at t = 0 around `plant` (already at its initial state).
+    pub fn new(
+        plant: Box<dyn Plant + Send>,
+        road: Road,
+        scenario: Scenario,
+        g_m_s2: f64,
+        params: BenchParams,
+        sensors: SensorParams,
+    ) -> Self {
+        let corner = Corner::from_index(params.corner).unwrap_or(Corner::FrontLeft);
+        let n = (scenario.duration_s / params.sensor_period_s).ceil() as usize + 1;
+        let mut b = Self {
+            plant,
+            road,
+            scenario,
+            g_m_s2,
+            params,
+            sensors,
+            corner,
+            noise: Noise {
+                rng: ChaCha8Rng::seed_from_u64(sensors.seed),
+                unit: Normal::new(0.0, 1.0).expect("unit normal"),
+            },
+            k: 0,
+            sensor_tx: AliveCounter::default(),
+            pressure_tx: AliveCounter::default(),
+            valve_rx: E2eRx::new(2),
+            spool_cmd: 0.0,
+            last_cmd_k: None,
+            timed_out: false,
+            stats: BenchStats::default(),
+            records: Vec::with_capacity(n),
+        };
+        b.record();
+        b
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.k as f64 * self.params.sensor_period_s
+    }
+
+    /// Whether the scenario's duration has been simulated.
+    pub fn done(&self) -> bool {
+        self.time_s() >= self.scenario.duration_s - 1e-12
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &dyn Plant {
+        self.plant.as_ref()
+    }
+
+    /// Counts so far.
+    pub fn stats(&self) -> BenchStats {
+        self.stats
+    }
+
+    /// Ground truth recorded at every period, from t = 0.
+    pub fn records(&self) -> &[Record] {
+        &self.records
+    }
+
+    /// The spool command the valve driver is applying.
+    pub fn spool_cmd(&self) -> f64 {
+        self.spool_cmd
+    }
+
+    fn record(&mut self) {
+        let truth = self.plant.truth();
+        self.records.push(Record {
+            t_s: self.time_s(),
+            truth,
+        });
+    }
+
+    /// A frame from the bus (valve commands for this corner are applied).
+    pub fn on_frame(&mut self, id: u32, data: &[u8]) {
+        if id != protocol::valve_command_id(self.corner) {
+            return;
+        }
+        let Ok(d) = protocol::decode(id, data) else {
+            self.stats.commands_rejected += 1;
+            return;
+        };
+        if self.valve_rx.check(d.counter).is_err() {
+            self.stats.commands_rejected += 1;
+            return;
+        }
+        if let Message::ValveCommand(_, cmd) = d.msg {
+            self.stats.commands_ok += 1;
+            self.spool_cmd = match cmd.mode {
+                ValveMode::Active => cmd.spool.clamp(-1.0, 1.0),
+                ValveMode::Neutral => 0.0,
+            };
+            self.last_cmd_k = Some(self.k);
+            self.timed_out = false;
+        }
+    }
+
+    /// Advance one sensor period with the current command, record the truth
+    /// and produce the sensor frames sampled at the new time.
+    pub fn advance(&mut self) -> SensorOut {
+        let dt = self.params.sensor_period_s;
+        // Valve driver watchdog.
+        let silent_s = match self.last_cmd_k {
+            Some(k) => (self.k - k) as f64 * dt,
+            None => f64::INFINITY,
+        };
+        if silent_s > self.params.command_timeout_s && self.spool_cmd != 0.0 {
+            self.spool_cmd = 0.0;
+            if !self.timed_out {
+                self.stats.command_timeouts += 1;
+                self.timed_out = true;
+            }
+        }
+        let n = self.params.substeps.max(1);
+        let h = dt / n as f64;
+        let t0 = self.time_s();
+        for j in 0..n {
+            let tm = t0 + (j as f64 + 0.5) * h;
+            let r = self.road.at(tm);
+            let inputs = Inputs {
+                spool_cmd: self.spool_cmd,
+                road_m: r.z_m,
+                road_rate_m_s: r.rate_m_s,
+                load_n: self.scenario.load_n(tm, self.g_m_s2),
+            };
+            self.plant.step(h, &inputs);
+        }
+        self.k += 1;
+        self.record();
+        self.sample()
+    }
+
+    fn sample(&mut self) -> SensorOut {
+        let t = self.records.last().expect("recorded").truth;
+        let s = self.sensors;
+        let cs = CornerSensors {
+            body_accel_m_s2: t.a_s_m_s2 + s.body_accel_bias_m_s2 + self.noise.sample(s.body_accel_noise_m_s2),
+            wheel_accel_m_s2: t.a_u_m_s2 + s.wheel_accel_bias_m_s2 + self.noise.sample(s.wheel_accel_noise_m_s2),
+            stroke_m: t.stroke_m + s.stroke_bias_m + self.noise.sample(s.stroke_noise_m),
+            body_accel_valid: true,
+            wheel_accel_valid: true,
+            stroke_valid: true,
+        };
+        self.stats.sensor_frames += 1;
+        let sensors = protocol::encode(&Message::CornerSensors(self.corner, cs), self.sensor_tx.next());
+        let pressures = if self.k % self.params.pressure_every.max(1) as u64 == 0 {
+            let valid = t.p_b_pa.is_finite() && t.p_a_pa.is_finite();
+            let p = StrutPressures {
+                p_b_pa: if valid { t.p_b_pa + self.noise.sample(s.pressure_noise_pa) } else { 0.0 },
+                p_a_pa: if valid { t.p_a_pa + self.noise.sample(s.pressure_noise_pa) } else { 0.0 },
+                p_b_valid: valid,
+                p_a_valid: valid,
+            };
+            self.stats.pressure_frames += 1;
+            Some(protocol::encode(&Message::StrutPressures(self.corner, p), self.pressure_tx.next()))
+        } else {
+            None
+        };
+        SensorOut { sensors, pressures }
+    }
+}

@@ -1,0 +1,247 @@
+//! `hps-report`: turn a HIL run's directory into `report.json` and a summary.
+//!
+//! Reads `DIR/candump.log` (candump -L), decodes every frame with the
+//! protocol's DBC-checked codec, checks CRC and alive counters per message
+//! (strictly: any lost frame counts), measures the rate of each message, follows
+//! the controller's state from its status frames, merges the plant's
+//! `plant-metrics.json`, and, when the plant was killed, measures how long hpsd
+//! took to send neutral after the last sensor frame (kernel timestamps of
+//! candump).
+use anyhow::{Context, Result};
+use clap::Parser;
+use hps::protocol::{self, candump, ControllerState, DecodeError, E2eRx, Faults, Message, ValveMode};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(about = "Summarise a HIL run directory into report.json")]
+struct Args {
+    /// The run directory (holds candump.log and plant-metrics.json).
+    #[arg(long)]
+    dir: PathBuf,
+    /// The scenario file that was run.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// host or vm (recorded in the report).
+    #[arg(long, default_value = "host")]
+    mode: String,
+    /// The plant was killed this many seconds in: measure the fail-safe.
+    #[arg(long)]
+    kill_plant_at: Option<f64>,
+    /// Sensor timeout of hpsd's config, s (the limit the fail-safe is judged by).
+    #[arg(long, default_value_t = 0.020)]
+    sensor_timeout_s: f64,
+}
+
+#[derive(Default)]
+struct MsgStats {
+    id: u32,
+    count: u64,
+    first_s: f64,
+    last_s: f64,
+    crc_errors: u64,
+    length_errors: u64,
+    decode_errors: u64,
+    counter_repeats: u64,
+    counter_jumps: u64,
+    e2e: Option<E2eRx>,
+}
+
+fn name_of(msg: &Message) -> String {
+    match msg {
+        Message::CornerSensors(c, _) => format!("CornerSensors{}", c.index()),
+        Message::StrutPressures(c, _) => format!("StrutPressures{}", c.index()),
+        Message::ValveCommand(c, _) => format!("ValveCommand{}", c.index()),
+        Message::ControllerStatus(_) => "ControllerStatus".into(),
+        Message::RideRequest(_) => "RideRequest".into(),
+    }
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let log_path = args.dir.join("candump.log");
+    let text = std::fs::read_to_string(&log_path)
+        .with_context(|| format!("reading {}", log_path.display()))?;
+
+    let mut stats: BTreeMap<String, MsgStats> = BTreeMap::new();
+    let mut unknown = 0u64;
+    let mut unparsable = 0u64;
+    let mut total = 0u64;
+    let mut t_first = f64::NAN;
+    let mut last_sensor_s = f64::NAN;
+    // (time, state, faults) of every status frame.
+    let mut status: Vec<(f64, ControllerState, Faults)> = Vec::new();
+    // (time, mode, spool) of every valve command for corner 0.
+    let mut commands: Vec<(f64, ValveMode, f64)> = Vec::new();
+
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let Ok(l) = candump::parse_line(line) else {
+            unparsable += 1;
+            continue;
+        };
+        total += 1;
+        if t_first.is_nan() {
+            t_first = l.time_s;
+        }
+        let t = l.time_s - t_first;
+        match protocol::decode(l.id, &l.data) {
+            Ok(d) => {
+                let name = name_of(&d.msg);
+                let s = stats.entry(name).or_insert_with(|| MsgStats {
+                    id: l.id,
+                    first_s: t,
+                    e2e: Some(E2eRx::new(1)),
+                    ..Default::default()
+                });
+                s.count += 1;
+                s.last_s = t;
+                if let Some(e2e) = s.e2e.as_mut() {
+                    match e2e.check(d.counter) {
+                        Ok(()) => {}
+                        Err(protocol::E2eError::Repeated { .. }) => s.counter_repeats += 1,
+                        Err(_) => s.counter_jumps += 1,
+                    }
+                }
+                match d.msg {
+                    Message::CornerSensors(c, _) if c.index() == 0 => last_sensor_s = t,
+                    Message::ValveCommand(c, v) if c.index() == 0 => commands.push((t, v.mode, v.spool)),
+                    Message::ControllerStatus(st) => status.push((t, st.state, st.faults)),
+                    _ => {}
+                }
+            }
+            Err(DecodeError::UnknownId(_)) => unknown += 1,
+            Err(e) => {
+                let s = stats.entry(format!("0x{:03X}", l.id)).or_insert_with(|| MsgStats {
+                    id: l.id,
+                    first_s: t,
+                    ..Default::default()
+                });
+                match e {
+                    DecodeError::Crc { .. } => s.crc_errors += 1,
+                    DecodeError::Length { .. } => s.length_errors += 1,
+                    _ => s.decode_errors += 1,
+                }
+            }
+        }
+    }
+
+    let mut messages = serde_json::Map::new();
+    let mut crc_total = 0;
+    let mut counter_total = 0;
+    for (name, s) in &stats {
+        let span = s.last_s - s.first_s;
+        let rate = if s.count > 1 && span > 0.0 { (s.count - 1) as f64 / span } else { 0.0 };
+        crc_total += s.crc_errors;
+        counter_total += s.counter_repeats + s.counter_jumps;
+        messages.insert(
+            name.clone(),
+            json!({
+                "id": format!("0x{:03X}", s.id),
+                "count": s.count,
+                "first_s": s.first_s,
+                "last_s": s.last_s,
+                "span_s": span,
+                "rate_hz": rate,
+                "crc_errors": s.crc_errors,
+                "length_errors": s.length_errors,
+                "decode_errors": s.decode_errors,
+                "counter_repeats": s.counter_repeats,
+                "counter_jumps": s.counter_jumps,
+            }),
+        );
+    }
+
+    let states: Vec<Value> = {
+        let mut v = Vec::new();
+        let mut prev: Option<ControllerState> = None;
+        for (t, st, f) in &status {
+            if prev != Some(*st) {
+                v.push(json!({"t_s": t, "state": format!("{st:?}"), "faults": f.0}));
+                prev = Some(*st);
+            }
+        }
+        v
+    };
+    let active_commands = commands.iter().filter(|c| c.1 == ValveMode::Active && c.2 != 0.0).count();
+
+    let failsafe = if args.kill_plant_at.is_some() && last_sensor_s.is_finite() {
+        let first_neutral = commands.iter().find(|c| c.0 > last_sensor_s && c.1 == ValveMode::Neutral).map(|c| c.0);
+        let driven_after = commands
+            .iter()
+            .filter(|c| first_neutral.is_some_and(|n| c.0 > n) && c.1 == ValveMode::Active)
+            .count();
+        let fault_status = status
+            .iter()
+            .find(|s| s.0 > last_sensor_s && s.1 == ControllerState::FailSafe && s.2.contains(Faults::SENSOR_TIMEOUT))
+            .map(|s| s.0);
+        let latency = first_neutral.map(|n| n - last_sensor_s);
+        json!({
+            "last_sensor_frame_s": last_sensor_s,
+            "first_neutral_command_s": first_neutral,
+            "neutral_latency_s": latency,
+            "sensor_timeout_s": args.sensor_timeout_s,
+            "within_timeout": latency.is_some_and(|l| l <= args.sensor_timeout_s),
+            "first_fault_status_s": fault_status,
+            "fault_status_latency_s": fault_status.map(|f| f - last_sensor_s),
+            "active_commands_after_neutral": driven_after,
+        })
+    } else {
+        Value::Null
+    };
+
+    let plant: Value = std::fs::read_to_string(args.dir.join("plant-metrics.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null);
+
+    let report = json!({
+        "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
+        "mode": args.mode,
+        "plant": plant,
+        "bus": {
+            "frames": total,
+            "unparsable_lines": unparsable,
+            "unknown_id_frames": unknown,
+            "crc_errors": crc_total,
+            "counter_errors": counter_total,
+            "messages": messages,
+        },
+        "controller": {
+            "state_changes": states,
+            "active_valve_commands": active_commands,
+            "valve_commands": commands.len(),
+        },
+        "failsafe": failsafe,
+    });
+    let out = args.dir.join("report.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("writing {}", out.display()))?;
+
+    println!("HIL run ({}) -> {}", args.mode, out.display());
+    println!("  frames {total}, CRC errors {crc_total}, counter errors {counter_total}, unknown ids {unknown}, unparsable {unparsable}");
+    for (name, m) in &messages {
+        println!("  {name:<18} {:>7} frames  {:>8.1} Hz over {:.2} s", m["count"], m["rate_hz"].as_f64().unwrap_or(0.0), m["span_s"].as_f64().unwrap_or(0.0));
+    }
+    let st: Vec<String> = states.iter().map(|s| format!("{}@{:.3}s", s["state"].as_str().unwrap_or("?"), s["t_s"].as_f64().unwrap_or(0.0))).collect();
+    println!("  controller states: {}", st.join(" -> "));
+    println!("  valve commands: {} ({} active, non-zero)", commands.len(), active_commands);
+    if let Some(m) = plant.get("metrics") {
+        let f = |k: &str| m.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        println!(
+            "  plant: Wk rms {:.4} m/s², peak stroke {:.2} mm, final stroke error {:.3} mm",
+            f("wk_rms_m_s2"),
+            f("stroke_peak_m") * 1e3,
+            f("levelling_error_m") * 1e3
+        );
+    }
+    if !failsafe.is_null() {
+        println!(
+            "  fail-safe: neutral {:.2} ms after the last sensor frame (timeout {:.1} ms), fault status after {:.1} ms",
+            failsafe["neutral_latency_s"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            args.sensor_timeout_s * 1e3,
+            failsafe["fault_status_latency_s"].as_f64().unwrap_or(f64::NAN) * 1e3
+        );
+    }
+    Ok(())
+}

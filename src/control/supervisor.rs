@@ -1,0 +1,211 @@
+//! The supervisor: owns the fail-safe. Pure state machine, time passed in.
+//!
+//! States: `Init` (no valid sensor data yet) → `Active` → `FailSafe` (sensor
+//! data stale or invalid) → `Active` again once valid frames resume, and
+//! `Stopping` at shutdown. Every valve command passes through
+//! [`Supervisor::gate`]: outside `Active` it is the neutral spool with mode
+//! `Neutral`, inside it is clamped to the configured limit.
+//!
+//! Freshness rule: a command is held by the valve for one control period, so
+//! the supervisor only drives the valve if the data it used will still be
+//! younger than the timeout when that command is replaced:
+//! `age + period <= timeout`. The valve is therefore never driven on data
+//! older than `sensor_timeout_s`.
+use crate::protocol::{ControllerState, Faults, ValveCommand, ValveMode};
+
+/// Supervisor tuning. All times in seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorConfig {
+    /// Control period, s.
+    pub period_s: f64,
+    /// Longest age of the last valid sensor frame at which the valve may still
+    /// be driven, s.
+    pub sensor_timeout_s: f64,
+    /// Consecutive valid sensor frames needed to leave `FailSafe`.
+    pub resume_valid_frames: u32,
+    /// Largest spool command magnitude the supervisor lets through, (0, 1].
+    pub spool_limit: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 1e-3,
+            sensor_timeout_s: 0.020,
+            resume_valid_frames: 3,
+            spool_limit: 1.0,
+        }
+    }
+}
+
+/// What the supervisor judges the sensor input by, at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorHealth {
+    /// Receive time of the last valid sensor frame, s (None: never).
+    pub last_valid_s: Option<f64>,
+    /// Valid sensor frames received in a row since the last invalid one.
+    pub consecutive_valid: u32,
+    /// The most recent sensor frame was rejected (E2E, length, valid bits).
+    pub last_invalid: bool,
+}
+
+/// The fail-safe state machine.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    cfg: SupervisorConfig,
+    state: ControllerState,
+    faults: Faults,
+}
+
+impl Supervisor {
+    /// Starts in `Init`, valve neutral.
+    pub fn new(cfg: SupervisorConfig) -> Self {
+        Self {
+            cfg,
+            state: ControllerState::Init,
+            faults: Faults::default(),
+        }
+    }
+
+    /// Current state.
+    pub fn state(&self) -> ControllerState {
+        self.state
+    }
+
+    /// Sensor faults found by the last update.
+    pub fn faults(&self) -> Faults {
+        self.faults
+    }
+
+    /// Whether data received at `last_valid_s` may still drive the valve at `now_s`.
+    pub fn is_fresh(&self, now_s: f64, last_valid_s: Option<f64>) -> bool {
+        match last_valid_s {
+            Some(t) => now_s - t + self.cfg.period_s <= self.cfg.sensor_timeout_s,
+            None => false,
+        }
+    }
+
+    /// Re-evaluate the state at `now_s`. Returns the new state.
+    pub fn update(&mut self, now_s: f64, h: &SensorHealth) -> ControllerState {
+        if self.state == ControllerState::Stopping {
+            return self.state;
+        }
+        let fresh = self.is_fresh(now_s, h.last_valid_s);
+        let mut faults = Faults::default();
+        if !fresh {
+            faults.insert(Faults::SENSOR_TIMEOUT);
+        }
+        if h.last_invalid {
+            faults.insert(Faults::SENSOR_INVALID);
+        }
+        self.faults = faults;
+        self.state = match self.state {
+            ControllerState::Init | ControllerState::FailSafe => {
+                if fresh && h.consecutive_valid >= self.cfg.resume_valid_frames {
+                    ControllerState::Active
+                } else if self.state == ControllerState::Init && h.last_valid_s.is_none() {
+                    ControllerState::Init
+                } else {
+                    ControllerState::FailSafe
+                }
+            }
+            ControllerState::Active => {
+                if fresh {
+                    ControllerState::Active
+                } else {
+                    ControllerState::FailSafe
+                }
+            }
+            ControllerState::Stopping => ControllerState::Stopping,
+        };
+        self.state
+    }
+
+    /// Enter `Stopping`: from now on only neutral passes.
+    pub fn stop(&mut self) {
+        self.state = ControllerState::Stopping;
+    }
+
+    /// Every valve command passes here.
+    pub fn gate(&self, requested_spool: f64) -> ValveCommand {
+        if self.state == ControllerState::Active && requested_spool.is_finite() {
+            let l = self.cfg.spool_limit;
+            ValveCommand {
+                spool: requested_spool.clamp(-l, l),
+                mode: ValveMode::Active,
+            }
+        } else {
+            ValveCommand {
+                spool: 0.0,
+                mode: ValveMode::Neutral,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn healthy(t: f64) -> SensorHealth {
+        SensorHealth {
+            last_valid_s: Some(t),
+            consecutive_valid: 10,
+            last_invalid: false,
+        }
+    }
+
+    #[test]
+    fn init_until_valid_frames_then_active() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        assert_eq!(s.update(0.0, &SensorHealth::default()), ControllerState::Init);
+        assert_eq!(s.gate(0.5).mode, ValveMode::Neutral);
+        assert_eq!(s.update(0.010, &healthy(0.0095)), ControllerState::Active);
+        assert_eq!(s.gate(0.5), ValveCommand { spool: 0.5, mode: ValveMode::Active });
+    }
+
+    #[test]
+    fn stale_data_trips_one_period_before_the_timeout() {
+        let cfg = SupervisorConfig::default();
+        let mut s = Supervisor::new(cfg);
+        s.update(0.0, &healthy(0.0));
+        // age 19 ms + 1 ms period = timeout: still allowed.
+        assert_eq!(s.update(0.019, &healthy(0.0)), ControllerState::Active);
+        // age 19.5 ms: the command would outlive the timeout.
+        assert_eq!(s.update(0.0195, &healthy(0.0)), ControllerState::FailSafe);
+        assert!(s.faults().contains(Faults::SENSOR_TIMEOUT));
+        let c = s.gate(0.7);
+        assert_eq!((c.spool, c.mode), (0.0, ValveMode::Neutral));
+    }
+
+    #[test]
+    fn resumes_only_after_enough_consecutive_valid_frames() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &healthy(0.0));
+        s.update(1.0, &healthy(0.0));
+        assert_eq!(s.state(), ControllerState::FailSafe);
+        let few = SensorHealth { consecutive_valid: 2, ..healthy(1.0) };
+        assert_eq!(s.update(1.001, &few), ControllerState::FailSafe);
+        let enough = SensorHealth { consecutive_valid: 3, ..healthy(1.001) };
+        assert_eq!(s.update(1.002, &enough), ControllerState::Active);
+    }
+
+    #[test]
+    fn stopping_is_final_and_neutral() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &healthy(0.0));
+        s.stop();
+        assert_eq!(s.update(0.001, &healthy(0.001)), ControllerState::Stopping);
+        assert_eq!(s.gate(1.0).mode, ValveMode::Neutral);
+    }
+
+    #[test]
+    fn spool_is_clamped_and_nan_is_neutral() {
+        let cfg = SupervisorConfig { spool_limit: 0.8, ..Default::default() };
+        let mut s = Supervisor::new(cfg);
+        s.update(0.0, &healthy(0.0));
+        assert_eq!(s.gate(3.0).spool, 0.8);
+        assert_eq!(s.gate(-3.0).spool, -0.8);
+        assert_eq!(s.gate(f64::NAN).mode, ValveMode::Neutral);
+    }
+}

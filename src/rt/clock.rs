@@ -1,0 +1,63 @@
+//! CLOCK_MONOTONIC and CLOCK_REALTIME in nanoseconds, and sleeping until an
+//! absolute monotonic deadline (`clock_nanosleep(TIMER_ABSTIME)`), which cannot
+//! drift the way relative sleeps do.
+
+fn now_ns(clock: libc::clockid_t) -> i64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock ids used are
+    // always supported on Linux.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+}
+
+/// CLOCK_MONOTONIC, ns.
+pub fn monotonic_ns() -> i64 {
+    now_ns(libc::CLOCK_MONOTONIC)
+}
+
+/// CLOCK_REALTIME (the clock of SocketCAN's SO_TIMESTAMPNS), ns since the epoch.
+pub fn realtime_ns() -> i64 {
+    now_ns(libc::CLOCK_REALTIME)
+}
+
+/// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has).
+pub fn sleep_until_ns(deadline_ns: i64) {
+    let ts = libc::timespec {
+        tv_sec: deadline_ns.div_euclid(1_000_000_000),
+        tv_nsec: deadline_ns.rem_euclid(1_000_000_000),
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; a null remainder is allowed with
+        // TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != libc::EINTR {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sleeps_until_the_deadline_not_before() {
+        let t0 = monotonic_ns();
+        sleep_until_ns(t0 + 2_000_000);
+        assert!(monotonic_ns() >= t0 + 2_000_000);
+        // A deadline in the past returns at once.
+        let t1 = monotonic_ns();
+        sleep_until_ns(t1 - 1_000_000_000);
+        assert!(monotonic_ns() - t1 < 500_000_000);
+    }
+}
