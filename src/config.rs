@@ -319,7 +319,7 @@ impl Config {
         }
         let b = raw.can.bitrate_bps as f64;
         check(o, "can.bitrate_bps", b, (10_000.0..=1_000_000.0).contains(&b), "10000 to 1000000 bit/s (classic CAN)")?;
-        let corner = Corner::from_index(raw.can.corner).ok_or_else(|| ConfigError::Invalid {
+        let corner = Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
             origin: o.into(),
             key: "can.corner",
             value: raw.can.corner.to_string(),

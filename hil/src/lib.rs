@@ -5,6 +5,10 @@
 //! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
 //! offline).
+pub mod bench;
 pub mod metrics;
 pub mod model;
+pub mod output;
+pub mod plants;
 pub mod road;
+pub mod scenario;

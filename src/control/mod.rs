@@ -205,7 +205,7 @@ impl Core {
     /// A frame arrived at `rx_time_s` (receive time on the core's clock).
     pub fn on_frame(&mut self, rx_time_s: f64, id: u32, data: &[u8]) {
         let corner = self.cfg.corner;
-        let sensor_id = protocol::corner_sensors_id(corner);
+        let sensor_id = protocol::ID_CORNER_SENSORS_BASE + corner.index() as u32;
         let decoded = match protocol::decode(id, data) {
             Ok(d) => d,
             Err(e) => {
@@ -279,7 +279,7 @@ impl Core {
         };
         match e2e.check(counter) {
             Ok(()) => true,
-            Err(protocol::E2eError::Repeated { .. }) => {
+            Err(protocol::E2eError::Repeated(_)) => {
                 self.counters.counter_repeats += 1;
                 false
             }
@@ -384,4 +384,142 @@ enum Rx {
     Sensor,
     Pressure,
     Ride,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::{CornerSensors, ValveMode};
+
+    fn sensors(stroke_m: f64) -> Message {
+        Message::CornerSensors(
+            Corner::FrontLeft,
+            CornerSensors {
+                body_accel_m_s2: 0.0,
+                wheel_accel_m_s2: 0.0,
+                stroke_m,
+                body_accel_valid: true,
+                wheel_accel_valid: true,
+                stroke_valid: true,
+            },
+        )
+    }
+
+    /// Feed 1 kHz sensor frames with `stroke_m` from `t0` for `n` periods,
+    /// ticking after each; returns the last tick.
+    fn run(core: &mut Core, tx: &mut AliveCounter, t0: f64, n: usize, stroke_m: f64) -> Tick {
+        let mut last = None;
+        for k in 0..n {
+            let t = t0 + k as f64 * 1e-3;
+            let f = protocol::encode(&sensors(stroke_m), tx.next());
+            core.on_frame(t, f.id, &f.data);
+            last = Some(core.tick(t + 2e-4));
+        }
+        last.unwrap()
+    }
+
+    fn decode_status(f: &Frame) -> ControllerStatus {
+        match protocol::decode(f.id, &f.data).unwrap().msg {
+            Message::ControllerStatus(s) => s,
+            m => panic!("not a status frame: {m:?}"),
+        }
+    }
+
+    #[test]
+    fn closed_loop_command_follows_the_pid() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        let t = run(&mut core, &mut tx, 0.0, 10, 0.01);
+        assert_eq!(t.state, ControllerState::Active);
+        assert_eq!(t.command.mode, ValveMode::Active);
+        // 10 mm high: P alone is −0.046, plus a little integral.
+        assert!(t.command.spool < -0.046 && t.command.spool > -0.047, "{:?}", t.command);
+        let d = protocol::decode(t.valve_frame.id, &t.valve_frame.data).unwrap();
+        match d.msg {
+            Message::ValveCommand(Corner::FrontLeft, v) => {
+                assert_eq!(v.mode, ValveMode::Active);
+                assert!((v.spool - t.command.spool).abs() <= 0.5 / 32767.0 + 1e-12);
+            }
+            m => panic!("{m:?}"),
+        }
+    }
+
+    #[test]
+    fn stale_sensors_give_neutral_within_the_timeout_and_a_fault_bit() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 100, 0.01);
+        let last_rx = 0.099;
+        let mut neutral_at = None;
+        let mut fault_seen = false;
+        for k in 1..200 {
+            let now = last_rx + k as f64 * 1e-3 + 2e-4;
+            let t = core.tick(now);
+            if t.command.mode == ValveMode::Neutral && neutral_at.is_none() {
+                neutral_at = Some(now);
+                assert_eq!(t.command.spool, 0.0);
+            }
+            if let Some(s) = t.status_frame {
+                let s = decode_status(&s);
+                if s.state == ControllerState::FailSafe {
+                    fault_seen |= s.faults.contains(Faults::SENSOR_TIMEOUT);
+                }
+            }
+        }
+        let latency = neutral_at.unwrap() - last_rx;
+        assert!(latency <= 0.020 + 1e-12, "neutral after {latency} s");
+        assert!(latency > 0.018, "neutral too early: {latency} s");
+        assert!(fault_seen);
+        // Frames resume: Active again after three valid frames.
+        let t = run(&mut core, &mut tx, 1.0, 3, 0.0);
+        assert_eq!(t.state, ControllerState::Active);
+    }
+
+    #[test]
+    fn corrupted_and_repeated_frames_are_rejected_and_counted() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 10, 0.0);
+        // Bad CRC carrying a huge stroke: must not reach the PID.
+        let mut f = protocol::encode(&sensors(0.2), tx.next());
+        f.data[7] ^= 0x01;
+        core.on_frame(0.0101, f.id, &f.data);
+        // A repeat of the previous counter.
+        let good = protocol::encode(&sensors(0.0), tx.next());
+        core.on_frame(0.0102, good.id, &good.data);
+        core.on_frame(0.0103, good.id, &good.data);
+        // Wrong length.
+        core.on_frame(0.0104, good.id, &good.data[..7]);
+        assert_eq!(core.counters().crc_errors, 1);
+        assert_eq!(core.counters().counter_repeats, 1);
+        assert_eq!(core.counters().length_errors, 1);
+        assert_eq!(core.sample().stroke_m, 0.0);
+    }
+
+    #[test]
+    fn a_foreign_valve_command_is_reported() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 10, 0.0);
+        let cmd = ValveCommand { spool: 0.5, mode: ValveMode::Active };
+        let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
+        core.on_frame(0.0105, f.id, &f.data);
+        assert_eq!(core.counters().foreign_commands, 1);
+        let t = core.tick(0.0106);
+        assert!(t.faults.contains(Faults::FOREIGN_SENDER));
+    }
+
+    #[test]
+    fn status_frames_come_at_the_status_rate() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        let mut n = 0;
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            let f = protocol::encode(&sensors(0.0), tx.next());
+            core.on_frame(t, f.id, &f.data);
+            n += core.tick(t).status_frame.is_some() as usize;
+        }
+        assert_eq!(n, 10);
+    }
 }

@@ -1,0 +1,107 @@
+//! hpsd's command line on bad input: one clear line on stderr, a nonzero
+//! exit, never a panic.
+use std::io::Write;
+use std::process::Command;
+
+fn hpsd(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+        .args(args)
+        .output()
+        .expect("run hpsd");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn config_file(text: &str) -> tempfile_lite::TempFile {
+    tempfile_lite::TempFile::with(text)
+}
+
+/// A tiny temp-file helper (no extra crates).
+mod tempfile_lite {
+    use std::path::PathBuf;
+    pub struct TempFile(pub PathBuf);
+    impl TempFile {
+        pub fn with(text: &str) -> Self {
+            use std::sync::atomic::{AtomicU32, Ordering};
+            static N: AtomicU32 = AtomicU32::new(0);
+            let p = std::env::temp_dir().join(format!(
+                "hpsd-cli-{}-{}.toml",
+                std::process::id(),
+                N.fetch_add(1, Ordering::SeqCst)
+            ));
+            let mut f = std::fs::File::create(&p).unwrap();
+            super::Write::write_all(&mut f, text.as_bytes()).unwrap();
+            TempFile(p)
+        }
+        pub fn path(&self) -> &str {
+            self.0.to_str().unwrap()
+        }
+    }
+    impl Drop for TempFile {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+}
+
+fn assert_one_line(stderr: &str) {
+    assert_eq!(stderr.trim_end().lines().count(), 1, "not one line: {stderr:?}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn unknown_key_is_one_line_naming_the_key() {
+    let f = config_file("[cycle]\nrate_hz = 1000.0\nrate = 5\n");
+    let (code, err) = hpsd(&["--config", f.path()]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(err.contains("unknown key `cycle.rate`"), "{err}");
+    assert!(err.contains(":3:1:"), "{err}");
+    assert!(err.contains("rate_hz"), "{err}");
+}
+
+#[test]
+fn out_of_range_value_is_one_line_with_the_allowed_range() {
+    let f = config_file("[control.pid]\noutput_limit = 2.0\n");
+    let (code, err) = hpsd(&["--config", f.path()]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(
+        err.contains("control.pid.output_limit = 2 is not allowed: greater than 0, at most 1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_config_file_is_one_line() {
+    let (code, err) = hpsd(&["--config", "/nonexistent/hpsd.toml"]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(err.contains("/nonexistent/hpsd.toml"), "{err}");
+}
+
+#[test]
+fn missing_interface_is_one_line_naming_it() {
+    // Without CAN in the kernel this says so; with CAN but no such interface it
+    // gives the commands that create it (asserted in the VM by tests/hil_vm.sh).
+    let f = config_file("");
+    let (code, err) = hpsd(&["--config", f.path(), "--interface", "vcan9"]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(err.contains("`vcan9`"), "{err}");
+}
+
+#[test]
+fn check_config_prints_the_resolved_config() {
+    let f = config_file("[cycle]\nrate_hz = 500.0\n");
+    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+        .args(["--check-config", f.path()])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("rate_hz = 500.0"), "{text}");
+    assert!(text.contains("kp = 4.6"), "{text}");
+}

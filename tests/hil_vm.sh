@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# HIL over real SocketCAN inside the VM: the closed loop on vcan0, rates, E2E,
+# agreement with hps-sim, the fail-safe when the plant dies, and hpsd's error
+# for a missing interface. Figures go to out/ci/*/report.json.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+out="$root/out/ci"
+rm -rf "$out"
+mkdir -p "$out"
+checks=(python3 tests/hil_checks.py)
+rc=0
+run() { echo "+ $*"; "$@" || rc=1; }
+
+run hil/run.sh --vm config/scenarios/offset-recovery.toml --out "$out/offset-recovery"
+run "${checks[@]}" run "$out/offset-recovery" --final-stroke-mm 1
+
+run hil/run.sh --vm config/scenarios/paper.toml --out "$out/paper"
+run "${checks[@]}" run "$out/paper"
+run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid --out "$out/paper-sim"
+run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json" --tol 0.05
+
+run hil/run.sh --vm --kill-plant-at 3 config/scenarios/paper.toml --out "$out/kill-plant"
+run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
+
+# A missing interface in a kernel that has CAN: one line naming it and the
+# commands that create it, nonzero exit.
+share="$out/missing-iface"
+mkdir -p "$share"
+cp config/hpsd.toml "$share/"
+cat > "$share/guest.sh" <<'GUEST'
+#!/bin/sh
+hpsd --config /share/hpsd.toml --interface vcan9 2> /share/stderr.txt
+echo $? > /share/hpsd.rc
+exit 0
+GUEST
+run hil/vm/run-vm.sh --share "$share" --timeout 300 --bin target/release/hpsd
+if [ -f "$share/hpsd.rc" ]; then
+    code=$(cat "$share/hpsd.rc")
+    lines=$(wc -l < "$share/stderr.txt")
+    echo "  hpsd --interface vcan9 in the VM: exit $code, $lines line(s): $(cat "$share/stderr.txt")"
+    if [ "$code" -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -q 'ip link add dev vcan9 type vcan' "$share/stderr.txt" \
+        || grep -q panicked "$share/stderr.txt"; then
+        echo "  FAIL  missing-interface message"; rc=1
+    else
+        echo "  ok    missing-interface message"
+    fi
+else
+    echo "  FAIL  missing-interface guest did not run"; rc=1
+fi
+
+# Every frame of every log decodes against the DBC with an independent decoder.
+py="${HPS_CACHE:-$HOME/.cache/hps}/venv/bin/python"
+[ -x "$py" ] || tests/cantools_crosscheck.sh >/dev/null
+run "$py" tests/hil_checks.py dbc-decode config/hps.dbc "$out"/*/candump.log
+exit $rc

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The one test entry: formatting, lints, unit and integration tests, the
+# cantools cross-check of the protocol, and the HIL runs over SocketCAN in a VM.
+#
+#   tests/run.sh            everything
+#   tests/run.sh --no-vm    skip the VM HIL runs (no QEMU needed)
+#
+# Downloads and built images are cached under ${HPS_CACHE:-~/.cache/hps}.
+set -uo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+export HPS_CACHE=${HPS_CACHE:-$HOME/.cache/hps}
+vm=1
+for a in "$@"; do
+    case $a in
+        --no-vm) vm=0 ;;
+        *) echo "tests/run.sh: unknown argument $a" >&2; exit 2 ;;
+    esac
+done
+
+passed=0 failed=0 failures=()
+step() {
+    local name=$1; shift
+    local t0=$SECONDS
+    echo "=== $name"
+    if "$@"; then
+        passed=$((passed + 1))
+        echo "--- ok: $name ($((SECONDS - t0)) s)"
+    else
+        failed=$((failed + 1))
+        failures+=("$name")
+        echo "--- FAILED: $name ($((SECONDS - t0)) s)"
+    fi
+}
+
+step "cargo fmt --check" cargo fmt --all -- --check
+step "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
+step "cargo test --workspace" cargo test --workspace --release --quiet
+step "cantools cross-check" tests/cantools_crosscheck.sh
+if [ "$vm" -eq 1 ]; then
+    step "HIL over SocketCAN in the VM" tests/hil_vm.sh
+fi
+
+echo
+[ ${#failures[@]} -eq 0 ] || printf 'failed: %s\n' "${failures[@]}"
+echo "tests/run.sh: $passed passed, $failed failed"
+[ "$failed" -eq 0 ]
