@@ -25,7 +25,9 @@
 //! 1 kHz cycle), read clocks, or do I/O. Offline tooling ([`dbc`],
 //! [`candump`]) may allocate.
 
+pub mod candump;
 pub mod codec;
+pub mod dbc;
 pub mod e2e;
 pub mod layout;
 pub mod messages;

@@ -1,0 +1,288 @@
+//! Reading and writing `candump -L` log lines, e.g.
+//! `(1700000000.123456) vcan0 100#0011223344556677`.
+//!
+//! The frame part (`ID#DATA`) is the format `cansend` takes as well, and
+//! [`parse_frame`] accepts it on its own:
+//! - 3 hex digits: standard id; 8 hex digits: extended id (29 bits);
+//! - `ID#R` or `ID#R<len>`: remote frame;
+//! - an 8-digit id with the error flag `0x20000000` set: error frame (the id
+//!   keeps the error class bits, the data the error details);
+//! - data bytes may be separated by `.` (cansend style);
+//! - a trailing `_<dlc>` (len8_dlc of classic frames) is accepted and
+//!   ignored; CAN FD (`ID##…`) is reported as unsupported.
+//!
+//! Offline tooling for logs and replays: allocates, not for the control cycle.
+
+use std::fmt::Write as _;
+
+use thiserror::Error;
+
+/// SocketCAN error-frame flag in the identifier.
+pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+/// Largest 29-bit identifier.
+pub const CAN_EFF_MASK: u32 = 0x1FFF_FFFF;
+
+/// What kind of frame a line holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameKind {
+    /// Data frame.
+    Data,
+    /// Remote transmission request with the requested length.
+    Remote {
+        /// Requested data length.
+        len: u8,
+    },
+    /// Error frame (the identifier carries the error class).
+    Error,
+}
+
+/// One parsed frame (`ID#DATA`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TextFrame {
+    /// Identifier without flags (for error frames: the error class bits).
+    pub id: u32,
+    /// Written with 8 hex digits (29-bit identifier).
+    pub extended: bool,
+    /// Data, remote or error frame.
+    pub kind: FrameKind,
+    /// Payload (empty for remote frames).
+    pub data: Vec<u8>,
+}
+
+/// One parsed `candump -L` line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogLine {
+    /// Reception time, s since the Unix epoch.
+    pub time_s: f64,
+    /// Interface name.
+    pub iface: String,
+    /// Identifier without flags (for error frames: the error class bits).
+    pub id: u32,
+    /// Payload (empty for remote frames).
+    pub data: Vec<u8>,
+    /// Written with 8 hex digits (29-bit identifier).
+    pub extended: bool,
+    /// Data, remote or error frame.
+    pub kind: FrameKind,
+}
+
+/// Why a line could not be parsed.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+pub enum CandumpError {
+    /// The line does not have the three fields `(time) iface frame`.
+    #[error("expected `(time) iface ID#DATA`, got {0:?}")]
+    Shape(String),
+    /// The timestamp is not `(seconds.fraction)`.
+    #[error("bad timestamp {0:?}")]
+    Time(String),
+    /// The frame has no `#`.
+    #[error("frame {0:?} has no '#'")]
+    NoHash(String),
+    /// The identifier is not 3 or 8 hex digits in range.
+    #[error("bad CAN id {0:?} (3 hex digits standard, 8 extended)")]
+    Id(String),
+    /// The payload is not pairs of hex digits, or longer than 8 bytes.
+    #[error("bad data {0:?} (up to 8 bytes as hex pairs)")]
+    Data(String),
+    /// A remote frame with a bad length.
+    #[error("bad remote frame {0:?}")]
+    Remote(String),
+    /// CAN FD frames (`ID##flags data`) are not supported.
+    #[error("CAN FD frame {0:?} is not supported")]
+    CanFd(String),
+}
+
+fn hex_byte(pair: &[u8]) -> Option<u8> {
+    let s = std::str::from_utf8(pair).ok()?;
+    u8::from_str_radix(s, 16).ok()
+}
+
+/// Parses the `ID#DATA` part (the `cansend` format).
+pub fn parse_frame(s: &str) -> Result<TextFrame, CandumpError> {
+    let Some((id_text, rest)) = s.split_once('#') else {
+        return Err(CandumpError::NoHash(s.into()));
+    };
+    if rest.starts_with('#') {
+        return Err(CandumpError::CanFd(s.into()));
+    }
+    let hex_id = !id_text.is_empty() && id_text.bytes().all(|b| b.is_ascii_hexdigit());
+    let raw_id = match (hex_id, id_text.len()) {
+        (true, 3 | 8) => u32::from_str_radix(id_text, 16).ok(),
+        _ => None,
+    };
+    let Some(raw_id) = raw_id else {
+        return Err(CandumpError::Id(id_text.into()));
+    };
+    let extended = id_text.len() == 8;
+    let error = extended && raw_id & CAN_ERR_FLAG != 0;
+    let id = if error {
+        raw_id & !CAN_ERR_FLAG
+    } else {
+        raw_id
+    };
+    if (!extended && id > 0x7FF) || id > CAN_EFF_MASK {
+        return Err(CandumpError::Id(id_text.into()));
+    }
+    if let Some(len) = rest.strip_prefix(['R', 'r']) {
+        let len = match len {
+            "" => 0,
+            l => match l.parse::<u8>() {
+                Ok(n) if n <= 8 && l.len() == 1 => n,
+                _ => return Err(CandumpError::Remote(s.into())),
+            },
+        };
+        return Ok(TextFrame {
+            id,
+            extended,
+            kind: FrameKind::Remote { len },
+            data: Vec::new(),
+        });
+    }
+    // A classic frame's DLC beyond its length: "_<hex digit>".
+    let payload = match rest.split_once('_') {
+        Some((p, dlc)) if dlc.len() == 1 && dlc.bytes().all(|b| b.is_ascii_hexdigit()) => p,
+        Some(_) => return Err(CandumpError::Data(rest.into())),
+        None => rest,
+    };
+    let digits: Vec<u8> = payload.bytes().filter(|&b| b != b'.').collect();
+    if !digits.len().is_multiple_of(2) || digits.len() > 16 {
+        return Err(CandumpError::Data(rest.into()));
+    }
+    let data = digits
+        .chunks(2)
+        .map(hex_byte)
+        .collect::<Option<Vec<u8>>>()
+        .ok_or_else(|| CandumpError::Data(rest.into()))?;
+    Ok(TextFrame {
+        id,
+        extended,
+        kind: if error {
+            FrameKind::Error
+        } else {
+            FrameKind::Data
+        },
+        data,
+    })
+}
+
+/// Parses one `candump -L` line.
+pub fn parse_line(line: &str) -> Result<LogLine, CandumpError> {
+    let mut fields = line.split_whitespace();
+    let (Some(time), Some(iface), Some(frame), None) =
+        (fields.next(), fields.next(), fields.next(), fields.next())
+    else {
+        return Err(CandumpError::Shape(line.into()));
+    };
+    let time_s = time
+        .strip_prefix('(')
+        .and_then(|t| t.strip_suffix(')'))
+        .filter(|t| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit() || b == b'.'))
+        .and_then(|t| t.parse::<f64>().ok())
+        .ok_or_else(|| CandumpError::Time(time.into()))?;
+    let f = parse_frame(frame)?;
+    Ok(LogLine {
+        time_s,
+        iface: iface.into(),
+        id: f.id,
+        data: f.data,
+        extended: f.extended,
+        kind: f.kind,
+    })
+}
+
+/// Formats a data frame as a `candump -L` line: 6 decimals of seconds, the
+/// id as 3 hex digits if it fits in 11 bits and 8 otherwise, uppercase hex.
+pub fn format_line(time_s: f64, iface: &str, id: u32, data: &[u8]) -> String {
+    let mut s = String::with_capacity(40 + 2 * data.len());
+    // Writing into a String cannot fail.
+    let _ = if id <= 0x7FF {
+        write!(s, "({time_s:.6}) {iface} {id:03X}#")
+    } else {
+        write!(s, "({time_s:.6}) {iface} {id:08X}#")
+    };
+    for b in data {
+        let _ = write!(s, "{b:02X}");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_standard_data_frame() {
+        let l = parse_line("(1700000000.123456) vcan0 100#0011223344556677").unwrap();
+        assert!((l.time_s - 1_700_000_000.123456).abs() < 1e-6);
+        assert_eq!(l.iface, "vcan0");
+        assert_eq!(l.id, 0x100);
+        assert_eq!(l.data, [0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77]);
+        assert!(!l.extended);
+        assert_eq!(l.kind, FrameKind::Data);
+    }
+
+    #[test]
+    fn parses_extended_remote_error_and_empty() {
+        let l = parse_line("(0.5) can1 1ABCDEF0#ff").unwrap();
+        assert_eq!(
+            (l.id, l.extended, l.data.clone()),
+            (0x1ABC_DEF0, true, vec![0xFF])
+        );
+        let l = parse_line("(1.000000) vcan0 123#R").unwrap();
+        assert_eq!(l.kind, FrameKind::Remote { len: 0 });
+        let l = parse_line("(1.000000) vcan0 123#R8").unwrap();
+        assert_eq!(l.kind, FrameKind::Remote { len: 8 });
+        assert!(l.data.is_empty());
+        let l = parse_line("(1.0) vcan0 20000004#0004000000000000").unwrap();
+        assert_eq!((l.kind, l.id), (FrameKind::Error, 4));
+        let l = parse_line("(1.0) vcan0 7FF#").unwrap();
+        assert!(l.data.is_empty());
+        let f = parse_frame("0A0#11.22.33").unwrap();
+        assert_eq!((f.id, f.data), (0xA0, vec![0x11, 0x22, 0x33]));
+        let f = parse_frame("123#1122_9").unwrap();
+        assert_eq!(f.data, [0x11, 0x22]);
+    }
+
+    #[test]
+    fn rejects_malformed_lines() {
+        let bad = [
+            ("", CandumpError::Shape(String::new())),
+            ("(1.0) vcan0", CandumpError::Shape("(1.0) vcan0".into())),
+            ("1.0 vcan0 100#00", CandumpError::Time("1.0".into())),
+            ("(x) vcan0 100#00", CandumpError::Time("(x)".into())),
+            ("(1.0) vcan0 10000", CandumpError::NoHash("10000".into())),
+            ("(1.0) vcan0 800#00", CandumpError::Id("800".into())),
+            ("(1.0) vcan0 1000#00", CandumpError::Id("1000".into())),
+            ("(1.0) vcan0 G00#00", CandumpError::Id("G00".into())),
+            (
+                "(1.0) vcan0 FFFFFFFF#00",
+                CandumpError::Id("FFFFFFFF".into()),
+            ),
+            ("(1.0) vcan0 100#001", CandumpError::Data("001".into())),
+            ("(1.0) vcan0 100#0g", CandumpError::Data("0g".into())),
+            (
+                "(1.0) vcan0 100#001122334455667788",
+                CandumpError::Data("001122334455667788".into()),
+            ),
+            ("(1.0) vcan0 100#R9", CandumpError::Remote("100#R9".into())),
+            (
+                "(1.0) vcan0 100##100",
+                CandumpError::CanFd("100##100".into()),
+            ),
+        ];
+        for (line, want) in bad {
+            assert_eq!(parse_line(line), Err(want), "{line:?}");
+        }
+    }
+
+    #[test]
+    fn format_then_parse_round_trips() {
+        let s = format_line(1_700_000_000.123456, "vcan0", 0x0A3, &[0xDE, 0xAD, 0x01]);
+        assert_eq!(s, "(1700000000.123456) vcan0 0A3#DEAD01");
+        let l = parse_line(&s).unwrap();
+        assert_eq!((l.id, l.data), (0x0A3, vec![0xDE, 0xAD, 0x01]));
+        let s = format_line(2.5, "can0", 0x18DA_F110, &[]);
+        assert_eq!(s, "(2.500000) can0 18DAF110#");
+        assert_eq!(parse_line(&s).unwrap().id, 0x18DA_F110);
+    }
+}
