@@ -216,7 +216,8 @@ impl RideMetrics {
         let levelling = err[n - lev_n..].iter().map(|e| e.abs()).sum::<f64>() / lev_n as f64;
 
         let settling = cfg.settle_from_s.and_then(|t0| {
-            let first = (t0 / dt).ceil().max(0.0) as usize;
+            // The first sample at or after t0 (a hair of slack for t0/dt rounding).
+            let first = (t0 / dt - 1e-9).ceil().max(0.0) as usize;
             if first >= n {
                 return None;
             }
