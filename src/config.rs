@@ -16,12 +16,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{path}: cannot read config: {source}")]
+    #[error("{path}: cannot read config: {error}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// Why.
-        source: std::io::Error,
+        /// Why (shown in the message, not chained, to keep it one line).
+        error: std::io::Error,
     },
     /// Not valid TOML, an unknown key, or a value of the wrong type.
     #[error("{origin}:{line}:{column}: {message}")]
@@ -264,9 +264,9 @@ fn check(
 impl Config {
     /// Read and validate a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
@@ -313,23 +313,43 @@ impl Config {
                 origin: o.into(),
                 key: "can.interface",
                 value: format!("{iface:?}"),
-                allowed: "a network interface name of 1 to 15 characters, e.g. \"vcan0\" or \"can0\""
-                    .into(),
+                allowed:
+                    "a network interface name of 1 to 15 characters, e.g. \"vcan0\" or \"can0\""
+                        .into(),
             });
         }
         let b = raw.can.bitrate_bps as f64;
-        check(o, "can.bitrate_bps", b, (10_000.0..=1_000_000.0).contains(&b), "10000 to 1000000 bit/s (classic CAN)")?;
-        let corner = Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
-            origin: o.into(),
-            key: "can.corner",
-            value: raw.can.corner.to_string(),
-            allowed: "0 (front-left), 1 (front-right), 2 (rear-left) or 3 (rear-right)".into(),
-        })?;
+        check(
+            o,
+            "can.bitrate_bps",
+            b,
+            (10_000.0..=1_000_000.0).contains(&b),
+            "10000 to 1000000 bit/s (classic CAN)",
+        )?;
+        let corner =
+            Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
+                origin: o.into(),
+                key: "can.corner",
+                value: raw.can.corner.to_string(),
+                allowed: "0 (front-left), 1 (front-right), 2 (rear-left) or 3 (rear-right)".into(),
+            })?;
         let rate = raw.cycle.rate_hz;
-        check(o, "cycle.rate_hz", rate, (10.0..=10_000.0).contains(&rate), "10 to 10000 Hz")?;
+        check(
+            o,
+            "cycle.rate_hz",
+            rate,
+            (10.0..=10_000.0).contains(&rate),
+            "10 to 10000 Hz",
+        )?;
         let period_s = 1.0 / rate;
         let c = &raw.control;
-        check(o, "control.setpoint_m", c.setpoint_m, c.setpoint_m.abs() <= 0.05, "-0.05 to 0.05 m")?;
+        check(
+            o,
+            "control.setpoint_m",
+            c.setpoint_m,
+            c.setpoint_m.abs() <= 0.05,
+            "-0.05 to 0.05 m",
+        )?;
         if c.strategy != "levelling" {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
@@ -339,27 +359,110 @@ impl Config {
             });
         }
         let p = &c.pid;
-        check(o, "control.pid.kp", p.kp, (0.0..=1e4).contains(&p.kp), "0 to 10000 per m")?;
-        check(o, "control.pid.ki", p.ki, (0.0..=1e4).contains(&p.ki), "0 to 10000 per m·s")?;
-        check(o, "control.pid.kd", p.kd, (0.0..=1e3).contains(&p.kd), "0 to 1000 s/m")?;
-        check(o, "control.pid.derivative_filter_s", p.derivative_filter_s, (0.0..=1.0).contains(&p.derivative_filter_s), "0 to 1 s")?;
-        check(o, "control.pid.output_limit", p.output_limit, p.output_limit > 0.0 && p.output_limit <= 1.0, "greater than 0, at most 1 (full spool)")?;
-        check(o, "control.pid.integrator_limit", p.integrator_limit, (0.0..=1.0).contains(&p.integrator_limit), "0 to 1 (spool fraction)")?;
+        check(
+            o,
+            "control.pid.kp",
+            p.kp,
+            (0.0..=1e4).contains(&p.kp),
+            "0 to 10000 per m",
+        )?;
+        check(
+            o,
+            "control.pid.ki",
+            p.ki,
+            (0.0..=1e4).contains(&p.ki),
+            "0 to 10000 per m·s",
+        )?;
+        check(
+            o,
+            "control.pid.kd",
+            p.kd,
+            (0.0..=1e3).contains(&p.kd),
+            "0 to 1000 s/m",
+        )?;
+        check(
+            o,
+            "control.pid.derivative_filter_s",
+            p.derivative_filter_s,
+            (0.0..=1.0).contains(&p.derivative_filter_s),
+            "0 to 1 s",
+        )?;
+        check(
+            o,
+            "control.pid.output_limit",
+            p.output_limit,
+            p.output_limit > 0.0 && p.output_limit <= 1.0,
+            "greater than 0, at most 1 (full spool)",
+        )?;
+        check(
+            o,
+            "control.pid.integrator_limit",
+            p.integrator_limit,
+            (0.0..=1.0).contains(&p.integrator_limit),
+            "0 to 1 (spool fraction)",
+        )?;
         let s = &raw.supervisor;
         let min_timeout = 2.0 * period_s;
-        check(o, "supervisor.sensor_timeout_s", s.sensor_timeout_s, s.sensor_timeout_s >= min_timeout && s.sensor_timeout_s <= 1.0,
-            &format!("{min_timeout} s (two control periods) to 1 s"))?;
+        check(
+            o,
+            "supervisor.sensor_timeout_s",
+            s.sensor_timeout_s,
+            s.sensor_timeout_s >= min_timeout && s.sensor_timeout_s <= 1.0,
+            &format!("{min_timeout} s (two control periods) to 1 s"),
+        )?;
         let r = s.resume_valid_frames as f64;
-        check(o, "supervisor.resume_valid_frames", r, (1.0..=1000.0).contains(&r), "1 to 1000 frames")?;
-        check(o, "supervisor.spool_limit", s.spool_limit, s.spool_limit > 0.0 && s.spool_limit <= 1.0, "greater than 0, at most 1")?;
-        check(o, "supervisor.pressure_timeout_s", s.pressure_timeout_s, s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0, "greater than 0, at most 10 s")?;
+        check(
+            o,
+            "supervisor.resume_valid_frames",
+            r,
+            (1.0..=1000.0).contains(&r),
+            "1 to 1000 frames",
+        )?;
+        check(
+            o,
+            "supervisor.spool_limit",
+            s.spool_limit,
+            s.spool_limit > 0.0 && s.spool_limit <= 1.0,
+            "greater than 0, at most 1",
+        )?;
+        check(
+            o,
+            "supervisor.pressure_timeout_s",
+            s.pressure_timeout_s,
+            s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0,
+            "greater than 0, at most 10 s",
+        )?;
         let j = s.max_counter_jump as f64;
-        check(o, "supervisor.max_counter_jump", j, (1.0..=14.0).contains(&j), "1 to 14")?;
+        check(
+            o,
+            "supervisor.max_counter_jump",
+            j,
+            (1.0..=14.0).contains(&j),
+            "1 to 14",
+        )?;
         let rr = &raw.ride_request;
-        check(o, "ride_request.timeout_s", rr.timeout_s, rr.timeout_s > 0.0 && rr.timeout_s <= 10.0, "greater than 0, at most 10 s")?;
-        check(o, "ride_request.offset_limit_m", rr.offset_limit_m, (0.0..=0.1).contains(&rr.offset_limit_m), "0 to 0.1 m")?;
+        check(
+            o,
+            "ride_request.timeout_s",
+            rr.timeout_s,
+            rr.timeout_s > 0.0 && rr.timeout_s <= 10.0,
+            "greater than 0, at most 10 s",
+        )?;
+        check(
+            o,
+            "ride_request.offset_limit_m",
+            rr.offset_limit_m,
+            (0.0..=0.1).contains(&rr.offset_limit_m),
+            "0 to 0.1 m",
+        )?;
         let st = raw.status.rate_hz;
-        check(o, "status.rate_hz", st, st >= 0.1 && st <= rate, &format!("0.1 Hz up to the control rate ({rate} Hz)"))?;
+        check(
+            o,
+            "status.rate_hz",
+            st,
+            st >= 0.1 && st <= rate,
+            &format!("0.1 Hz up to the control rate ({rate} Hz)"),
+        )?;
         if !["error", "warn", "info", "debug", "trace"].contains(&raw.log.level.as_str()) {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
@@ -414,7 +517,10 @@ mod tests {
         let e = Config::from_toml_str("[control]\nsetpoint_m = 0.0\nbogus = 1\n", "t.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("t.toml:3:1: unknown key `control.bogus`"), "{e}");
+        assert!(
+            e.starts_with("t.toml:3:1: unknown key `control.bogus`"),
+            "{e}"
+        );
         assert!(e.contains("setpoint_m"), "{e}");
         assert!(!e.contains('\n'), "{e}");
     }
@@ -424,7 +530,10 @@ mod tests {
         let e = Config::from_toml_str("[cycle]\nrate_hz = 50000\n", "t.toml")
             .unwrap_err()
             .to_string();
-        assert_eq!(e, "t.toml: cycle.rate_hz = 50000 is not allowed: 10 to 10000 Hz");
+        assert_eq!(
+            e,
+            "t.toml: cycle.rate_hz = 50000 is not allowed: 10 to 10000 Hz"
+        );
         let e = Config::from_toml_str("[supervisor]\nsensor_timeout_s = 0.001\n", "t.toml")
             .unwrap_err()
             .to_string();

@@ -47,7 +47,11 @@ mod tempfile_lite {
 }
 
 fn assert_one_line(stderr: &str) {
-    assert_eq!(stderr.trim_end().lines().count(), 1, "not one line: {stderr:?}");
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "not one line: {stderr:?}"
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 

@@ -301,25 +301,43 @@ impl Bench {
         let t = self.records.last().expect("recorded").truth;
         let s = self.sensors;
         let cs = CornerSensors {
-            body_accel_m_s2: t.a_s_m_s2 + s.body_accel_bias_m_s2 + self.noise.sample(s.body_accel_noise_m_s2),
-            wheel_accel_m_s2: t.a_u_m_s2 + s.wheel_accel_bias_m_s2 + self.noise.sample(s.wheel_accel_noise_m_s2),
+            body_accel_m_s2: t.a_s_m_s2
+                + s.body_accel_bias_m_s2
+                + self.noise.sample(s.body_accel_noise_m_s2),
+            wheel_accel_m_s2: t.a_u_m_s2
+                + s.wheel_accel_bias_m_s2
+                + self.noise.sample(s.wheel_accel_noise_m_s2),
             stroke_m: t.stroke_m + s.stroke_bias_m + self.noise.sample(s.stroke_noise_m),
             body_accel_valid: true,
             wheel_accel_valid: true,
             stroke_valid: true,
         };
         self.stats.sensor_frames += 1;
-        let sensors = protocol::encode(&Message::CornerSensors(self.corner, cs), self.sensor_tx.next());
+        let sensors = protocol::encode(
+            &Message::CornerSensors(self.corner, cs),
+            self.sensor_tx.next(),
+        );
         let pressures = if self.k % self.params.pressure_every.max(1) as u64 == 0 {
             let valid = t.p_b_pa.is_finite() && t.p_a_pa.is_finite();
             let p = StrutPressures {
-                p_b_pa: if valid { t.p_b_pa + self.noise.sample(s.pressure_noise_pa) } else { 0.0 },
-                p_a_pa: if valid { t.p_a_pa + self.noise.sample(s.pressure_noise_pa) } else { 0.0 },
+                p_b_pa: if valid {
+                    t.p_b_pa + self.noise.sample(s.pressure_noise_pa)
+                } else {
+                    0.0
+                },
+                p_a_pa: if valid {
+                    t.p_a_pa + self.noise.sample(s.pressure_noise_pa)
+                } else {
+                    0.0
+                },
                 p_b_valid: valid,
                 p_a_valid: valid,
             };
             self.stats.pressure_frames += 1;
-            Some(protocol::encode(&Message::StrutPressures(self.corner, p), self.pressure_tx.next()))
+            Some(protocol::encode(
+                &Message::StrutPressures(self.corner, p),
+                self.pressure_tx.next(),
+            ))
         } else {
             None
         };

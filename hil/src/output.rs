@@ -18,8 +18,21 @@ pub fn write_csv(path: &Path, records: &[Record]) -> std::io::Result<()> {
     for r in records {
         let t = &r.truth;
         let cols = [
-            r.t_s, t.z_r_m, t.z_s_m, t.z_u_m, t.stroke_m, t.a_s_m_s2, t.a_u_m_s2, t.tyre_force_n,
-            t.p_b_pa, t.p_a_pa, t.p_gb_pa, t.p_ga_pa, t.stiffness_n_m, t.damping_n_s_m, t.spool_x,
+            r.t_s,
+            t.z_r_m,
+            t.z_s_m,
+            t.z_u_m,
+            t.stroke_m,
+            t.a_s_m_s2,
+            t.a_u_m_s2,
+            t.tyre_force_n,
+            t.p_b_pa,
+            t.p_a_pa,
+            t.p_gb_pa,
+            t.p_ga_pa,
+            t.stiffness_n_m,
+            t.damping_n_s_m,
+            t.spool_x,
             t.spool_u,
         ];
         for (i, v) in cols.iter().enumerate() {

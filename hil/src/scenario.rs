@@ -161,13 +161,21 @@ impl Scenario {
             allowed,
         };
         if !(s.duration_s > 0.0 && s.duration_s <= 3600.0) {
-            return Err(bad("duration_s", s.duration_s, "greater than 0, at most 3600 s"));
+            return Err(bad(
+                "duration_s",
+                s.duration_s,
+                "greater than 0, at most 3600 s",
+            ));
         }
         if !(s.speed_m_s >= 0.0 && s.speed_m_s <= 70.0) {
             return Err(bad("speed_m_s", s.speed_m_s, "0 to 70 m/s"));
         }
         if s.initial.body_offset_m.abs() > 0.05 || !s.initial.body_offset_m.is_finite() {
-            return Err(bad("initial.body_offset_m", s.initial.body_offset_m, "-0.05 to 0.05 m"));
+            return Err(bad(
+                "initial.body_offset_m",
+                s.initial.body_offset_m,
+                "-0.05 to 0.05 m",
+            ));
         }
         if let Some(p) = &s.payload {
             if !(p.mass_kg.abs() <= 300.0) {

@@ -433,7 +433,11 @@ mod tests {
         assert_eq!(t.state, ControllerState::Active);
         assert_eq!(t.command.mode, ValveMode::Active);
         // 10 mm high: P alone is −0.046, plus a little integral.
-        assert!(t.command.spool < -0.046 && t.command.spool > -0.047, "{:?}", t.command);
+        assert!(
+            t.command.spool < -0.046 && t.command.spool > -0.047,
+            "{:?}",
+            t.command
+        );
         let d = protocol::decode(t.valve_frame.id, &t.valve_frame.data).unwrap();
         match d.msg {
             Message::ValveCommand(Corner::FrontLeft, v) => {
@@ -501,7 +505,10 @@ mod tests {
         let mut core = Core::new(CoreConfig::default());
         let mut tx = AliveCounter::default();
         run(&mut core, &mut tx, 0.0, 10, 0.0);
-        let cmd = ValveCommand { spool: 0.5, mode: ValveMode::Active };
+        let cmd = ValveCommand {
+            spool: 0.5,
+            mode: ValveMode::Active,
+        };
         let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
         core.on_frame(0.0105, f.id, &f.data);
         assert_eq!(core.counters().foreign_commands, 1);

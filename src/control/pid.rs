@@ -173,7 +173,13 @@ mod tests {
 
     #[test]
     fn derivative_acts_on_measurement_not_setpoint() {
-        let gains = PidGains { kp: 0.0, ki: 0.0, kd: 1.0, derivative_filter_s: 0.0, ..Default::default() };
+        let gains = PidGains {
+            kp: 0.0,
+            ki: 0.0,
+            kd: 1.0,
+            derivative_filter_s: 0.0,
+            ..Default::default()
+        };
         let mut pid = Pid::new(gains);
         pid.step(0.0, 0.0, 1e-3);
         // Setpoint jump: no kick.
@@ -185,12 +191,19 @@ mod tests {
 
     #[test]
     fn gain_change_is_bumpless() {
-        let mut pid = Pid::new(PidGains { kp: 0.0, ..Default::default() });
+        let mut pid = Pid::new(PidGains {
+            kp: 0.0,
+            ..Default::default()
+        });
         for _ in 0..1000 {
             pid.step(0.0, -0.01, 1e-3);
         }
         let before = pid.step(0.0, 0.0, 1e-3);
-        pid.set_gains(PidGains { kp: 10.0, ki: 5.0, ..Default::default() });
+        pid.set_gains(PidGains {
+            kp: 10.0,
+            ki: 5.0,
+            ..Default::default()
+        });
         let after = pid.step(0.0, 0.0, 1e-3);
         assert!((before - after).abs() < 1e-12, "{before} vs {after}");
     }

@@ -158,10 +158,19 @@ mod tests {
     #[test]
     fn init_until_valid_frames_then_active() {
         let mut s = Supervisor::new(SupervisorConfig::default());
-        assert_eq!(s.update(0.0, &SensorHealth::default()), ControllerState::Init);
+        assert_eq!(
+            s.update(0.0, &SensorHealth::default()),
+            ControllerState::Init
+        );
         assert_eq!(s.gate(0.5).mode, ValveMode::Neutral);
         assert_eq!(s.update(0.010, &healthy(0.0095)), ControllerState::Active);
-        assert_eq!(s.gate(0.5), ValveCommand { spool: 0.5, mode: ValveMode::Active });
+        assert_eq!(
+            s.gate(0.5),
+            ValveCommand {
+                spool: 0.5,
+                mode: ValveMode::Active
+            }
+        );
     }
 
     #[test]
@@ -184,9 +193,15 @@ mod tests {
         s.update(0.0, &healthy(0.0));
         s.update(1.0, &healthy(0.0));
         assert_eq!(s.state(), ControllerState::FailSafe);
-        let few = SensorHealth { consecutive_valid: 2, ..healthy(1.0) };
+        let few = SensorHealth {
+            consecutive_valid: 2,
+            ..healthy(1.0)
+        };
         assert_eq!(s.update(1.001, &few), ControllerState::FailSafe);
-        let enough = SensorHealth { consecutive_valid: 3, ..healthy(1.001) };
+        let enough = SensorHealth {
+            consecutive_valid: 3,
+            ..healthy(1.001)
+        };
         assert_eq!(s.update(1.002, &enough), ControllerState::Active);
     }
 
@@ -201,7 +216,10 @@ mod tests {
 
     #[test]
     fn spool_is_clamped_and_nan_is_neutral() {
-        let cfg = SupervisorConfig { spool_limit: 0.8, ..Default::default() };
+        let cfg = SupervisorConfig {
+            spool_limit: 0.8,
+            ..Default::default()
+        };
         let mut s = Supervisor::new(cfg);
         s.update(0.0, &healthy(0.0));
         assert_eq!(s.gate(3.0).spool, 0.8);

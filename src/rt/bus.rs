@@ -4,7 +4,9 @@
 //! Thin over the `socketcan` crate's blocking `CanSocket`. Receiving never
 //! blocks the cycle: [`CanBus::recv`] returns `Ok(None)` when nothing is queued.
 use crate::protocol::Frame;
-use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId};
+use socketcan::{
+    CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId,
+};
 use std::io;
 use std::time::UNIX_EPOCH;
 
@@ -22,21 +24,33 @@ pub enum BusError {
         iface: String,
     },
     /// The kernel has no SocketCAN (EAFNOSUPPORT / EPROTONOSUPPORT).
-    #[error("cannot open CAN interface `{iface}`: this kernel has no SocketCAN support ({source}); load the `can` and `can_raw` modules or use a kernel with CONFIG_CAN (see hil/vm for a VM that has it)")]
+    #[error("cannot open CAN interface `{iface}`: this kernel has no SocketCAN support ({error}); load the `can` and `can_raw` modules or use a kernel with CONFIG_CAN (see hil/vm for a VM that has it)")]
     NoCanSupport {
         /// Interface name.
         iface: String,
-        /// The OS error.
-        source: io::Error,
+        /// The OS error (in the message, not chained).
+        error: io::Error,
     },
     /// Any other failure to open or configure the socket.
-    #[error("cannot open CAN interface `{iface}`: {source}")]
+    #[error("cannot open CAN interface `{iface}`: {error}")]
     Open {
         /// Interface name.
         iface: String,
-        /// The OS error.
-        source: io::Error,
+        /// The OS error (in the message, not chained).
+        error: io::Error,
     },
+}
+
+/// Whether the kernel can open a raw CAN socket at all.
+fn kernel_has_can() -> io::Result<()> {
+    // SAFETY: plain socket(2) call; the descriptor is closed at once.
+    let fd = unsafe { libc::socket(libc::AF_CAN, libc::SOCK_RAW, libc::CAN_RAW) };
+    if fd < 0 {
+        return Err(io::Error::last_os_error());
+    }
+    // SAFETY: `fd` is a descriptor this function owns.
+    unsafe { libc::close(fd) };
+    Ok(())
 }
 
 /// A received data frame.
@@ -71,27 +85,27 @@ pub struct CanBus {
 impl CanBus {
     /// Open `iface` non-blocking with kernel receive timestamps.
     pub fn open(iface: &str) -> Result<Self, BusError> {
-        let sock = CanSocket::open(iface).map_err(|source| match source.raw_os_error() {
-            Some(libc::ENODEV) => BusError::NoSuchInterface {
-                iface: iface.to_string(),
-            },
-            Some(libc::EAFNOSUPPORT) | Some(libc::EPROTONOSUPPORT) => BusError::NoCanSupport {
-                iface: iface.to_string(),
-                source,
-            },
-            _ => BusError::Open {
-                iface: iface.to_string(),
-                source,
-            },
+        let sock = CanSocket::open(iface).map_err(|error| {
+            let iface = iface.to_string();
+            match error.raw_os_error() {
+                Some(libc::ENODEV) => match kernel_has_can() {
+                    Err(error) => BusError::NoCanSupport { iface, error },
+                    Ok(()) => BusError::NoSuchInterface { iface },
+                },
+                Some(libc::EAFNOSUPPORT) | Some(libc::EPROTONOSUPPORT) => {
+                    BusError::NoCanSupport { iface, error }
+                }
+                _ => BusError::Open { iface, error },
+            }
         })?;
         let setup = || -> io::Result<()> {
             sock.set_nonblocking(true)?;
             sock.set_recv_timestamp(true)?;
             Ok(())
         };
-        setup().map_err(|source| BusError::Open {
+        setup().map_err(|error| BusError::Open {
             iface: iface.to_string(),
-            source,
+            error,
         })?;
         Ok(Self {
             sock,

@@ -123,6 +123,9 @@ mod tests {
             last = t.wait();
         }
         let skipped: u64 = t.overruns();
-        assert_eq!(last.deadline_ns - first.deadline_ns, (50 + skipped as i64) * 1_000_000);
+        assert_eq!(
+            last.deadline_ns - first.deadline_ns,
+            (50 + skipped as i64) * 1_000_000
+        );
     }
 }

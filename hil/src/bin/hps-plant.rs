@@ -10,8 +10,9 @@ use clap::Parser;
 use hps::rt::bus::CanBus;
 use hps::rt::cycle::Ticker;
 use hps_hil::bench::Bench;
+use hps_hil::model::params::PlantParams;
 use hps_hil::output::{self, MetricsContext};
-use hps_hil::plants::{self, PlantConfig};
+use hps_hil::plants;
 use hps_hil::road::Road;
 use hps_hil::scenario::{Scenario, Variant};
 use serde_json::json;
@@ -73,7 +74,7 @@ fn run() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let scenario = Scenario::load(&args.scenario)?;
-    let pc = PlantConfig::load(&args.config)?;
+    let pc = PlantParams::load(&args.config)?;
     let variant = match args.model {
         Model::Hydro => Variant::HydroPid,
         Model::Linear => Variant::LinearPid,
@@ -83,19 +84,27 @@ fn run() -> Result<()> {
         &scenario.road,
         scenario.speed_m_s,
         scenario.duration_s,
-        pc.params.tyre.radius_m,
+        pc.tyre.radius_m,
         &scenario.base_dir,
     )?;
-    let plant = plants::build(variant, &pc.params, scenario.initial.body_offset_m)?;
+    let plant = plants::build(variant, &pc, scenario.initial.body_offset_m)?;
     let static_state = plant.static_state();
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let mut bus = CanBus::open(&args.interface)?;
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_signal as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_signal as libc::sighandler_t);
     }
-    let mut bench = Bench::new(plant, road, scenario.clone(), pc.params.vehicle.g_m_s2, pc.bench, pc.sensors);
+    let mut bench = Bench::new(
+        plant,
+        road,
+        scenario.clone(),
+        pc.vehicle.g_m_s2,
+        pc.bench,
+        pc.sensors,
+    );
     let period_ns = (pc.bench.sensor_period_s * 1e9).round() as i64;
     tracing::info!(scenario = %scenario.name, model = ?args.model, interface = %args.interface, duration_s = scenario.duration_s, "plant running");
 
@@ -125,13 +134,14 @@ fn run() -> Result<()> {
     let wall_s = (wake.woke_ns - first.woke_ns) as f64 * 1e-9;
     let ctx = MetricsContext {
         s_ref_m: 0.0,
-        s_min_m: pc.params.cylinder.s_min_m,
-        s_max_m: pc.params.cylinder.s_max_m,
+        s_min_m: pc.stops.s_min_m,
+        s_max_m: pc.stops.s_max_m,
         settle_from_s: scenario.payload.as_ref().map(|p| p.start_s),
     };
     let metrics = output::ride_metrics(bench.records(), pc.bench.sensor_period_s, &ctx);
     let csv = args.out.join("plant.csv");
-    output::write_csv(&csv, bench.records()).with_context(|| format!("writing {}", csv.display()))?;
+    output::write_csv(&csv, bench.records())
+        .with_context(|| format!("writing {}", csv.display()))?;
     let last = bench.records().last().map(|r| r.truth);
     let report = json!({
         "scenario": scenario.name,
@@ -154,6 +164,10 @@ fn run() -> Result<()> {
     let path = args.out.join("plant-metrics.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
-    tracing::info!(simulated_s = bench.time_s(), overruns = ticker.overruns(), "plant done");
+    tracing::info!(
+        simulated_s = bench.time_s(),
+        overruns = ticker.overruns(),
+        "plant done"
+    );
     Ok(())
 }

@@ -9,7 +9,9 @@
 //! candump).
 use anyhow::{Context, Result};
 use clap::Parser;
-use hps::protocol::{self, candump, ControllerState, DecodeError, E2eRx, Faults, Message, ValveMode};
+use hps::protocol::{
+    self, candump, ControllerState, DecodeError, E2eRx, Faults, Message, ValveMode,
+};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -105,18 +107,22 @@ fn main() -> Result<()> {
                 }
                 match d.msg {
                     Message::CornerSensors(c, _) if c.index() == 0 => last_sensor_s = t,
-                    Message::ValveCommand(c, v) if c.index() == 0 => commands.push((t, v.mode, v.spool)),
+                    Message::ValveCommand(c, v) if c.index() == 0 => {
+                        commands.push((t, v.mode, v.spool))
+                    }
                     Message::ControllerStatus(st) => status.push((t, st.state, st.faults)),
                     _ => {}
                 }
             }
             Err(DecodeError::UnknownId(_)) => unknown += 1,
             Err(e) => {
-                let s = stats.entry(format!("0x{:03X}", l.id)).or_insert_with(|| MsgStats {
-                    id: l.id,
-                    first_s: t,
-                    ..Default::default()
-                });
+                let s = stats
+                    .entry(format!("0x{:03X}", l.id))
+                    .or_insert_with(|| MsgStats {
+                        id: l.id,
+                        first_s: t,
+                        ..Default::default()
+                    });
                 match e {
                     DecodeError::Crc { .. } => s.crc_errors += 1,
                     DecodeError::Length { .. } => s.length_errors += 1,
@@ -131,7 +137,11 @@ fn main() -> Result<()> {
     let mut counter_total = 0;
     for (name, s) in &stats {
         let span = s.last_s - s.first_s;
-        let rate = if s.count > 1 && span > 0.0 { (s.count - 1) as f64 / span } else { 0.0 };
+        let rate = if s.count > 1 && span > 0.0 {
+            (s.count - 1) as f64 / span
+        } else {
+            0.0
+        };
         crc_total += s.crc_errors;
         counter_total += s.counter_repeats + s.counter_jumps;
         messages.insert(
@@ -163,17 +173,27 @@ fn main() -> Result<()> {
         }
         v
     };
-    let active_commands = commands.iter().filter(|c| c.1 == ValveMode::Active && c.2 != 0.0).count();
+    let active_commands = commands
+        .iter()
+        .filter(|c| c.1 == ValveMode::Active && c.2 != 0.0)
+        .count();
 
     let failsafe = if args.kill_plant_at.is_some() && last_sensor_s.is_finite() {
-        let first_neutral = commands.iter().find(|c| c.0 > last_sensor_s && c.1 == ValveMode::Neutral).map(|c| c.0);
+        let first_neutral = commands
+            .iter()
+            .find(|c| c.0 > last_sensor_s && c.1 == ValveMode::Neutral)
+            .map(|c| c.0);
         let driven_after = commands
             .iter()
             .filter(|c| first_neutral.is_some_and(|n| c.0 > n) && c.1 == ValveMode::Active)
             .count();
         let fault_status = status
             .iter()
-            .find(|s| s.0 > last_sensor_s && s.1 == ControllerState::FailSafe && s.2.contains(Faults::SENSOR_TIMEOUT))
+            .find(|s| {
+                s.0 > last_sensor_s
+                    && s.1 == ControllerState::FailSafe
+                    && s.2.contains(Faults::SENSOR_TIMEOUT)
+            })
             .map(|s| s.0);
         let latency = first_neutral.map(|n| n - last_sensor_s);
         json!({
@@ -221,11 +241,29 @@ fn main() -> Result<()> {
     println!("HIL run ({}) -> {}", args.mode, out.display());
     println!("  frames {total}, CRC errors {crc_total}, counter errors {counter_total}, unknown ids {unknown}, unparsable {unparsable}");
     for (name, m) in &messages {
-        println!("  {name:<18} {:>7} frames  {:>8.1} Hz over {:.2} s", m["count"], m["rate_hz"].as_f64().unwrap_or(0.0), m["span_s"].as_f64().unwrap_or(0.0));
+        println!(
+            "  {name:<18} {:>7} frames  {:>8.1} Hz over {:.2} s",
+            m["count"],
+            m["rate_hz"].as_f64().unwrap_or(0.0),
+            m["span_s"].as_f64().unwrap_or(0.0)
+        );
     }
-    let st: Vec<String> = states.iter().map(|s| format!("{}@{:.3}s", s["state"].as_str().unwrap_or("?"), s["t_s"].as_f64().unwrap_or(0.0))).collect();
+    let st: Vec<String> = states
+        .iter()
+        .map(|s| {
+            format!(
+                "{}@{:.3}s",
+                s["state"].as_str().unwrap_or("?"),
+                s["t_s"].as_f64().unwrap_or(0.0)
+            )
+        })
+        .collect();
     println!("  controller states: {}", st.join(" -> "));
-    println!("  valve commands: {} ({} active, non-zero)", commands.len(), active_commands);
+    println!(
+        "  valve commands: {} ({} active, non-zero)",
+        commands.len(),
+        active_commands
+    );
     if let Some(m) = plant.get("metrics") {
         let f = |k: &str| m.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
         println!(

@@ -10,8 +10,9 @@ use clap::Parser;
 use hps::config::Config;
 use hps::control::Core;
 use hps_hil::bench::Bench;
+use hps_hil::model::params::PlantParams;
 use hps_hil::output::{self, MetricsContext};
-use hps_hil::plants::{self, PlantConfig};
+use hps_hil::plants;
 use hps_hil::road::{Road, RoadSpec};
 use hps_hil::scenario::{Scenario, Variant};
 use serde_json::json;
@@ -83,11 +84,12 @@ fn run() -> Result<()> {
         return Ok(());
     }
     if let Some(csv) = &args.road_csv {
-        let abs = std::fs::canonicalize(csv).with_context(|| format!("road CSV {}", csv.display()))?;
+        let abs =
+            std::fs::canonicalize(csv).with_context(|| format!("road CSV {}", csv.display()))?;
         scenario.road = RoadSpec::Csv { path: abs };
     }
     let plant_path = args.params.as_ref().unwrap_or(&args.plant);
-    let pc = PlantConfig::load(plant_path)?;
+    let pc = PlantParams::load(plant_path)?;
     let cfg = Config::load(&args.config)?;
     let variants: Vec<Variant> = if args.variants.is_empty() {
         scenario.variants.clone()
@@ -101,21 +103,28 @@ fn run() -> Result<()> {
         &scenario.road,
         scenario.speed_m_s,
         scenario.duration_s,
-        pc.params.tyre.radius_m,
+        pc.tyre.radius_m,
         &scenario.base_dir,
     )?;
     let dt = pc.bench.sensor_period_s;
     let ctx = MetricsContext {
         s_ref_m: cfg.core.setpoint_m,
-        s_min_m: pc.params.cylinder.s_min_m,
-        s_max_m: pc.params.cylinder.s_max_m,
+        s_min_m: pc.stops.s_min_m,
+        s_max_m: pc.stops.s_max_m,
         settle_from_s: scenario.payload.as_ref().map(|p| p.start_s),
     };
     let mut runs = Vec::new();
     for &variant in &variants {
-        let plant = plants::build(variant, &pc.params, scenario.initial.body_offset_m)?;
+        let plant = plants::build(variant, &pc, scenario.initial.body_offset_m)?;
         let static_state = plant.static_state();
-        let mut bench = Bench::new(plant, road.clone(), scenario.clone(), pc.params.vehicle.g_m_s2, pc.bench, pc.sensors);
+        let mut bench = Bench::new(
+            plant,
+            road.clone(),
+            scenario.clone(),
+            pc.vehicle.g_m_s2,
+            pc.bench,
+            pc.sensors,
+        );
         let mut core = variant.controlled().then(|| Core::new(cfg.core));
         let wall = Instant::now();
         while !bench.done() {
@@ -132,7 +141,8 @@ fn run() -> Result<()> {
         }
         let wall_s = wall.elapsed().as_secs_f64();
         let csv = args.out.join(format!("{}.csv", variant.name()));
-        output::write_csv(&csv, bench.records()).with_context(|| format!("writing {}", csv.display()))?;
+        output::write_csv(&csv, bench.records())
+            .with_context(|| format!("writing {}", csv.display()))?;
         let metrics = output::ride_metrics(bench.records(), dt, &ctx);
         runs.push(json!({
             "name": variant.name(),
