@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# Fetch and unpack Debian's kernel (the package linux-image-amd64 depends on)
+# into ${HPS_CACHE:-$HOME/.cache/hps}/kernel/<version>/, reusing that cache.
+#
+# Executed: prints shell assignments
+#   HPS_KVER=...  HPS_VMLINUZ=...  HPS_MODDIR=...
+# Sourced: defines hps_vm_kernel, which sets and exports the same variables.
+set -euo pipefail
+
+hps_vm_kernel() {
+    local cache=${HPS_CACHE:-$HOME/.cache/hps}
+    local pkg=${HPS_KERNEL_PKG:-}
+    if [[ -z $pkg ]]; then
+        pkg=$(apt-cache depends linux-image-amd64 2>/dev/null |
+            sed -n 's/^ *Depends: *\(linux-image-[0-9][^ ]*-amd64\)$/\1/p' | head -n1 || true)
+        if [[ -z $pkg ]]; then
+            if [[ $(id -u) -eq 0 ]]; then
+                echo "hil/vm/kernel.sh: apt-cache knows no linux-image-amd64; running apt-get update" >&2
+                apt-get update >&2
+                pkg=$(apt-cache depends linux-image-amd64 2>/dev/null |
+                    sed -n 's/^ *Depends: *\(linux-image-[0-9][^ ]*-amd64\)$/\1/p' | head -n1 || true)
+            fi
+        fi
+        if [[ -z $pkg ]]; then
+            # Offline fallback: newest kernel already in the cache.
+            local cached
+            cached=$(find "$cache/kernel" -mindepth 1 -maxdepth 1 -type d -name '*-amd64' 2>/dev/null | sort -V | tail -n1 || true)
+            if [[ -n $cached && -f $cached/.complete ]]; then
+                echo "hil/vm/kernel.sh: apt-cache gave no kernel package; using cached $(basename "$cached")" >&2
+                pkg=linux-image-$(basename "$cached")
+            else
+                echo "hil/vm/kernel.sh: cannot find the package linux-image-amd64 depends on (apt-cache depends linux-image-amd64); run apt-get update" >&2
+                return 1
+            fi
+        fi
+    fi
+    local kver=${pkg#linux-image-}
+    local dir=$cache/kernel/$kver
+    if [[ ! -f $dir/.complete && -f $dir/lib/modules/$kver/modules.order ]]; then
+        # unpacked by an earlier run that did not finish: just index it
+        depmod -b "$dir" "$kver" && touch "$dir/.complete"
+    fi
+    if [[ ! -f $dir/.complete ]]; then
+        echo "hil/vm/kernel.sh: fetching $pkg into $dir" >&2
+        local tmp
+        tmp=$(mktemp -d "$cache/kernel/.tmp.XXXXXX" 2>/dev/null || { mkdir -p "$cache/kernel" && mktemp -d "$cache/kernel/.tmp.XXXXXX"; })
+        # apt-get download writes into the current directory; as root it
+        # drops privileges to _apt, which must be able to write there.
+        chmod 0777 "$tmp"
+        local -a aptopt=()
+        [[ $(id -u) -eq 0 ]] && aptopt=(-o APT::Sandbox::User=root)
+        if ! (cd "$tmp" && apt-get "${aptopt[@]}" download "$pkg" >&2); then
+            rm -rf "$tmp"
+            echo "hil/vm/kernel.sh: apt-get download $pkg failed" >&2
+            return 1
+        fi
+        local deb
+        deb=$(find "$tmp" -maxdepth 1 -name '*.deb' | head -n1)
+        mkdir -p "$tmp/root"
+        dpkg-deb -x "$deb" "$tmp/root"
+        rm -f "$deb"
+        # The package ships no modules.dep (its postinst runs depmod): make it.
+        depmod -b "$tmp/root" "$kver"
+        rm -rf "$dir"
+        mv "$tmp/root" "$dir"
+        rmdir "$tmp"
+        touch "$dir/.complete"
+    fi
+    local vmlinuz=$dir/boot/vmlinuz-$kver
+    local moddir=$dir/lib/modules/$kver
+    [[ -f $vmlinuz ]] || { echo "hil/vm/kernel.sh: no $vmlinuz in the unpacked package" >&2; return 1; }
+    [[ -f $moddir/modules.dep ]] || { echo "hil/vm/kernel.sh: no $moddir/modules.dep" >&2; return 1; }
+    export HPS_KVER=$kver HPS_VMLINUZ=$vmlinuz HPS_MODDIR=$moddir
+}
+
+if [[ ${BASH_SOURCE[0]} == "$0" ]]; then
+    hps_vm_kernel
+    printf 'HPS_KVER=%q\nHPS_VMLINUZ=%q\nHPS_MODDIR=%q\n' "$HPS_KVER" "$HPS_VMLINUZ" "$HPS_MODDIR"
+fi

@@ -1,0 +1,110 @@
+#!/usr/bin/env bash
+# Boot Debian's kernel under QEMU (TCG) with the cached base initramfs, share
+# DIR with the guest over 9p at /share, run DIR/guest.sh there and exit with
+# its status.
+#
+# usage: hil/vm/run-vm.sh --share DIR [--bin FILE]... [--timeout SECONDS]
+#                         [--smp N] [--mem MB]
+#
+# In the guest: vcan0 exists and is up, PATH starts with /share/bin, and
+# /share/lib (libraries of --bin files that the base image lacks) is on
+# LD_LIBRARY_PATH. Results: DIR/guest.rc (exit status), DIR/console.log
+# (serial console), DIR/guest.uptime (guest uptime at guest.sh start, end).
+set -euo pipefail
+
+HPS_VM_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+
+usage() {
+    sed -n '6,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    exit 2
+}
+
+share="" timeout=600 smp=2 mem=1024
+bins=()
+while (($#)); do
+    case $1 in
+        --share) share=${2:?--share needs DIR}; shift 2 ;;
+        --bin) bins+=("${2:?--bin needs FILE}"); shift 2 ;;
+        --timeout) timeout=${2:?--timeout needs SECONDS}; shift 2 ;;
+        --smp) smp=${2:?--smp needs N}; shift 2 ;;
+        --mem) mem=${2:?--mem needs MB}; shift 2 ;;
+        -h | --help) usage ;;
+        *) echo "run-vm: unknown argument: $1" >&2; usage ;;
+    esac
+done
+[[ -n $share ]] || { echo "run-vm: --share DIR is required" >&2; usage; }
+[[ -d $share ]] || { echo "run-vm: share dir $share does not exist" >&2; exit 2; }
+share=$(cd "$share" && pwd)
+[[ -f $share/guest.sh ]] || { echo "run-vm: $share/guest.sh missing (the script the guest runs)" >&2; exit 2; }
+[[ $timeout =~ ^[0-9]+$ && $smp =~ ^[0-9]+$ && $mem =~ ^[0-9]+$ ]] ||
+    { echo "run-vm: --timeout, --smp and --mem take whole numbers" >&2; exit 2; }
+
+# shellcheck source=SCRIPTDIR/build-initramfs.sh
+source "$HPS_VM_DIR/build-initramfs.sh"
+hps_vm_initramfs
+
+# Per-run binaries go into the share, with any library the base image lacks.
+if ((${#bins[@]})); then
+    mkdir -p "$share/bin"
+    base_libs=$(gzip -dc "$HPS_INITRD" | cpio -t --quiet 2>/dev/null | sed 's|^\.||')
+    for b in "${bins[@]}"; do
+        [[ -f $b ]] || { echo "run-vm: --bin $b: no such file" >&2; exit 2; }
+        cp -L "$b" "$share/bin/"
+        chmod +x "$share/bin/$(basename "$b")"
+        while read -r lib; do
+            [[ $lib == /* ]] || continue
+            if ! grep -qxF "$lib" <<<"$base_libs"; then
+                mkdir -p "$share/lib"
+                echo "run-vm: $(basename "$b") needs $lib: copied to share/lib" >&2
+                cp -L "$lib" "$share/lib/"
+            fi
+        done < <(ldd "$b" 2>/dev/null | grep -o '/[^ ]*' | sort -u || true)
+    done
+fi
+
+rm -f "$share/guest.rc" "$share/guest.uptime" "$share/console.log"
+console=$share/console.log
+
+echo "run-vm: booting $HPS_KVER (TCG, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
+start=$(date +%s.%N)
+set +e
+timeout -k 10 "$timeout" qemu-system-x86_64 \
+    -accel tcg,thread=multi -cpu max -smp "$smp" -m "$mem" \
+    -nodefaults -no-user-config -display none -monitor none \
+    -serial "file:$console" -no-reboot \
+    -kernel "$HPS_VMLINUZ" -initrd "$HPS_INITRD" \
+    -append "console=ttyS0 quiet panic=-1 ${HPS_VM_APPEND:-}" \
+    -fsdev "local,id=share,path=$share,security_model=none" \
+    -device virtio-9p-pci,fsdev=share,mount_tag=share \
+    </dev/null
+qrc=$?
+set -e
+end=$(date +%s.%N)
+wall=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.1f", b - a }')
+
+fail_tail() {
+    echo "run-vm: last lines of $console:" >&2
+    tail -n 40 "$console" >&2 2>/dev/null || echo "(no console output)" >&2
+}
+if ((qrc == 124 || qrc == 137)); then
+    echo "run-vm: TIMEOUT: guest still running after ${timeout}s; QEMU killed (wall ${wall}s)" >&2
+    fail_tail
+    exit 124
+fi
+if ((qrc != 0)); then
+    echo "run-vm: qemu-system-x86_64 exited with status $qrc (wall ${wall}s)" >&2
+    fail_tail
+fi
+if [[ ! -s $share/guest.rc ]]; then
+    echo "run-vm: FAIL: no $share/guest.rc: guest.sh did not run to the end; see $console" >&2
+    fail_tail
+    exit 1
+fi
+rc=$(head -n1 "$share/guest.rc")
+boot=$(head -n1 "$share/guest.uptime" 2>/dev/null || echo "?")
+echo "run-vm: guest.sh exit status $rc; boot to guest.sh ${boot}s (guest uptime), wall ${wall}s" >&2
+if [[ $rc != 0 ]]; then
+    fail_tail
+fi
+[[ $rc =~ ^[0-9]+$ ]] || { echo "run-vm: bad guest.rc: $rc" >&2; exit 1; }
+exit "$rc"
