@@ -73,7 +73,7 @@ timeout -k 10 "$timeout" qemu-system-x86_64 \
     -nodefaults -no-user-config -display none -monitor none \
     -serial "file:$console" -no-reboot \
     -kernel "$HPS_VMLINUZ" -initrd "$HPS_INITRD" \
-    -append "console=ttyS0 quiet panic=-1 ${HPS_VM_APPEND:-}" \
+    -append "console=ttyS0 quiet panic=-1 tsc=reliable ${HPS_VM_APPEND:-}" \
     -fsdev "local,id=share,path=$share,security_model=none" \
     -device virtio-9p-pci,fsdev=share,mount_tag=share \
     </dev/null
