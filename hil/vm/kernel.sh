@@ -3,7 +3,8 @@
 # into ${HPS_CACHE:-$HOME/.cache/hps}/kernel/<version>/, reusing that cache.
 #
 # Executed: prints shell assignments
-#   HPS_KVER=...  HPS_VMLINUZ=...  HPS_MODDIR=...
+#   HPS_KVER=...  HPS_VMLINUZ=...  HPS_VMLINUX=...  HPS_MODDIR=...
+# HPS_VMLINUX is the uncompressed kernel QEMU boots fastest (or vmlinuz).
 # Sourced: defines hps_vm_kernel, which sets and exports the same variables.
 set -euo pipefail
 
@@ -70,10 +71,33 @@ hps_vm_kernel() {
     local moddir=$dir/lib/modules/$kver
     [[ -f $vmlinuz ]] || { echo "hil/vm/kernel.sh: no $vmlinuz in the unpacked package" >&2; return 1; }
     [[ -f $moddir/modules.dep ]] || { echo "hil/vm/kernel.sh: no $moddir/modules.dep" >&2; return 1; }
-    export HPS_KVER=$kver HPS_VMLINUZ=$vmlinuz HPS_MODDIR=$moddir
+    # Under TCG, the bzImage's own xz decompression takes ~10 s of emulated
+    # time. QEMU boots the uncompressed ELF vmlinux directly (PVH entry,
+    # CONFIG_PVH=y), so unpack it once here; fall back to vmlinuz if not.
+    local vmlinux=$dir/boot/vmlinux-$kver
+    if [[ ! -s $vmlinux ]] && grep -q '^CONFIG_PVH=y' "$dir/boot/config-$kver" 2>/dev/null; then
+        echo "hil/vm/kernel.sh: unpacking $vmlinux (PVH boot)" >&2
+        if ! python3 - "$vmlinuz" "$vmlinux.tmp" <<'PY'; then
+import lzma, sys
+data = open(sys.argv[1], "rb").read()
+at = data.find(b"\xfd7zXZ\x00")
+if at < 0:
+    sys.exit("kernel.sh: no xz payload in " + sys.argv[1])
+elf = lzma.LZMADecompressor().decompress(data[at:])
+if elf[:4] != b"\x7fELF":
+    sys.exit("kernel.sh: xz payload is not an ELF image")
+open(sys.argv[2], "wb").write(elf)
+PY
+            echo "hil/vm/kernel.sh: could not unpack vmlinux; booting vmlinuz (slower)" >&2
+        fi
+        [[ -s $vmlinux.tmp ]] && mv "$vmlinux.tmp" "$vmlinux"
+        rm -f "$vmlinux.tmp"
+    fi
+    [[ -s $vmlinux ]] || vmlinux=$vmlinuz
+    export HPS_KVER=$kver HPS_VMLINUZ=$vmlinuz HPS_VMLINUX=$vmlinux HPS_MODDIR=$moddir
 }
 
 if [[ ${BASH_SOURCE[0]} == "$0" ]]; then
     hps_vm_kernel
-    printf 'HPS_KVER=%q\nHPS_VMLINUZ=%q\nHPS_MODDIR=%q\n' "$HPS_KVER" "$HPS_VMLINUZ" "$HPS_MODDIR"
+    printf 'HPS_KVER=%q\nHPS_VMLINUZ=%q\nHPS_VMLINUX=%q\nHPS_MODDIR=%q\n' "$HPS_KVER" "$HPS_VMLINUZ" "$HPS_VMLINUX" "$HPS_MODDIR"
 fi

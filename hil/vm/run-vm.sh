@@ -67,12 +67,14 @@ console=$share/console.log
 
 echo "run-vm: booting $HPS_KVER (TCG, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
 start=$(date +%s.%N)
+# tsc=reliable: TCG's per-vCPU TSCs all follow the host clock, but the guest
+# marks them unsynchronised and falls back to the slow emulated HPET.
 set +e
 timeout -k 10 "$timeout" qemu-system-x86_64 \
     -accel tcg,thread=multi -cpu max -smp "$smp" -m "$mem" \
     -nodefaults -no-user-config -display none -monitor none \
     -serial "file:$console" -no-reboot \
-    -kernel "$HPS_VMLINUZ" -initrd "$HPS_INITRD" \
+    -kernel "$HPS_VMLINUX" -initrd "$HPS_INITRD" \
     -append "console=ttyS0 quiet panic=-1 tsc=reliable ${HPS_VM_APPEND:-}" \
     -fsdev "local,id=share,path=$share,security_model=none" \
     -device virtio-9p-pci,fsdev=share,mount_tag=share \
