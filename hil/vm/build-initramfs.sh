@@ -163,7 +163,7 @@ hps_vm_initramfs() {
     )
     hash=$(printf '%s\n' "$inputs" | sha256sum | cut -c1-16)
     out=$cache/vm/base-$hash.cpio.gz
-    if [[ ! -s $out ]]; then
+    if [[ ! -s $out || ! -s $out.files ]]; then
         echo "build-initramfs: building $out" >&2
         mkdir -p "$cache/vm"
         local root
@@ -218,9 +218,11 @@ hps_vm_initramfs() {
         printf '%s\n' "$inputs" >"$root/etc/hps-vm/inputs"
         _hps_write_init "$root"
         (cd "$root" && find . -mindepth 1 | LC_ALL=C sort | cpio -o -H newc -R 0:0 --quiet) | gzip -6 >"$out.tmp"
+        # manifest (absolute guest paths), read by run-vm.sh to resolve --bin libraries
+        (cd "$root" && find . -mindepth 1 | sed 's|^\.||' | LC_ALL=C sort) >"$out.files"
         mv "$out.tmp" "$out"
         # drop images built from older inputs
-        find "$cache/vm" -maxdepth 1 -name 'base-*.cpio.gz' ! -name "base-$hash.cpio.gz" -delete
+        find "$cache/vm" -maxdepth 1 -name 'base-*.cpio.gz*' ! -name "base-$hash.cpio.gz*" -delete
         echo "build-initramfs: $(du -h "$out" | cut -f1) (${#_hps_order[@]} modules)" >&2
         rm -rf "$root"
     fi

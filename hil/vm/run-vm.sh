@@ -46,14 +46,13 @@ hps_vm_initramfs
 # Per-run binaries go into the share, with any library the base image lacks.
 if ((${#bins[@]})); then
     mkdir -p "$share/bin"
-    base_libs=$(gzip -dc "$HPS_INITRD" | cpio -t --quiet 2>/dev/null | sed 's|^\.||')
     for b in "${bins[@]}"; do
         [[ -f $b ]] || { echo "run-vm: --bin $b: no such file" >&2; exit 2; }
         cp -L "$b" "$share/bin/"
         chmod +x "$share/bin/$(basename "$b")"
         while read -r lib; do
             [[ $lib == /* ]] || continue
-            if ! grep -qxF "$lib" <<<"$base_libs"; then
+            if ! grep -qxF "$lib" "$HPS_INITRD.files"; then
                 mkdir -p "$share/lib"
                 echo "run-vm: $(basename "$b") needs $lib: copied to share/lib" >&2
                 cp -L "$lib" "$share/lib/"
