@@ -102,10 +102,14 @@ wait \$dump || true
 EOF
 
 start=$(date +%s.%N)
-"$HPS_VM_DIR/run-vm.sh" "${runargs[@]}"
+"$HPS_VM_DIR/run-vm.sh" "${runargs[@]}" || fail "run-vm.sh exited with status $?"
 end=$(date +%s.%N)
 
-fail() { echo "selftest: FAIL: $*" >&2; exit 1; }
+fail() {
+    echo "selftest: FAIL: $*" >&2
+    echo "selftest: 0 passed, 1 failed"
+    exit 1
+}
 [[ -f $share/dump.log ]] || fail "no dump.log from the guest"
 got_send=$(grep -c ' vcan0 123#DEADBEEF$' "$share/dump.log" || true)
 got_gen=$(grep -c -v ' vcan0 123#DEADBEEF$' "$share/dump.log" || true)
@@ -126,3 +130,4 @@ wall=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.1f", b - a }')
 echo "selftest: PASS: $got_send cansend + $got_gen cangen frames seen by candump"
 echo "selftest: boot to guest.sh ${boot}s (guest uptime), total wall ${wall}s"
 echo "selftest: cangen -g 1 in guest: ${rate_ts} frames/s (candump timestamps), ${rate_up} frames/s (uptime around cangen)"
+echo "selftest: 1 passed, 0 failed"
