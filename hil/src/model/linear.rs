@@ -95,7 +95,13 @@ impl LinearCar {
         let (strut, tyre) = self.forces(x, i);
         let a_s = (strut - p.m_s_kg * p.g_m_s2 - i.load_n) / p.m_s_kg;
         let a_u = (-strut + tyre - p.m_u_kg * p.g_m_s2) / p.m_u_kg;
-        [x[1], a_s, x[3], a_u, p.q_gain_m_s * Self::spool(i.spool_cmd)]
+        [
+            x[1],
+            a_s,
+            x[3],
+            a_u,
+            p.q_gain_m_s * Self::spool(i.spool_cmd),
+        ]
     }
 }
 
@@ -165,19 +171,29 @@ mod tests {
         let p = LinearParams::default();
         let mut car = LinearCar::new(p, 0.0);
         let load = 100.0 * p.g_m_s2;
-        let inputs = Inputs { load_n: load, ..Default::default() };
+        let inputs = Inputs {
+            load_n: load,
+            ..Default::default()
+        };
         for _ in 0..20_000 {
             car.step(1e-3, &inputs);
         }
         let k_series = 1.0 / (1.0 / p.k_s_n_m + 1.0 / p.k_t_n_m);
         let expect = -load / k_series;
-        assert!((car.truth().z_s_m - expect).abs() < 1e-5, "{} vs {expect}", car.truth().z_s_m);
+        assert!(
+            (car.truth().z_s_m - expect).abs() < 1e-5,
+            "{} vs {expect}",
+            car.truth().z_s_m
+        );
     }
 
     #[test]
     fn positive_spool_raises_the_body() {
         let mut car = LinearCar::new(LinearParams::default(), 0.0);
-        let inputs = Inputs { spool_cmd: 0.1, ..Default::default() };
+        let inputs = Inputs {
+            spool_cmd: 0.1,
+            ..Default::default()
+        };
         for _ in 0..1000 {
             car.step(1e-3, &inputs);
         }

@@ -9,7 +9,17 @@
 //! extension. SI units throughout; pressures absolute.
 use serde::Serialize;
 
+pub mod elements;
+pub mod hydro;
 pub mod linear;
+pub mod params;
+pub mod passive;
+pub mod reference;
+
+pub use hydro::HydroCar;
+pub use params::{ParamError, PlantParams};
+pub use passive::PassiveCar;
+pub use reference::ReferenceCar;
 
 /// What drives a plant over one step. Held constant over the step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

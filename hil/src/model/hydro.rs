@@ -1,0 +1,735 @@
+//! The hydropneumatic quarter car of `shared/design/model.md`, integrated by a
+//! linearly implicit, L-stable Rosenbrock method.
+//!
+//! # Equations and state
+//! Quarter car with tyre lift-off, double-acting cylinder, damping manifold
+//! (regularised bleed orifice + blow-off each way) to a diaphragm accumulator
+//! on each chamber (or on B only with `rod_accumulator = false`), 4/3 servo
+//! valve between an ideal pump and the reservoir, second-order spool with a
+//! stop at ±1, seal friction, end stops, cavitation floor. Ten states:
+//! `z_s, ż_s, z_u, ż_u, W_B, W_A, V_oB, V_oA, x, ẋ`, plus the integrated valve
+//! flow `∫Q_v dt` for the oil bookkeeping.
+//!
+//! # Oil bookkeeping and compressibility
+//! A chamber's state is its oil content `W` (m³ of oil at the chamber's static
+//! pressure `p_ref`), not its pressure. The pressure follows from the
+//! constant-bulk-modulus law `dρ/ρ = dp/β`:
+//! `p = p_ref + β·ln(W/V)`, with `V = V_B0 + A_B·s` (or `V_A0 − A_A·s`).
+//! Flows are volumes at `p_ref`, so `Ẇ_B = Q_vB − Q_oB`, `V̇_oB = Q_oB` (oil in
+//! the accumulator is incompressible), and the oil held by chambers and
+//! accumulators, `W_B + W_A + V_oB + V_oA`, changes only by the valve flow —
+//! exactly, and the Rosenbrock method preserves this linear invariant to
+//! round-off. Differentiating gives `ṗ_B = β/V_B·(e^{−(p_B−p_ref)/β}·(Q_vB − Q_oB) − A_B·ṡ)`:
+//! model.md's equation except for the factor `e^{−(p−p_ref)/β}` on the flows,
+//! which is 1 at the static state (the linearisation is identical) and within
+//! 0.5 % of 1 for pressures within 60 bar of static. Cavitation falls out of
+//! the same law: when `W/V` is below `e^{(p_min−p_ref)/β}` the chamber holds a
+//! vapour void and its pressure is `p_min`; it does not fall further.
+//!
+//! # Integration
+//! The plant is stiff (manifold relaxation 20–220 µs, oil column ≈ 56 Hz) and
+//! must run far faster than real time. Each `step(dt)` takes
+//! `n = ceil(dt / solver.max_substep_s)` equal sub-steps (default 0.25 ms, 4
+//! per 1 ms HIL step) of ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999): two
+//! stages, order 2 for any Jacobian approximation (a W-method), L-stable with
+//! `γ = 1 + 1/√2`, one LU of a 10×10 per sub-step, two right-hand sides. The
+//! Jacobian is analytic (checked against finite differences in the tests);
+//! the road within a step is `road_m + road_rate_m_s·τ` (the time derivative
+//! enters through ROS2's `f_t` term). The spool stop is a projection after each
+//! sub-step (`x` clipped to ±1, outward `ẋ` zeroed). The system is diagonally
+//! rescaled before the LU so the pivots see comparable magnitudes.
+//! Accuracy against a Dormand–Prince reference at rtol 1e-9
+//! ([`super::reference`]) and the step-halving order are pinned by tests.
+//!
+//! Nothing here reads a clock, does I/O or allocates in `step`.
+use super::elements::{end_stop, friction, manifold, phi};
+use super::params::{ParamError, PlantParams};
+use super::{Inputs, Plant, StaticState, Truth};
+use nalgebra::{SMatrix, SVector};
+
+/// Number of states.
+pub(crate) const N: usize = 10;
+/// A state vector.
+pub(crate) type State = SVector<f64, N>;
+type Jac = SMatrix<f64, N, N>;
+
+pub(crate) const ZS: usize = 0;
+pub(crate) const VS: usize = 1;
+pub(crate) const ZU: usize = 2;
+pub(crate) const VU: usize = 3;
+pub(crate) const WB: usize = 4;
+pub(crate) const WA: usize = 5;
+pub(crate) const VOB: usize = 6;
+pub(crate) const VOA: usize = 7;
+pub(crate) const X: usize = 8;
+pub(crate) const XD: usize = 9;
+
+/// Inputs of one step call, sanitised.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct StepInputs {
+    /// Spool command clamped to [-1, 1] (a non-finite command is 0).
+    pub u: f64,
+    /// Road height at the start of the step, m.
+    pub road0_m: f64,
+    /// Road rate over the step, m/s.
+    pub road_rate_m_s: f64,
+    /// Payload, N, down +.
+    pub load_n: f64,
+}
+
+impl StepInputs {
+    pub(crate) fn new(i: &Inputs) -> Self {
+        let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
+        Self {
+            u: fin(i.spool_cmd).clamp(-1.0, 1.0),
+            road0_m: fin(i.road_m),
+            road_rate_m_s: fin(i.road_rate_m_s),
+            load_n: fin(i.load_n),
+        }
+    }
+}
+
+/// One evaluation of the right-hand side (and, if asked, its Jacobian).
+#[derive(Debug, Clone)]
+pub(crate) struct Eval {
+    pub f: State,
+    /// Total valve flow into the strut, m³/s (derivative of `∫Q_v`).
+    pub fq: f64,
+    /// `∂f/∂τ` (only the wheel row, through the road ramp).
+    pub ft_vu: f64,
+    pub jac: Jac,
+    /// Gradient of `fq`.
+    pub jq: State,
+    pub p_b: f64,
+    pub p_a: f64,
+    pub p_gb: f64,
+    pub p_ga: f64,
+    pub f_tyre: f64,
+    pub z_r: f64,
+    pub k_gas: f64,
+    pub c_orifice: f64,
+}
+
+/// Derived constants of the hydropneumatic plant.
+#[derive(Debug, Clone)]
+pub(crate) struct Dynamics {
+    m_s: f64,
+    m_u: f64,
+    g: f64,
+    k_t: f64,
+    c_t: f64,
+    delta0: f64,
+    a_b: f64,
+    a_a: f64,
+    v_b0: f64,
+    v_a0: f64,
+    s_min: f64,
+    s_max: f64,
+    k_stop: f64,
+    c_stop: f64,
+    beta: f64,
+    p_min: f64,
+    p_ref_b: f64,
+    p_ref_a: f64,
+    r_min_b: f64,
+    r_min_a: f64,
+    g_ob: f64,
+    dptr_b: f64,
+    g_oa: f64,
+    dptr_a: f64,
+    dp_bo: f64,
+    k_bo: f64,
+    v0_b: f64,
+    pgs_b: f64,
+    vgs_b: f64,
+    n_b: f64,
+    v0_a: f64,
+    pgs_a: f64,
+    vgs_a: f64,
+    n_a: f64,
+    rod_acc: bool,
+    p_s: f64,
+    p_r: f64,
+    k_v: f64,
+    dptr_v: f64,
+    omega: f64,
+    zeta: f64,
+    g_leak: f64,
+    f_v: f64,
+    f_c: f64,
+    v_eps: f64,
+    band: f64,
+    pub(crate) max_substep_s: f64,
+}
+
+/// Chamber pressure from content and volume: `(p, ∂p/∂W, ∂p/∂s)`.
+#[inline]
+fn chamber(
+    w: f64,
+    v: f64,
+    dv_ds: f64,
+    p_ref: f64,
+    r_min: f64,
+    beta: f64,
+    p_min: f64,
+) -> (f64, f64, f64) {
+    let r = w / v;
+    if r > r_min {
+        (p_ref + beta * r.ln(), beta / w, -beta * dv_ds / v)
+    } else {
+        (p_min, 0.0, 0.0)
+    }
+}
+
+/// Diaphragm bottoming: outflow fades to 0 as `V_o` goes to 0 over `band`.
+/// Returns `(Q, ∂Q/∂Δp, extra ∂Q/∂V_o)`.
+#[inline]
+fn bottoming(q: f64, dq: f64, v_o: f64, band: f64) -> (f64, f64, f64) {
+    if q >= 0.0 || v_o >= band {
+        (q, dq, 0.0)
+    } else if v_o <= 0.0 {
+        (0.0, 0.0, 0.0)
+    } else {
+        let f = v_o / band;
+        (q * f, dq * f, q / band)
+    }
+}
+
+/// Gas pressure and `∂p_g/∂V_o` for oil content `v_o`.
+#[inline]
+fn gas(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
+    let vg_min = 1e-3 * vgs;
+    let raw = v0 - v_o;
+    let (vg, live) = if raw > vg_min {
+        (raw, 1.0)
+    } else {
+        (vg_min, 0.0)
+    };
+    let p = pgs * (vgs / vg).powf(n);
+    (p, live * n * p / vg, vg)
+}
+
+impl Dynamics {
+    pub(crate) fn new(p: &PlantParams) -> Result<Self, ParamError> {
+        p.validate("parameters")?;
+        let (p_bs, p_as) = p.static_pressures_pa();
+        let beta = p.oil.bulk_modulus_pa;
+        let k_or = (2.0 / p.oil.density_kg_m3).sqrt();
+        let ab = &p.accumulator_b;
+        let aa = &p.accumulator_a;
+        let v = &p.valve;
+        Ok(Self {
+            m_s: p.vehicle.m_s_kg,
+            m_u: p.vehicle.m_u_kg,
+            g: p.vehicle.g_m_s2,
+            k_t: p.tyre.k_t_n_m,
+            c_t: p.tyre.c_t_n_s_m,
+            delta0: (p.vehicle.m_s_kg + p.vehicle.m_u_kg) * p.vehicle.g_m_s2 / p.tyre.k_t_n_m,
+            a_b: p.cylinder.area_b_m2,
+            a_a: p.cylinder.area_a_m2,
+            v_b0: p.cylinder.volume_b0_m3,
+            v_a0: p.cylinder.volume_a0_m3,
+            s_min: p.stops.s_min_m,
+            s_max: p.stops.s_max_m,
+            k_stop: p.stops.k_stop_n_m,
+            c_stop: p.stops.c_stop_n_s_m,
+            beta,
+            p_min: p.oil.p_min_pa,
+            p_ref_b: p_bs,
+            p_ref_a: p_as,
+            r_min_b: ((p.oil.p_min_pa - p_bs) / beta).exp(),
+            r_min_a: ((p.oil.p_min_pa - p_as) / beta).exp(),
+            g_ob: p.orifice_b.c_d * p.orifice_b.area_m2 * k_or,
+            dptr_b: p.orifice_b.dp_transition_pa,
+            g_oa: p.orifice_a.c_d * p.orifice_a.area_m2 * k_or,
+            dptr_a: p.orifice_a.dp_transition_pa,
+            dp_bo: p.blow_off.dp_crack_pa,
+            k_bo: p.blow_off.k_m3_s_pa,
+            v0_b: ab.volume_m3,
+            pgs_b: p_bs,
+            vgs_b: ab.precharge_pa * ab.volume_m3 / p_bs,
+            n_b: ab.polytropic_n,
+            v0_a: aa.volume_m3,
+            pgs_a: p_as,
+            vgs_a: aa.precharge_pa * aa.volume_m3 / p_as,
+            n_a: aa.polytropic_n,
+            rod_acc: p.rod_accumulator,
+            p_s: v.supply_pa,
+            p_r: v.reservoir_pa,
+            k_v: v.q_nominal_m3_s / v.dp_nominal_pa.sqrt(),
+            dptr_v: v.dp_transition_pa,
+            omega: v.omega_rad_s,
+            zeta: v.zeta,
+            g_leak: v.leakage_m3_s_pa,
+            f_v: p.friction.f_v_n_s_m,
+            f_c: p.friction.f_c_n,
+            v_eps: p.friction.v_eps_m_s,
+            band: p.solver.diaphragm_band_m3,
+            max_substep_s: p.solver.max_substep_s,
+        })
+    }
+
+    /// Static equilibrium with the body `offset` above ride height: the
+    /// pressures of the nominal state, chamber B holding `A_B·offset` more oil
+    /// (chamber A `A_A·offset` less), accumulators at their static fill.
+    pub(crate) fn static_state(&self, offset_m: f64) -> State {
+        let mut y = State::zeros();
+        y[ZS] = offset_m;
+        y[WB] = self.v_b0 + self.a_b * offset_m;
+        y[WA] = self.v_a0 - self.a_a * offset_m;
+        y[VOB] = self.v0_b - self.vgs_b;
+        y[VOA] = if self.rod_acc {
+            self.v0_a - self.vgs_a
+        } else {
+            0.0
+        };
+        y
+    }
+
+    pub(crate) fn static_pressures(&self) -> StaticState {
+        StaticState {
+            p_b_pa: self.p_ref_b,
+            p_a_pa: self.p_ref_a,
+        }
+    }
+
+    /// Right-hand side at state `y`, time `tau` into the step; Jacobian if `JAC`.
+    #[inline]
+    pub(crate) fn eval<const JAC: bool>(&self, y: &State, tau: f64, inp: &StepInputs) -> Eval {
+        let s = y[ZS] - y[ZU];
+        let sd = y[VS] - y[VU];
+
+        // Chambers.
+        let vb_raw = self.v_b0 + self.a_b * s;
+        let (vb, dvb) = if vb_raw > 1e-3 * self.v_b0 {
+            (vb_raw, self.a_b)
+        } else {
+            (1e-3 * self.v_b0, 0.0)
+        };
+        let va_raw = self.v_a0 - self.a_a * s;
+        let (va, dva) = if va_raw > 1e-3 * self.v_a0 {
+            (va_raw, -self.a_a)
+        } else {
+            (1e-3 * self.v_a0, 0.0)
+        };
+        let (p_b, dpb_dw, dpb_ds) = chamber(
+            y[WB],
+            vb,
+            dvb,
+            self.p_ref_b,
+            self.r_min_b,
+            self.beta,
+            self.p_min,
+        );
+        let (p_a, dpa_dw, dpa_ds) = chamber(
+            y[WA],
+            va,
+            dva,
+            self.p_ref_a,
+            self.r_min_a,
+            self.beta,
+            self.p_min,
+        );
+
+        // Manifold B.
+        let (p_gb, dpgb, vgb) = gas(y[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
+        let (qb, dqb) = manifold(p_b - p_gb, self.g_ob, self.dptr_b, self.k_bo, self.dp_bo);
+        let (q_ob, dqob_ddp, dqob_dvo_x) = bottoming(qb, dqb, y[VOB], self.band);
+        let mut k_gas = self.n_b * p_gb * self.a_b * self.a_b / vgb;
+        let mut c_or = self.a_b * self.a_b / dqob_ddp.max(1e-30);
+
+        // Manifold A.
+        let (p_ga, q_oa, dqoa_ddp, dqoa_dvo_x, dpga) = if self.rod_acc {
+            let (p_ga, dpga, vga) = gas(y[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a);
+            let (qa, dqa) = manifold(p_a - p_ga, self.g_oa, self.dptr_a, self.k_bo, self.dp_bo);
+            let (q, dq, dx) = bottoming(qa, dqa, y[VOA], self.band);
+            k_gas += self.n_a * p_ga * self.a_a * self.a_a / vga;
+            c_or += self.a_a * self.a_a / dq.max(1e-30);
+            (p_ga, q, dq, dx, dpga)
+        } else {
+            (f64::NAN, 0.0, 0.0, 0.0, 0.0)
+        };
+
+        // Valve.
+        let x_raw = y[X];
+        let x = x_raw.clamp(-1.0, 1.0);
+        let live_x = if x_raw.abs() <= 1.0 { 1.0 } else { 0.0 };
+        let kv = self.k_v;
+        let (mut q_vb, dqvb_dx, mut dqvb_dpb, mut q_va, dqva_dx, mut dqva_dpa);
+        if x >= 0.0 {
+            let (f1, d1) = phi(self.p_s - p_b, self.dptr_v);
+            let (f2, d2) = phi(p_a - self.p_r, self.dptr_v);
+            q_vb = kv * x * f1;
+            dqvb_dx = kv * f1;
+            dqvb_dpb = -kv * x * d1;
+            q_va = -kv * x * f2;
+            dqva_dx = -kv * f2;
+            dqva_dpa = -kv * x * d2;
+        } else {
+            let (f1, d1) = phi(p_b - self.p_r, self.dptr_v);
+            let (f2, d2) = phi(self.p_s - p_a, self.dptr_v);
+            q_vb = kv * x * f1;
+            dqvb_dx = kv * f1;
+            dqvb_dpb = kv * x * d1;
+            q_va = -kv * x * f2;
+            dqva_dx = -kv * f2;
+            dqva_dpa = kv * x * d2;
+        }
+        if self.g_leak > 0.0 {
+            q_vb += self.g_leak * (self.p_s + self.p_r - 2.0 * p_b);
+            dqvb_dpb -= 2.0 * self.g_leak;
+            q_va += self.g_leak * (self.p_s + self.p_r - 2.0 * p_a);
+            dqva_dpa -= 2.0 * self.g_leak;
+        }
+
+        // Strut force on the body.
+        let (ff, dff) = friction(sd, self.f_v, self.f_c, self.v_eps);
+        let (fs, dfs_ds, dfs_dsd) =
+            end_stop(s, sd, self.s_min, self.s_max, self.k_stop, self.c_stop);
+        let f_strut = self.a_b * p_b - self.a_a * p_a - ff + fs;
+
+        // Tyre.
+        let z_r = inp.road0_m + inp.road_rate_m_s * tau;
+        let delta = self.delta0 + z_r - y[ZU];
+        let ft_raw = self.k_t * delta + self.c_t * (inp.road_rate_m_s - y[VU]);
+        let contact = delta > 0.0 && ft_raw > 0.0;
+        let f_tyre = if contact { ft_raw } else { 0.0 };
+
+        let mut f = State::zeros();
+        f[ZS] = y[VS];
+        f[VS] = (f_strut - self.m_s * self.g - inp.load_n) / self.m_s;
+        f[ZU] = y[VU];
+        f[VU] = (-f_strut + f_tyre - self.m_u * self.g) / self.m_u;
+        f[WB] = q_vb - q_ob;
+        f[WA] = q_va - q_oa;
+        f[VOB] = q_ob;
+        f[VOA] = q_oa;
+        f[X] = y[XD];
+        f[XD] = self.omega * self.omega * (inp.u - x_raw) - 2.0 * self.zeta * self.omega * y[XD];
+        let fq = q_vb + q_va;
+        let ft_vu = if contact {
+            self.k_t * inp.road_rate_m_s / self.m_u
+        } else {
+            0.0
+        };
+
+        let mut jac = Jac::zeros();
+        let mut jq = State::zeros();
+        if JAC {
+            let mut g_pb = State::zeros();
+            g_pb[ZS] = dpb_ds;
+            g_pb[ZU] = -dpb_ds;
+            g_pb[WB] = dpb_dw;
+            let mut g_pa = State::zeros();
+            g_pa[ZS] = dpa_ds;
+            g_pa[ZU] = -dpa_ds;
+            g_pa[WA] = dpa_dw;
+            let mut g_qob = g_pb * dqob_ddp;
+            g_qob[VOB] += -dqob_ddp * dpgb + dqob_dvo_x;
+            let mut g_qoa = g_pa * dqoa_ddp;
+            g_qoa[VOA] += -dqoa_ddp * dpga + dqoa_dvo_x;
+            let mut g_qvb = g_pb * dqvb_dpb;
+            g_qvb[X] += dqvb_dx * live_x;
+            let mut g_qva = g_pa * dqva_dpa;
+            g_qva[X] += dqva_dx * live_x;
+            let df_ds = self.a_b * dpb_ds - self.a_a * dpa_ds + dfs_ds;
+            let df_dsd = -dff + dfs_dsd;
+            let mut g_f = State::zeros();
+            g_f[ZS] = df_ds;
+            g_f[ZU] = -df_ds;
+            g_f[VS] = df_dsd;
+            g_f[VU] = -df_dsd;
+            g_f[WB] = self.a_b * dpb_dw;
+            g_f[WA] = -self.a_a * dpa_dw;
+
+            jac[(ZS, VS)] = 1.0;
+            jac[(ZU, VU)] = 1.0;
+            jac.set_row(VS, &(g_f / self.m_s).transpose());
+            let mut g_u = -g_f;
+            if contact {
+                g_u[ZU] -= self.k_t;
+                g_u[VU] -= self.c_t;
+            }
+            jac.set_row(VU, &(g_u / self.m_u).transpose());
+            jac.set_row(WB, &(g_qvb - g_qob).transpose());
+            jac.set_row(WA, &(g_qva - g_qoa).transpose());
+            jac.set_row(VOB, &g_qob.transpose());
+            jac.set_row(VOA, &g_qoa.transpose());
+            jac[(X, XD)] = 1.0;
+            jac[(XD, X)] = -self.omega * self.omega;
+            jac[(XD, XD)] = -2.0 * self.zeta * self.omega;
+            jq = g_qvb + g_qva;
+        }
+
+        Eval {
+            f,
+            fq,
+            ft_vu,
+            jac,
+            jq,
+            p_b,
+            p_a,
+            p_gb,
+            p_ga,
+            f_tyre,
+            z_r,
+            k_gas,
+            c_orifice: c_or,
+        }
+    }
+
+    /// Spool stop: clip `x` to ±1 and stop outward motion there.
+    #[inline]
+    pub(crate) fn project(y: &mut State) {
+        if y[X] > 1.0 {
+            y[X] = 1.0;
+            y[XD] = y[XD].min(0.0);
+        } else if y[X] < -1.0 {
+            y[X] = -1.0;
+            y[XD] = y[XD].max(0.0);
+        }
+    }
+
+    /// Truth at state `y` (time `tau` into a step with inputs `inp`).
+    pub(crate) fn truth(&self, y: &State, tau: f64, inp: &StepInputs) -> Truth {
+        let e = self.eval::<false>(y, tau, inp);
+        Truth {
+            z_r_m: e.z_r,
+            z_s_m: y[ZS],
+            z_u_m: y[ZU],
+            stroke_m: y[ZS] - y[ZU],
+            a_s_m_s2: e.f[VS],
+            a_u_m_s2: e.f[VU],
+            tyre_force_n: e.f_tyre,
+            p_b_pa: e.p_b,
+            p_a_pa: e.p_a,
+            p_gb_pa: e.p_gb,
+            p_ga_pa: e.p_ga,
+            stiffness_n_m: e.k_gas,
+            damping_n_s_m: e.c_orifice,
+            spool_x: y[X].clamp(-1.0, 1.0),
+            spool_u: inp.u,
+        }
+    }
+}
+
+/// Scales for the diagonal rescaling of the linear solve: one unit of each
+/// state is a comparable physical amount (1 mm, 1 cm/s, 1e-9 m³ of chamber oil
+/// ≈ 0.2 bar, 1 cm³ of accumulator oil, 1 % spool, 1 /s spool rate).
+const SCALE: [f64; N] = [1e-3, 1e-2, 1e-3, 1e-2, 1e-9, 1e-9, 1e-6, 1e-6, 1e-2, 1.0];
+
+/// ROS2 coefficient `γ = 1 + 1/√2`.
+const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+
+/// One ROS2 sub-step of length `h` from `(y, q)` at `tau`; returns the new
+/// state and integrated valve volume.
+#[inline]
+pub(crate) fn ros2_step(
+    dy: &Dynamics,
+    y: &State,
+    q: f64,
+    tau: f64,
+    h: f64,
+    inp: &StepInputs,
+) -> (State, f64) {
+    let e1 = dy.eval::<true>(y, tau, inp);
+    let gh = GAMMA * h;
+    // Scaled matrix D⁻¹(I − γhJ)D.
+    let mut m = -e1.jac * gh;
+    for i in 0..N {
+        for j in 0..N {
+            m[(i, j)] *= SCALE[j] / SCALE[i];
+        }
+        m[(i, i)] += 1.0;
+    }
+    let lu = m.lu();
+    let solve = |rhs: State| -> State {
+        let mut b = rhs;
+        for i in 0..N {
+            b[i] /= SCALE[i];
+        }
+        if !lu.solve_mut(&mut b) {
+            // Singular iteration matrix (not seen in practice): explicit stage.
+            b = rhs;
+            for i in 0..N {
+                b[i] /= SCALE[i];
+            }
+        }
+        for i in 0..N {
+            b[i] *= SCALE[i];
+        }
+        b
+    };
+    let ft = gh * h * e1.ft_vu;
+    let mut rhs1 = e1.f * h;
+    rhs1[VU] += ft;
+    let k1 = solve(rhs1);
+    let k1q = h * e1.fq + gh * e1.jq.dot(&k1);
+    let y2 = y + k1;
+    let e2 = dy.eval::<false>(&y2, tau + h, inp);
+    let mut rhs2 = e2.f * h - k1 * 2.0;
+    rhs2[VU] -= ft;
+    let k2 = solve(rhs2);
+    let k2q = h * e2.fq - 2.0 * k1q + gh * e1.jq.dot(&k2);
+    let mut y_new = y + k1 * 1.5 + k2 * 0.5;
+    Dynamics::project(&mut y_new);
+    (y_new, q + 1.5 * k1q + 0.5 * k2q)
+}
+
+/// The hydropneumatic quarter car (model.md), the plant the bench runs.
+#[derive(Debug, Clone)]
+pub struct HydroCar {
+    dy: Dynamics,
+    y: State,
+    q_valve_m3: f64,
+    t_s: f64,
+    last: StepInputs,
+    last_dt_s: f64,
+    max_substep_s: f64,
+}
+
+impl HydroCar {
+    /// At static equilibrium on a flat road with the valve neutral, the body
+    /// `body_offset_m` above ride height (chamber B holds `A_B·offset` of extra
+    /// oil). Errors if the parameters are invalid or the offset is not strictly
+    /// between the stops.
+    pub fn new(params: &PlantParams, body_offset_m: f64) -> Result<Self, ParamError> {
+        let dy = Dynamics::new(params)?;
+        params.check_offset(body_offset_m)?;
+        let y = dy.static_state(body_offset_m);
+        let max_substep_s = dy.max_substep_s;
+        Ok(Self {
+            dy,
+            y,
+            q_valve_m3: 0.0,
+            t_s: 0.0,
+            last: StepInputs::default(),
+            last_dt_s: 0.0,
+            max_substep_s,
+        })
+    }
+
+    /// Override the largest sub-step, s (for convergence studies).
+    pub fn set_max_substep_s(&mut self, h_s: f64) {
+        self.max_substep_s = h_s;
+    }
+
+    /// Oil held by both chambers and both accumulators, m³ (as volumes at each
+    /// chamber's static pressure; see the module doc).
+    pub fn oil_volume_m3(&self) -> f64 {
+        self.y[WB] + self.y[WA] + self.y[VOB] + self.y[VOA]
+    }
+
+    /// Oil the valve has delivered into the strut since the start, m³.
+    pub fn valve_volume_m3(&self) -> f64 {
+        self.q_valve_m3
+    }
+
+    /// Set body and wheel velocities, m/s (to start a free response).
+    pub fn set_velocities(&mut self, v_s_m_s: f64, v_u_m_s: f64) {
+        self.y[VS] = v_s_m_s;
+        self.y[VU] = v_u_m_s;
+    }
+}
+
+impl Plant for HydroCar {
+    fn step(&mut self, dt_s: f64, inputs: &Inputs) {
+        if dt_s.is_nan() || dt_s <= 0.0 {
+            return;
+        }
+        let inp = StepInputs::new(inputs);
+        let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
+        let h = dt_s / n as f64;
+        let (mut y, mut q) = (self.y, self.q_valve_m3);
+        for k in 0..n {
+            (y, q) = ros2_step(&self.dy, &y, q, k as f64 * h, h, &inp);
+        }
+        self.y = y;
+        self.q_valve_m3 = q;
+        self.t_s += dt_s;
+        self.last = inp;
+        self.last_dt_s = dt_s;
+    }
+
+    fn time_s(&self) -> f64 {
+        self.t_s
+    }
+
+    fn truth(&self) -> Truth {
+        self.dy.truth(&self.y, self.last_dt_s, &self.last)
+    }
+
+    fn static_state(&self) -> Option<StaticState> {
+        Some(self.dy.static_pressures())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let p = PlantParams::default();
+        let dy = Dynamics::new(&p).unwrap();
+        let mut y = dy.static_state(0.01);
+        // A state off equilibrium: moving, pressures off static, spool open,
+        // blow-off open in B, tyre in contact.
+        y[VS] = 0.3;
+        y[VU] = -0.5;
+        y[ZU] = 0.004;
+        y[WB] *= 1.0 + 15e5 / 1.2e9;
+        y[WA] *= 1.0 - 3e5 / 1.2e9;
+        y[X] = 0.4;
+        y[XD] = 20.0;
+        for u in [0.6, -0.6] {
+            let mut y = y;
+            y[X] = u * 0.7;
+            let inp = StepInputs {
+                u,
+                road0_m: 0.01,
+                road_rate_m_s: 0.2,
+                load_n: 100.0,
+            };
+            let e = dy.eval::<true>(&y, 0.0, &inp);
+            for j in 0..N {
+                let h = SCALE[j] * 1e-3;
+                let mut yp = y;
+                yp[j] += h;
+                let mut ym = y;
+                ym[j] -= h;
+                let fp = dy.eval::<false>(&yp, 0.0, &inp);
+                let fm = dy.eval::<false>(&ym, 0.0, &inp);
+                for i in 0..N {
+                    let num = (fp.f[i] - fm.f[i]) / (2.0 * h);
+                    let ana = e.jac[(i, j)];
+                    let tol =
+                        1e-5 * (num.abs().max(ana.abs())) + 1e-9 * e.f[i].abs() / SCALE[j] + 1e-14;
+                    assert!(
+                        (num - ana).abs() <= tol,
+                        "J[{i},{j}] analytic {ana} vs fd {num} (u={u})"
+                    );
+                }
+                let num_q = (fp.fq - fm.fq) / (2.0 * h);
+                assert!((num_q - e.jq[j]).abs() <= 1e-5 * num_q.abs().max(e.jq[j].abs()) + 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn static_state_is_an_equilibrium() {
+        let p = PlantParams::default();
+        let dy = Dynamics::new(&p).unwrap();
+        for off in [0.0, 0.01, -0.02] {
+            let y = dy.static_state(off);
+            let e = dy.eval::<false>(&y, 0.0, &StepInputs::default());
+            assert!(
+                e.f[VS].abs() < 1e-9 && e.f[VU].abs() < 1e-9,
+                "{off}: {:?}",
+                e.f
+            );
+            assert!(e.f[WB].abs() < 1e-18 && e.f[VOB].abs() < 1e-18);
+            assert!((e.p_b - p.static_pressures_pa().0).abs() < 1e-6);
+        }
+    }
+}
