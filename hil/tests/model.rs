@@ -407,3 +407,110 @@ fn step_halving_converges_at_second_order() {
         }
     }
 }
+
+/// Damped frequency, Hz, from the mean spacing of zero crossings of `x` at
+/// samples `DT` apart, in the index window `[from, to)`.
+fn zero_crossing_freq(x: &[f64], from: usize, to: usize) -> f64 {
+    let mut t = Vec::new();
+    for k in from.max(1)..to.min(x.len()) {
+        if (x[k - 1] < 0.0) != (x[k] < 0.0) {
+            let frac = x[k - 1] / (x[k - 1] - x[k]);
+            t.push((k - 1) as f64 * DT + frac * DT);
+        }
+    }
+    assert!(t.len() >= 3, "too few zero crossings: {}", t.len());
+    let half_period = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    1.0 / (2.0 * half_period)
+}
+
+#[test]
+fn free_response_frequencies_match_the_linearisation() {
+    use nalgebra::SMatrix;
+    // Coulomb friction off: its tanh slope (8 kN·s/m) would overdamp a small
+    // free response; everything else at the defaults.
+    let mut p = PlantParams::default();
+    p.friction.f_c_n = 0.0;
+    let (p_bs, p_as) = p.static_pressures_pa();
+    let beta = p.oil.bulk_modulus_pa;
+    let (ab, aa) = (p.cylinder.area_b_m2, p.cylinder.area_a_m2);
+    // Per chamber: oil column in series with (gas spring ∥ linearised orifice).
+    let lin = |a: f64,
+               v0: f64,
+               acc: &hps_hil::model::params::Accumulator,
+               or: &hps_hil::model::params::Orifice,
+               p_s: f64| {
+        let k_oil = beta * a * a / v0;
+        let v_gs = acc.precharge_pa * acc.volume_m3 / p_s;
+        let k_gas = acc.polytropic_n * p_s * a * a / v_gs;
+        let g =
+            or.c_d * or.area_m2 * (2.0 / p.oil.density_kg_m3).sqrt() / or.dp_transition_pa.sqrt();
+        (k_oil, k_gas, a * a / g)
+    };
+    let (kob, kgb, cb) = lin(
+        ab,
+        p.cylinder.volume_b0_m3,
+        &p.accumulator_b,
+        &p.orifice_b,
+        p_bs,
+    );
+    let (koa, kga, ca) = lin(
+        aa,
+        p.cylinder.volume_a0_m3,
+        &p.accumulator_a,
+        &p.orifice_a,
+        p_as,
+    );
+    let (ms, mu, kt, ct, fv) = (
+        p.vehicle.m_s_kg,
+        p.vehicle.m_u_kg,
+        p.tyre.k_t_n_m,
+        p.tyre.c_t_n_s_m,
+        p.friction.f_v_n_s_m,
+    );
+    // States: z_s, v_s, z_u, v_u, y_B, y_A (gas-side displacements).
+    #[rustfmt::skip]
+    let a = SMatrix::<f64, 6, 6>::from_row_slice(&[
+        0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+        -(kob + koa) / ms, -fv / ms, (kob + koa) / ms, fv / ms, kob / ms, koa / ms,
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+        (kob + koa) / mu, fv / mu, -(kob + koa + kt) / mu, -(fv + ct) / mu, -kob / mu, -koa / mu,
+        kob / cb, 0.0, -kob / cb, 0.0, -(kob + kgb) / cb, 0.0,
+        koa / ca, 0.0, -koa / ca, 0.0, 0.0, -(koa + kga) / ca,
+    ]);
+    let mut f: Vec<f64> = a
+        .complex_eigenvalues()
+        .iter()
+        .filter(|l| l.im > 0.0)
+        .map(|l| l.im / (2.0 * std::f64::consts::PI))
+        .collect();
+    f.sort_by(f64::total_cmp);
+    assert_eq!(f.len(), 2, "two oscillatory modes expected: {f:?}");
+    let (f_body, f_wheel) = (f[0], f[1]);
+    let k_strut = 1.0 / (1.0 / kob + 1.0 / kgb) + 1.0 / (1.0 / koa + 1.0 / kga);
+    eprintln!(
+        "linearised: strut {k_strut:.0} N/m, body {f_body:.3} Hz, wheel hop {f_wheel:.3} Hz (damped)"
+    );
+
+    let mut car = HydroCar::new(&p, 0.0).unwrap();
+    car.set_velocities(0.05, 0.0);
+    let tr = run(&mut car, 3000, |_| Inputs::default());
+    let zs: Vec<f64> = tr.iter().map(|t| t.z_s_m).collect();
+    let sim_body = zero_crossing_freq(&zs, 200, 3000);
+
+    let mut car = HydroCar::new(&p, 0.0).unwrap();
+    car.set_velocities(0.0, 0.1);
+    let tr = run(&mut car, 300, |_| Inputs::default());
+    let au: Vec<f64> = tr.iter().map(|t| t.a_u_m_s2).collect();
+    let sim_wheel = zero_crossing_freq(&au, 5, 300);
+    eprintln!("simulated: body {sim_body:.3} Hz, wheel hop {sim_wheel:.3} Hz");
+    assert!(
+        (sim_body / f_body - 1.0).abs() < 0.03,
+        "body {sim_body} vs {f_body}"
+    );
+    assert!(
+        (sim_wheel / f_wheel - 1.0).abs() < 0.03,
+        "wheel {sim_wheel} vs {f_wheel}"
+    );
+    // model.md's hand checks: body ≈ 1.0 Hz, wheel hop ≈ 11 Hz.
+    assert!((f_body - 1.0).abs() < 0.15 && (f_wheel - 11.0).abs() < 1.0);
+}
