@@ -100,7 +100,7 @@ sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0
 GUEST
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", d * 4 + 240 }')
-        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" \
+        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --smp "${HPS_VM_SMP:-2}" \
             --bin "$bin/hpsd" --bin "$bin/hps-plant"
         ;;
     *) usage ;;

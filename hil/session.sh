@@ -10,7 +10,10 @@
 set -eu
 bin=$1 cfg=$2 scenario=$3 out=$4 iface=${5:-vcan0} kill_at=${6:-}
 mkdir -p "$out"
-candump -L "$iface" > "$out/candump.log" &
+# candump writes to a local file (tmpfs in the VM, where the share is a slow
+# 9p mount) and is moved into OUT at the end.
+log_dir=$(mktemp -d)
+candump -L "$iface" > "$log_dir/candump.log" &
 dump=$!
 "$bin/hpsd" --config "$cfg/hpsd.toml" --interface "$iface" 2> "$out/hpsd.log" &
 hpsd=$!
@@ -19,6 +22,7 @@ if ! kill -0 "$hpsd" 2>/dev/null; then
     echo "session: hpsd exited at start:" >&2
     cat "$out/hpsd.log" >&2
     kill "$dump" 2>/dev/null || true
+    mv "$log_dir/candump.log" "$out/candump.log"
     exit 1
 fi
 plant_rc=0
@@ -40,6 +44,8 @@ wait "$hpsd" || hpsd_rc=$?
 sleep 0.2
 kill "$dump" 2>/dev/null || true
 wait "$dump" 2>/dev/null || true
+mv "$log_dir/candump.log" "$out/candump.log"
+rmdir "$log_dir"
 echo "$hpsd_rc" > "$out/hpsd.rc"
 echo "$plant_rc" > "$out/plant.rc"
 if [ "$hpsd_rc" -ne 0 ]; then

@@ -77,11 +77,26 @@ impl Default for RawCan {
 pub struct RawCycle {
     /// Control rate, Hz.
     pub rate_hz: f64,
+    /// Deadlines that passed during an overrun and are still served at once
+    /// (0: skip them all). Beyond this many, deadlines are skipped.
+    pub max_catch_up: u32,
+    /// SCHED_FIFO priority of the cycle thread, 1..=99; 0 = normal scheduling.
+    pub sched_fifo_priority: u8,
+    /// CPUs the cycle thread is pinned to (empty: any).
+    pub cpu_affinity: Vec<u16>,
+    /// Lock all memory (mlockall) so the cycle never page-faults.
+    pub lock_memory: bool,
 }
 
 impl Default for RawCycle {
     fn default() -> Self {
-        Self { rate_hz: 1000.0 }
+        Self {
+            rate_hz: 1000.0,
+            max_catch_up: 1,
+            sched_fifo_priority: 0,
+            cpu_affinity: Vec::new(),
+            lock_memory: false,
+        }
     }
 }
 
@@ -217,6 +232,10 @@ pub struct Config {
     pub bitrate_bps: u32,
     /// Control rate, Hz.
     pub rate_hz: f64,
+    /// Passed deadlines served at once after an overrun.
+    pub max_catch_up: u64,
+    /// Real-time settings of the cycle thread.
+    pub realtime: crate::rt::realtime::RtSettings,
     /// Everything the controller core needs.
     pub core: CoreConfig,
     /// Log level.
@@ -342,6 +361,28 @@ impl Config {
             "10 to 10000 Hz",
         )?;
         let period_s = 1.0 / rate;
+        let mc = raw.cycle.max_catch_up as f64;
+        check(o, "cycle.max_catch_up", mc, mc <= 10.0, "0 to 10 deadlines")?;
+        let prio = raw.cycle.sched_fifo_priority as f64;
+        check(
+            o,
+            "cycle.sched_fifo_priority",
+            prio,
+            prio <= 99.0,
+            "0 (off) or 1 to 99",
+        )?;
+        let ncpu = std::thread::available_parallelism()
+            .map_or(1024, |n| n.get())
+            .max(1024);
+        if let Some(&c) = raw.cycle.cpu_affinity.iter().find(|&&c| c as usize >= ncpu) {
+            check(
+                o,
+                "cycle.cpu_affinity",
+                c as f64,
+                false,
+                "CPU indices below 1024",
+            )?;
+        }
         let c = &raw.control;
         check(
             o,
@@ -492,6 +533,13 @@ impl Config {
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
             rate_hz: rate,
+            max_catch_up: raw.cycle.max_catch_up as u64,
+            realtime: crate::rt::realtime::RtSettings {
+                fifo_priority: (raw.cycle.sched_fifo_priority > 0)
+                    .then_some(raw.cycle.sched_fifo_priority as i32),
+                cpus: raw.cycle.cpu_affinity.iter().map(|&c| c as usize).collect(),
+                lock_memory: raw.cycle.lock_memory,
+            },
             core,
             log_level: raw.log.level.clone(),
             raw,

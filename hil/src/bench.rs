@@ -167,7 +167,7 @@ impl Bench {
         params: BenchParams,
         sensors: SensorParams,
     ) -> Self {
-        let corner = Corner::from_index(params.corner).unwrap_or(Corner::FrontLeft);
+        let corner = Corner::from_index(params.corner as usize).unwrap_or(Corner::FrontLeft);
         let n = (scenario.duration_s / params.sensor_period_s).ceil() as usize + 1;
         let mut b = Self {
             plant,
@@ -240,7 +240,7 @@ impl Bench {
 
     /// A frame from the bus (valve commands for this corner are applied).
     pub fn on_frame(&mut self, id: u32, data: &[u8]) {
-        if id != protocol::valve_command_id(self.corner) {
+        if id != protocol::ID_VALVE_COMMAND_BASE + self.corner.index() as u32 {
             return;
         }
         let Ok(d) = protocol::decode(id, data) else {
@@ -317,7 +317,10 @@ impl Bench {
             &Message::CornerSensors(self.corner, cs),
             self.sensor_tx.next(),
         );
-        let pressures = if self.k % self.params.pressure_every.max(1) as u64 == 0 {
+        let pressures = if self
+            .k
+            .is_multiple_of(self.params.pressure_every.max(1) as u64)
+        {
             let valid = t.p_b_pa.is_finite() && t.p_a_pa.is_finite();
             let p = StrutPressures {
                 p_b_pa: if valid {

@@ -178,7 +178,7 @@ impl Scenario {
             ));
         }
         if let Some(p) = &s.payload {
-            if !(p.mass_kg.abs() <= 300.0) {
+            if p.mass_kg.is_nan() || p.mass_kg.abs() > 300.0 {
                 return Err(bad("payload.mass_kg", p.mass_kg, "-300 to 300 kg"));
             }
             if !(p.start_s >= 0.0 && p.start_s < s.duration_s) {

@@ -181,6 +181,11 @@ impl Core {
         &self.sample
     }
 
+    /// Receive time of the last valid sensor frame, s.
+    pub fn last_sensor_rx_s(&self) -> Option<f64> {
+        self.health.last_valid_s
+    }
+
     /// The PID (for its saturation flag and count).
     pub fn pid(&self) -> &Pid {
         &self.pid
@@ -243,23 +248,25 @@ impl Core {
                 self.health.last_invalid = false;
             }
             Message::StrutPressures(c, p) if c == corner => {
-                if self.check_counter(Rx::Pressure, decoded.counter) {
-                    self.counters.ok += 1;
-                    if p.p_a_valid && p.p_b_valid {
-                        self.last_pressure_s = Some(rx_time_s);
-                    }
+                if !self.check_counter(Rx::Pressure, decoded.counter) {
+                    return;
+                }
+                self.counters.ok += 1;
+                if p.p_a_valid && p.p_b_valid {
+                    self.last_pressure_s = Some(rx_time_s);
                 }
             }
             Message::RideRequest(r) => {
-                if self.check_counter(Rx::Ride, decoded.counter) {
-                    self.counters.ok += 1;
-                    let l = self.cfg.ride_offset_limit_m;
-                    self.ride_offset_m = match r.mode {
-                        RideMode::Default => 0.0,
-                        _ => r.ride_height_offset_m.clamp(-l, l),
-                    };
-                    self.last_ride_s = Some(rx_time_s);
+                if !self.check_counter(Rx::Ride, decoded.counter) {
+                    return;
                 }
+                self.counters.ok += 1;
+                let l = self.cfg.ride_offset_limit_m;
+                self.ride_offset_m = match r.mode {
+                    RideMode::Default => 0.0,
+                    _ => r.ride_height_offset_m.clamp(-l, l),
+                };
+                self.last_ride_s = Some(rx_time_s);
             }
             Message::ValveCommand(c, _) if c == corner => {
                 // Our own frames are not looped back to our socket: a valve

@@ -1,21 +1,27 @@
 //! A fixed-rate cycle on absolute deadlines.
 //!
-//! `next += period` after each wake-up; a wake-up later than a whole period
-//! counts the missed deadlines as overruns and skips ahead to the next deadline
-//! in the future, so the cycle never drifts and never bursts to catch up.
+//! Deadlines lie on a fixed grid (`next += period`), so the cycle never drifts.
+//! A wake-up later than a whole period is an *overrun*. What happens to the
+//! deadlines that passed meanwhile is the caller's policy, `max_catch_up`:
+//! up to that many past deadlines are still served, back to back (a plant must
+//! simulate every period; a controller may serve one late cycle to keep its
+//! rate), and any beyond are *skipped* — never served in a burst. With
+//! `max_catch_up = 0` every passed deadline is skipped.
 //! [`advance`] is the pure rule; [`Ticker`] applies it to the monotonic clock.
 use super::clock;
 
-/// The next deadline after one taken at `deadline_ns` that woke at `woke_ns`,
-/// and how many deadlines were missed entirely (overruns).
-pub fn advance(deadline_ns: i64, period_ns: i64, woke_ns: i64) -> (i64, u64) {
+/// The deadline to serve after `deadline_ns`, given the wake-up at `woke_ns`:
+/// `(next deadline, deadlines skipped)`. Past deadlines beyond
+/// `max_catch_up` are skipped; the next deadline stays on the grid.
+pub fn advance(deadline_ns: i64, period_ns: i64, woke_ns: i64, max_catch_up: u64) -> (i64, u64) {
     let next = deadline_ns + period_ns;
     if woke_ns < next {
-        (next, 0)
-    } else {
-        let missed = (woke_ns - next) / period_ns + 1;
-        (next + missed * period_ns, missed as u64)
+        return (next, 0);
     }
+    // Deadlines at or before the wake-up that have not been served.
+    let behind = ((woke_ns - next) / period_ns + 1) as u64;
+    let skip = behind.saturating_sub(max_catch_up);
+    (next + skip as i64 * period_ns, skip)
 }
 
 /// One wake-up of the cycle.
@@ -25,8 +31,8 @@ pub struct Wake {
     pub deadline_ns: i64,
     /// When the thread actually woke, ns.
     pub woke_ns: i64,
-    /// Deadlines missed just before this one.
-    pub missed: u64,
+    /// Deadlines skipped just before this one.
+    pub skipped: u64,
 }
 
 impl Wake {
@@ -41,19 +47,23 @@ impl Wake {
 pub struct Ticker {
     period_ns: i64,
     next_ns: i64,
-    missed_pending: u64,
+    max_catch_up: u64,
+    skipped_pending: u64,
     overruns: u64,
+    skipped: u64,
 }
 
 impl Ticker {
-    /// First deadline one period from now.
-    pub fn new(period_ns: i64) -> Self {
+    /// First deadline one period from now; `max_catch_up` as in the module doc.
+    pub fn new(period_ns: i64, max_catch_up: u64) -> Self {
         assert!(period_ns > 0, "period must be positive");
         Self {
             period_ns,
             next_ns: clock::monotonic_ns() + period_ns,
-            missed_pending: 0,
+            max_catch_up,
+            skipped_pending: 0,
             overruns: 0,
+            skipped: 0,
         }
     }
 
@@ -62,9 +72,14 @@ impl Ticker {
         self.period_ns
     }
 
-    /// Deadlines missed since start.
+    /// Wake-ups that came a whole period or more after their deadline.
     pub fn overruns(&self) -> u64 {
         self.overruns
+    }
+
+    /// Deadlines skipped (not served) since start.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
     }
 
     /// Sleep until the next deadline and schedule the one after it.
@@ -72,15 +87,18 @@ impl Ticker {
         let deadline = self.next_ns;
         clock::sleep_until_ns(deadline);
         let woke = clock::monotonic_ns();
-        let missed = self.missed_pending;
-        let (next, skipped) = advance(deadline, self.period_ns, woke);
+        if woke - deadline >= self.period_ns {
+            self.overruns += 1;
+        }
+        let skipped = self.skipped_pending;
+        let (next, skip) = advance(deadline, self.period_ns, woke, self.max_catch_up);
         self.next_ns = next;
-        self.missed_pending = skipped;
-        self.overruns += skipped;
+        self.skipped_pending = skip;
+        self.skipped += skip;
         Wake {
             deadline_ns: deadline,
             woke_ns: woke,
-            missed,
+            skipped,
         }
     }
 }
@@ -91,23 +109,33 @@ mod tests {
 
     #[test]
     fn on_time_wakeups_step_by_one_period() {
-        assert_eq!(advance(1_000, 100, 1_000), (1_100, 0));
-        assert_eq!(advance(1_000, 100, 1_099), (1_100, 0));
+        assert_eq!(advance(1_000, 100, 1_000, 0), (1_100, 0));
+        assert_eq!(advance(1_000, 100, 1_099, 0), (1_100, 0));
     }
 
     #[test]
-    fn late_wakeups_skip_ahead_and_count() {
-        // Woke exactly at the next deadline: that one is missed.
-        assert_eq!(advance(1_000, 100, 1_100), (1_200, 1));
-        // 3.5 periods late: three deadlines missed, next on the grid.
-        assert_eq!(advance(1_000, 100, 1_350), (1_400, 3));
+    fn without_catch_up_late_wakeups_skip_ahead_and_count() {
+        // Woke exactly at the next deadline: that one is skipped.
+        assert_eq!(advance(1_000, 100, 1_100, 0), (1_200, 1));
+        // 3.5 periods late: three deadlines skipped, next on the grid.
+        assert_eq!(advance(1_000, 100, 1_350, 0), (1_400, 3));
+    }
+
+    #[test]
+    fn catch_up_serves_past_deadlines_up_to_the_limit() {
+        // One period late with catch-up 1: the passed deadline is served now.
+        assert_eq!(advance(1_000, 100, 1_150, 1), (1_100, 0));
+        // 3.5 periods late with catch-up 1: two skipped, one served at once.
+        assert_eq!(advance(1_000, 100, 1_350, 1), (1_300, 2));
+        // A plant with a deep catch-up serves all of them.
+        assert_eq!(advance(1_000, 100, 1_350, 100), (1_100, 0));
     }
 
     #[test]
     fn deadlines_stay_on_the_grid() {
         let mut d = 0;
         for woke in [5, 130, 260, 999, 1_001] {
-            let (n, _) = advance(d, 100, woke.max(d));
+            let (n, _) = advance(d, 100, woke.max(d), 0);
             assert_eq!(n % 100, 0);
             assert!(n > woke);
             d = n;
@@ -116,16 +144,15 @@ mod tests {
 
     #[test]
     fn ticker_holds_its_rate() {
-        let mut t = Ticker::new(1_000_000);
+        let mut t = Ticker::new(1_000_000, 0);
         let first = t.wait();
         let mut last = first;
         for _ in 0..50 {
             last = t.wait();
         }
-        let skipped: u64 = t.overruns();
         assert_eq!(
             last.deadline_ns - first.deadline_ns,
-            (50 + skipped as i64) * 1_000_000
+            (50 + t.skipped() as i64) * 1_000_000
         );
     }
 }

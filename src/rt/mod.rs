@@ -8,3 +8,6 @@
 pub mod bus;
 pub mod clock;
 pub mod cycle;
+pub mod daemon;
+pub mod realtime;
+pub mod stats;

@@ -72,6 +72,7 @@ fn run() -> Result<()> {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let scenario = Scenario::load(&args.scenario)?;
     let pc = PlantParams::load(&args.config)?;
@@ -94,8 +95,8 @@ fn run() -> Result<()> {
     let mut bus = CanBus::open(&args.interface)?;
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
-        libc::signal(libc::SIGINT, on_signal as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
     let mut bench = Bench::new(
         plant,
@@ -108,17 +109,24 @@ fn run() -> Result<()> {
     let period_ns = (pc.bench.sensor_period_s * 1e9).round() as i64;
     tracing::info!(scenario = %scenario.name, model = ?args.model, interface = %args.interface, duration_s = scenario.duration_s, "plant running");
 
-    let mut ticker = Ticker::new(period_ns);
+    // A plant simulates every period: late wake-ups are caught up (up to
+    // 200 ms behind), so simulated time keeps pace with the wall clock.
+    let mut ticker = Ticker::new(period_ns, 200);
     let mut worst_late_ns = 0i64;
     let mut send_errors = 0u64;
     let mut periods = 0u64;
+    let (mut step_sum_ns, mut step_max_ns) = (0i64, 0i64);
     let first = ticker.wait();
     let mut wake = first;
     loop {
         while let Some(f) = bus.recv().unwrap_or(None) {
             bench.on_frame(f.id, f.payload());
         }
+        let t_step = hps::rt::clock::monotonic_ns();
         let out = bench.advance();
+        let step_ns = hps::rt::clock::monotonic_ns() - t_step;
+        step_sum_ns += step_ns;
+        step_max_ns = step_max_ns.max(step_ns);
         periods += 1;
         for f in std::iter::once(&out.sensors).chain(out.pressures.as_ref()) {
             if bus.send(f).is_err() {
@@ -155,10 +163,13 @@ fn run() -> Result<()> {
         "timing": {
             "periods": periods,
             "overruns": ticker.overruns(),
+            "skipped": ticker.skipped(),
             "worst_late_s": worst_late_ns as f64 * 1e-9,
             "wall_s": wall_s,
             "rate_hz": if wall_s > 0.0 { (periods - 1) as f64 / wall_s } else { 0.0 },
             "send_errors": send_errors,
+            "step_mean_s": step_sum_ns as f64 * 1e-9 / periods.max(1) as f64,
+            "step_max_s": step_max_ns as f64 * 1e-9,
         },
     });
     let path = args.out.join("plant-metrics.json");

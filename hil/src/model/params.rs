@@ -378,6 +378,10 @@ pub struct PlantParams {
     pub passive: Passive,
     /// Integrator settings.
     pub solver: Solver,
+    /// Sensor imperfections (noise, bias) of the bench.
+    pub sensors: crate::bench::SensorParams,
+    /// Bench timing and valve driver.
+    pub bench: crate::bench::BenchParams,
 }
 
 impl Default for PlantParams {
@@ -398,6 +402,8 @@ impl Default for PlantParams {
             friction: Friction::default(),
             passive: Passive::default(),
             solver: Solver::default(),
+            sensors: Default::default(),
+            bench: Default::default(),
         }
     }
 }
