@@ -225,6 +225,11 @@ impl Bench {
         &self.records
     }
 
+    /// The recorded ground truth, consuming the bench.
+    pub fn into_records(self) -> Vec<Record> {
+        self.records
+    }
+
     /// The spool command the valve driver is applying.
     pub fn spool_cmd(&self) -> f64 {
         self.spool_cmd

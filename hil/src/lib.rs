@@ -12,3 +12,4 @@ pub mod output;
 pub mod plants;
 pub mod road;
 pub mod scenario;
+pub mod sim;

@@ -8,16 +8,13 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::config::Config;
-use hps::control::Core;
-use hps_hil::bench::Bench;
 use hps_hil::model::params::PlantParams;
-use hps_hil::output::{self, MetricsContext};
-use hps_hil::plants;
+use hps_hil::output;
 use hps_hil::road::{Road, RoadSpec};
 use hps_hil::scenario::{Scenario, Variant};
+use hps_hil::sim;
 use serde_json::json;
 use std::path::PathBuf;
-use std::time::Instant;
 
 #[derive(Parser, Debug)]
 #[command(about = "Offline lockstep simulator: plant + hpsd's controller core, no CAN")]
@@ -106,88 +103,129 @@ fn run() -> Result<()> {
         pc.tyre.radius_m,
         &scenario.base_dir,
     )?;
-    let dt = pc.bench.sensor_period_s;
-    let ctx = MetricsContext {
-        s_ref_m: cfg.core.setpoint_m,
-        s_min_m: pc.stops.s_min_m,
-        s_max_m: pc.stops.s_max_m,
-        settle_from_s: scenario.payload.as_ref().map(|p| p.start_s),
-    };
-    let mut runs = Vec::new();
+    let mut results = Vec::new();
     for &variant in &variants {
-        let plant = plants::build(variant, &pc, scenario.initial.body_offset_m)?;
-        let static_state = plant.static_state();
-        let mut bench = Bench::new(
-            plant,
-            road.clone(),
-            scenario.clone(),
-            pc.vehicle.g_m_s2,
-            pc.bench,
-            pc.sensors,
-        );
-        let mut core = variant.controlled().then(|| Core::new(cfg.core));
-        let wall = Instant::now();
-        while !bench.done() {
-            let out = bench.advance();
-            if let Some(core) = core.as_mut() {
-                let t = bench.time_s();
-                core.on_frame(t, out.sensors.id, &out.sensors.data);
-                if let Some(p) = out.pressures {
-                    core.on_frame(t, p.id, &p.data);
-                }
-                let tick = core.tick(t);
-                bench.on_frame(tick.valve_frame.id, &tick.valve_frame.data);
-            }
-        }
-        let wall_s = wall.elapsed().as_secs_f64();
+        let r = sim::run(&scenario, &road, &pc, &cfg.core, variant)?;
         let csv = args.out.join(format!("{}.csv", variant.name()));
-        output::write_csv(&csv, bench.records())
+        output::write_csv(&csv, &r.records)
             .with_context(|| format!("writing {}", csv.display()))?;
-        let metrics = output::ride_metrics(bench.records(), dt, &ctx);
-        runs.push(json!({
-            "name": variant.name(),
-            "metrics": metrics,
-            "static": static_state,
-            "bench": bench.stats(),
-            "realtime_factor": scenario.duration_s / wall_s.max(1e-9),
-        }));
+        results.push(r);
     }
+    let runs: Vec<serde_json::Value> = results
+        .iter()
+        .map(|r| {
+            json!({
+                "name": r.variant.name(),
+                "metrics": r.metrics,
+                "static": r.static_state,
+                "bench": r.stats,
+                "realtime_factor": scenario.duration_s / r.wall_s.max(1e-9),
+            })
+        })
+        .collect();
     let report = json!({
         "scenario": scenario,
         "params": { "plant": pc, "controller": cfg.raw },
         "runs": runs,
+        "reductions_vs_passive": reductions(&results),
+        "paper_claims": { "sprung_acceleration_reduction_pct": PAPER_ACCEL_REDUCTION_PCT, "sprung_displacement_reduction_pct": PAPER_DISP_REDUCTION_PCT },
     });
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
-    print_table(&scenario, &report["runs"]);
+    print_table(&scenario, &results);
     println!("wrote {}", path.display());
     Ok(())
 }
 
-fn print_table(scenario: &Scenario, runs: &serde_json::Value) {
+/// The paper's claimed reduction of the sprung-mass acceleration, %.
+const PAPER_ACCEL_REDUCTION_PCT: f64 = 79.5;
+/// The paper's claimed reduction of the sprung-mass displacement, %.
+const PAPER_DISP_REDUCTION_PCT: f64 = 90.0;
+
+/// Reduction of a metric against the conventional passive run, %.
+fn reduction(base: f64, v: f64) -> f64 {
+    100.0 * (1.0 - v / base)
+}
+
+fn reductions(results: &[sim::RunResult]) -> serde_json::Value {
+    let Some(base) = results.iter().find(|r| r.variant == Variant::Passive) else {
+        return serde_json::Value::Null;
+    };
+    let b = &base.metrics;
+    let mut out = serde_json::Map::new();
+    for r in results.iter().filter(|r| r.variant != Variant::Passive) {
+        let m = &r.metrics;
+        out.insert(
+            r.variant.name().to_string(),
+            json!({
+                "wk_rms_pct": reduction(b.wk_rms_m_s2, m.wk_rms_m_s2),
+                "peak_body_accel_pct": reduction(b.peak_body_accel_m_s2, m.peak_body_accel_m_s2),
+                "peak_body_disp_pct": reduction(b.peak_body_disp_m, m.peak_body_disp_m),
+                "rms_body_disp_pct": reduction(b.rms_body_disp_m, m.rms_body_disp_m),
+                "vdv_pct": reduction(b.vdv_m_s175, m.vdv_m_s175),
+                "dtl_rms_pct": reduction(b.dtl_rms, m.dtl_rms),
+            }),
+        );
+    }
+    serde_json::Value::Object(out)
+}
+
+fn print_table(scenario: &Scenario, results: &[sim::RunResult]) {
     println!("scenario {}: {}", scenario.name, scenario.description);
     println!(
-        "{:<14} {:>11} {:>11} {:>11} {:>10} {:>10} {:>9} {:>10}",
-        "variant", "Wk rms", "peak a_s", "peak z_s", "rms z_s", "peak s", "DTL rms", "lift-off"
+        "{:<14} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8}",
+        "variant",
+        "Wk rms",
+        "peak a_s",
+        "VDV",
+        "peak z_s",
+        "rms z_s",
+        "peak s",
+        "DTL rms",
+        "lift-off"
     );
     println!(
-        "{:<14} {:>11} {:>11} {:>11} {:>10} {:>10} {:>9} {:>10}",
-        "", "m/s²", "m/s²", "mm", "mm", "mm", "", "s"
+        "{:<14} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8}",
+        "", "m/s²", "m/s²", "m/s^1.75", "mm", "mm", "mm", "", "s"
     );
-    for r in runs.as_array().into_iter().flatten() {
-        let m = &r["metrics"];
-        let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+    for r in results {
+        let m = &r.metrics;
         println!(
-            "{:<14} {:>11.4} {:>11.3} {:>11.2} {:>10.2} {:>10.2} {:>9.4} {:>10.3}",
-            r["name"].as_str().unwrap_or("?"),
-            f("wk_rms_m_s2"),
-            f("peak_body_accel_m_s2"),
-            f("peak_body_disp_m") * 1e3,
-            f("rms_body_disp_m") * 1e3,
-            f("stroke_peak_m") * 1e3,
-            f("dtl_rms"),
-            f("liftoff_s"),
+            "{:<14} {:>9.4} {:>9.3} {:>9.4} {:>9.2} {:>9.2} {:>8.2} {:>8.4} {:>8.3}",
+            r.variant.name(),
+            m.wk_rms_m_s2,
+            m.peak_body_accel_m_s2,
+            m.vdv_m_s175,
+            m.peak_body_disp_m * 1e3,
+            m.rms_body_disp_m * 1e3,
+            m.stroke_peak_m * 1e3,
+            m.dtl_rms,
+            m.liftoff_s,
+        );
+    }
+    let Some(base) = results.iter().find(|r| r.variant == Variant::Passive) else {
+        return;
+    };
+    let b = &base.metrics;
+    println!();
+    println!(
+        "reduction against the conventional passive car (paper's claims: sprung acceleration {PAPER_ACCEL_REDUCTION_PCT} %, sprung displacement {PAPER_DISP_REDUCTION_PCT} %)"
+    );
+    println!(
+        "{:<14} {:>12} {:>12} {:>12} {:>12} {:>10}",
+        "variant", "Wk rms", "peak a_s", "peak z_s", "rms z_s", "DTL rms"
+    );
+    for r in results.iter().filter(|r| r.variant != Variant::Passive) {
+        let m = &r.metrics;
+        println!(
+            "{:<14} {:>11.1}% {:>11.1}% {:>11.1}% {:>11.1}% {:>9.1}%",
+            r.variant.name(),
+            reduction(b.wk_rms_m_s2, m.wk_rms_m_s2),
+            reduction(b.peak_body_accel_m_s2, m.peak_body_accel_m_s2),
+            reduction(b.peak_body_disp_m, m.peak_body_disp_m),
+            reduction(b.rms_body_disp_m, m.rms_body_disp_m),
+            reduction(b.dtl_rms, m.dtl_rms),
         );
     }
 }

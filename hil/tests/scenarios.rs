@@ -1,0 +1,105 @@
+//! Closed-loop scenario tests: the shipped scenarios through the plant and
+//! hpsd's controller core in lockstep, against the numbers model.md predicts.
+use hps::config::Config;
+use hps_hil::model::params::PlantParams;
+use hps_hil::road::{Road, RoadSpec};
+use hps_hil::scenario::{Scenario, Variant};
+use hps_hil::sim::{self, RunResult};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn run(scenario: &Scenario, variant: Variant) -> RunResult {
+    let params = PlantParams::load(&repo().join("config/plant.toml")).unwrap();
+    let cfg = Config::load(&repo().join("config/hpsd.toml")).unwrap();
+    let road = Road::build(
+        &scenario.road,
+        scenario.speed_m_s,
+        scenario.duration_s,
+        params.tyre.radius_m,
+        &scenario.base_dir,
+    )
+    .unwrap();
+    sim::run(scenario, &road, &params, &cfg.core, variant).unwrap()
+}
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&repo().join("config/scenarios").join(name)).unwrap()
+}
+
+#[test]
+fn payload_step_pid_levels_back_and_passive_sags_61_mm() {
+    let s = scenario("payload-step.toml");
+    let pid = run(&s, Variant::HydroPid);
+    let final_pid = pid.records.last().unwrap().truth.stroke_m;
+    assert!(final_pid.abs() < 0.002, "PID final stroke {final_pid} m");
+    assert!(pid.metrics.levelling_error_m < 0.002, "{:?}", pid.metrics);
+    let settle = pid.metrics.settling_time_s.expect("PID settles");
+    assert!(settle > 0.5 && settle < 15.0, "settling {settle} s");
+
+    let passive = run(&s, Variant::Passive);
+    let sag = -passive.records.last().unwrap().truth.stroke_m;
+    assert!((sag - 0.061).abs() < 0.002, "passive sag {sag} m");
+    let neutral = run(&s, Variant::HydroNeutral);
+    let sag_n = -neutral.records.last().unwrap().truth.stroke_m;
+    assert!((sag_n - 0.064).abs() < 0.003, "valve-neutral sag {sag_n} m");
+}
+
+#[test]
+fn offset_recovery_returns_within_1_mm_only_with_the_loop_closed() {
+    let s = scenario("offset-recovery.toml");
+    let pid = run(&s, Variant::HydroPid);
+    let end = pid.records.last().unwrap().truth.stroke_m;
+    assert!(end.abs() < 0.001, "PID final stroke {end} m");
+    let neutral = run(&s, Variant::HydroNeutral);
+    let end_n = neutral.records.last().unwrap().truth.stroke_m;
+    assert!(
+        (end_n - 0.010).abs() < 1e-4,
+        "neutral stays at 10 mm: {end_n}"
+    );
+}
+
+#[test]
+fn pothole_at_20_m_s_lifts_the_tyre_off_and_it_is_counted() {
+    let mut s = scenario("paper.toml");
+    s.speed_m_s = 20.0;
+    s.duration_s = 4.0;
+    // Lead-in 1 s (20 m), obstacles 20 m apart: the pothole starts at 60 m, t = 3 s.
+    let r = run(&s, Variant::Passive);
+    let off: Vec<f64> = r
+        .records
+        .iter()
+        .filter(|x| x.truth.tyre_force_n <= 0.0)
+        .map(|x| x.t_s)
+        .collect();
+    assert!(!off.is_empty(), "no lift-off");
+    let in_pothole = off.iter().filter(|&&t| (3.0..3.15).contains(&t)).count();
+    assert!(in_pothole > 0, "lift-off times {off:?}");
+    assert!(
+        r.metrics.liftoff_s >= 0.005,
+        "lift-off {} s",
+        r.metrics.liftoff_s
+    );
+    let counted = off.len() as f64 * 1e-3;
+    assert!(
+        (r.metrics.liftoff_s - counted).abs() <= 1e-3 + 1e-9,
+        "{} vs {counted}",
+        r.metrics.liftoff_s
+    );
+    let h = run(&s, Variant::HydroPid);
+    assert!(h.metrics.liftoff_s > 0.0);
+}
+
+#[test]
+fn a_csv_road_drives_the_same_pipeline() {
+    let mut s = scenario("paper.toml");
+    s.road = RoadSpec::Csv {
+        path: repo().join("config/roads/sample-xz.csv"),
+    };
+    s.duration_s = 3.0;
+    let r = run(&s, Variant::HydroPid);
+    assert!(r.metrics.wk_rms_m_s2 > 0.01, "{:?}", r.metrics);
+    assert!(r.records.iter().any(|x| x.truth.z_r_m.abs() > 0.005));
+}
