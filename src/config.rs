@@ -6,6 +6,7 @@
 //! parses it and checks every value against its range. A [`ConfigError`]
 //! prints as one line, suitable for a terminal or the journal.
 use crate::control::pid::PidGains;
+use crate::control::strategy::{SkyhookParams, Strategy};
 use crate::control::supervisor::SupervisorConfig;
 use crate::control::CoreConfig;
 use crate::protocol::Corner;
@@ -106,10 +107,14 @@ impl Default for RawCycle {
 pub struct RawControl {
     /// Stroke (ride-height) setpoint, m, extension positive.
     pub setpoint_m: f64,
-    /// Control strategy. `levelling`: the paper's PID on the stroke.
+    /// Control strategy: `levelling` (the paper's PID on the stroke) or
+    /// `skyhook` (comfort: skyhook on the estimated body velocity, levelling
+    /// on the low-passed stroke).
     pub strategy: String,
     /// PID gains on the stroke.
     pub pid: PidGains,
+    /// Skyhook tuning (used by `strategy = "skyhook"`).
+    pub skyhook: SkyhookParams,
 }
 
 impl Default for RawControl {
@@ -118,6 +123,7 @@ impl Default for RawControl {
             setpoint_m: 0.0,
             strategy: "levelling".into(),
             pid: PidGains::default(),
+            skyhook: SkyhookParams::default(),
         }
     }
 }
@@ -391,14 +397,25 @@ impl Config {
             c.setpoint_m.abs() <= 0.05,
             "-0.05 to 0.05 m",
         )?;
-        if c.strategy != "levelling" {
-            return Err(ConfigError::Invalid {
-                origin: o.into(),
-                key: "control.strategy",
-                value: format!("{:?}", c.strategy),
-                allowed: "\"levelling\" (the paper's PID on the stroke)".into(),
-            });
-        }
+        let strategy = match c.strategy.as_str() {
+            "levelling" => Strategy::Levelling,
+            "skyhook" => Strategy::Skyhook(c.skyhook),
+            _ => {
+                return Err(ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "control.strategy",
+                    value: format!("{:?}", c.strategy),
+                    allowed: "\"levelling\" (the paper's PID on the stroke) or \"skyhook\" (comfort)"
+                        .into(),
+                })
+            }
+        };
+        let k = &c.skyhook;
+        check(o, "control.skyhook.velocity_gain_s_m", k.velocity_gain_s_m, (0.0..=100.0).contains(&k.velocity_gain_s_m), "0 to 100 s/m")?;
+        check(o, "control.skyhook.accel_gain_s2_m", k.accel_gain_s2_m, (0.0..=10.0).contains(&k.accel_gain_s2_m), "0 to 10 s²/m")?;
+        check(o, "control.skyhook.velocity_highpass_s", k.velocity_highpass_s, k.velocity_highpass_s >= 0.05 && k.velocity_highpass_s <= 100.0, "0.05 to 100 s")?;
+        check(o, "control.skyhook.accel_lowpass_s", k.accel_lowpass_s, (0.0..=1.0).contains(&k.accel_lowpass_s), "0 to 1 s")?;
+        check(o, "control.skyhook.stroke_lowpass_s", k.stroke_lowpass_s, (0.0..=100.0).contains(&k.stroke_lowpass_s), "0 to 100 s")?;
         let p = &c.pid;
         check(
             o,
@@ -517,6 +534,7 @@ impl Config {
             period_s,
             setpoint_m: c.setpoint_m,
             pid: c.pid,
+            strategy,
             supervisor: SupervisorConfig {
                 period_s,
                 sensor_timeout_s: s.sensor_timeout_s,

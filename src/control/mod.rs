@@ -8,6 +8,7 @@
 //! real-time cycle on SocketCAN; the offline simulator calls the same code with
 //! simulated time. Nothing here reads a clock, touches a socket or allocates.
 pub mod pid;
+pub mod strategy;
 pub mod supervisor;
 
 use crate::protocol::{
@@ -15,6 +16,7 @@ use crate::protocol::{
     Frame, Message, RideMode, ValveCommand,
 };
 use pid::{Pid, PidGains};
+use strategy::{SkyhookState, Strategy};
 use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
 
 /// Everything the core needs, validated (see `config`).
@@ -28,6 +30,8 @@ pub struct CoreConfig {
     pub setpoint_m: f64,
     /// PID on the stroke.
     pub pid: PidGains,
+    /// What the command is made of.
+    pub strategy: Strategy,
     /// Fail-safe tuning.
     pub supervisor: SupervisorConfig,
     /// Period of the status frame, s.
@@ -49,6 +53,7 @@ impl Default for CoreConfig {
             period_s: 1e-3,
             setpoint_m: 0.0,
             pid: PidGains::default(),
+            strategy: Strategy::Levelling,
             supervisor: SupervisorConfig::default(),
             status_period_s: 0.1,
             pressure_timeout_s: 0.1,
@@ -112,6 +117,7 @@ pub struct Tick {
 pub struct Core {
     cfg: CoreConfig,
     pid: Pid,
+    skyhook: SkyhookState,
     supervisor: Supervisor,
     sensor_rx: E2eRx,
     pressure_rx: E2eRx,
@@ -138,6 +144,7 @@ impl Core {
     pub fn new(cfg: CoreConfig) -> Self {
         Self {
             pid: Pid::new(cfg.pid),
+            skyhook: SkyhookState::default(),
             supervisor: Supervisor::new(cfg.supervisor),
             sensor_rx: E2eRx::new(cfg.max_counter_jump),
             pressure_rx: E2eRx::new(cfg.max_counter_jump),
@@ -328,13 +335,25 @@ impl Core {
         let requested = if state == ControllerState::Active {
             if before != ControllerState::Active {
                 self.pid.reset();
+                self.skyhook.reset();
             }
             let ride_fresh = self
                 .last_ride_s
                 .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
             let offset = if ride_fresh { self.ride_offset_m } else { 0.0 };
-            self.pid
-                .step(self.cfg.setpoint_m + offset, self.sample.stroke_m, dt_s)
+            let setpoint = self.cfg.setpoint_m + offset;
+            match self.cfg.strategy {
+                Strategy::Levelling => self.pid.step(setpoint, self.sample.stroke_m, dt_s),
+                Strategy::Skyhook(p) => {
+                    let (stroke, sky) = self.skyhook.update(
+                        &p,
+                        self.sample.stroke_m,
+                        self.sample.body_accel_m_s2,
+                        dt_s,
+                    );
+                    self.pid.step(setpoint, stroke, dt_s) + sky
+                }
+            }
         } else {
             0.0
         };
