@@ -4,11 +4,12 @@
 //! ([`road`]), the ride metrics of ISO 2631-1 ([`metrics`]), the scenarios
 //! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
-//! offline).
+//! offline). [`plots`] draws the figures of a scenario's runs as SVG.
 pub mod bench;
 pub mod metrics;
 pub mod model;
 pub mod output;
 pub mod plants;
+pub mod plots;
 pub mod road;
 pub mod scenario;
