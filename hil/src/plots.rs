@@ -520,27 +520,25 @@ fn fig_gas_pressure(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigRes
         return Ok(false);
     }
     let title = format!("{scenario}: accumulator gas pressures");
-    let (root, area) = canvas(path, 120 + 2 * PANEL_H, &title)?;
-    let area = with_legend(&area, &legend_of(if b.is_empty() { &a } else { &b }), false)?;
-    let t = time_range(a.iter().chain(&b));
-    let panels = area.split_evenly((2, 1));
-    for (panel, (caption, desc, lines)) in panels.iter().zip([
+    let shown: Vec<(&str, &str, &Vec<Line>)> = [
         (
             "accumulator B (full bore, load side)",
             "gas pressure p_gB (bar)",
             &b,
         ),
         ("accumulator A (rod annulus)", "gas pressure p_gA (bar)", &a),
-    ]) {
+    ]
+    .into_iter()
+    .filter(|p| !p.2.is_empty())
+    .collect();
+    let (root, area) = canvas(path, 120 + PANEL_H * shown.len() as u32, &title)?;
+    let area = with_legend(&area, &legend_of(shown[0].2), false)?;
+    let t = time_range(a.iter().chain(&b));
+    for (panel, (caption, desc, lines)) in area.split_evenly((shown.len(), 1)).iter().zip(&shown) {
         let panel = panel.titled(caption, caption_font())?;
         let y = value_range(lines.iter());
-        time_panel(
-            &panel,
-            t.clone(),
-            y,
-            desc,
-            &lines.iter().collect::<Vec<_>>(),
-        )?;
+        let lines: Vec<&Line> = lines.iter().collect();
+        time_panel(&panel, t.clone(), y, desc, &lines)?;
     }
     root.present()?;
     Ok(true)
@@ -578,7 +576,7 @@ fn fig_damping(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
     let clipped = lo < clip.start || hi > clip.end;
     let (y, note) = if clipped {
         let note = format!(
-            "y axis clipped to the 1st–99th percentile: c spikes when a port closes \
+            "y axis clipped to the 1st–99th percentile, c can spike when a port closes \
              (range of c {lo:.3} … {hi:.3} kN·s/m)"
         );
         (clip, Some(note))
@@ -961,6 +959,28 @@ mod tests {
         for p in &written {
             assert_svg(p, &["passive-only", "passive"]);
         }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn gas_figure_with_one_accumulator_only() {
+        let dir = out_dir("one-acc");
+        let mut rh = records(2.0, true, 1.0);
+        for r in &mut rh {
+            r.truth.p_ga_pa = f64::NAN;
+        }
+        let mh = metrics(1.0);
+        let runs = [RunPlot {
+            name: "hydro-neutral",
+            records: &rh,
+            metrics: &mh,
+        }];
+        write_plots(&dir, "one-acc", &runs).expect("plots");
+        let text = assert_svg(
+            &dir.join("gas_pressure.svg"),
+            &["accumulator B", "hydro-neutral"],
+        );
+        assert!(!text.contains("accumulator A"), "empty p_gA panel drawn");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
