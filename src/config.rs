@@ -405,17 +405,48 @@ impl Config {
                     origin: o.into(),
                     key: "control.strategy",
                     value: format!("{:?}", c.strategy),
-                    allowed: "\"levelling\" (the paper's PID on the stroke) or \"skyhook\" (comfort)"
-                        .into(),
+                    allowed:
+                        "\"levelling\" (the paper's PID on the stroke) or \"skyhook\" (comfort)"
+                            .into(),
                 })
             }
         };
         let k = &c.skyhook;
-        check(o, "control.skyhook.velocity_gain_s_m", k.velocity_gain_s_m, (0.0..=100.0).contains(&k.velocity_gain_s_m), "0 to 100 s/m")?;
-        check(o, "control.skyhook.accel_gain_s2_m", k.accel_gain_s2_m, (0.0..=10.0).contains(&k.accel_gain_s2_m), "0 to 10 s²/m")?;
-        check(o, "control.skyhook.velocity_highpass_s", k.velocity_highpass_s, k.velocity_highpass_s >= 0.05 && k.velocity_highpass_s <= 100.0, "0.05 to 100 s")?;
-        check(o, "control.skyhook.accel_lowpass_s", k.accel_lowpass_s, (0.0..=1.0).contains(&k.accel_lowpass_s), "0 to 1 s")?;
-        check(o, "control.skyhook.stroke_lowpass_s", k.stroke_lowpass_s, (0.0..=100.0).contains(&k.stroke_lowpass_s), "0 to 100 s")?;
+        check(
+            o,
+            "control.skyhook.velocity_gain_s_m",
+            k.velocity_gain_s_m,
+            (0.0..=100.0).contains(&k.velocity_gain_s_m),
+            "0 to 100 s/m",
+        )?;
+        check(
+            o,
+            "control.skyhook.accel_gain_s2_m",
+            k.accel_gain_s2_m,
+            (0.0..=10.0).contains(&k.accel_gain_s2_m),
+            "0 to 10 s²/m",
+        )?;
+        check(
+            o,
+            "control.skyhook.velocity_highpass_s",
+            k.velocity_highpass_s,
+            k.velocity_highpass_s >= 0.05 && k.velocity_highpass_s <= 100.0,
+            "0.05 to 100 s",
+        )?;
+        check(
+            o,
+            "control.skyhook.accel_lowpass_s",
+            k.accel_lowpass_s,
+            (0.0..=1.0).contains(&k.accel_lowpass_s),
+            "0 to 1 s",
+        )?;
+        check(
+            o,
+            "control.skyhook.stroke_lowpass_s",
+            k.stroke_lowpass_s,
+            (0.0..=100.0).contains(&k.stroke_lowpass_s),
+            "0 to 100 s",
+        )?;
         let p = &c.pid;
         check(
             o,

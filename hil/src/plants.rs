@@ -29,7 +29,9 @@ pub fn build(
 ) -> Result<Box<dyn Plant + Send>, ParamError> {
     Ok(match variant {
         Variant::Passive => Box::new(PassiveCar::new(p, body_offset_m)?),
-        Variant::HydroNeutral | Variant::HydroPid => Box::new(HydroCar::new(p, body_offset_m)?),
+        Variant::HydroNeutral | Variant::HydroPid | Variant::HydroSkyhook => {
+            Box::new(HydroCar::new(p, body_offset_m)?)
+        }
         Variant::LinearPid => Box::new(LinearCar::new(linear_params(p), body_offset_m)),
     })
 }

@@ -83,6 +83,8 @@ pub enum Variant {
     HydroNeutral,
     /// Hydropneumatic strut with the paper's PID through hpsd's core.
     HydroPid,
+    /// Hydropneumatic strut with the skyhook comfort strategy through hpsd's core.
+    HydroSkyhook,
     /// The linear quarter car with a levelling ram, PID through the core.
     LinearPid,
 }
@@ -94,13 +96,17 @@ impl Variant {
             Variant::Passive => "passive",
             Variant::HydroNeutral => "hydro-neutral",
             Variant::HydroPid => "hydro-pid",
+            Variant::HydroSkyhook => "hydro-skyhook",
             Variant::LinearPid => "linear-pid",
         }
     }
 
     /// Whether the controller core drives the valve in this variant.
     pub fn controlled(self) -> bool {
-        matches!(self, Variant::HydroPid | Variant::LinearPid)
+        matches!(
+            self,
+            Variant::HydroPid | Variant::HydroSkyhook | Variant::LinearPid
+        )
     }
 }
 

@@ -14,6 +14,8 @@ use crate::output::{self, MetricsContext};
 use crate::plants;
 use crate::road::Road;
 use crate::scenario::{Scenario, Variant};
+use hps::config::Config;
+use hps::control::strategy::Strategy;
 use hps::control::{Core, CoreConfig};
 use std::time::Instant;
 
@@ -48,14 +50,29 @@ pub fn metrics_context(
     }
 }
 
-/// Run `variant` of `scenario` on `road` to the end.
+/// The controller core a variant runs: `hydro-pid` always the paper's
+/// levelling PID, `hydro-skyhook` the skyhook strategy with the config's
+/// tuning, other variants the config as it is.
+pub fn core_config(controller: &Config, variant: Variant) -> CoreConfig {
+    let mut c = controller.core;
+    match variant {
+        Variant::HydroPid | Variant::LinearPid => c.strategy = Strategy::Levelling,
+        Variant::HydroSkyhook => c.strategy = Strategy::Skyhook(controller.raw.control.skyhook),
+        Variant::Passive | Variant::HydroNeutral => {}
+    }
+    c
+}
+
+/// Run `variant` of `scenario` on `road` to the end, with the controller of
+/// `controller` (see [`core_config`]).
 pub fn run(
     scenario: &Scenario,
     road: &Road,
     params: &PlantParams,
-    core_cfg: &CoreConfig,
+    controller: &Config,
     variant: Variant,
 ) -> Result<RunResult, ParamError> {
+    let core_cfg = &core_config(controller, variant);
     let plant = plants::build(variant, params, scenario.initial.body_offset_m)?;
     let static_state = plant.static_state();
     let mut bench = Bench::new(

@@ -22,7 +22,7 @@ fn run(scenario: &Scenario, variant: Variant) -> RunResult {
         &scenario.base_dir,
     )
     .unwrap();
-    sim::run(scenario, &road, &params, &cfg.core, variant).unwrap()
+    sim::run(scenario, &road, &params, &cfg, variant).unwrap()
 }
 
 fn scenario(name: &str) -> Scenario {
@@ -38,6 +38,13 @@ fn payload_step_pid_levels_back_and_passive_sags_61_mm() {
     assert!(pid.metrics.levelling_error_m < 0.002, "{:?}", pid.metrics);
     let settle = pid.metrics.settling_time_s.expect("PID settles");
     assert!(settle > 0.5 && settle < 15.0, "settling {settle} s");
+
+    let sky = run(&s, Variant::HydroSkyhook);
+    assert!(
+        sky.metrics.levelling_error_m < 0.002,
+        "skyhook levelling {:?}",
+        sky.metrics
+    );
 
     let passive = run(&s, Variant::Passive);
     let sag = -passive.records.last().unwrap().truth.stroke_m;
@@ -102,4 +109,25 @@ fn a_csv_road_drives_the_same_pipeline() {
     let r = run(&s, Variant::HydroPid);
     assert!(r.metrics.wk_rms_m_s2 > 0.01, "{:?}", r.metrics);
     assert!(r.records.iter().any(|x| x.truth.z_r_m.abs() > 0.005));
+}
+
+#[test]
+fn skyhook_is_more_comfortable_than_the_paper_pid_on_bumps() {
+    for name in ["paper.toml", "speed-hump.toml"] {
+        let s = scenario(name);
+        let pid = run(&s, Variant::HydroPid);
+        let sky = run(&s, Variant::HydroSkyhook);
+        let passive = run(&s, Variant::Passive);
+        assert!(
+            sky.metrics.wk_rms_m_s2 < 0.97 * pid.metrics.wk_rms_m_s2,
+            "{name}: skyhook {} vs pid {}",
+            sky.metrics.wk_rms_m_s2,
+            pid.metrics.wk_rms_m_s2
+        );
+        assert!(
+            sky.metrics.wk_rms_m_s2 < passive.metrics.wk_rms_m_s2,
+            "{name}"
+        );
+        assert!(sky.metrics.stroke_peak_m < 0.09, "{name}: hits the stops");
+    }
 }

@@ -33,11 +33,11 @@ pub struct SkyhookParams {
 impl Default for SkyhookParams {
     fn default() -> Self {
         Self {
-            velocity_gain_s_m: 0.5,
-            accel_gain_s2_m: 0.02,
+            velocity_gain_s_m: 0.1,
+            accel_gain_s2_m: 0.12,
             velocity_highpass_s: 1.0,
             accel_lowpass_s: 0.01,
-            stroke_lowpass_s: 2.0,
+            stroke_lowpass_s: 0.2,
         }
     }
 }
@@ -109,12 +109,20 @@ mod tests {
         for _ in 0..100 {
             s.update(&p, 0.0, 1.0, 1e-3);
         }
-        assert!((s.velocity_m_s() - 0.095).abs() < 0.002, "{}", s.velocity_m_s());
+        assert!(
+            (s.velocity_m_s() - 0.095).abs() < 0.002,
+            "{}",
+            s.velocity_m_s()
+        );
         // A constant bias does not grow without bound: v → a·τ.
         for _ in 0..20_000 {
             s.update(&p, 0.0, 0.05, 1e-3);
         }
-        assert!((s.velocity_m_s() - 0.05).abs() < 1e-3, "{}", s.velocity_m_s());
+        assert!(
+            (s.velocity_m_s() - 0.05).abs() < 1e-3,
+            "{}",
+            s.velocity_m_s()
+        );
     }
 
     #[test]

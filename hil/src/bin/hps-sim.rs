@@ -10,6 +10,7 @@ use clap::Parser;
 use hps::config::Config;
 use hps_hil::model::params::PlantParams;
 use hps_hil::output;
+use hps_hil::plots;
 use hps_hil::road::{Road, RoadSpec};
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
@@ -49,6 +50,7 @@ enum VariantArg {
     Passive,
     HydroNeutral,
     HydroPid,
+    HydroSkyhook,
     LinearPid,
 }
 
@@ -58,6 +60,7 @@ impl From<VariantArg> for Variant {
             VariantArg::Passive => Variant::Passive,
             VariantArg::HydroNeutral => Variant::HydroNeutral,
             VariantArg::HydroPid => Variant::HydroPid,
+            VariantArg::HydroSkyhook => Variant::HydroSkyhook,
             VariantArg::LinearPid => Variant::LinearPid,
         }
     }
@@ -105,7 +108,7 @@ fn run() -> Result<()> {
     )?;
     let mut results = Vec::new();
     for &variant in &variants {
-        let r = sim::run(&scenario, &road, &pc, &cfg.core, variant)?;
+        let r = sim::run(&scenario, &road, &pc, &cfg, variant)?;
         let csv = args.out.join(format!("{}.csv", variant.name()));
         output::write_csv(&csv, &r.records)
             .with_context(|| format!("writing {}", csv.display()))?;
@@ -133,7 +136,24 @@ fn run() -> Result<()> {
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
+    let plot_runs: Vec<plots::RunPlot<'_>> = results
+        .iter()
+        .map(|r| plots::RunPlot {
+            name: r.variant.name(),
+            records: &r.records,
+            metrics: &r.metrics,
+        })
+        .collect();
+    let figures = plots::write_plots(&args.out, &scenario.name, &plot_runs)?;
     print_table(&scenario, &results);
+    println!(
+        "plots: {}",
+        figures
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     println!("wrote {}", path.display());
     Ok(())
 }
