@@ -20,7 +20,7 @@ run "${checks[@]}" run "$out/paper"
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid --out "$out/paper-sim"
 run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json" --tol 0.05
 
-run hil/run.sh --vm --kill-plant-at 3 config/scenarios/paper.toml --out "$out/kill-plant"
+run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
 run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
 
 # A missing interface in a kernel that has CAN: one line naming it and the

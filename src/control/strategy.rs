@@ -142,6 +142,7 @@ mod tests {
         let mut s = SkyhookState::default();
         s.update(&p, 0.0, 0.0, 1e-3);
         let (lp, _) = s.update(&p, 0.01, 0.0, 1e-3);
-        assert!(lp > 0.0 && lp < 1e-5, "{lp}");
+        let expect = 0.01 * 1e-3 / (p.stroke_lowpass_s + 1e-3);
+        assert!((lp - expect).abs() < 1e-15, "{lp} vs {expect}");
     }
 }
