@@ -167,7 +167,7 @@ impl Bench {
         params: BenchParams,
         sensors: SensorParams,
     ) -> Self {
-        let corner = Corner::from_index(params.corner).unwrap_or(Corner::FrontLeft);
+        let corner = Corner::from_index(params.corner as usize).unwrap_or(Corner::FrontLeft);
         let n = (scenario.duration_s / params.sensor_period_s).ceil() as usize + 1;
         let mut b = Self {
             plant,
@@ -240,7 +240,7 @@ impl Bench {
 
     /// A frame from the bus (valve commands for this corner are applied).
     pub fn on_frame(&mut self, id: u32, data: &[u8]) {
-        if id != protocol::valve_command_id(self.corner) {
+        if id != protocol::MessageKind::ValveCommand.base_id() + self.corner.index() as u32 {
             return;
         }
         let Ok(d) = protocol::decode(id, data) else {
