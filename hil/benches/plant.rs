@@ -1,10 +1,20 @@
 //! Speed of the plants at the HIL step: simulated seconds per wall-clock
 //! second over 60 s of the paper-like road (flat 1 s, then model.md's
-//! 0.05 m × 1 m sine bump at 10 m/s every 2 s), 1 ms per `step` call, with a
-//! slow spool sine so the valve works too. `cargo bench -p hps-hil --bench plant`.
+//! 0.05 m × 1 m sine bump at 10 m/s every 2 s), 1 ms per `step` call followed
+//! by a `truth()` read (as the HIL plant does every period), with a slow spool
+//! sine so the valve works too. Single-threaded, pinned to one core when the
+//! OS allows; each plant is run `REPS` times and the median, fastest and
+//! slowest repetition are printed. `cargo bench -p hps-hil --bench plant`.
 use hps_hil::model::{HydroCar, Inputs, PassiveCar, Plant, PlantParams};
 use std::hint::black_box;
 use std::time::Instant;
+
+/// Repetitions per plant (the median is reported).
+const REPS: usize = 7;
+/// Simulated time per repetition, s.
+const SIM_S: f64 = 60.0;
+/// The HIL step, s.
+const DT: f64 = 1e-3;
 
 fn road(t_s: f64) -> (f64, f64) {
     let (h, l, v) = (0.05, 1.0, 10.0);
@@ -23,39 +33,114 @@ fn road(t_s: f64) -> (f64, f64) {
     }
 }
 
-fn bench(name: &str, plant: &mut dyn Plant, sim_s: f64) {
-    let dt = 1e-3;
-    let n = (sim_s / dt).round() as usize;
-    let start = Instant::now();
-    let mut acc = 0.0;
-    for k in 0..n {
-        let t = k as f64 * dt;
-        let (z, zd) = road(t);
-        let inputs = Inputs {
-            spool_cmd: 0.1 * (2.0 * t).sin(),
-            road_m: z,
-            road_rate_m_s: zd,
-            load_n: 0.0,
+/// The inputs of the whole run, built before timing so only the plant is timed.
+fn inputs(n: usize) -> Vec<Inputs> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 * DT;
+            let (z, zd) = road(t);
+            Inputs {
+                spool_cmd: 0.1 * (2.0 * t).sin(),
+                road_m: z,
+                road_rate_m_s: zd,
+                load_n: 0.0,
+            }
+        })
+        .collect()
+}
+
+/// CPU time of this thread, s (not advanced while the thread is descheduled,
+/// so a loaded host shows in the wall figure but not in this one).
+fn thread_cpu_s() -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
         };
-        plant.step(dt, black_box(&inputs));
+        // SAFETY: `ts` is a valid, writable timespec.
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
+        }
+    }
+    f64::NAN
+}
+
+/// Wall-clock and thread-CPU seconds of one run of `make()` over `inp`
+/// (step + truth each call).
+fn run_once(make: &dyn Fn() -> Box<dyn Plant>, inp: &[Inputs]) -> (f64, f64) {
+    let mut plant = make();
+    let mut acc = 0.0;
+    let cpu0 = thread_cpu_s();
+    let start = Instant::now();
+    for i in inp {
+        plant.step(DT, black_box(i));
         acc += plant.truth().stroke_m;
     }
     let wall = start.elapsed().as_secs_f64();
+    let cpu = thread_cpu_s() - cpu0;
     black_box(acc);
+    (wall, cpu)
+}
+
+fn bench(name: &str, make: &dyn Fn() -> Box<dyn Plant>) {
+    let n = (SIM_S / DT).round() as usize;
+    let inp = inputs(n);
+    // Warm-up (caches, branch predictors, CPU clock).
+    run_once(make, &inp[..n / 10]);
+    let (mut walls, mut cpus): (Vec<f64>, Vec<f64>) =
+        (0..REPS).map(|_| run_once(make, &inp)).unzip();
+    walls.sort_by(f64::total_cmp);
+    cpus.sort_by(f64::total_cmp);
+    let (med, cpu) = (walls[REPS / 2], cpus[REPS / 2]);
+    let ns = |w: f64| w / n as f64 * 1e9;
     println!(
-        "{name:>10}: {sim_s:.0} s simulated in {wall:.3} s wall: {:.0}× real time ({:.2} µs per 1 ms step)",
-        sim_s / wall,
-        wall / n as f64 * 1e6
+        "{name:>10}: {:>6.0}× real time, {:>6.0} ns per 1 ms step wall (median of {REPS} × {SIM_S:.0} s; \
+         fastest {:.0}, slowest {:.0}); thread CPU {:.0} ns per step ({:.0}×)",
+        SIM_S / med,
+        ns(med),
+        ns(walls[0]),
+        ns(walls[REPS - 1]),
+        ns(cpu),
+        SIM_S / cpu,
     );
 }
 
+/// Pin the process to one core so the figures are single-core ones.
+fn pin_to_one_core() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET and
+    // sched_setaffinity only read and write that local set.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        let cpu = libc::sched_getcpu().max(0) as usize;
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            println!("pinned to CPU {cpu}");
+        }
+    }
+}
+
 fn main() {
+    pin_to_one_core();
     let p = PlantParams::default();
-    bench("HydroCar", &mut HydroCar::new(&p, 0.0).unwrap(), 60.0);
+    println!(
+        "HydroCar max_substep_s = {:e} s ({} sub-steps per 1 ms step)",
+        p.solver.max_substep_s,
+        (DT / p.solver.max_substep_s - 1e-9).ceil()
+    );
+    let def = p.clone();
+    bench("HydroCar", &move || {
+        Box::new(HydroCar::new(&def, 0.0).unwrap())
+    });
     let paper = PlantParams {
         rod_accumulator: false,
-        ..p
+        ..p.clone()
     };
-    bench("HydroPaper", &mut HydroCar::new(&paper, 0.0).unwrap(), 60.0);
-    bench("PassiveCar", &mut PassiveCar::new(&p, 0.0).unwrap(), 60.0);
+    bench("HydroPaper", &move || {
+        Box::new(HydroCar::new(&paper, 0.0).unwrap())
+    });
+    bench("PassiveCar", &move || {
+        Box::new(PassiveCar::new(&p, 0.0).unwrap())
+    });
 }
