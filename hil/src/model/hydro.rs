@@ -89,27 +89,116 @@ impl StepInputs {
     }
 }
 
-/// One evaluation of the right-hand side (and, if asked, its Jacobian).
+/// One evaluation of the right-hand side (and, if asked, its Jacobian), as
+/// the reference solver and the tests use it; the integrator uses the parts
+/// ([`Hyd`], [`Rhs`], [`JacRows`]) directly.
 #[derive(Debug, Clone)]
+// The Jacobian and pressures are read by the unit tests only.
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) struct Eval {
     pub f: State,
     /// Total valve flow into the strut, m³/s (derivative of `∫Q_v`).
     pub fq: f64,
-    /// `∂f/∂τ` (only the wheel row, through the road ramp).
-    pub ft_vu: f64,
     pub jac: Jac,
     /// Gradient of `fq`.
     pub jq: State,
     pub p_b: f64,
-    pub p_a: f64,
-    pub p_gb: f64,
-    pub p_ga: f64,
-    pub f_tyre: f64,
-    pub z_r: f64,
-    pub k_gas: f64,
-    pub c_orifice: f64,
 }
 
+/// The part of the right-hand side that depends on the state alone (not on
+/// the inputs or the time): chamber and gas pressures, manifold and valve
+/// flows, strut force, and the partial derivatives the Jacobian is built from.
+/// It holds every transcendental function of an evaluation, so the
+/// integrator computes it once per state and [`HydroCar`] keeps the one of its
+/// current state for `truth()` and the next step.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Hyd {
+    p_b: f64,
+    dpb_dw: f64,
+    dpb_ds: f64,
+    p_a: f64,
+    dpa_dw: f64,
+    dpa_ds: f64,
+    p_gb: f64,
+    dpgb: f64,
+    vgb: f64,
+    p_ga: f64,
+    dpga: f64,
+    vga: f64,
+    q_ob: f64,
+    dqob_ddp: f64,
+    dqob_dvo_x: f64,
+    q_oa: f64,
+    dqoa_ddp: f64,
+    dqoa_dvo_x: f64,
+    q_vb: f64,
+    dqvb_dx: f64,
+    dqvb_dpb: f64,
+    q_va: f64,
+    dqva_dx: f64,
+    dqva_dpa: f64,
+    live_x: f64,
+    f_strut: f64,
+    df_ds: f64,
+    df_dsd: f64,
+}
+
+/// Right-hand side at one state and time: `f`, the valve flow and the parts
+/// that depend on the inputs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rhs {
+    f: State,
+    fq: f64,
+    ft_vu: f64,
+    contact: bool,
+    f_tyre: f64,
+    z_r: f64,
+}
+
+/// The Jacobian in the form the solver uses: the six dynamic rows
+/// (`ż_s`, `ż_u`, `W_B`, `W_A`, `V_oB`, `V_oA`, in [`RED`] order) as dense
+/// rows over all states, and the spool row. The kinematic rows (`ż = v` for
+/// body, wheel and spool) are ones, implicit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct JacRows {
+    red: [[f64; N]; 6],
+    xd_x: f64,
+    xd_xd: f64,
+}
+
+impl JacRows {
+    /// The dense `N×N` matrix.
+    pub(crate) fn to_dense(&self) -> Jac {
+        let mut j = Jac::zeros();
+        j[(ZS, VS)] = 1.0;
+        j[(ZU, VU)] = 1.0;
+        j[(X, XD)] = 1.0;
+        j[(XD, X)] = self.xd_x;
+        j[(XD, XD)] = self.xd_xd;
+        for (a, &i) in RED.iter().enumerate() {
+            for c in 0..N {
+                j[(i, c)] = self.red[a][c];
+            }
+        }
+        j
+    }
+
+    /// The rows of a dense Jacobian with the plant's kinematic rows.
+    #[cfg(test)]
+    pub(crate) fn from_dense(jac: &Jac) -> Self {
+        let mut red = [[0.0; N]; 6];
+        for (a, &i) in RED.iter().enumerate() {
+            for c in 0..N {
+                red[a][c] = jac[(i, c)];
+            }
+        }
+        Self {
+            red,
+            xd_x: jac[(XD, X)],
+            xd_xd: jac[(XD, XD)],
+        }
+    }
+}
 /// Derived constants of the hydropneumatic plant.
 #[derive(Debug, Clone)]
 pub(crate) struct Dynamics {
@@ -152,8 +241,9 @@ pub(crate) struct Dynamics {
     p_r: f64,
     k_v: f64,
     dptr_v: f64,
-    omega: f64,
-    zeta: f64,
+    /// Spool `ω_v²` and `2·ζ_v·ω_v`.
+    omega2: f64,
+    two_zeta_omega: f64,
     g_leak: f64,
     f_v: f64,
     f_c: f64,
@@ -258,8 +348,8 @@ impl Dynamics {
             p_r: v.reservoir_pa,
             k_v: v.q_nominal_m3_s / v.dp_nominal_pa.sqrt(),
             dptr_v: v.dp_transition_pa,
-            omega: v.omega_rad_s,
-            zeta: v.zeta,
+            omega2: v.omega_rad_s * v.omega_rad_s,
+            two_zeta_omega: 2.0 * v.zeta * v.omega_rad_s,
             g_leak: v.leakage_m3_s_pa,
             f_v: p.friction.f_v_n_s_m,
             f_c: p.friction.f_c_n,
@@ -293,9 +383,9 @@ impl Dynamics {
         }
     }
 
-    /// Right-hand side at state `y`, time `tau` into the step; Jacobian if `JAC`.
+    /// The state-only part of the right-hand side at `y`, with the partials.
     #[inline]
-    pub(crate) fn eval<const JAC: bool>(&self, y: &State, tau: f64, inp: &StepInputs) -> Eval {
+    pub(crate) fn hyd(&self, y: &State) -> Hyd {
         let s = y[ZS] - y[ZU];
         let sd = y[VS] - y[VU];
 
@@ -335,19 +425,15 @@ impl Dynamics {
         let (p_gb, dpgb, vgb) = gas(y[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
         let (qb, dqb) = manifold(p_b - p_gb, self.g_ob, self.dptr_b, self.k_bo, self.dp_bo);
         let (q_ob, dqob_ddp, dqob_dvo_x) = bottoming(qb, dqb, y[VOB], self.band);
-        let mut k_gas = self.n_b * p_gb * self.a_b * self.a_b / vgb;
-        let mut c_or = self.a_b * self.a_b / dqob_ddp.max(1e-30);
 
         // Manifold A.
-        let (p_ga, q_oa, dqoa_ddp, dqoa_dvo_x, dpga) = if self.rod_acc {
+        let (p_ga, dpga, vga, q_oa, dqoa_ddp, dqoa_dvo_x) = if self.rod_acc {
             let (p_ga, dpga, vga) = gas(y[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a);
             let (qa, dqa) = manifold(p_a - p_ga, self.g_oa, self.dptr_a, self.k_bo, self.dp_bo);
             let (q, dq, dx) = bottoming(qa, dqa, y[VOA], self.band);
-            k_gas += self.n_a * p_ga * self.a_a * self.a_a / vga;
-            c_or += self.a_a * self.a_a / dq.max(1e-30);
-            (p_ga, q, dq, dx, dpga)
+            (p_ga, dpga, vga, q, dq, dx)
         } else {
-            (f64::NAN, 0.0, 0.0, 0.0, 0.0)
+            (f64::NAN, 0.0, f64::NAN, 0.0, 0.0, 0.0)
         };
 
         // Valve.
@@ -388,6 +474,42 @@ impl Dynamics {
             end_stop(s, sd, self.s_min, self.s_max, self.k_stop, self.c_stop);
         let f_strut = self.a_b * p_b - self.a_a * p_a - ff + fs;
 
+        Hyd {
+            p_b,
+            dpb_dw,
+            dpb_ds,
+            p_a,
+            dpa_dw,
+            dpa_ds,
+            p_gb,
+            dpgb,
+            vgb,
+            p_ga,
+            dpga,
+            vga,
+            q_ob,
+            dqob_ddp,
+            dqob_dvo_x,
+            q_oa,
+            dqoa_ddp,
+            dqoa_dvo_x,
+            q_vb,
+            dqvb_dx,
+            dqvb_dpb,
+            q_va,
+            dqva_dx,
+            dqva_dpa,
+            live_x,
+            f_strut,
+            df_ds: self.a_b * dpb_ds - self.a_a * dpa_ds + dfs_ds,
+            df_dsd: -dff + dfs_dsd,
+        }
+    }
+
+    /// Right-hand side at state `y` (whose state part is `h`), time `tau`
+    /// into the step.
+    #[inline]
+    pub(crate) fn rhs(&self, y: &State, h: &Hyd, tau: f64, inp: &StepInputs) -> Rhs {
         // Tyre.
         let z_r = inp.road0_m + inp.road_rate_m_s * tau;
         let delta = self.delta0 + z_r - y[ZU];
@@ -397,84 +519,124 @@ impl Dynamics {
 
         let mut f = State::zeros();
         f[ZS] = y[VS];
-        f[VS] = (f_strut - self.m_s * self.g - inp.load_n) / self.m_s;
+        f[VS] = (h.f_strut - self.m_s * self.g - inp.load_n) / self.m_s;
         f[ZU] = y[VU];
-        f[VU] = (-f_strut + f_tyre - self.m_u * self.g) / self.m_u;
-        f[WB] = q_vb - q_ob;
-        f[WA] = q_va - q_oa;
-        f[VOB] = q_ob;
-        f[VOA] = q_oa;
+        f[VU] = (-h.f_strut + f_tyre - self.m_u * self.g) / self.m_u;
+        f[WB] = h.q_vb - h.q_ob;
+        f[WA] = h.q_va - h.q_oa;
+        f[VOB] = h.q_ob;
+        f[VOA] = h.q_oa;
         f[X] = y[XD];
-        f[XD] = self.omega * self.omega * (inp.u - x_raw) - 2.0 * self.zeta * self.omega * y[XD];
-        let fq = q_vb + q_va;
-        let ft_vu = if contact {
-            self.k_t * inp.road_rate_m_s / self.m_u
-        } else {
-            0.0
-        };
-
-        let mut jac = Jac::zeros();
-        let mut jq = State::zeros();
-        if JAC {
-            let mut g_pb = State::zeros();
-            g_pb[ZS] = dpb_ds;
-            g_pb[ZU] = -dpb_ds;
-            g_pb[WB] = dpb_dw;
-            let mut g_pa = State::zeros();
-            g_pa[ZS] = dpa_ds;
-            g_pa[ZU] = -dpa_ds;
-            g_pa[WA] = dpa_dw;
-            let mut g_qob = g_pb * dqob_ddp;
-            g_qob[VOB] += -dqob_ddp * dpgb + dqob_dvo_x;
-            let mut g_qoa = g_pa * dqoa_ddp;
-            g_qoa[VOA] += -dqoa_ddp * dpga + dqoa_dvo_x;
-            let mut g_qvb = g_pb * dqvb_dpb;
-            g_qvb[X] += dqvb_dx * live_x;
-            let mut g_qva = g_pa * dqva_dpa;
-            g_qva[X] += dqva_dx * live_x;
-            let df_ds = self.a_b * dpb_ds - self.a_a * dpa_ds + dfs_ds;
-            let df_dsd = -dff + dfs_dsd;
-            let mut g_f = State::zeros();
-            g_f[ZS] = df_ds;
-            g_f[ZU] = -df_ds;
-            g_f[VS] = df_dsd;
-            g_f[VU] = -df_dsd;
-            g_f[WB] = self.a_b * dpb_dw;
-            g_f[WA] = -self.a_a * dpa_dw;
-
-            jac[(ZS, VS)] = 1.0;
-            jac[(ZU, VU)] = 1.0;
-            jac.set_row(VS, &(g_f / self.m_s).transpose());
-            let mut g_u = -g_f;
-            if contact {
-                g_u[ZU] -= self.k_t;
-                g_u[VU] -= self.c_t;
-            }
-            jac.set_row(VU, &(g_u / self.m_u).transpose());
-            jac.set_row(WB, &(g_qvb - g_qob).transpose());
-            jac.set_row(WA, &(g_qva - g_qoa).transpose());
-            jac.set_row(VOB, &g_qob.transpose());
-            jac.set_row(VOA, &g_qoa.transpose());
-            jac[(X, XD)] = 1.0;
-            jac[(XD, X)] = -self.omega * self.omega;
-            jac[(XD, XD)] = -2.0 * self.zeta * self.omega;
-            jq = g_qvb + g_qva;
-        }
-
-        Eval {
+        f[XD] = self.omega2 * (inp.u - y[X]) - self.two_zeta_omega * y[XD];
+        Rhs {
             f,
-            fq,
-            ft_vu,
-            jac,
-            jq,
-            p_b,
-            p_a,
-            p_gb,
-            p_ga,
+            fq: h.q_vb + h.q_va,
+            ft_vu: if contact {
+                self.k_t * inp.road_rate_m_s / self.m_u
+            } else {
+                0.0
+            },
+            contact,
             f_tyre,
             z_r,
-            k_gas,
-            c_orifice: c_or,
+        }
+    }
+
+    /// Jacobian of the right-hand side from the state part `h` (and whether
+    /// the tyre is in contact), and the gradient of the valve flow.
+    #[inline]
+    pub(crate) fn jac_rows(&self, h: &Hyd, contact: bool) -> (JacRows, State) {
+        let mut red = [[0.0; N]; 6];
+        // ∂/∂(z_s, z_u) of a function of s = z_s − z_u: (d, −d).
+        let (qob_s, qoa_s) = (h.dpb_ds * h.dqob_ddp, h.dpa_ds * h.dqoa_ddp);
+        let (qvb_s, qva_s) = (h.dpb_ds * h.dqvb_dpb, h.dpa_ds * h.dqva_dpa);
+        let (qob_w, qoa_w) = (h.dpb_dw * h.dqob_ddp, h.dpa_dw * h.dqoa_ddp);
+        let (qvb_w, qva_w) = (h.dpb_dw * h.dqvb_dpb, h.dpa_dw * h.dqva_dpa);
+        let qob_vo = -h.dqob_ddp * h.dpgb + h.dqob_dvo_x;
+        let qoa_vo = -h.dqoa_ddp * h.dpga + h.dqoa_dvo_x;
+        let (qvb_x, qva_x) = (h.dqvb_dx * h.live_x, h.dqva_dx * h.live_x);
+        let (f_wb, f_wa) = (self.a_b * h.dpb_dw, -self.a_a * h.dpa_dw);
+
+        // ż_s.
+        let r = &mut red[0];
+        r[ZS] = h.df_ds / self.m_s;
+        r[ZU] = -h.df_ds / self.m_s;
+        r[VS] = h.df_dsd / self.m_s;
+        r[VU] = -h.df_dsd / self.m_s;
+        r[WB] = f_wb / self.m_s;
+        r[WA] = f_wa / self.m_s;
+        // ż_u.
+        let (kt, ct) = if contact {
+            (self.k_t, self.c_t)
+        } else {
+            (0.0, 0.0)
+        };
+        let r = &mut red[1];
+        r[ZS] = -h.df_ds / self.m_u;
+        r[ZU] = (h.df_ds - kt) / self.m_u;
+        r[VS] = -h.df_dsd / self.m_u;
+        r[VU] = (h.df_dsd - ct) / self.m_u;
+        r[WB] = -f_wb / self.m_u;
+        r[WA] = -f_wa / self.m_u;
+        // W_B.
+        let r = &mut red[2];
+        r[ZS] = qvb_s - qob_s;
+        r[ZU] = -qvb_s - -qob_s;
+        r[WB] = qvb_w - qob_w;
+        r[VOB] = -qob_vo;
+        r[X] = qvb_x;
+        // W_A.
+        let r = &mut red[3];
+        r[ZS] = qva_s - qoa_s;
+        r[ZU] = -qva_s - -qoa_s;
+        r[WA] = qva_w - qoa_w;
+        r[VOA] = -qoa_vo;
+        r[X] = qva_x;
+        // V_oB.
+        let r = &mut red[4];
+        r[ZS] = qob_s;
+        r[ZU] = -qob_s;
+        r[WB] = qob_w;
+        r[VOB] = qob_vo;
+        // V_oA.
+        let r = &mut red[5];
+        r[ZS] = qoa_s;
+        r[ZU] = -qoa_s;
+        r[WA] = qoa_w;
+        r[VOA] = qoa_vo;
+
+        let mut jq = State::zeros();
+        jq[ZS] = qvb_s + qva_s;
+        jq[ZU] = -qvb_s + -qva_s;
+        jq[WB] = qvb_w;
+        jq[WA] = qva_w;
+        jq[X] = qvb_x + qva_x;
+        (
+            JacRows {
+                red,
+                xd_x: -self.omega2,
+                xd_xd: -self.two_zeta_omega,
+            },
+            jq,
+        )
+    }
+
+    /// Right-hand side at state `y`, time `tau` into the step; Jacobian if `JAC`.
+    pub(crate) fn eval<const JAC: bool>(&self, y: &State, tau: f64, inp: &StepInputs) -> Eval {
+        let h = self.hyd(y);
+        let r = self.rhs(y, &h, tau, inp);
+        let (jac, jq) = if JAC {
+            let (rows, jq) = self.jac_rows(&h, r.contact);
+            (rows.to_dense(), jq)
+        } else {
+            (Jac::zeros(), State::zeros())
+        };
+        Eval {
+            f: r.f,
+            fq: r.fq,
+            jac,
+            jq,
+            p_b: h.p_b,
         }
     }
 
@@ -492,21 +654,33 @@ impl Dynamics {
 
     /// Truth at state `y` (time `tau` into a step with inputs `inp`).
     pub(crate) fn truth(&self, y: &State, tau: f64, inp: &StepInputs) -> Truth {
-        let e = self.eval::<false>(y, tau, inp);
+        self.truth_with(y, &self.hyd(y), tau, inp)
+    }
+
+    /// Truth at state `y` whose state part `h` is already known.
+    pub(crate) fn truth_with(&self, y: &State, h: &Hyd, tau: f64, inp: &StepInputs) -> Truth {
+        let r = self.rhs(y, h, tau, inp);
+        // Gas stiffness and orifice damping at the wheel: outputs only.
+        let mut k_gas = self.n_b * h.p_gb * self.a_b * self.a_b / h.vgb;
+        let mut c_or = self.a_b * self.a_b / h.dqob_ddp.max(1e-30);
+        if self.rod_acc {
+            k_gas += self.n_a * h.p_ga * self.a_a * self.a_a / h.vga;
+            c_or += self.a_a * self.a_a / h.dqoa_ddp.max(1e-30);
+        }
         Truth {
-            z_r_m: e.z_r,
+            z_r_m: r.z_r,
             z_s_m: y[ZS],
             z_u_m: y[ZU],
             stroke_m: y[ZS] - y[ZU],
-            a_s_m_s2: e.f[VS],
-            a_u_m_s2: e.f[VU],
-            tyre_force_n: e.f_tyre,
-            p_b_pa: e.p_b,
-            p_a_pa: e.p_a,
-            p_gb_pa: e.p_gb,
-            p_ga_pa: e.p_ga,
-            stiffness_n_m: e.k_gas,
-            damping_n_s_m: e.c_orifice,
+            a_s_m_s2: r.f[VS],
+            a_u_m_s2: r.f[VU],
+            tyre_force_n: r.f_tyre,
+            p_b_pa: h.p_b,
+            p_a_pa: h.p_a,
+            p_gb_pa: h.p_gb,
+            p_ga_pa: h.p_ga,
+            stiffness_n_m: k_gas,
+            damping_n_s_m: c_or,
             spool_x: y[X].clamp(-1.0, 1.0),
             spool_u: inp.u,
         }
@@ -518,9 +692,17 @@ impl Dynamics {
 const RED: [usize; 6] = [VS, VU, WB, WA, VOB, VOA];
 
 /// Scales for the diagonal rescaling of the reduced solve: one unit of each
-/// state is a comparable physical amount (1 cm/s, 1e-9 m³ of chamber oil
-/// ≈ 0.2 bar, 1 cm³ of accumulator oil ≈ 0.5 bar of gas).
-const RED_SCALE: [f64; 6] = [1e-2, 1e-2, 1e-9, 1e-9, 1e-6, 1e-6];
+/// state is a comparable physical amount (≈1 cm/s, ≈1e-9 m³ of chamber oil
+/// ≈ 0.2 bar, ≈1 cm³ of accumulator oil ≈ 0.5 bar of gas). Powers of two
+/// (2⁻⁷, 2⁻³⁰, 2⁻²⁰), so the rescaling itself is exact.
+const RED_SCALE: [f64; 6] = [
+    1.0 / (1u64 << 7) as f64,
+    1.0 / (1u64 << 7) as f64,
+    1.0 / (1u64 << 30) as f64,
+    1.0 / (1u64 << 30) as f64,
+    1.0 / (1u64 << 20) as f64,
+    1.0 / (1u64 << 20) as f64,
+];
 
 /// ROS2 coefficient `γ = 1 + 1/√2`.
 const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -533,6 +715,8 @@ const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 pub(crate) struct IterMatrix {
     c: f64,
     lu: [[f64; 6]; 6],
+    /// Reciprocals of the pivots.
+    inv_diag: [f64; 6],
     piv: [usize; 6],
     den_xd: f64,
     ok: bool,
@@ -541,25 +725,41 @@ pub(crate) struct IterMatrix {
 // Index loops read as the textbook LU; iterator chains would obscure it.
 #[allow(clippy::needless_range_loop)]
 impl IterMatrix {
+    /// Factor `I − c·J` of a dense Jacobian with the plant's kinematic rows.
+    #[cfg(test)]
+    pub(crate) fn new(jac: &Jac, c: f64) -> Self {
+        Self::factor(&JacRows::from_dense(jac), c)
+    }
+
+    /// Solve `(I − c·J)·k = r`. `jac` must be the matrix this was built from.
+    #[cfg(test)]
+    pub(crate) fn solve(&self, jac: &Jac, r: &State) -> State {
+        self.solve_rows(&JacRows::from_dense(jac), r)
+    }
+
     /// Factor `I − c·J`.
     #[inline]
-    pub(crate) fn new(jac: &Jac, c: f64) -> Self {
+    pub(crate) fn factor(jac: &JacRows, c: f64) -> Self {
         let mut lu = [[0.0; 6]; 6];
-        for (a, &i) in RED.iter().enumerate() {
+        let c2 = c * c;
+        for a in 0..6 {
+            let row = &jac.red[a];
             for (b, &j) in RED.iter().enumerate() {
-                let mut m = -c * jac[(i, j)];
+                let mut m = -c * row[j];
                 if j == VS {
-                    m -= c * c * jac[(i, ZS)];
+                    m -= c2 * row[ZS];
                 } else if j == VU {
-                    m -= c * c * jac[(i, ZU)];
+                    m -= c2 * row[ZU];
                 }
                 if a == b {
                     m += 1.0;
                 }
-                lu[a][b] = m * RED_SCALE[b] / RED_SCALE[a];
+                // Exact: the scales are powers of two.
+                lu[a][b] = m * (RED_SCALE[b] / RED_SCALE[a]);
             }
         }
         let mut piv = [0usize; 6];
+        let mut inv_diag = [0.0; 6];
         let mut ok = true;
         for k in 0..6 {
             let mut p = k;
@@ -575,18 +775,21 @@ impl IterMatrix {
                 ok = false;
                 break;
             }
+            let inv = 1.0 / d;
+            inv_diag[k] = inv;
             for r in k + 1..6 {
-                let f = lu[r][k] / d;
+                let f = lu[r][k] * inv;
                 lu[r][k] = f;
                 for col in k + 1..6 {
                     lu[r][col] -= f * lu[k][col];
                 }
             }
         }
-        let den_xd = 1.0 - c * jac[(XD, XD)] - c * c * jac[(XD, X)];
+        let den_xd = 1.0 - c * jac.xd_xd - c2 * jac.xd_x;
         Self {
             c,
             lu,
+            inv_diag,
             piv,
             den_xd,
             ok: ok && den_xd != 0.0,
@@ -595,23 +798,22 @@ impl IterMatrix {
 
     /// Solve `(I − c·J)·k = r`. `jac` must be the matrix this was built from.
     #[inline]
-    pub(crate) fn solve(&self, jac: &Jac, r: &State) -> State {
+    pub(crate) fn solve_rows(&self, jac: &JacRows, r: &State) -> State {
         let c = self.c;
         let mut k = State::zeros();
         if !self.ok {
             // Singular iteration matrix (not seen in practice): explicit stage.
             return *r;
         }
-        k[XD] = (r[XD] + c * jac[(XD, X)] * r[X]) / self.den_xd;
+        k[XD] = (r[XD] + c * jac.xd_x * r[X]) / self.den_xd;
         k[X] = r[X] + c * k[XD];
         let mut b = [0.0; 6];
         for (a, &i) in RED.iter().enumerate() {
+            let row = &jac.red[a];
+            // Exact: the scales are powers of two.
             b[a] = (r[i]
-                + c * (jac[(i, ZS)] * r[ZS]
-                    + jac[(i, ZU)] * r[ZU]
-                    + jac[(i, X)] * k[X]
-                    + jac[(i, XD)] * k[XD]))
-                / RED_SCALE[a];
+                + c * (row[ZS] * r[ZS] + row[ZU] * r[ZU] + row[X] * k[X] + row[XD] * k[XD]))
+                * (1.0 / RED_SCALE[a]);
         }
         // The factorisation swapped whole rows (multipliers included): apply
         // every interchange first, then substitute.
@@ -628,7 +830,7 @@ impl IterMatrix {
             for col in kk + 1..6 {
                 v -= self.lu[kk][col] * b[col];
             }
-            b[kk] = v / self.lu[kk][kk];
+            b[kk] = v * self.inv_diag[kk];
         }
         for (a, &i) in RED.iter().enumerate() {
             k[i] = b[a] * RED_SCALE[a];
@@ -639,34 +841,18 @@ impl IterMatrix {
     }
 }
 
-/// A Jacobian and its factored iteration matrix for one sub-step (ROS2 keeps
-/// order 2 with any Jacobian, a W-method, so a caller may also reuse one).
-#[derive(Debug, Clone)]
-pub(crate) struct Frozen {
-    jac: Jac,
-    jq: State,
-    m: IterMatrix,
-}
-
-impl Frozen {
-    #[inline]
-    pub(crate) fn new(e: &Eval, h: f64) -> Self {
-        Self {
-            jac: e.jac,
-            jq: e.jq,
-            m: IterMatrix::new(&e.jac, GAMMA * h),
-        }
-    }
-}
-
-/// One ROS2 sub-step of length `h` from `(y, q)` at `tau` with the Jacobian
-/// `fr` (built for this `h`); returns the new state and integrated valve volume.
+/// One ROS2 sub-step of length `h` from `(y, q)` at `tau`: `r1` is the
+/// right-hand side at `y`, `jac`/`jq` its Jacobian and valve-flow gradient
+/// (ROS2 keeps order 2 with any Jacobian, a W-method), `m` the factored
+/// `I − γh·J`. Returns the new state and integrated valve volume.
 #[inline]
 #[allow(clippy::too_many_arguments)] // the hot path: no bundling struct
-pub(crate) fn ros2_step(
+fn ros2_step(
     dy: &Dynamics,
-    fr: &Frozen,
-    e1: &Eval,
+    m: &IterMatrix,
+    jac: &JacRows,
+    jq: &State,
+    r1: &Rhs,
     y: &State,
     q: f64,
     tau: f64,
@@ -674,17 +860,17 @@ pub(crate) fn ros2_step(
     inp: &StepInputs,
 ) -> (State, f64) {
     let gh = GAMMA * h;
-    let ft = gh * h * e1.ft_vu;
-    let mut rhs1 = e1.f * h;
+    let ft = gh * h * r1.ft_vu;
+    let mut rhs1 = r1.f * h;
     rhs1[VU] += ft;
-    let k1 = fr.m.solve(&fr.jac, &rhs1);
-    let k1q = h * e1.fq + gh * fr.jq.dot(&k1);
+    let k1 = m.solve_rows(jac, &rhs1);
+    let k1q = h * r1.fq + gh * jq.dot(&k1);
     let y2 = y + k1;
-    let e2 = dy.eval::<false>(&y2, tau + h, inp);
-    let mut rhs2 = e2.f * h - k1 * 2.0;
+    let r2 = dy.rhs(&y2, &dy.hyd(&y2), tau + h, inp);
+    let mut rhs2 = r2.f * h - k1 * 2.0;
     rhs2[VU] -= ft;
-    let k2 = fr.m.solve(&fr.jac, &rhs2);
-    let k2q = h * e2.fq - 2.0 * k1q + gh * fr.jq.dot(&k2);
+    let k2 = m.solve_rows(jac, &rhs2);
+    let k2q = h * r2.fq - 2.0 * k1q + gh * jq.dot(&k2);
     let mut y_new = y + k1 * 1.5 + k2 * 0.5;
     Dynamics::project(&mut y_new);
     (y_new, q + 1.5 * k1q + 0.5 * k2q)
@@ -695,6 +881,9 @@ pub(crate) fn ros2_step(
 pub struct HydroCar {
     dy: Dynamics,
     y: State,
+    /// State part of the right-hand side at `y` (kept in step with `y`):
+    /// `truth()` reads it, the next step's first stage reuses it.
+    hyd: Hyd,
     q_valve_m3: f64,
     t_s: f64,
     last: StepInputs,
@@ -713,6 +902,7 @@ impl HydroCar {
         let y = dy.static_state(body_offset_m);
         let max_substep_s = dy.max_substep_s;
         Ok(Self {
+            hyd: dy.hyd(&y),
             dy,
             y,
             q_valve_m3: 0.0,
@@ -743,6 +933,7 @@ impl HydroCar {
     pub fn set_velocities(&mut self, v_s_m_s: f64, v_u_m_s: f64) {
         self.y[VS] = v_s_m_s;
         self.y[VU] = v_u_m_s;
+        self.hyd = self.dy.hyd(&self.y);
     }
 }
 
@@ -754,17 +945,21 @@ impl Plant for HydroCar {
         let inp = StepInputs::new(inputs);
         let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
         let h = dt_s / n as f64;
-        let (mut y, mut q) = (self.y, self.q_valve_m3);
+        let c = GAMMA * h;
+        let (mut y, mut q, mut hy) = (self.y, self.q_valve_m3, self.hyd);
         for k in 0..n {
             let tau = k as f64 * h;
             // A fresh Jacobian every sub-step: freezing it over a 1 ms call
             // was measured to cost p_B accuracy (blow-off and lift-off switch
             // within a call) for a ~10 % gain.
-            let e1 = self.dy.eval::<true>(&y, tau, &inp);
-            let fr = Frozen::new(&e1, h);
-            (y, q) = ros2_step(&self.dy, &fr, &e1, &y, q, tau, h, &inp);
+            let r1 = self.dy.rhs(&y, &hy, tau, &inp);
+            let (jac, jq) = self.dy.jac_rows(&hy, r1.contact);
+            let m = IterMatrix::factor(&jac, c);
+            (y, q) = ros2_step(&self.dy, &m, &jac, &jq, &r1, &y, q, tau, h, &inp);
+            hy = self.dy.hyd(&y);
         }
         self.y = y;
+        self.hyd = hy;
         self.q_valve_m3 = q;
         self.t_s += dt_s;
         self.last = inp;
@@ -776,7 +971,8 @@ impl Plant for HydroCar {
     }
 
     fn truth(&self) -> Truth {
-        self.dy.truth(&self.y, self.last_dt_s, &self.last)
+        self.dy
+            .truth_with(&self.y, &self.hyd, self.last_dt_s, &self.last)
     }
 
     fn static_state(&self) -> Option<StaticState> {
