@@ -11,7 +11,8 @@ pub fn phi(dp_pa: f64, dp_tr_pa: f64) -> (f64, f64) {
     let w = dp_pa * dp_pa + dp_tr_pa * dp_tr_pa;
     let r = 1.0 / w.sqrt().sqrt(); // w^(-1/4)
     let value = dp_pa * r;
-    let slope = r * (0.5 * dp_pa * dp_pa + dp_tr_pa * dp_tr_pa) / w;
+    let r2 = r * r; // 1/w = r⁴: no second division
+    let slope = r * (0.5 * dp_pa * dp_pa + dp_tr_pa * dp_tr_pa) * (r2 * r2);
     (value, slope)
 }
 
@@ -32,8 +33,18 @@ pub fn manifold(dp_pa: f64, g: f64, dp_tr_pa: f64, k_bo: f64, dp_bo_pa: f64) -> 
 /// Seal friction `f_v·v + F_c·tanh(v/v_eps)`, N, and its slope, N·s/m.
 #[inline]
 pub fn friction(v_m_s: f64, f_v: f64, f_c: f64, v_eps: f64) -> (f64, f64) {
-    let th = (v_m_s / v_eps).tanh();
+    let th = tanh(v_m_s / v_eps);
     (f_v * v_m_s + f_c * th, f_v + f_c * (1.0 - th * th) / v_eps)
+}
+
+/// `tanh` from one `exp`, `sign(x)·(1 − e^{−2|x|})/(1 + e^{−2|x|})`: several
+/// times cheaper than libm's `tanh`, within 4e-16 (a few ulps) of it in absolute terms
+/// (relative accuracy is lost only where `|tanh x| < 1e-8`, immaterial for
+/// a friction force).
+#[inline]
+pub fn tanh(x: f64) -> f64 {
+    let e = (-2.0 * x.abs()).exp();
+    ((1.0 - e) / (1.0 + e)).copysign(x)
 }
 
 /// End-stop force, N (on the body, up +), and its partials `(∂/∂s, ∂/∂ṡ)`.
@@ -81,6 +92,20 @@ mod tests {
         assert!(q_below > 0.0 && dq > 8.3e-10);
         let (q_neg, _) = manifold(-20e5, g, 10e5, 8.3e-10, 10e5);
         assert!((q_neg + q_above).abs() < 1e-18, "odd function");
+    }
+
+    #[test]
+    fn tanh_matches_libm() {
+        let mut x = -40.0;
+        while x <= 40.0 {
+            let (a, b) = (tanh(x), f64::tanh(x));
+            assert!((a - b).abs() <= 4e-16 && a.abs() <= 1.0, "{x}: {a} vs {b}");
+            x += 0.001_37;
+        }
+        for x in [0.0, 1e-300, -1e-12, 3e-7, 19.0, 1e3, f64::INFINITY] {
+            assert!((tanh(x) - x.tanh()).abs() <= 4e-16, "{x}");
+        }
+        assert!(tanh(f64::NAN).is_nan());
     }
 
     #[test]

@@ -295,7 +295,8 @@ fn gas(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
     } else {
         (vg_min, 0.0)
     };
-    let p = pgs * (vgs / vg).powf(n);
+    // (V_gs/V_g)^n as exp(n·ln(V_gs/V_g)): two cheap libm calls instead of powf.
+    let p = pgs * (n * (vgs / vg).ln()).exp();
     (p, live * n * p / vg, vg)
 }
 
@@ -383,8 +384,9 @@ impl Dynamics {
         }
     }
 
-    /// The state-only part of the right-hand side at `y`, with the partials.
-    #[inline]
+    /// The state-only part of the right-hand side at `y`, with the partials
+    /// (inlined at each call so the partials a caller does not read vanish).
+    #[inline(always)]
     pub(crate) fn hyd(&self, y: &State) -> Hyd {
         let s = y[ZS] - y[ZU];
         let sd = y[VS] - y[VU];
@@ -722,6 +724,47 @@ pub(crate) struct IterMatrix {
     ok: bool,
 }
 
+/// Step `K` of the LU with partial pivoting of a 6×6: choose the pivot of
+/// column `K`, swap it into row `K`, eliminate below. False if the pivot is
+/// zero or not finite.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // the textbook LU
+fn lu_column<const K: usize>(
+    lu: &mut [[f64; 6]; 6],
+    piv: &mut [usize; 6],
+    inv_diag: &mut [f64; 6],
+) -> bool {
+    let mut p = K;
+    let mut best = lu[K][K].abs();
+    for r in K + 1..6 {
+        let v = lu[r][K].abs();
+        if v > best {
+            p = r;
+            best = v;
+        }
+    }
+    piv[K] = p;
+    if p != K {
+        let (top, bottom) = lu.split_at_mut(p);
+        std::mem::swap(&mut top[K], &mut bottom[0]);
+    }
+    let d = lu[K][K];
+    if d.abs() < 1e-300 || !d.is_finite() {
+        return false;
+    }
+    let inv = 1.0 / d;
+    inv_diag[K] = inv;
+    let pivot_row = lu[K];
+    for r in K + 1..6 {
+        let f = lu[r][K] * inv;
+        lu[r][K] = f;
+        for col in K + 1..6 {
+            lu[r][col] -= f * pivot_row[col];
+        }
+    }
+    true
+}
+
 // Index loops read as the textbook LU; iterator chains would obscure it.
 #[allow(clippy::needless_range_loop)]
 impl IterMatrix {
@@ -760,31 +803,13 @@ impl IterMatrix {
         }
         let mut piv = [0usize; 6];
         let mut inv_diag = [0.0; 6];
-        let mut ok = true;
-        for k in 0..6 {
-            let mut p = k;
-            for r in k + 1..6 {
-                if lu[r][k].abs() > lu[p][k].abs() {
-                    p = r;
-                }
-            }
-            piv[k] = p;
-            lu.swap(k, p);
-            let d = lu[k][k];
-            if d.abs() < 1e-300 || !d.is_finite() {
-                ok = false;
-                break;
-            }
-            let inv = 1.0 / d;
-            inv_diag[k] = inv;
-            for r in k + 1..6 {
-                let f = lu[r][k] * inv;
-                lu[r][k] = f;
-                for col in k + 1..6 {
-                    lu[r][col] -= f * lu[k][col];
-                }
-            }
-        }
+        // Column by column with constant bounds, so each step unrolls fully.
+        let ok = lu_column::<0>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<1>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<2>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<3>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<4>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<5>(&mut lu, &mut piv, &mut inv_diag);
         let den_xd = 1.0 - c * jac.xd_xd - c2 * jac.xd_x;
         Self {
             c,
