@@ -129,13 +129,13 @@ fn main() {
         p.solver.max_substep_s,
         (DT / p.solver.max_substep_s - 1e-9).ceil()
     );
-    let def = p.clone();
+    let def = p;
     bench("HydroCar", &move || {
         Box::new(HydroCar::new(&def, 0.0).unwrap())
     });
     let paper = PlantParams {
         rod_accumulator: false,
-        ..p.clone()
+        ..p
     };
     bench("HydroPaper", &move || {
         Box::new(HydroCar::new(&paper, 0.0).unwrap())

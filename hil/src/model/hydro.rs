@@ -32,12 +32,18 @@
 //! `n = ceil(dt / solver.max_substep_s)` equal sub-steps (default 0.25 ms, 4
 //! per 1 ms HIL step) of ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999): two
 //! stages, order 2 for any Jacobian approximation (a W-method), L-stable with
-//! `γ = 1 + 1/√2`, one LU of a 10×10 per sub-step, two right-hand sides. The
+//! `γ = 1 + 1/√2`, one LU per sub-step (of the 6×6 left after eliminating the
+//! kinematic rows and the spool), two right-hand sides. The
 //! Jacobian is analytic (checked against finite differences in the tests);
 //! the road within a step is `road_m + road_rate_m_s·τ` (the time derivative
 //! enters through ROS2's `f_t` term). The spool stop is a projection after each
 //! sub-step (`x` clipped to ±1, outward `ẋ` zeroed). The system is diagonally
 //! rescaled before the LU so the pivots see comparable magnitudes.
+//! Cost: every transcendental of an evaluation (two `ln` for the chambers, an
+//! `ln`+`exp` per gas spring, eight `sqrt` in the four `φ`, one `exp` for the
+//! friction `tanh`) sits in the state part [`Hyd`], evaluated twice per
+//! sub-step; the car keeps the one of its current state, so `truth()` and the
+//! next step's first stage cost no further evaluation.
 //! Accuracy against a Dormand–Prince reference at rtol 1e-9
 //! ([`super::reference`]) and the step-halving order are pinned by tests.
 //!
@@ -168,7 +174,7 @@ pub(crate) struct JacRows {
 
 impl JacRows {
     /// The dense `N×N` matrix.
-    pub(crate) fn to_dense(&self) -> Jac {
+    pub(crate) fn to_dense(self) -> Jac {
         let mut j = Jac::zeros();
         j[(ZS, VS)] = 1.0;
         j[(ZU, VU)] = 1.0;
