@@ -7,6 +7,8 @@
 # --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
 # neither  the host when it can, else the VM
 # --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
+# --rt-priority N     run hpsd's cycle at SCHED_FIFO N and the plant at N-1
+#                     (default 50 in the VM, a dedicated bench; off on the host)
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
 # counts and rates per message, fail-safe timing) and prints a summary.
@@ -15,16 +17,17 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out=""
+mode=auto kill_at="" scenario="" out="" rt_prio=""
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
         --host) mode=host ;;
         --kill-plant-at) kill_at=${2:?--kill-plant-at needs seconds}; shift ;;
+        --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
         -h|--help) usage ;;
         -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
@@ -80,7 +83,7 @@ case $mode in
             }
         fi
         if [ "$(id -u)" -eq 0 ]; then ip link set vcan0 up; fi
-        sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
+        RT_PRIO=$rt_prio sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
         ;;
     vm)
         "$here/vm/deps.sh"
@@ -96,7 +99,7 @@ case $mode in
         esac
         cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
-sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
+RT_PRIO=${rt_prio:-50} sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
 GUEST
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", d * 4 + 240 }')

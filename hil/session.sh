@@ -7,6 +7,8 @@
 # Writes OUT_DIR/candump.log, hpsd.log, plant.log, plant.csv, plant-metrics.json.
 # With KILL_PLANT_AT_S the plant is killed (SIGKILL) that many seconds into the
 # run and hpsd is left running for another second, to watch the fail-safe.
+# RT_PRIO (environment): run hpsd's cycle at SCHED_FIFO RT_PRIO and the plant
+# one below it (a bench on one computer: the controller must win the CPU).
 set -eu
 bin=$1 cfg=$2 scenario=$3 out=$4 iface=${5:-vcan0} kill_at=${6:-}
 mkdir -p "$out"
@@ -15,7 +17,13 @@ mkdir -p "$out"
 log_dir=$(mktemp -d)
 candump -L "$iface" > "$log_dir/candump.log" &
 dump=$!
-"$bin/hpsd" --config "$cfg/hpsd.toml" --interface "$iface" 2> "$out/hpsd.log" &
+hpsd_rt="" plant_rt=""
+if [ -n "${RT_PRIO:-}" ]; then
+    hpsd_rt="--rt-priority $RT_PRIO"
+    plant_rt="--rt-priority $((RT_PRIO - 1))"
+fi
+# shellcheck disable=SC2086
+"$bin/hpsd" --config "$cfg/hpsd.toml" --interface "$iface" $hpsd_rt 2> "$out/hpsd.log" &
 hpsd=$!
 sleep 0.3
 if ! kill -0 "$hpsd" 2>/dev/null; then
@@ -27,7 +35,7 @@ if ! kill -0 "$hpsd" 2>/dev/null; then
 fi
 plant_rc=0
 if [ -n "$kill_at" ]; then
-    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" "$scenario" \
+    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
         2> "$out/plant.log" &
     plant=$!
     sleep "$kill_at"
@@ -35,7 +43,7 @@ if [ -n "$kill_at" ]; then
     wait "$plant" 2>/dev/null || true
     sleep 1
 else
-    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" "$scenario" \
+    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
         2> "$out/plant.log" || plant_rc=$?
 fi
 kill -TERM "$hpsd" 2>/dev/null || true

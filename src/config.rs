@@ -93,7 +93,7 @@ impl Default for RawCycle {
     fn default() -> Self {
         Self {
             rate_hz: 1000.0,
-            max_catch_up: 1,
+            max_catch_up: 4,
             sched_fifo_priority: 0,
             cpu_affinity: Vec::new(),
             lock_memory: false,
@@ -134,6 +134,8 @@ impl Default for RawControl {
 pub struct RawSupervisor {
     /// Longest sensor-data age at which the valve may still be driven, s.
     pub sensor_timeout_s: f64,
+    /// Wake-up lateness of the cycle the timeout allows for, s.
+    pub wake_margin_s: f64,
     /// Consecutive valid sensor frames needed to leave the fail-safe.
     pub resume_valid_frames: u32,
     /// Largest spool command magnitude, (0, 1].
@@ -150,6 +152,7 @@ impl Default for RawSupervisor {
         let c = CoreConfig::default();
         Self {
             sensor_timeout_s: s.sensor_timeout_s,
+            wake_margin_s: s.wake_margin_s,
             resume_valid_frames: s.resume_valid_frames,
             spool_limit: s.spool_limit,
             pressure_timeout_s: c.pressure_timeout_s,
@@ -499,6 +502,15 @@ impl Config {
             s.sensor_timeout_s >= min_timeout && s.sensor_timeout_s <= 1.0,
             &format!("{min_timeout} s (two control periods) to 1 s"),
         )?;
+        let m = s.wake_margin_s;
+        let room = s.sensor_timeout_s - 2.0 * period_s;
+        check(
+            o,
+            "supervisor.wake_margin_s",
+            m,
+            m >= 0.0 && m <= room + 1e-12,
+            &format!("0 up to sensor_timeout_s minus two control periods ({room} s)"),
+        )?;
         let r = s.resume_valid_frames as f64;
         check(
             o,
@@ -569,6 +581,7 @@ impl Config {
             supervisor: SupervisorConfig {
                 period_s,
                 sensor_timeout_s: s.sensor_timeout_s,
+                wake_margin_s: s.wake_margin_s,
                 resume_valid_frames: s.resume_valid_frames,
                 spool_limit: s.spool_limit,
             },

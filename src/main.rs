@@ -26,6 +26,9 @@ struct Args {
     /// Override the CAN interface of the config file.
     #[arg(long)]
     interface: Option<String>,
+    /// Override `cycle.sched_fifo_priority` of the config file (1..=99).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,9 @@ fn run(args: Args) -> Result<ExitCode> {
     let mut cfg = Config::load(&args.config)?;
     if let Some(iface) = args.interface {
         cfg.interface = iface;
+    }
+    if let Some(p) = args.rt_priority {
+        cfg.realtime.fifo_priority = Some(p);
     }
     init_tracing(&cfg.log_level);
     let bus = CanBus::open(&cfg.interface)?;

@@ -497,8 +497,9 @@ mod tests {
             }
         }
         let latency = neutral_at.unwrap() - last_rx;
-        assert!(latency <= 0.020 + 1e-12, "neutral after {latency} s");
-        assert!(latency > 0.018, "neutral too early: {latency} s");
+        // Timeout 20 ms less one period and the 2 ms wake margin.
+        assert!(latency <= 0.0172 + 1e-12, "neutral after {latency} s");
+        assert!(latency > 0.016, "neutral too early: {latency} s");
         assert!(fault_seen);
         // Frames resume: Active again after three valid frames.
         let t = run(&mut core, &mut tx, 1.0, 3, 0.0);

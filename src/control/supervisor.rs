@@ -6,11 +6,13 @@
 //! [`Supervisor::gate`]: outside `Active` it is the neutral spool with mode
 //! `Neutral`, inside it is clamped to the configured limit.
 //!
-//! Freshness rule: a command is held by the valve for one control period, so
-//! the supervisor only drives the valve if the data it used will still be
-//! younger than the timeout when that command is replaced:
-//! `age + period <= timeout`. The valve is therefore never driven on data
-//! older than `sensor_timeout_s`.
+//! Freshness rule: a command is held by the valve until the next one, one
+//! control period later plus however late that cycle wakes up. The supervisor
+//! only drives the valve if the data it used will still be younger than the
+//! timeout when the command is replaced:
+//! `age + period + wake_margin <= timeout`, where `wake_margin_s` is the
+//! wake-up lateness the cycle is allowed. The valve is therefore never driven
+//! on data older than `sensor_timeout_s` unless a cycle is later than that.
 use crate::protocol::{ControllerState, Faults, ValveCommand, ValveMode};
 
 /// Supervisor tuning. All times in seconds.
@@ -21,6 +23,8 @@ pub struct SupervisorConfig {
     /// Longest age of the last valid sensor frame at which the valve may still
     /// be driven, s.
     pub sensor_timeout_s: f64,
+    /// Wake-up lateness of the cycle the freshness rule allows for, s.
+    pub wake_margin_s: f64,
     /// Consecutive valid sensor frames needed to leave `FailSafe`.
     pub resume_valid_frames: u32,
     /// Largest spool command magnitude the supervisor lets through, (0, 1].
@@ -32,6 +36,7 @@ impl Default for SupervisorConfig {
         Self {
             period_s: 1e-3,
             sensor_timeout_s: 0.020,
+            wake_margin_s: 0.002,
             resume_valid_frames: 3,
             spool_limit: 1.0,
         }
@@ -80,7 +85,9 @@ impl Supervisor {
     /// Whether data received at `last_valid_s` may still drive the valve at `now_s`.
     pub fn is_fresh(&self, now_s: f64, last_valid_s: Option<f64>) -> bool {
         match last_valid_s {
-            Some(t) => now_s - t + self.cfg.period_s <= self.cfg.sensor_timeout_s,
+            Some(t) => {
+                now_s - t + self.cfg.period_s + self.cfg.wake_margin_s <= self.cfg.sensor_timeout_s
+            }
             None => false,
         }
     }
@@ -174,14 +181,14 @@ mod tests {
     }
 
     #[test]
-    fn stale_data_trips_one_period_before_the_timeout() {
+    fn stale_data_trips_a_period_and_the_wake_margin_before_the_timeout() {
         let cfg = SupervisorConfig::default();
         let mut s = Supervisor::new(cfg);
         s.update(0.0, &healthy(0.0));
-        // age 19 ms + 1 ms period = timeout: still allowed.
-        assert_eq!(s.update(0.019, &healthy(0.0)), ControllerState::Active);
-        // age 19.5 ms: the command would outlive the timeout.
-        assert_eq!(s.update(0.0195, &healthy(0.0)), ControllerState::FailSafe);
+        // age 16.9 ms + 1 ms period + 2 ms margin < 20 ms: still allowed.
+        assert_eq!(s.update(0.0169, &healthy(0.0)), ControllerState::Active);
+        // age 17.1 ms: the command could outlive the timeout.
+        assert_eq!(s.update(0.0171, &healthy(0.0)), ControllerState::FailSafe);
         assert!(s.faults().contains(Faults::SENSOR_TIMEOUT));
         let c = s.gate(0.7);
         assert_eq!((c.spool, c.mode), (0.0, ValveMode::Neutral));

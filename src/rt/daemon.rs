@@ -132,7 +132,8 @@ pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats
             s.late.record(wake.late_ns());
             s.compute.record(ticked_ns - wake.woke_ns);
             s.send.record(sent_ns - ticked_ns);
-            if let Some(rx) = core.last_sensor_rx_s() {
+            // Age of the sample the command was computed from (Active only).
+            if let (ControllerState::Active, Some(rx)) = (tick.state, core.last_sensor_rx_s()) {
                 s.sample_age.record(((now_s - rx) * 1e9) as i64);
             }
         }

@@ -42,6 +42,9 @@ struct Args {
     /// Output directory.
     #[arg(long, default_value = "out/plant")]
     out: PathBuf,
+    /// Run the plant loop at this SCHED_FIFO priority (1..=99; needs CAP_SYS_NICE).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -97,6 +100,13 @@ fn run() -> Result<()> {
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let rt = hps::rt::realtime::RtSettings {
+        fifo_priority: args.rt_priority,
+        ..Default::default()
+    };
+    for w in hps::rt::realtime::apply(&rt) {
+        tracing::warn!("{w}");
     }
     let mut bench = Bench::new(
         plant,
