@@ -196,6 +196,34 @@ impl Orifice {
     }
 }
 
+/// A partial `[orifice_*]` section: the keys given override that orifice's
+/// own defaults (B and A differ, so a plain `serde(default)` cannot serve).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialOrifice {
+    c_d: Option<f64>,
+    area_m2: Option<f64>,
+    dp_transition_pa: Option<f64>,
+}
+
+impl PartialOrifice {
+    fn over(self, d: Orifice) -> Orifice {
+        Orifice {
+            c_d: self.c_d.unwrap_or(d.c_d),
+            area_m2: self.area_m2.unwrap_or(d.area_m2),
+            dp_transition_pa: self.dp_transition_pa.unwrap_or(d.dp_transition_pa),
+        }
+    }
+}
+
+fn orifice_b<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Orifice, D::Error> {
+    Ok(PartialOrifice::deserialize(d)?.over(Orifice::default_b()))
+}
+
+fn orifice_a<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Orifice, D::Error> {
+    Ok(PartialOrifice::deserialize(d)?.over(Orifice::default_a()))
+}
+
 /// `[blow_off]`: blow-off valves in both directions of both manifolds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -242,6 +270,33 @@ impl Accumulator {
             polytropic_n: 1.4,
         }
     }
+}
+
+/// A partial `[accumulator_*]` section over that accumulator's own defaults.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialAccumulator {
+    volume_m3: Option<f64>,
+    precharge_pa: Option<f64>,
+    polytropic_n: Option<f64>,
+}
+
+impl PartialAccumulator {
+    fn over(self, d: Accumulator) -> Accumulator {
+        Accumulator {
+            volume_m3: self.volume_m3.unwrap_or(d.volume_m3),
+            precharge_pa: self.precharge_pa.unwrap_or(d.precharge_pa),
+            polytropic_n: self.polytropic_n.unwrap_or(d.polytropic_n),
+        }
+    }
+}
+
+fn accumulator_b<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Accumulator, D::Error> {
+    Ok(PartialAccumulator::deserialize(d)?.over(Accumulator::default_b()))
+}
+
+fn accumulator_a<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Accumulator, D::Error> {
+    Ok(PartialAccumulator::deserialize(d)?.over(Accumulator::default_a()))
 }
 
 /// `[valve]`: 4/3 critically centred servo valve, ideal pump and reservoir.
@@ -361,14 +416,18 @@ pub struct PlantParams {
     /// Oil.
     pub oil: Oil,
     /// Chamber B damping orifice.
+    #[serde(deserialize_with = "orifice_b")]
     pub orifice_b: Orifice,
     /// Chamber A damping orifice (only with `rod_accumulator`).
+    #[serde(deserialize_with = "orifice_a")]
     pub orifice_a: Orifice,
     /// Blow-off valves of both manifolds.
     pub blow_off: BlowOff,
     /// Accumulator on chamber B.
+    #[serde(deserialize_with = "accumulator_b")]
     pub accumulator_b: Accumulator,
     /// Accumulator on chamber A (only with `rod_accumulator`).
+    #[serde(deserialize_with = "accumulator_a")]
     pub accumulator_a: Accumulator,
     /// Servo valve, pump and reservoir.
     pub valve: Valve,
@@ -672,5 +731,26 @@ mod tests {
     fn line_col_counts_from_one() {
         assert_eq!(line_col("a\nbc\nd", 4), (2, 3));
         assert_eq!(line_col("abc", 0), (1, 1));
+    }
+}
+
+#[cfg(test)]
+mod partial_section_tests {
+    use super::*;
+
+    #[test]
+    fn a_partial_section_keeps_that_sections_own_defaults() {
+        let p = PlantParams::from_toml_str(
+            "[accumulator_a]\nprecharge_pa = 9e5\n[orifice_a]\nc_d = 0.6\n",
+            "t.toml",
+        )
+        .unwrap();
+        let d = PlantParams::default();
+        assert_eq!(p.accumulator_a.precharge_pa, 9e5);
+        assert_eq!(p.accumulator_a.volume_m3, d.accumulator_a.volume_m3);
+        assert_eq!(p.orifice_a.c_d, 0.6);
+        assert_eq!(p.orifice_a.area_m2, d.orifice_a.area_m2);
+        assert_eq!(p.accumulator_b, d.accumulator_b);
+        assert!(PlantParams::from_toml_str("[orifice_b]\nbogus = 1\n", "t.toml").is_err());
     }
 }
