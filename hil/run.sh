@@ -9,6 +9,8 @@
 # --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
 # --rt-priority N     run hpsd's cycle at SCHED_FIFO N and the plant at N-1
 #                     (default 50 in the VM, a dedicated bench; off on the host)
+# --baseline S        first run hpsd alone for S seconds (DIR/baseline.log): the
+#                     rate this machine gives it without the plant
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
 # counts and rates per message, fail-safe timing) and prints a summary.
@@ -17,17 +19,18 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out="" rt_prio=""
+mode=auto kill_at="" scenario="" out="" rt_prio="" baseline=""
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
         --host) mode=host ;;
         --kill-plant-at) kill_at=${2:?--kill-plant-at needs seconds}; shift ;;
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
+        --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
         -h|--help) usage ;;
         -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
@@ -71,7 +74,7 @@ need_tools() {
 echo "hil/run.sh: building release binaries"
 (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
 bin="$root/target/release"
-rm -f "$out"/candump.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
+rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
 
 case $mode in
     host)
@@ -83,7 +86,7 @@ case $mode in
             }
         fi
         if [ "$(id -u)" -eq 0 ]; then ip link set vcan0 up; fi
-        RT_PRIO=$rt_prio sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
+        BASELINE_S=$baseline RT_PRIO=$rt_prio sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
         ;;
     vm)
         "$here/vm/deps.sh"
@@ -99,10 +102,10 @@ case $mode in
         esac
         cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
-RT_PRIO=${rt_prio:-50} sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
+BASELINE_S=$baseline RT_PRIO=${rt_prio:-50} sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
 GUEST
         duration=$("$bin/hps-sim" --print-duration "$scenario")
-        timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", d * 4 + 240 }')
+        timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 4 + 240 }')
         "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --smp "${HPS_VM_SMP:-2}" \
             --bin "$bin/hpsd" --bin "$bin/hps-plant"
         ;;

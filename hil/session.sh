@@ -9,19 +9,33 @@
 # run and hpsd is left running for another second, to watch the fail-safe.
 # RT_PRIO (environment): run hpsd's cycle at SCHED_FIFO RT_PRIO and the plant
 # one below it (a bench on one computer: the controller must win the CPU).
+# BASELINE_S (environment): first run hpsd alone (no plant) for that many
+# seconds into OUT/baseline.log, the rate this machine gives hpsd by itself.
 set -eu
 bin=$1 cfg=$2 scenario=$3 out=$4 iface=${5:-vcan0} kill_at=${6:-}
 mkdir -p "$out"
-# candump writes to a local file (tmpfs in the VM, where the share is a slow
-# 9p mount) and is moved into OUT at the end.
-log_dir=$(mktemp -d)
-candump -L "$iface" > "$log_dir/candump.log" &
-dump=$!
 hpsd_rt="" plant_rt=""
 if [ -n "${RT_PRIO:-}" ]; then
     hpsd_rt="--rt-priority $RT_PRIO"
     plant_rt="--rt-priority $((RT_PRIO - 1))"
 fi
+if [ -n "${BASELINE_S:-}" ]; then
+    candump -L -r 4194304 "$iface" > /tmp/baseline.log &
+    bdump=$!
+    # shellcheck disable=SC2086
+    "$bin/hpsd" --config "$cfg/hpsd.toml" --interface "$iface" $hpsd_rt 2> "$out/baseline-hpsd.log" &
+    bh=$!
+    sleep "$BASELINE_S"
+    kill -TERM "$bh"; wait "$bh" || true
+    sleep 0.2
+    kill "$bdump"; wait "$bdump" 2>/dev/null || true
+    mv /tmp/baseline.log "$out/baseline.log"
+fi
+# candump writes to a local file (tmpfs in the VM, where the share is a slow
+# 9p mount) and is moved into OUT at the end.
+log_dir=$(mktemp -d)
+candump -L -r 4194304 "$iface" > "$log_dir/candump.log" &
+dump=$!
 # shellcheck disable=SC2086
 "$bin/hpsd" --config "$cfg/hpsd.toml" --interface "$iface" $hpsd_rt 2> "$out/hpsd.log" &
 hpsd=$!

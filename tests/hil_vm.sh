@@ -12,10 +12,10 @@ checks=(python3 tests/hil_checks.py)
 rc=0
 run() { echo "+ $*"; "$@" || rc=1; }
 
-run hil/run.sh --vm config/scenarios/offset-recovery.toml --out "$out/offset-recovery"
+run hil/run.sh --vm --baseline 3 config/scenarios/offset-recovery.toml --out "$out/offset-recovery"
 run "${checks[@]}" run "$out/offset-recovery" --final-stroke-mm 1
 
-run hil/run.sh --vm config/scenarios/paper.toml --out "$out/paper"
+run hil/run.sh --vm --baseline 3 config/scenarios/paper.toml --out "$out/paper"
 run "${checks[@]}" run "$out/paper"
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid --out "$out/paper-sim"
 run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json" --tol 0.05

@@ -210,6 +210,10 @@ fn main() -> Result<()> {
         Value::Null
     };
 
+    let baseline = std::fs::read_to_string(args.dir.join("baseline.log"))
+        .ok()
+        .map(|t| valve_rate(&t));
+
     let plant: Value = std::fs::read_to_string(args.dir.join("plant-metrics.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
@@ -233,6 +237,12 @@ fn main() -> Result<()> {
             "valve_commands": commands.len(),
         },
         "failsafe": failsafe,
+        "baseline": baseline.map(|(n, span, rate)| json!({
+            "what": "hpsd alone (no plant) on the same machine, before the run",
+            "valve_commands": n,
+            "span_s": span,
+            "valve_rate_hz": rate,
+        })),
     });
     let out = args.dir.join("report.json");
     std::fs::write(&out, serde_json::to_string_pretty(&report)? + "\n")
@@ -273,6 +283,9 @@ fn main() -> Result<()> {
             f("levelling_error_m") * 1e3
         );
     }
+    if let Some((n, span, rate)) = baseline {
+        println!("  baseline: hpsd alone {n} valve commands, {rate:.1} Hz over {span:.2} s");
+    }
     if !failsafe.is_null() {
         println!(
             "  fail-safe: neutral {:.2} ms after the last sensor frame (timeout {:.1} ms), fault status after {:.1} ms",
@@ -282,4 +295,21 @@ fn main() -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `(frames, span, rate)` of the corner-0 valve commands in a candump log.
+fn valve_rate(text: &str) -> (u64, f64, f64) {
+    let times: Vec<f64> = text
+        .lines()
+        .filter_map(|l| candump::parse_line(l).ok())
+        .filter(|l| l.id == protocol::ID_VALVE_COMMAND_BASE)
+        .map(|l| l.time_s)
+        .collect();
+    let n = times.len() as u64;
+    let span = match (times.first(), times.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    };
+    let rate = if n > 1 && span > 0.0 { (n - 1) as f64 / span } else { 0.0 };
+    (n, span, rate)
 }
