@@ -493,6 +493,55 @@ impl Config {
             (0.0..=1.0).contains(&p.integrator_limit),
             "0 to 1 (spool fraction)",
         )?;
+        check(
+            o,
+            "control.pid.deadband_m",
+            p.deadband_m,
+            (0.0..=0.01).contains(&p.deadband_m),
+            "0 to 0.01 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_m",
+            p.max_error_m,
+            (0.0..=0.5).contains(&p.max_error_m),
+            "0 (no limit) to 0.5 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_i_m",
+            p.max_error_i_m,
+            (0.0..=0.5).contains(&p.max_error_i_m),
+            "0 (no limit) to 0.5 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_d_m_s",
+            p.max_error_d_m_s,
+            (0.0..=100.0).contains(&p.max_error_d_m_s),
+            "0 (no limit) to 100 m/s",
+        )?;
+        check(
+            o,
+            "control.pid.ff0",
+            p.ff0,
+            p.ff0.abs() <= 1e4,
+            "-10000 to 10000 per m",
+        )?;
+        check(
+            o,
+            "control.pid.ff1",
+            p.ff1,
+            p.ff1.abs() <= 1e3,
+            "-1000 to 1000 s/m",
+        )?;
+        check(
+            o,
+            "control.pid.bias",
+            p.bias,
+            p.bias.abs() <= 1.0,
+            "-1 to 1 (spool fraction)",
+        )?;
         let s = &raw.supervisor;
         let min_timeout = 2.0 * period_s;
         check(
@@ -658,6 +707,63 @@ mod tests {
         assert!(e.starts_with("t.toml:2:"), "{e}");
         assert!(e.contains("[can]"), "{e}");
         assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn pid_keys_are_read_and_range_checked() {
+        let c = Config::from_toml_str(
+            "[control.pid]\ndeadband_m = 0.001\nmax_error_m = 0.02\nmax_error_i_m = 0.01\n\
+             max_error_d_m_s = 0.5\nff0 = -1.5\nff1 = 0.25\nbias = 0.05\n",
+            "t.toml",
+        )
+        .unwrap();
+        let p = c.core.pid;
+        assert_eq!(
+            (
+                p.deadband_m,
+                p.max_error_m,
+                p.max_error_i_m,
+                p.max_error_d_m_s
+            ),
+            (0.001, 0.02, 0.01, 0.5)
+        );
+        assert_eq!((p.ff0, p.ff1, p.bias), (-1.5, 0.25, 0.05));
+        let bad = [
+            (
+                "deadband_m = 0.02",
+                "control.pid.deadband_m = 0.02 is not allowed: 0 to 0.01 m",
+            ),
+            (
+                "max_error_m = -0.1",
+                "control.pid.max_error_m = -0.1 is not allowed: 0 (no limit) to 0.5 m",
+            ),
+            (
+                "max_error_i_m = 1.0",
+                "control.pid.max_error_i_m = 1 is not allowed: 0 (no limit) to 0.5 m",
+            ),
+            (
+                "max_error_d_m_s = 200.0",
+                "control.pid.max_error_d_m_s = 200 is not allowed: 0 (no limit) to 100 m/s",
+            ),
+            (
+                "ff0 = 2e4",
+                "control.pid.ff0 = 20000 is not allowed: -10000 to 10000 per m",
+            ),
+            (
+                "ff1 = -2000.0",
+                "control.pid.ff1 = -2000 is not allowed: -1000 to 1000 s/m",
+            ),
+            (
+                "bias = 1.5",
+                "control.pid.bias = 1.5 is not allowed: -1 to 1 (spool fraction)",
+            ),
+        ];
+        for (line, want) in bad {
+            let e = Config::from_toml_str(&format!("[control.pid]\n{line}\n"), "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, format!("t.toml: {want}"));
+        }
     }
 
     #[test]
