@@ -9,6 +9,7 @@ use crate::control::pid::PidGains;
 use crate::control::strategy::{SkyhookParams, Strategy};
 use crate::control::supervisor::SupervisorConfig;
 use crate::control::CoreConfig;
+use crate::protocol::budget::{Budget, BudgetInput};
 use crate::protocol::Corner;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,6 +61,9 @@ pub struct RawCan {
     pub bitrate_bps: u32,
     /// Corner served: 0 front-left, 1 front-right, 2 rear-left, 3 rear-right.
     pub corner: u8,
+    /// Worst-case bus load above which `--check-config` warns, fraction of
+    /// `bitrate_bps`, (0, 1].
+    pub bus_load_warn: f64,
 }
 
 impl Default for RawCan {
@@ -68,6 +72,7 @@ impl Default for RawCan {
             interface: "vcan0".into(),
             bitrate_bps: 500_000,
             corner: 0,
+            bus_load_warn: 0.6,
         }
     }
 }
@@ -239,6 +244,8 @@ pub struct Config {
     pub interface: String,
     /// Bus bitrate, bit/s.
     pub bitrate_bps: u32,
+    /// Worst-case bus load above which to warn, fraction of the bitrate.
+    pub bus_load_warn: f64,
     /// Control rate, Hz.
     pub rate_hz: f64,
     /// Passed deadlines served at once after an overrun.
@@ -290,6 +297,18 @@ fn check(
 }
 
 impl Config {
+    /// The bus budget of this configuration: corner sensors at the control
+    /// rate, one valve command per cycle, status at `status.rate_hz`.
+    pub fn bus_budget(&self) -> Budget {
+        Budget::compute(&BudgetInput {
+            sensor_rate_hz: self.rate_hz,
+            control_rate_hz: self.rate_hz,
+            status_rate_hz: 1.0 / self.core.status_period_s,
+            bitrate_bps: self.bitrate_bps,
+            warn_fraction: self.bus_load_warn,
+        })
+    }
+
     /// Read and validate a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
@@ -353,6 +372,14 @@ impl Config {
             b,
             (10_000.0..=1_000_000.0).contains(&b),
             "10000 to 1000000 bit/s (classic CAN)",
+        )?;
+        let w = raw.can.bus_load_warn;
+        check(
+            o,
+            "can.bus_load_warn",
+            w,
+            w > 0.0 && w <= 1.0,
+            "greater than 0, at most 1 (fraction of can.bitrate_bps)",
         )?;
         let corner =
             Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
@@ -643,6 +670,7 @@ impl Config {
         Ok(Config {
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
+            bus_load_warn: w,
             rate_hz: rate,
             max_catch_up: raw.cycle.max_catch_up as u64,
             realtime: crate::rt::realtime::RtSettings {
@@ -764,6 +792,23 @@ mod tests {
                 .to_string();
             assert_eq!(e, format!("t.toml: {want}"));
         }
+    }
+
+    #[test]
+    fn bus_budget_follows_the_config() {
+        let c = Config::from_toml_str("[can]\nbitrate_bps = 1000000\n", "t.toml").unwrap();
+        let b = c.bus_budget();
+        assert!((b.load_worst - 2120.0 * 135.0 / 1e6).abs() < 1e-12);
+        assert!(!b.over_limit());
+        let c = Config::from_toml_str("[can]\nbus_load_warn = 0.5\n", "t.toml").unwrap();
+        assert!(c.bus_budget().over_limit());
+        let e = Config::from_toml_str("[can]\nbus_load_warn = 0.0\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "t.toml: can.bus_load_warn = 0 is not allowed: greater than 0, at most 1 (fraction of can.bitrate_bps)"
+        );
     }
 
     #[test]

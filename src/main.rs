@@ -20,7 +20,8 @@ struct Args {
     /// Configuration file (TOML).
     #[arg(long, default_value = "/etc/hps/hpsd.toml")]
     config: PathBuf,
-    /// Validate FILE, print the resolved configuration and exit.
+    /// Validate FILE, print the resolved configuration and the bus budget
+    /// (with a warning above `can.bus_load_warn`), and exit.
     #[arg(long, value_name = "FILE")]
     check_config: Option<PathBuf>,
     /// Override the CAN interface of the config file.
@@ -47,6 +48,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = Config::load(path)?;
         println!("# {}: valid; resolved configuration:", path.display());
         print!("{}", toml::to_string_pretty(&cfg.raw)?);
+        print!("{}", cfg.bus_budget());
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = Config::load(&args.config)?;

@@ -109,3 +109,32 @@ fn check_config_prints_the_resolved_config() {
     assert!(text.contains("rate_hz = 500.0"), "{text}");
     assert!(text.contains("kp = 4.6"), "{text}");
 }
+
+#[test]
+fn check_config_prints_the_bus_budget_and_warns_over_the_limit() {
+    let run = |text: &str| {
+        let f = config_file(text);
+        let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+            .args(["--check-config", f.path()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let text = run("");
+    assert!(
+        text.contains(
+            "# bus load: 57.2 % of 500000 bit/s worst case (47.1 % nominal), limit 60.0 %"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("# ValveCommand"), "{text}");
+    assert!(!text.contains("warning"), "{text}");
+    // The output is still TOML: the budget lines are comments.
+    toml::from_str::<toml::Table>(&text).expect("--check-config output parses as TOML");
+    let text = run("[can]\nbus_load_warn = 0.5\n");
+    assert!(
+        text.contains("# warning: bus load 57.2 % is over can.bus_load_warn = 50.0 %"),
+        "{text}"
+    );
+}

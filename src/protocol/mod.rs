@@ -25,6 +25,7 @@
 //! 1 kHz cycle), read clocks, or do I/O. Offline tooling ([`dbc`],
 //! [`candump`]) may allocate.
 
+pub mod budget;
 pub mod candump;
 pub mod codec;
 pub mod dbc;
