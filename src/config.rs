@@ -9,6 +9,7 @@ use crate::control::pid::PidGains;
 use crate::control::strategy::{SkyhookParams, Strategy};
 use crate::control::supervisor::SupervisorConfig;
 use crate::control::CoreConfig;
+use crate::protocol::budget::{Budget, BudgetInput};
 use crate::protocol::Corner;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,6 +61,9 @@ pub struct RawCan {
     pub bitrate_bps: u32,
     /// Corner served: 0 front-left, 1 front-right, 2 rear-left, 3 rear-right.
     pub corner: u8,
+    /// Worst-case bus load above which `--check-config` warns, fraction of
+    /// `bitrate_bps`, (0, 1].
+    pub bus_load_warn: f64,
 }
 
 impl Default for RawCan {
@@ -68,6 +72,7 @@ impl Default for RawCan {
             interface: "vcan0".into(),
             bitrate_bps: 500_000,
             corner: 0,
+            bus_load_warn: 0.6,
         }
     }
 }
@@ -239,6 +244,8 @@ pub struct Config {
     pub interface: String,
     /// Bus bitrate, bit/s.
     pub bitrate_bps: u32,
+    /// Worst-case bus load above which to warn, fraction of the bitrate.
+    pub bus_load_warn: f64,
     /// Control rate, Hz.
     pub rate_hz: f64,
     /// Passed deadlines served at once after an overrun.
@@ -290,6 +297,18 @@ fn check(
 }
 
 impl Config {
+    /// The bus budget of this configuration: corner sensors at the control
+    /// rate, one valve command per cycle, status at `status.rate_hz`.
+    pub fn bus_budget(&self) -> Budget {
+        Budget::compute(&BudgetInput {
+            sensor_rate_hz: self.rate_hz,
+            control_rate_hz: self.rate_hz,
+            status_rate_hz: 1.0 / self.core.status_period_s,
+            bitrate_bps: self.bitrate_bps,
+            warn_fraction: self.bus_load_warn,
+        })
+    }
+
     /// Read and validate a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
@@ -353,6 +372,14 @@ impl Config {
             b,
             (10_000.0..=1_000_000.0).contains(&b),
             "10000 to 1000000 bit/s (classic CAN)",
+        )?;
+        let w = raw.can.bus_load_warn;
+        check(
+            o,
+            "can.bus_load_warn",
+            w,
+            w > 0.0 && w <= 1.0,
+            "greater than 0, at most 1 (fraction of can.bitrate_bps)",
         )?;
         let corner =
             Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
@@ -493,6 +520,55 @@ impl Config {
             (0.0..=1.0).contains(&p.integrator_limit),
             "0 to 1 (spool fraction)",
         )?;
+        check(
+            o,
+            "control.pid.deadband_m",
+            p.deadband_m,
+            (0.0..=0.01).contains(&p.deadband_m),
+            "0 to 0.01 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_m",
+            p.max_error_m,
+            (0.0..=0.5).contains(&p.max_error_m),
+            "0 (no limit) to 0.5 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_i_m",
+            p.max_error_i_m,
+            (0.0..=0.5).contains(&p.max_error_i_m),
+            "0 (no limit) to 0.5 m",
+        )?;
+        check(
+            o,
+            "control.pid.max_error_d_m_s",
+            p.max_error_d_m_s,
+            (0.0..=100.0).contains(&p.max_error_d_m_s),
+            "0 (no limit) to 100 m/s",
+        )?;
+        check(
+            o,
+            "control.pid.ff0",
+            p.ff0,
+            p.ff0.abs() <= 1e4,
+            "-10000 to 10000 per m",
+        )?;
+        check(
+            o,
+            "control.pid.ff1",
+            p.ff1,
+            p.ff1.abs() <= 1e3,
+            "-1000 to 1000 s/m",
+        )?;
+        check(
+            o,
+            "control.pid.bias",
+            p.bias,
+            p.bias.abs() <= 1.0,
+            "-1 to 1 (spool fraction)",
+        )?;
         let s = &raw.supervisor;
         let min_timeout = 2.0 * period_s;
         check(
@@ -594,6 +670,7 @@ impl Config {
         Ok(Config {
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
+            bus_load_warn: w,
             rate_hz: rate,
             max_catch_up: raw.cycle.max_catch_up as u64,
             realtime: crate::rt::realtime::RtSettings {
@@ -658,6 +735,80 @@ mod tests {
         assert!(e.starts_with("t.toml:2:"), "{e}");
         assert!(e.contains("[can]"), "{e}");
         assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn pid_keys_are_read_and_range_checked() {
+        let c = Config::from_toml_str(
+            "[control.pid]\ndeadband_m = 0.001\nmax_error_m = 0.02\nmax_error_i_m = 0.01\n\
+             max_error_d_m_s = 0.5\nff0 = -1.5\nff1 = 0.25\nbias = 0.05\n",
+            "t.toml",
+        )
+        .unwrap();
+        let p = c.core.pid;
+        assert_eq!(
+            (
+                p.deadband_m,
+                p.max_error_m,
+                p.max_error_i_m,
+                p.max_error_d_m_s
+            ),
+            (0.001, 0.02, 0.01, 0.5)
+        );
+        assert_eq!((p.ff0, p.ff1, p.bias), (-1.5, 0.25, 0.05));
+        let bad = [
+            (
+                "deadband_m = 0.02",
+                "control.pid.deadband_m = 0.02 is not allowed: 0 to 0.01 m",
+            ),
+            (
+                "max_error_m = -0.1",
+                "control.pid.max_error_m = -0.1 is not allowed: 0 (no limit) to 0.5 m",
+            ),
+            (
+                "max_error_i_m = 1.0",
+                "control.pid.max_error_i_m = 1 is not allowed: 0 (no limit) to 0.5 m",
+            ),
+            (
+                "max_error_d_m_s = 200.0",
+                "control.pid.max_error_d_m_s = 200 is not allowed: 0 (no limit) to 100 m/s",
+            ),
+            (
+                "ff0 = 2e4",
+                "control.pid.ff0 = 20000 is not allowed: -10000 to 10000 per m",
+            ),
+            (
+                "ff1 = -2000.0",
+                "control.pid.ff1 = -2000 is not allowed: -1000 to 1000 s/m",
+            ),
+            (
+                "bias = 1.5",
+                "control.pid.bias = 1.5 is not allowed: -1 to 1 (spool fraction)",
+            ),
+        ];
+        for (line, want) in bad {
+            let e = Config::from_toml_str(&format!("[control.pid]\n{line}\n"), "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, format!("t.toml: {want}"));
+        }
+    }
+
+    #[test]
+    fn bus_budget_follows_the_config() {
+        let c = Config::from_toml_str("[can]\nbitrate_bps = 1000000\n", "t.toml").unwrap();
+        let b = c.bus_budget();
+        assert!((b.load_worst - 2120.0 * 135.0 / 1e6).abs() < 1e-12);
+        assert!(!b.over_limit());
+        let c = Config::from_toml_str("[can]\nbus_load_warn = 0.5\n", "t.toml").unwrap();
+        assert!(c.bus_budget().over_limit());
+        let e = Config::from_toml_str("[can]\nbus_load_warn = 0.0\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "t.toml: can.bus_load_warn = 0 is not allowed: greater than 0, at most 1 (fraction of can.bitrate_bps)"
+        );
     }
 
     #[test]
