@@ -85,8 +85,6 @@ pub enum Variant {
     HydroPid,
     /// Hydropneumatic strut with the skyhook comfort strategy through hpsd's core.
     HydroSkyhook,
-    /// The linear quarter car with a levelling ram, PID through the core.
-    LinearPid,
 }
 
 impl Variant {
@@ -97,16 +95,12 @@ impl Variant {
             Variant::HydroNeutral => "hydro-neutral",
             Variant::HydroPid => "hydro-pid",
             Variant::HydroSkyhook => "hydro-skyhook",
-            Variant::LinearPid => "linear-pid",
         }
     }
 
     /// Whether the controller core drives the valve in this variant.
     pub fn controlled(self) -> bool {
-        matches!(
-            self,
-            Variant::HydroPid | Variant::HydroSkyhook | Variant::LinearPid
-        )
+        matches!(self, Variant::HydroPid | Variant::HydroSkyhook)
     }
 }
 

@@ -56,7 +56,7 @@ pub fn metrics_context(
 pub fn core_config(controller: &Config, variant: Variant) -> CoreConfig {
     let mut c = controller.core;
     match variant {
-        Variant::HydroPid | Variant::LinearPid => c.strategy = Strategy::Levelling,
+        Variant::HydroPid => c.strategy = Strategy::Levelling,
         Variant::HydroSkyhook => c.strategy = Strategy::Skyhook(controller.raw.control.skyhook),
         Variant::Passive | Variant::HydroNeutral => {}
     }

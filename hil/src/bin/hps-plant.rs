@@ -51,8 +51,6 @@ struct Args {
 enum Model {
     /// The hydropneumatic strut with its servo valve (model.md).
     Hydro,
-    /// The linear quarter car with a levelling ram.
-    Linear,
     /// The conventional passive car (the valve does nothing).
     Passive,
 }
@@ -81,7 +79,6 @@ fn run() -> Result<()> {
     let pc = PlantParams::load(&args.config)?;
     let variant = match args.model {
         Model::Hydro => Variant::HydroPid,
-        Model::Linear => Variant::LinearPid,
         Model::Passive => Variant::Passive,
     };
     let road = Road::build(

@@ -310,6 +310,10 @@ fn valve_rate(text: &str) -> (u64, f64, f64) {
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
-    let rate = if n > 1 && span > 0.0 { (n - 1) as f64 / span } else { 0.0 };
+    let rate = if n > 1 && span > 0.0 {
+        (n - 1) as f64 / span
+    } else {
+        0.0
+    };
     (n, span, rate)
 }

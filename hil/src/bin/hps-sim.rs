@@ -51,7 +51,6 @@ enum VariantArg {
     HydroNeutral,
     HydroPid,
     HydroSkyhook,
-    LinearPid,
 }
 
 impl From<VariantArg> for Variant {
@@ -61,7 +60,6 @@ impl From<VariantArg> for Variant {
             VariantArg::HydroNeutral => Variant::HydroNeutral,
             VariantArg::HydroPid => Variant::HydroPid,
             VariantArg::HydroSkyhook => Variant::HydroSkyhook,
-            VariantArg::LinearPid => Variant::LinearPid,
         }
     }
 }

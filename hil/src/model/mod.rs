@@ -11,7 +11,6 @@ use serde::Serialize;
 
 pub mod elements;
 pub mod hydro;
-pub mod linear;
 pub mod params;
 pub mod passive;
 pub mod reference;
