@@ -3,6 +3,14 @@
 //!
 //! Thin over the `socketcan` crate's blocking `CanSocket`. Receiving never
 //! blocks the cycle: [`CanBus::recv`] returns `Ok(None)` when nothing is queued.
+//!
+//! The socket subscribes to every CAN error frame. They are counted by class
+//! ([`ErrorFrameCounts`]: bus-off, controller problems such as error-passive,
+//! other); a bus-off is reported as [`LinkFault::BusOff`]. Failures of the
+//! running socket come back as a [`LinkFault`] (a `Copy` value, so the hot
+//! path never allocates for them) that says whether the socket must be
+//! reopened ([`LinkFault::needs_reopen`]). [`Reopen`] is the pure rule for how
+//! often the cycle may try. Nothing here logs or retries by itself.
 use crate::protocol::Frame;
 use socketcan::{
     CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId,
@@ -39,6 +47,145 @@ pub enum BusError {
         /// The OS error (in the message, not chained).
         error: io::Error,
     },
+}
+
+/// Error class bits of a CAN error frame (`linux/can/error.h`, kernel ABI).
+const CAN_ERR_CRTL: u32 = 0x0000_0004;
+/// Bus-off.
+const CAN_ERR_BUSOFF: u32 = 0x0000_0040;
+
+/// What an error frame reports, coarsely.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorClass {
+    /// The controller went bus-off.
+    BusOff,
+    /// A controller problem: error-warning, error-passive, RX/TX overflow.
+    Controller,
+    /// Anything else (protocol violation, no ACK, lost arbitration, ...).
+    Other,
+}
+
+impl ErrorClass {
+    /// The class of an error frame from its error class bits.
+    pub fn of(bits: u32) -> Self {
+        if bits & CAN_ERR_BUSOFF != 0 {
+            ErrorClass::BusOff
+        } else if bits & CAN_ERR_CRTL != 0 {
+            ErrorClass::Controller
+        } else {
+            ErrorClass::Other
+        }
+    }
+}
+
+/// Error frames received, by class, since the bus was opened.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ErrorFrameCounts {
+    /// Bus-off reports.
+    pub bus_off: u64,
+    /// Controller problems (error-warning, error-passive, overflow).
+    pub controller: u64,
+    /// Every other error frame.
+    pub other: u64,
+}
+
+impl ErrorFrameCounts {
+    /// Count one error frame.
+    pub fn record(&mut self, class: ErrorClass) {
+        match class {
+            ErrorClass::BusOff => self.bus_off += 1,
+            ErrorClass::Controller => self.controller += 1,
+            ErrorClass::Other => self.other += 1,
+        }
+    }
+
+    /// Accumulate `other` into `self` (counts survive a reopen).
+    pub fn add(&mut self, other: &ErrorFrameCounts) {
+        self.bus_off += other.bus_off;
+        self.controller += other.controller;
+        self.other += other.other;
+    }
+}
+
+/// A failure of a running socket.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum LinkFault {
+    /// The interface is down (ENETDOWN) or has no carrier.
+    #[error("CAN interface is down")]
+    Down,
+    /// The interface is gone (ENODEV / ENXIO).
+    #[error("CAN interface is gone")]
+    Gone,
+    /// The controller reported bus-off.
+    #[error("CAN controller is bus-off")]
+    BusOff,
+    /// The transmit queue is full (ENOBUFS): the frame was dropped.
+    #[error("CAN transmit queue full, frame dropped")]
+    NoBuffers,
+    /// Any other OS error (errno).
+    #[error("CAN socket error: {}", io::Error::from_raw_os_error(*.0))]
+    Os(i32),
+}
+
+impl LinkFault {
+    /// Classify an OS error of a read or write.
+    pub fn from_io(e: &io::Error) -> Self {
+        match e.raw_os_error() {
+            Some(libc::ENETDOWN) => LinkFault::Down,
+            Some(libc::ENODEV) | Some(libc::ENXIO) => LinkFault::Gone,
+            Some(libc::ENOBUFS) => LinkFault::NoBuffers,
+            Some(n) => LinkFault::Os(n),
+            None => LinkFault::Os(libc::EIO),
+        }
+    }
+
+    /// Whether the socket is useless until it is reopened.
+    pub fn needs_reopen(self) -> bool {
+        matches!(self, LinkFault::Down | LinkFault::Gone | LinkFault::BusOff)
+    }
+}
+
+/// When to try reopening a lost bus: at most once per `interval_ns`, on the
+/// caller's monotonic clock. Pure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Reopen {
+    interval_ns: i64,
+    next_ns: i64,
+    attempts: u64,
+}
+
+impl Reopen {
+    /// A rule that allows one attempt per `interval_ns` (> 0).
+    pub fn new(interval_ns: i64) -> Self {
+        assert!(interval_ns > 0, "reopen interval must be positive");
+        Self {
+            interval_ns,
+            next_ns: i64::MIN,
+            attempts: 0,
+        }
+    }
+
+    /// The bus was lost at `now_ns`: the first attempt is one interval later.
+    pub fn lost(&mut self, now_ns: i64) {
+        self.next_ns = now_ns.saturating_add(self.interval_ns);
+        self.attempts = 0;
+    }
+
+    /// Whether an attempt is allowed at `now_ns`; if so it is counted and the
+    /// next one scheduled an interval later.
+    pub fn try_now(&mut self, now_ns: i64) -> bool {
+        if now_ns < self.next_ns {
+            return false;
+        }
+        self.attempts += 1;
+        self.next_ns = now_ns.saturating_add(self.interval_ns);
+        true
+    }
+
+    /// Attempts since the bus was lost.
+    pub fn attempts(&self) -> u64 {
+        self.attempts
+    }
 }
 
 /// Whether the kernel can open a raw CAN socket at all.
@@ -78,8 +225,8 @@ impl RxFrame {
 pub struct CanBus {
     sock: CanSocket,
     iface: String,
-    /// Error frames seen (ignored beyond counting here).
-    pub error_frames: u64,
+    /// Error frames seen on this socket, by class.
+    pub error_frames: ErrorFrameCounts,
 }
 
 impl CanBus {
@@ -101,6 +248,7 @@ impl CanBus {
         let setup = || -> io::Result<()> {
             sock.set_nonblocking(true)?;
             sock.set_recv_timestamp(true)?;
+            sock.set_error_filter_accept_all()?;
             Ok(())
         };
         setup().map_err(|error| BusError::Open {
@@ -110,8 +258,32 @@ impl CanBus {
         Ok(Self {
             sock,
             iface: iface.to_string(),
-            error_frames: 0,
+            error_frames: ErrorFrameCounts::default(),
         })
+    }
+
+    /// Whether the interface is up and running (has its carrier: a CAN
+    /// controller that is bus-off has none), by SIOCGIFFLAGS on this socket.
+    pub fn link_up(&self) -> io::Result<bool> {
+        use std::os::fd::AsRawFd;
+        // SAFETY: ifreq is plain data; all zeroes is a valid value.
+        let mut req: libc::ifreq = unsafe { std::mem::zeroed() };
+        let name = self.iface.as_bytes();
+        if name.len() >= req.ifr_name.len() {
+            return Err(io::Error::from_raw_os_error(libc::ENAMETOOLONG));
+        }
+        for (d, &s) in req.ifr_name.iter_mut().zip(name) {
+            *d = s as libc::c_char;
+        }
+        // SAFETY: the descriptor is open for the life of `self`; `req` is a
+        // valid ifreq with a NUL-terminated name, which SIOCGIFFLAGS fills.
+        let rc = unsafe { libc::ioctl(self.sock.as_raw_fd(), libc::SIOCGIFFLAGS, &mut req) };
+        if rc < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        // SAFETY: SIOCGIFFLAGS wrote the flags member of the union.
+        let flags = i32::from(unsafe { req.ifr_ifru.ifru_flags });
+        Ok(flags & libc::IFF_UP != 0 && flags & libc::IFF_RUNNING != 0)
     }
 
     /// Interface name.
@@ -119,13 +291,15 @@ impl CanBus {
         &self.iface
     }
 
-    /// The next queued data frame, or `None` when the queue is empty.
-    pub fn recv(&mut self) -> io::Result<Option<RxFrame>> {
+    /// The next queued data frame, or `None` when the queue is empty. Error
+    /// frames are counted; a bus-off one is returned as [`LinkFault::BusOff`].
+    pub fn recv(&mut self) -> Result<Option<RxFrame>, LinkFault> {
         loop {
             let (frame, ts) = match self.sock.read_frame_with_timestamps() {
                 Ok(x) => x,
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
-                Err(e) => return Err(e),
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(LinkFault::from_io(&e)),
             };
             let rx_realtime_ns = ts
                 .socket
@@ -144,18 +318,88 @@ impl CanBus {
                         rx_realtime_ns,
                     }));
                 }
-                CanFrame::Error(_) => self.error_frames += 1,
+                CanFrame::Error(e) => {
+                    let class = ErrorClass::of(e.error_bits());
+                    self.error_frames.record(class);
+                    if class == ErrorClass::BusOff {
+                        return Err(LinkFault::BusOff);
+                    }
+                }
                 CanFrame::Remote(_) => {}
             }
         }
     }
 
     /// Send one frame (standard 11-bit ID).
-    pub fn send(&self, frame: &Frame) -> io::Result<()> {
-        let id = StandardId::new(frame.id as u16)
-            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "CAN id above 0x7FF"))?;
-        let f = CanFrame::new(id, &frame.data)
-            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "bad CAN frame"))?;
-        self.sock.write_frame(&f)
+    pub fn send(&self, frame: &Frame) -> Result<(), LinkFault> {
+        let id = StandardId::new(frame.id as u16).ok_or(LinkFault::Os(libc::EINVAL))?;
+        let f = CanFrame::new(id, &frame.data).ok_or(LinkFault::Os(libc::EINVAL))?;
+        self.sock
+            .write_frame(&f)
+            .map_err(|e| LinkFault::from_io(&e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn error_frames_are_classed_bus_off_first() {
+        assert_eq!(ErrorClass::of(CAN_ERR_BUSOFF), ErrorClass::BusOff);
+        assert_eq!(
+            ErrorClass::of(CAN_ERR_BUSOFF | CAN_ERR_CRTL),
+            ErrorClass::BusOff
+        );
+        assert_eq!(ErrorClass::of(CAN_ERR_CRTL), ErrorClass::Controller);
+        // No ACK (0x20), restarted (0x100).
+        assert_eq!(ErrorClass::of(0x20), ErrorClass::Other);
+        assert_eq!(ErrorClass::of(0x100), ErrorClass::Other);
+        let mut c = ErrorFrameCounts::default();
+        for b in [CAN_ERR_BUSOFF, CAN_ERR_CRTL, CAN_ERR_CRTL, 0x20] {
+            c.record(ErrorClass::of(b));
+        }
+        assert_eq!(
+            c,
+            ErrorFrameCounts {
+                bus_off: 1,
+                controller: 2,
+                other: 1
+            }
+        );
+    }
+
+    #[test]
+    fn os_errors_map_to_what_the_cycle_must_do() {
+        let f = |n| LinkFault::from_io(&io::Error::from_raw_os_error(n));
+        assert_eq!(f(libc::ENETDOWN), LinkFault::Down);
+        assert_eq!(f(libc::ENODEV), LinkFault::Gone);
+        assert_eq!(f(libc::ENXIO), LinkFault::Gone);
+        assert_eq!(f(libc::ENOBUFS), LinkFault::NoBuffers);
+        assert_eq!(f(libc::EIO), LinkFault::Os(libc::EIO));
+        assert!(f(libc::ENETDOWN).needs_reopen());
+        assert!(f(libc::ENODEV).needs_reopen());
+        assert!(LinkFault::BusOff.needs_reopen());
+        assert!(!f(libc::ENOBUFS).needs_reopen());
+        assert!(!f(libc::EIO).needs_reopen());
+        assert!(LinkFault::Os(libc::EIO).to_string().contains("os error 5"));
+    }
+
+    #[test]
+    fn reopen_is_tried_at_most_once_per_interval() {
+        let mut r = Reopen::new(100);
+        r.lost(1_000);
+        // Every 10 ns for 1 µs: attempts at 1100, 1200, ... 2000.
+        let tries: Vec<i64> = (1_000..=2_000)
+            .step_by(10)
+            .filter(|&t| r.try_now(t))
+            .collect();
+        assert_eq!(tries, (1_100..=2_000).step_by(100).collect::<Vec<_>>());
+        assert_eq!(r.attempts(), 10);
+        // A new loss restarts the count and the wait.
+        r.lost(5_000);
+        assert_eq!(r.attempts(), 0);
+        assert!(!r.try_now(5_050));
+        assert!(r.try_now(5_100));
     }
 }
