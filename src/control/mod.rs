@@ -137,6 +137,8 @@ pub struct Core {
     overruns: u32,
     overruns_at_status: u32,
     worst_period_error_s: f64,
+    bus_fault: bool,
+    bus_fault_at_status: bool,
 }
 
 impl Core {
@@ -164,6 +166,8 @@ impl Core {
             overruns: 0,
             overruns_at_status: 0,
             worst_period_error_s: 0.0,
+            bus_fault: false,
+            bus_fault_at_status: false,
             cfg,
         }
     }
@@ -202,6 +206,36 @@ impl Core {
     pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
         self.overruns = overruns;
         self.worst_period_error_s = worst_period_error_s;
+    }
+
+    /// Whether the shell's CAN bus is in error (down, gone, bus-off). While
+    /// set, and in the first status frame after it clears, the status carries
+    /// [`Faults::BUS_ERROR`]. The supervisor is not told: it sees the missing
+    /// frames and times out by itself.
+    pub fn set_bus_fault(&mut self, in_error: bool) {
+        self.bus_fault = in_error;
+        self.bus_fault_at_status |= in_error;
+    }
+
+    /// New tunables at a cycle boundary, bumpless: the PID takes its new
+    /// gains and limits through [`Pid::set_gains`] (the integrator keeps its
+    /// output share), the supervisor keeps its state, the E2E receivers keep
+    /// their counters. The strategy, setpoint, supervisor tuning, status and
+    /// ride-request settings are taken as given; `corner`, `period_s` and
+    /// `max_counter_jump` are kept (they need a restart). A change of strategy starts the skyhook
+    /// filters afresh.
+    pub fn reconfigure(&mut self, cfg: &CoreConfig) {
+        let mut new = *cfg;
+        new.corner = self.cfg.corner;
+        new.period_s = self.cfg.period_s;
+        new.supervisor.period_s = self.cfg.supervisor.period_s;
+        new.max_counter_jump = self.cfg.max_counter_jump;
+        self.pid.set_gains(new.pid);
+        self.supervisor.set_config(new.supervisor);
+        if new.strategy != self.cfg.strategy {
+            self.skyhook.reset();
+        }
+        self.cfg = new;
     }
 
     fn e2e_error_total(&self) -> u64 {
@@ -319,6 +353,9 @@ impl Core {
         if self.overruns > self.overruns_at_status {
             f.insert(Faults::OVERRUN);
         }
+        if self.bus_fault || self.bus_fault_at_status {
+            f.insert(Faults::BUS_ERROR);
+        }
         f
     }
 
@@ -382,6 +419,7 @@ impl Core {
             }
             self.e2e_errors_at_status = self.e2e_error_total();
             self.overruns_at_status = self.overruns;
+            self.bus_fault_at_status = self.bus_fault;
             let status = ControllerStatus {
                 state,
                 faults,
@@ -541,6 +579,57 @@ mod tests {
         assert_eq!(core.counters().foreign_commands, 1);
         let t = core.tick(0.0106);
         assert!(t.faults.contains(Faults::FOREIGN_SENDER));
+    }
+
+    #[test]
+    fn reconfigure_is_bumpless_and_keeps_the_state() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 200, 0.01);
+        let integral = core.pid().integral();
+        assert!(integral < 0.0);
+        let mut cfg = CoreConfig::default();
+        cfg.pid.kp = 9.2;
+        cfg.supervisor.spool_limit = 0.5;
+        cfg.corner = Corner::RearRight;
+        core.reconfigure(&cfg);
+        assert_eq!(core.state(), ControllerState::Active);
+        assert_eq!(core.pid().gains().kp, 9.2);
+        assert!((core.pid().integral() - integral).abs() < 1e-12);
+        assert_eq!(
+            core.config().corner,
+            Corner::FrontLeft,
+            "corner needs a restart"
+        );
+        assert_eq!(core.config().supervisor.spool_limit, 0.5);
+        // Same error, doubled P share: the command moves by the P change only.
+        let t = run(&mut core, &mut tx, 0.2, 1, 0.01);
+        assert_eq!(t.state, ControllerState::Active);
+        assert!(
+            (t.command.spool - (-0.092 + integral)).abs() < 1e-3,
+            "{:?}",
+            t.command
+        );
+    }
+
+    #[test]
+    fn bus_fault_shows_in_the_status_until_the_first_status_after_it() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        let t = run(&mut core, &mut tx, 0.0, 10, 0.0);
+        assert!(!t.faults.contains(Faults::BUS_ERROR));
+        core.set_bus_fault(true);
+        assert!(core.tick(0.0102).faults.contains(Faults::BUS_ERROR));
+        // Cleared between two status frames: the next status still says so.
+        core.set_bus_fault(false);
+        let mut reported = Vec::new();
+        for k in 0..250 {
+            let t = 0.0103 + k as f64 * 1e-3;
+            if let Some(f) = core.tick(t).status_frame {
+                reported.push(decode_status(&f).faults.contains(Faults::BUS_ERROR));
+            }
+        }
+        assert_eq!(reported, [true, false]);
     }
 
     #[test]

@@ -72,6 +72,16 @@ impl Supervisor {
         }
     }
 
+    /// New tuning from the next update on; the state and the faults stay.
+    pub fn set_config(&mut self, cfg: SupervisorConfig) {
+        self.cfg = cfg;
+    }
+
+    /// The tuning in use.
+    pub fn config(&self) -> &SupervisorConfig {
+        &self.cfg
+    }
+
     /// Current state.
     pub fn state(&self) -> ControllerState {
         self.state
