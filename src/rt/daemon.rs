@@ -8,15 +8,109 @@
 //! compute and send time) go into fixed-size histograms and are logged every
 //! `summary_period_s`; nothing is logged per cycle above debug. When `stop` is
 //! set the core's stop tick (neutral) is sent and the loop returns.
-use super::bus::CanBus;
+//!
+//! A lost bus never ends the loop. When the interface goes down (ENETDOWN),
+//! disappears (ENODEV/ENXIO) or the controller goes bus-off, the socket is
+//! dropped, the core keeps ticking without frames (its supervisor goes
+//! fail-safe by its own timeout) with [`Core::set_bus_fault`] set, and the
+//! socket is reopened at most every [`REOPEN_INTERVAL_NS`] until the interface
+//! is up and running again. One warning when the bus is lost, one info line
+//! when it is back; the failed attempts are only counted. A full transmit
+//! queue (ENOBUFS) drops that frame and is counted.
+//!
+//! New tunables arrive through a bounded channel that the cycle polls with
+//! `try_recv` (no blocking, no allocation) and are applied at the start of a
+//! cycle with [`Core::reconfigure`]. [`Reload::plan`] decides which parts of a
+//! re-read configuration can be applied that way.
+use super::bus::{CanBus, ErrorFrameCounts, LinkFault, Reopen};
 use super::clock;
 use super::cycle::Ticker;
 use super::realtime;
 use super::stats::Histogram;
 use crate::config::Config;
-use crate::control::Core;
+use crate::control::{Core, CoreConfig};
 use crate::protocol::ControllerState;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Receiver;
+
+/// Shortest time between two attempts to reopen a lost bus, ns.
+pub const REOPEN_INTERVAL_NS: i64 = 100_000_000;
+
+/// The bus as the cycle sees it: a socket, or none while it is lost.
+struct Link {
+    iface: String,
+    bus: Option<CanBus>,
+    reopen: Reopen,
+    lost_at_ns: i64,
+    /// Error frames of sockets already closed.
+    closed_errors: ErrorFrameCounts,
+    outages: u64,
+    no_buffers: u64,
+    send_errors: u64,
+    recv_errors: u64,
+}
+
+impl Link {
+    fn new(bus: CanBus) -> Self {
+        Self {
+            iface: bus.iface().to_string(),
+            bus: Some(bus),
+            reopen: Reopen::new(REOPEN_INTERVAL_NS),
+            lost_at_ns: 0,
+            closed_errors: ErrorFrameCounts::default(),
+            outages: 0,
+            no_buffers: 0,
+            send_errors: 0,
+            recv_errors: 0,
+        }
+    }
+
+    fn error_frames(&self) -> ErrorFrameCounts {
+        let mut c = self.closed_errors;
+        if let Some(b) = &self.bus {
+            c.add(&b.error_frames);
+        }
+        c
+    }
+
+    fn lose(&mut self, fault: LinkFault, now_ns: i64, core: &mut Core) {
+        if let Some(b) = self.bus.take() {
+            self.closed_errors.add(&b.error_frames);
+        }
+        self.outages += 1;
+        self.lost_at_ns = now_ns;
+        self.reopen.lost(now_ns);
+        core.set_bus_fault(true);
+        tracing::warn!(
+            interface = %self.iface,
+            error = %fault,
+            outages = self.outages,
+            retry_ms = REOPEN_INTERVAL_NS / 1_000_000,
+            "CAN bus lost; running without frames (fail-safe) and reopening"
+        );
+    }
+
+    /// While lost: reopen when an attempt is due and the interface is up.
+    fn poll_reopen(&mut self, now_ns: i64, core: &mut Core) {
+        if self.bus.is_some() || !self.reopen.try_now(now_ns) {
+            return;
+        }
+        let Ok(bus) = CanBus::open(&self.iface) else {
+            return;
+        };
+        if !matches!(bus.link_up(), Ok(true)) {
+            return;
+        }
+        core.set_bus_fault(false);
+        tracing::info!(
+            interface = %self.iface,
+            outage_s = (now_ns - self.lost_at_ns) as f64 * 1e-9,
+            attempts = self.reopen.attempts(),
+            "CAN bus back"
+        );
+        self.bus = Some(bus);
+    }
+}
 
 /// Cycle statistics over a window (or the whole run).
 #[derive(Debug, Clone, Default)]
@@ -34,9 +128,10 @@ pub struct CycleStats {
 }
 
 impl CycleStats {
-    fn log(&self, what: &str, ticker: &Ticker, core: &Core, state: ControllerState) {
+    fn log(&self, what: &str, ticker: &Ticker, core: &Core, link: &Link, state: ControllerState) {
         let us = |h: &Histogram, q: f64| h.quantile_ns(q) as f64 / 1e3;
         let c = core.counters();
+        let e = link.error_frames();
         tracing::info!(
             cycles = self.cycles,
             overruns = ticker.overruns(),
@@ -54,6 +149,14 @@ impl CycleStats {
             counter_jumps = c.counter_jumps,
             length_errors = c.length_errors,
             foreign_commands = c.foreign_commands,
+            bus_off_frames = e.bus_off,
+            controller_error_frames = e.controller,
+            other_error_frames = e.other,
+            bus_outages = link.outages,
+            bus_up = link.bus.is_some(),
+            tx_no_buffers = link.no_buffers,
+            tx_errors = link.send_errors,
+            rx_errors = link.recv_errors,
             state = ?state,
             "{what}"
         );
@@ -64,11 +167,18 @@ impl CycleStats {
 pub const SUMMARY_PERIOD_S: f64 = 10.0;
 
 /// Run the cycle until `stop` is set; returns the whole-run statistics.
-pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats {
+/// `reload` carries new tunables (see the module doc).
+pub fn run_cycle(
+    cfg: &Config,
+    bus: CanBus,
+    stop: &AtomicBool,
+    reload: &Receiver<CoreConfig>,
+) -> CycleStats {
     for w in realtime::apply(&cfg.realtime) {
         tracing::warn!("{w}");
     }
     let mut core = Core::new(cfg.core);
+    let mut link = Link::new(bus);
     let period_ns = (1e9 / cfg.rate_hz).round() as i64;
     let mut ticker = Ticker::new(period_ns, cfg.max_catch_up);
     let t0 = clock::monotonic_ns();
@@ -78,28 +188,55 @@ pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats
     let mut window = CycleStats::default();
     let mut window_start = t0;
     let mut worst_late_window_ns: i64 = 0;
-    let (mut send_errors, mut recv_errors) = (0u64, 0u64);
     loop {
         let wake = ticker.wait();
+        if let Ok(new) = reload.try_recv() {
+            core.reconfigure(&new);
+            let c = core.config();
+            tracing::info!(
+                kp = c.pid.kp,
+                ki = c.pid.ki,
+                kd = c.pid.kd,
+                output_limit = c.pid.output_limit,
+                integrator_limit = c.pid.integrator_limit,
+                strategy = ?c.strategy,
+                setpoint_m = c.setpoint_m,
+                spool_limit = c.supervisor.spool_limit,
+                sensor_timeout_s = c.supervisor.sensor_timeout_s,
+                t_s = to_s(wake.woke_ns),
+                "configuration applied"
+            );
+        }
         // Kernel receive timestamps are CLOCK_REALTIME: map them onto the
         // monotonic time base of the core.
         let mono = clock::monotonic_ns();
         let real_minus_mono = clock::realtime_ns() - mono;
-        loop {
-            match bus.recv() {
-                Ok(Some(f)) => {
-                    let rx_mono = (f.rx_realtime_ns - real_minus_mono).min(mono);
-                    core.on_frame(to_s(rx_mono), f.id, f.payload());
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    recv_errors += 1;
-                    if recv_errors.is_power_of_two() {
-                        tracing::warn!(error = %e, count = recv_errors, "CAN receive error");
+        link.poll_reopen(mono, &mut core);
+        let mut lost = None;
+        if let Some(bus) = link.bus.as_mut() {
+            loop {
+                match bus.recv() {
+                    Ok(Some(f)) => {
+                        let rx_mono = (f.rx_realtime_ns - real_minus_mono).min(mono);
+                        core.on_frame(to_s(rx_mono), f.id, f.payload());
                     }
-                    break;
+                    Ok(None) => break,
+                    Err(e) if e.needs_reopen() => {
+                        lost = Some(e);
+                        break;
+                    }
+                    Err(e) => {
+                        link.recv_errors += 1;
+                        if link.recv_errors.is_power_of_two() {
+                            tracing::warn!(error = %e, count = link.recv_errors, "CAN receive error");
+                        }
+                        break;
+                    }
                 }
             }
+        }
+        if let Some(e) = lost {
+            link.lose(e, mono, &mut core);
         }
         worst_late_window_ns = worst_late_window_ns.max(wake.late_ns());
         core.set_cycle_stats(
@@ -115,13 +252,34 @@ pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats
             core.tick(now_s)
         };
         let ticked_ns = clock::monotonic_ns();
-        for f in std::iter::once(&tick.valve_frame).chain(tick.status_frame.as_ref()) {
-            if let Err(e) = bus.send(f) {
-                send_errors += 1;
-                if send_errors.is_power_of_two() {
-                    tracing::warn!(error = %e, count = send_errors, "CAN send error");
+        let mut status_sent = false;
+        if let Some(bus) = link.bus.as_ref() {
+            for f in std::iter::once(&tick.valve_frame).chain(tick.status_frame.as_ref()) {
+                match bus.send(f) {
+                    Ok(()) => status_sent |= tick.status_frame.as_ref() == Some(f),
+                    Err(LinkFault::NoBuffers) => {
+                        link.no_buffers += 1;
+                        if link.no_buffers == 1 {
+                            tracing::warn!(
+                                "CAN transmit queue full (ENOBUFS): frame dropped; further ones are counted"
+                            );
+                        }
+                    }
+                    Err(e) if e.needs_reopen() => {
+                        lost = Some(e);
+                        break;
+                    }
+                    Err(e) => {
+                        link.send_errors += 1;
+                        if link.send_errors.is_power_of_two() {
+                            tracing::warn!(error = %e, count = link.send_errors, "CAN send error");
+                        }
+                    }
                 }
             }
+        }
+        if let Some(e) = lost {
+            link.lose(e, ticked_ns, &mut core);
         }
         let sent_ns = clock::monotonic_ns();
         if tick.status_frame.is_some() {
@@ -142,13 +300,123 @@ pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats
             last_state = tick.state;
         }
         if stopping {
-            total.log("neutral sent", &ticker, &core, tick.state);
+            let what = if status_sent {
+                "neutral sent"
+            } else {
+                "stopping without the bus: neutral not sent"
+            };
+            total.log(what, &ticker, &core, &link, tick.state);
             return total;
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
-            window.log("cycle summary", &ticker, &core, tick.state);
+            window.log("cycle summary", &ticker, &core, &link, tick.state);
             window = CycleStats::default();
             window_start = wake.woke_ns;
         }
+    }
+}
+
+/// What a re-read configuration changes in the running daemon.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reload {
+    /// The tunables to hand to the cycle ([`Core::reconfigure`]).
+    pub core: CoreConfig,
+    /// Names of the tunables that differ from the running ones.
+    pub changed: Vec<&'static str>,
+    /// Names of the settings that differ but need a restart (kept as running).
+    pub needs_restart: Vec<&'static str>,
+}
+
+impl Reload {
+    /// Compare the running configuration with a re-read one.
+    pub fn plan(running: &Config, new: &Config) -> Reload {
+        let (a, b) = (&running.core, &new.core);
+        let mut changed = Vec::new();
+        let mut tunable = |name, differs: bool| {
+            if differs {
+                changed.push(name);
+            }
+        };
+        tunable("control.pid", a.pid != b.pid);
+        tunable("control.strategy", a.strategy != b.strategy);
+        tunable("control.setpoint", a.setpoint_m != b.setpoint_m);
+        let (sa, sb) = (&a.supervisor, &b.supervisor);
+        tunable(
+            "supervisor",
+            sa.sensor_timeout_s != sb.sensor_timeout_s
+                || sa.wake_margin_s != sb.wake_margin_s
+                || sa.resume_valid_frames != sb.resume_valid_frames
+                || sa.spool_limit != sb.spool_limit,
+        );
+        tunable("status period", a.status_period_s != b.status_period_s);
+        tunable(
+            "pressure timeout",
+            a.pressure_timeout_s != b.pressure_timeout_s,
+        );
+        tunable(
+            "ride request",
+            a.ride_request_timeout_s != b.ride_request_timeout_s
+                || a.ride_offset_limit_m != b.ride_offset_limit_m,
+        );
+        let mut needs_restart = Vec::new();
+        let mut fixed = |name, differs: bool| {
+            if differs {
+                needs_restart.push(name);
+            }
+        };
+        fixed("interface", running.interface != new.interface);
+        fixed("bitrate", running.bitrate_bps != new.bitrate_bps);
+        fixed("rate", running.rate_hz != new.rate_hz);
+        fixed("max_catch_up", running.max_catch_up != new.max_catch_up);
+        fixed("real-time settings", running.realtime != new.realtime);
+        fixed("corner", a.corner != b.corner);
+        fixed("max counter jump", a.max_counter_jump != b.max_counter_jump);
+        fixed("log level", running.log_level != new.log_level);
+        let mut core = *b;
+        core.corner = a.corner;
+        core.period_s = a.period_s;
+        core.supervisor.period_s = a.supervisor.period_s;
+        core.max_counter_jump = a.max_counter_jump;
+        Reload {
+            core,
+            changed,
+            needs_restart,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(extra: &str) -> Config {
+        let text =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/hpsd.toml"))
+                .unwrap();
+        Config::from_toml_str(&format!("{text}\n{extra}"), "test").unwrap()
+    }
+
+    #[test]
+    fn reload_applies_tunables_and_refuses_restart_only_changes() {
+        let running = cfg("");
+        let mut new = running.clone();
+        new.core.pid.kp *= 2.0;
+        new.core.supervisor.spool_limit = 0.5;
+        new.interface = "vcan1".into();
+        new.rate_hz *= 2.0;
+        new.core.period_s *= 0.5;
+        new.core.supervisor.period_s *= 0.5;
+        let r = Reload::plan(&running, &new);
+        assert_eq!(r.changed, ["control.pid", "supervisor"]);
+        assert_eq!(r.needs_restart, ["interface", "rate"]);
+        assert_eq!(r.core.pid.kp, running.core.pid.kp * 2.0);
+        assert_eq!(r.core.supervisor.spool_limit, 0.5);
+        // The restart-only parts of the core stay as running.
+        assert_eq!(r.core.period_s, running.core.period_s);
+        assert_eq!(r.core.supervisor.period_s, running.core.supervisor.period_s);
+        // Nothing changed: nothing to do.
+        let same = Reload::plan(&running, &running.clone());
+        assert!(same.changed.is_empty() && same.needs_restart.is_empty());
+        assert_eq!(same.core, running.core);
     }
 }
