@@ -4,11 +4,16 @@
 //! fixed rate on absolute deadlines in a dedicated thread, sends valve commands
 //! and a status frame. SIGINT/SIGTERM: neutral is sent, then exit 0. A bad
 //! config or a missing interface: one line on stderr and a nonzero exit.
+//! SIGHUP: the config file is read again; a valid one's tunables go to the
+//! cycle (bumpless), an invalid one is refused with a warning and the running
+//! configuration stays. Under systemd (`JOURNAL_STREAM` set) logs go to
+//! journald with their fields, otherwise human-readable to stderr.
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
 use hps::rt::bus::CanBus;
-use std::path::PathBuf;
+use hps::rt::daemon::Reload;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -49,13 +54,7 @@ fn run(args: Args) -> Result<ExitCode> {
         print!("{}", toml::to_string_pretty(&cfg.raw)?);
         return Ok(ExitCode::SUCCESS);
     }
-    let mut cfg = Config::load(&args.config)?;
-    if let Some(iface) = args.interface {
-        cfg.interface = iface;
-    }
-    if let Some(p) = args.rt_priority {
-        cfg.realtime.fifo_priority = Some(p);
-    }
+    let mut cfg = load(&args)?;
     init_tracing(&cfg.log_level);
     let bus = CanBus::open(&cfg.interface)?;
     tracing::info!(
@@ -70,12 +69,13 @@ fn run(args: Args) -> Result<ExitCode> {
     );
 
     let stop = Arc::new(AtomicBool::new(false));
+    let (reload_tx, reload_rx) = std::sync::mpsc::sync_channel(1);
     let cycle = {
         let stop = stop.clone();
         let cfg = cfg.clone();
         std::thread::Builder::new()
             .name("hpsd-cycle".into())
-            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop))?
+            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &reload_rx))?
     };
 
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -85,9 +85,13 @@ fn run(args: Args) -> Result<ExitCode> {
         use tokio::signal::unix::{signal, SignalKind};
         let mut term = signal(SignalKind::terminate())?;
         let mut int = signal(SignalKind::interrupt())?;
-        let name = tokio::select! {
-            _ = term.recv() => "SIGTERM",
-            _ = int.recv() => "SIGINT",
+        let mut hup = signal(SignalKind::hangup())?;
+        let name = loop {
+            tokio::select! {
+                _ = term.recv() => break "SIGTERM",
+                _ = int.recv() => break "SIGINT",
+                _ = hup.recv() => reload(&args, &mut cfg, &reload_tx),
+            }
         };
         tracing::info!(signal = name, "stopping");
         anyhow::Ok(())
@@ -100,12 +104,82 @@ fn run(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The config file with the command-line overrides applied.
+fn load(args: &Args) -> Result<Config, hps::config::ConfigError> {
+    let mut cfg = Config::load(&args.config)?;
+    if let Some(iface) = &args.interface {
+        cfg.interface = iface.clone();
+    }
+    if let Some(p) = args.rt_priority {
+        cfg.realtime.fifo_priority = Some(p);
+    }
+    Ok(cfg)
+}
+
+/// SIGHUP: re-read the config file and hand its tunables to the cycle.
+fn reload(
+    args: &Args,
+    running: &mut Config,
+    to_cycle: &std::sync::mpsc::SyncSender<hps::control::CoreConfig>,
+) {
+    let path: &Path = &args.config;
+    let new = match load(args) {
+        Ok(c) => c,
+        Err(e) => {
+            tracing::warn!(path = %path.display(), "SIGHUP: configuration refused, keeping the running one: {e}");
+            return;
+        }
+    };
+    let plan = Reload::plan(running, &new);
+    if !plan.needs_restart.is_empty() {
+        tracing::warn!(
+            path = %path.display(),
+            settings = ?plan.needs_restart,
+            "SIGHUP: these settings need a restart; keeping their running values"
+        );
+    }
+    if plan.changed.is_empty() {
+        tracing::info!(path = %path.display(), "SIGHUP: no tunable changed");
+        return;
+    }
+    match to_cycle.try_send(plan.core) {
+        Ok(()) => {
+            tracing::info!(path = %path.display(), changed = ?plan.changed, "SIGHUP: new tunables handed to the cycle");
+            running.core = plan.core;
+        }
+        Err(e) => {
+            tracing::warn!(path = %path.display(), "SIGHUP: the cycle has not taken the previous configuration yet ({e}); send SIGHUP again");
+        }
+    }
+}
+
 fn init_tracing(level: &str) {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+    let registry = tracing_subscriber::registry().with(filter);
+    let journal_error = if std::env::var_os("JOURNAL_STREAM").is_some() {
+        match tracing_journald::layer() {
+            Ok(journald) => {
+                registry.with(journald).init();
+                return;
+            }
+            Err(e) => Some(e),
+        }
+    } else {
+        None
+    };
+    registry
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())),
+        )
         .init();
+    if let Some(e) = journal_error {
+        tracing::warn!(
+            "JOURNAL_STREAM is set but journald cannot be reached ({e}); logging to stderr"
+        );
+    }
 }
