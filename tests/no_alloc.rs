@@ -1,0 +1,176 @@
+//! The steady-state cycle allocates nothing: a counting global allocator
+//! (counting only on the thread that asks, so the test harness's own threads
+//! do not disturb it) around `Core::on_frame` + `Core::tick` for 10 000
+//! cycles, `Histogram::record` and `Ticker::wait`.
+//!
+//! Its own integration-test binary, because the allocator is global.
+use hps::control::strategy::{SkyhookParams, Strategy};
+use hps::control::{Core, CoreConfig};
+use hps::protocol::{
+    self, AliveCounter, ControllerState, Corner, CornerSensors, Message, StrutPressures,
+};
+use hps::rt::cycle::Ticker;
+use hps::rt::stats::Histogram;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: the thread-locals may already be gone while a thread exits.
+    let _ = ARMED.try_with(|a| {
+        if a.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; the
+// counting touches only const-initialised thread-locals, which never allocate.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(p, l, n) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn allocations<R>(f: impl FnOnce() -> R) -> (u64, R) {
+    COUNT.with(|c| c.set(0));
+    ARMED.with(|a| a.set(true));
+    let r = f();
+    ARMED.with(|a| a.set(false));
+    (COUNT.with(|c| c.get()), r)
+}
+
+fn sensors(stroke_m: f64, body_accel_m_s2: f64) -> Message {
+    Message::CornerSensors(
+        Corner::FrontLeft,
+        CornerSensors {
+            body_accel_m_s2,
+            wheel_accel_m_s2: -3.0 * body_accel_m_s2,
+            stroke_m,
+            body_accel_valid: true,
+            wheel_accel_valid: true,
+            stroke_valid: true,
+        },
+    )
+}
+
+fn pressures() -> Message {
+    Message::StrutPressures(
+        Corner::FrontLeft,
+        StrutPressures {
+            p_b_pa: 60e5,
+            p_a_pa: 40e5,
+            p_b_valid: true,
+            p_a_valid: true,
+        },
+    )
+}
+
+/// `n` cycles at 1 kHz from `k0`: sensor frames (with a 50 ms gap, so the
+/// supervisor goes fail-safe and back), pressures at 100 Hz, a tick each.
+/// Returns the states seen.
+fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [bool; 2] {
+    let (mut active, mut failsafe) = (false, false);
+    for k in k0..k0 + n {
+        let t = k as f64 * 1e-3;
+        let gap = (k % 2_000) >= 1_000 && (k % 2_000) < 1_050;
+        if !gap {
+            let stroke = 0.01 * (t * 3.0).sin();
+            let f = protocol::encode(&sensors(stroke, (t * 7.0).cos()), tx[0].next());
+            core.on_frame(t, f.id, &f.data);
+        }
+        if k % 10 == 0 {
+            let f = protocol::encode(&pressures(), tx[1].next());
+            core.on_frame(t, f.id, &f.data);
+        }
+        let tick = core.tick(t + 2e-4);
+        std::hint::black_box(&tick);
+        active |= tick.state == ControllerState::Active;
+        failsafe |= tick.state == ControllerState::FailSafe;
+    }
+    [active, failsafe]
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let (n, v) = allocations(|| vec![1u8; 64]);
+    assert_eq!(v.len(), 64);
+    assert!(n >= 1, "the counting allocator is not in use");
+}
+
+fn core_does_not_allocate(strategy: Strategy) {
+    let mut core = Core::new(CoreConfig {
+        strategy,
+        ..CoreConfig::default()
+    });
+    let mut tx = [AliveCounter::default(), AliveCounter::default()];
+    // Warm-up: one pass through every state once.
+    cycles(&mut core, &mut tx, 0, 2_100);
+    let (n, seen) = allocations(|| cycles(&mut core, &mut tx, 2_100, 10_000));
+    assert_eq!(
+        seen,
+        [true, true],
+        "both Active and FailSafe were exercised"
+    );
+    assert_eq!(n, 0, "{n} allocations in 10 000 steady-state cycles");
+}
+
+#[test]
+fn core_on_frame_and_tick_do_not_allocate_levelling() {
+    core_does_not_allocate(Strategy::Levelling);
+}
+
+#[test]
+fn core_on_frame_and_tick_do_not_allocate_skyhook() {
+    core_does_not_allocate(Strategy::Skyhook(SkyhookParams::default()));
+}
+
+#[test]
+fn histogram_record_does_not_allocate() {
+    let mut h = Histogram::default();
+    h.record(1);
+    let (n, ()) = allocations(|| {
+        for v in 0..100_000i64 {
+            h.record(v * 37);
+        }
+    });
+    assert_eq!(n, 0);
+    assert_eq!(h.count(), 100_001);
+}
+
+#[test]
+fn ticker_wait_does_not_allocate() {
+    let mut t = Ticker::new(100_000, 1);
+    t.wait();
+    let (n, last) = allocations(|| {
+        let mut last = None;
+        for _ in 0..300 {
+            last = Some(t.wait());
+        }
+        last
+    });
+    assert_eq!(n, 0);
+    assert!(last.is_some_and(|w| w.deadline_ns > 0));
+}
