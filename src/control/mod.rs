@@ -210,9 +210,14 @@ impl Core {
 
     /// Whether the shell's CAN bus is in error (down, gone, bus-off). While
     /// set, and in the first status frame after it clears, the status carries
-    /// [`Faults::BUS_ERROR`]. The supervisor is not told: it sees the missing
-    /// frames and times out by itself.
+    /// [`Faults::BUS_ERROR`]. When it clears, a status frame is due at the
+    /// next tick, so the bus learns at once what happened meanwhile (the
+    /// state, fail-safe by then, and the fault). The supervisor is not told:
+    /// it sees the missing frames and times out by itself.
     pub fn set_bus_fault(&mut self, in_error: bool) {
+        if self.bus_fault && !in_error {
+            self.next_status_s = f64::NEG_INFINITY;
+        }
         self.bus_fault = in_error;
         self.bus_fault_at_status |= in_error;
     }
@@ -620,16 +625,18 @@ mod tests {
         assert!(!t.faults.contains(Faults::BUS_ERROR));
         core.set_bus_fault(true);
         assert!(core.tick(0.0102).faults.contains(Faults::BUS_ERROR));
-        // Cleared between two status frames: the next status still says so.
+        // Cleared between two status frames: a status goes out at the next
+        // tick and still says so, the regular ones after it do not.
         core.set_bus_fault(false);
         let mut reported = Vec::new();
         for k in 0..250 {
             let t = 0.0103 + k as f64 * 1e-3;
             if let Some(f) = core.tick(t).status_frame {
-                reported.push(decode_status(&f).faults.contains(Faults::BUS_ERROR));
+                let s = decode_status(&f);
+                reported.push((k, s.faults.contains(Faults::BUS_ERROR)));
             }
         }
-        assert_eq!(reported, [true, false]);
+        assert_eq!(reported, [(0, true), (100, false), (200, false)]);
     }
 
     #[test]
