@@ -14,8 +14,9 @@
 //! dropped, the core keeps ticking without frames (its supervisor goes
 //! fail-safe by its own timeout) with [`Core::set_bus_fault`] set, and the
 //! socket is reopened at most every [`REOPEN_INTERVAL_NS`] until the interface
-//! is up and running again. One warning when the bus is lost, one info line
-//! when it is back; the failed attempts are only counted. A full transmit
+//! is up and running again; the cycle that gets it back sends its status
+//! (fail-safe, BUS_ERROR) before it reads the first frame. One warning when
+//! the bus is lost, one info line when it is back; the failed attempts are only counted. A full transmit
 //! queue (ENOBUFS) drops that frame and is counted.
 //!
 //! New tunables arrive through a bounded channel that the cycle polls with
@@ -91,15 +92,16 @@ impl Link {
     }
 
     /// While lost: reopen when an attempt is due and the interface is up.
-    fn poll_reopen(&mut self, now_ns: i64, core: &mut Core) {
+    /// Returns whether the bus came back just now.
+    fn poll_reopen(&mut self, now_ns: i64, core: &mut Core) -> bool {
         if self.bus.is_some() || !self.reopen.try_now(now_ns) {
-            return;
+            return false;
         }
         let Ok(bus) = CanBus::open(&self.iface) else {
-            return;
+            return false;
         };
         if !matches!(bus.link_up(), Ok(true)) {
-            return;
+            return false;
         }
         core.set_bus_fault(false);
         tracing::info!(
@@ -109,6 +111,7 @@ impl Link {
             "CAN bus back"
         );
         self.bus = Some(bus);
+        true
     }
 }
 
@@ -211,9 +214,11 @@ pub fn run_cycle(
         // monotonic time base of the core.
         let mono = clock::monotonic_ns();
         let real_minus_mono = clock::realtime_ns() - mono;
-        link.poll_reopen(mono, &mut core);
+        // The cycle that gets the bus back sends before it receives: its
+        // status frame (due at once) tells the bus the state the outage left.
+        let reopened = link.poll_reopen(mono, &mut core);
         let mut lost = None;
-        if let Some(bus) = link.bus.as_mut() {
+        if let Some(bus) = link.bus.as_mut().filter(|_| !reopened) {
             loop {
                 match bus.recv() {
                     Ok(Some(f)) => {
@@ -235,7 +240,7 @@ pub fn run_cycle(
                 }
             }
         }
-        if let Some(e) = lost {
+        if let Some(e) = lost.take() {
             link.lose(e, mono, &mut core);
         }
         worst_late_window_ns = worst_late_window_ns.max(wake.late_ns());
@@ -278,7 +283,7 @@ pub fn run_cycle(
                 }
             }
         }
-        if let Some(e) = lost {
+        if let Some(e) = lost.take() {
             link.lose(e, ticked_ns, &mut core);
         }
         let sent_ns = clock::monotonic_ns();
