@@ -3,12 +3,15 @@
 #
 #   tests/hil_bus_recovery.sh [OUT_DIR]     (default out/ci/bus-recovery)
 #
-# hpsd and hps-plant run offset-recovery (10 s) on vcan0; 3 s in, the guest
+# hpsd and hps-plant run offset-recovery (10 s) on vcan0; 3 s after the
+# plant's first sensor frames (its start-up under TCG can take seconds), the guest
 # runs `ip link set vcan0 down; sleep 1; ip link set vcan0 up`. From the
 # candump log (marker 0x7FE just before the link goes down; the outage is the
 # longest silence after it, ended by the first frame on the bus) this checks that hpsd's status went FailSafe with
 # BUS_ERROR and then Active again after the outage, that Active valve commands
-# resumed, and that hpsd exited 0 on SIGTERM. Prints the recovery time: link
+# resumed, and that hpsd exited 0 on SIGTERM. Then, in the same run, SIGHUP
+# reloads: an invalid config is refused (warning, hpsd runs on), a valid one
+# with kp = 6.0 is applied by the cycle. Prints the recovery time: link
 # up to the first Active status frame (and to the first Active valve command).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -37,11 +40,21 @@ sleep 0.3
 hps-plant --config /share/in/plant.toml --interface vcan0 --out /share/plant \
     --rt-priority 49 /share/in/offset-recovery.toml 2> /share/plant.log &
 plant=$!
+# Wait for the plant's sensor frames to flow, then 3 s of closed loop.
+timeout 60 candump -n 10 vcan0,100:7FF > /dev/null
 sleep 3
 cansend vcan0 7FE#00
 ip link set vcan0 down
 sleep 1
 ip link set vcan0 up
+sleep 2
+cfg=/share/in/hpsd.toml
+cp "$cfg" /tmp/hpsd.good
+echo 'bogus_key = 1' >> "$cfg"
+kill -HUP "$hpsd"
+sleep 0.5
+sed 's/^kp = .*/kp = 6.0/' /tmp/hpsd.good > "$cfg"
+kill -HUP "$hpsd"
 plant_rc=0
 wait "$plant" || plant_rc=$?
 kill -TERM "$hpsd"
@@ -74,6 +87,8 @@ log = (d / "hpsd.log").read_text()
 check(log.count("CAN bus lost") == 1, "hpsd logged the loss once")
 check(log.count("CAN bus back") == 1, "hpsd logged the recovery once")
 check("panicked" not in log, "hpsd did not panic")
+check("configuration refused" in log, "SIGHUP with an invalid config: refused")
+check("configuration applied kp=6.0" in log, "SIGHUP with kp = 6.0: applied by the cycle")
 
 marker = None
 frames, status, valve = [], [], []
