@@ -162,7 +162,8 @@ fn init_tracing(level: &str) {
     let journal_error = if std::env::var_os("JOURNAL_STREAM").is_some() {
         match tracing_journald::layer() {
             Ok(journald) => {
-                registry.with(journald).init();
+                // Fields keep their names (journald upper-cases them), no prefix.
+                registry.with(journald.with_field_prefix(None)).init();
                 return;
             }
             Err(e) => Some(e),
