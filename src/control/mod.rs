@@ -590,9 +590,8 @@ mod tests {
     fn reconfigure_is_bumpless_and_keeps_the_state() {
         let mut core = Core::new(CoreConfig::default());
         let mut tx = AliveCounter::default();
-        run(&mut core, &mut tx, 0.0, 200, 0.01);
-        let integral = core.pid().integral();
-        assert!(integral < 0.0);
+        let before = run(&mut core, &mut tx, 0.0, 200, 0.01).command.spool;
+        assert!(core.pid().integral() < 0.0);
         let mut cfg = CoreConfig::default();
         cfg.pid.kp = 9.2;
         cfg.supervisor.spool_limit = 0.5;
@@ -600,19 +599,28 @@ mod tests {
         core.reconfigure(&cfg);
         assert_eq!(core.state(), ControllerState::Active);
         assert_eq!(core.pid().gains().kp, 9.2);
-        assert!((core.pid().integral() - integral).abs() < 1e-12);
         assert_eq!(
             core.config().corner,
             Corner::FrontLeft,
             "corner needs a restart"
         );
         assert_eq!(core.config().supervisor.spool_limit, 0.5);
-        // Same error, doubled P share: the command moves by the P change only.
+        // Same error, doubled kp: the PID moves the P change into the
+        // integrator, so the command carries on from where it was (plus one
+        // step of integration), no bump.
         let t = run(&mut core, &mut tx, 0.2, 1, 0.01);
         assert_eq!(t.state, ControllerState::Active);
         assert!(
-            (t.command.spool - (-0.092 + integral)).abs() < 1e-3,
-            "{:?}",
+            (t.command.spool - before).abs() < 1e-4,
+            "{:?} vs {before}",
+            t.command
+        );
+        // The new gain acts on new errors: a further 1 mm moves it by 9.2 mm⁻¹·1 mm.
+        let t2 = run(&mut core, &mut tx, 0.201, 1, 0.011);
+        assert!(
+            ((t2.command.spool - t.command.spool) + 0.0092).abs() < 1e-3,
+            "{:?} vs {:?}",
+            t2.command,
             t.command
         );
     }
