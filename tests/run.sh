@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The one test entry: formatting, lints, unit and integration tests, the
-# cantools cross-check of the protocol, and the HIL runs over SocketCAN in a VM.
+# cantools cross-check of the protocol, the systemd unit checks, and the HIL
+# runs over SocketCAN in a VM.
 #
 #   tests/run.sh            everything
 #   tests/run.sh --no-vm    skip the VM HIL runs (no QEMU needed)
@@ -37,6 +38,11 @@ step "cargo fmt --check" cargo fmt --all -- --check
 step "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 step "cargo test --workspace" cargo test --workspace --release --quiet
 step "cantools cross-check" tests/cantools_crosscheck.sh
+if command -v systemd-analyze >/dev/null; then
+    step "systemd units (verify, security, install)" tests/systemd_checks.sh
+else
+    echo "=== systemd units: skipped (no systemd-analyze; apt-get install systemd)"
+fi
 if [ "$vm" -eq 1 ]; then
     step "HIL over SocketCAN in the VM" tests/hil_vm.sh
 fi
