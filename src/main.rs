@@ -4,10 +4,13 @@
 //! fixed rate on absolute deadlines in a dedicated thread, sends valve commands
 //! and a status frame. SIGINT/SIGTERM: neutral is sent, then exit 0. A bad
 //! config or a missing interface: one line on stderr and a nonzero exit.
+//! Under systemd (`Type=notify`) it reports READY, STATUS, WATCHDOG and
+//! STOPPING through `$NOTIFY_SOCKET` (see `hps::rt::notify`).
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
 use hps::rt::bus::CanBus;
+use hps::rt::notify::{Notifier, LIVENESS};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -80,6 +83,10 @@ fn run(args: Args) -> Result<ExitCode> {
             .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop))?
     };
 
+    let notifier = Notifier::from_env().unwrap_or_else(|e| {
+        tracing::warn!(error = %e, "sd_notify disabled");
+        Notifier::disabled()
+    });
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
@@ -90,6 +97,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let name = tokio::select! {
             _ = term.recv() => "SIGTERM",
             _ = int.recv() => "SIGINT",
+            _ = notifier.supervise(&LIVENESS) => unreachable!("supervise never returns"),
         };
         tracing::info!(signal = name, "stopping");
         anyhow::Ok(())
@@ -97,6 +105,9 @@ fn run(args: Args) -> Result<ExitCode> {
     stop.store(true, Ordering::SeqCst);
     if cycle.join().is_err() {
         anyhow::bail!("the cycle thread panicked");
+    }
+    if let Err(e) = notifier.stopping() {
+        tracing::warn!(error = %e, "sd_notify STOPPING=1 failed");
     }
     tracing::info!("hpsd stopped; valve neutral");
     Ok(ExitCode::SUCCESS)

@@ -141,6 +141,7 @@ pub fn run_cycle(cfg: &Config, mut bus: CanBus, stop: &AtomicBool) -> CycleStats
             tracing::info!(from = ?last_state, to = ?tick.state, faults = tick.faults.0, t_s = now_s, "supervisor state");
             last_state = tick.state;
         }
+        super::notify::LIVENESS.beat(tick.state);
         if stopping {
             total.log("neutral sent", &ticker, &core, tick.state);
             return total;
