@@ -8,11 +8,14 @@
 //! cycle (bumpless), an invalid one is refused with a warning and the running
 //! configuration stays. Under systemd (`JOURNAL_STREAM` set) logs go to
 //! journald with their fields, otherwise human-readable to stderr.
+//! Under systemd (`Type=notify`) it reports READY, STATUS, WATCHDOG and
+//! STOPPING through `$NOTIFY_SOCKET` (see `hps::rt::notify`).
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
 use hps::rt::bus::CanBus;
 use hps::rt::daemon::Reload;
+use hps::rt::notify::{Notifier, LIVENESS};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -80,6 +83,10 @@ fn run(args: Args) -> Result<ExitCode> {
             .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &reload_rx))?
     };
 
+    let notifier = Notifier::from_env().unwrap_or_else(|e| {
+        tracing::warn!(error = %e, "sd_notify disabled");
+        Notifier::disabled()
+    });
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
@@ -88,11 +95,15 @@ fn run(args: Args) -> Result<ExitCode> {
         let mut term = signal(SignalKind::terminate())?;
         let mut int = signal(SignalKind::interrupt())?;
         let mut hup = signal(SignalKind::hangup())?;
+        // One supervisor for the whole run (it keeps its watchdog state).
+        let supervise = notifier.supervise(&LIVENESS);
+        tokio::pin!(supervise);
         let name = loop {
             tokio::select! {
                 _ = term.recv() => break "SIGTERM",
                 _ = int.recv() => break "SIGINT",
                 _ = hup.recv() => reload(&args, &mut cfg, &reload_tx),
+                _ = &mut supervise => unreachable!("supervise never returns"),
             }
         };
         tracing::info!(signal = name, "stopping");
@@ -101,6 +112,9 @@ fn run(args: Args) -> Result<ExitCode> {
     stop.store(true, Ordering::SeqCst);
     if cycle.join().is_err() {
         anyhow::bail!("the cycle thread panicked");
+    }
+    if let Err(e) = notifier.stopping() {
+        tracing::warn!(error = %e, "sd_notify STOPPING=1 failed");
     }
     tracing::info!("hpsd stopped; valve neutral");
     Ok(ExitCode::SUCCESS)

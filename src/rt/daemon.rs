@@ -304,6 +304,7 @@ pub fn run_cycle(
             tracing::info!(from = ?last_state, to = ?tick.state, faults = tick.faults.0, t_s = now_s, "supervisor state");
             last_state = tick.state;
         }
+        super::notify::LIVENESS.beat(tick.state);
         if stopping {
             let what = if status_sent {
                 "neutral sent"
