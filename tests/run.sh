@@ -38,13 +38,17 @@ step "cargo fmt --check" cargo fmt --all -- --check
 step "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 step "cargo test --workspace" cargo test --workspace --release --quiet
 step "cantools cross-check" tests/cantools_crosscheck.sh
+if ! command -v systemd-analyze >/dev/null && [ "$(id -u)" -eq 0 ]; then
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq systemd >/dev/null
+fi
 if command -v systemd-analyze >/dev/null; then
     step "systemd units (verify, security, install)" tests/systemd_checks.sh
 else
-    echo "=== systemd units: skipped (no systemd-analyze; apt-get install systemd)"
+    failed=$((failed + 1)); failures+=("systemd units: no systemd-analyze (apt-get install systemd)")
 fi
 if [ "$vm" -eq 1 ]; then
     step "HIL over SocketCAN in the VM" tests/hil_vm.sh
+    step "bus loss and recovery in the VM" tests/hil_bus_recovery.sh
 fi
 
 echo
