@@ -399,6 +399,10 @@ impl Core {
         } else {
             0.0
         };
+        if state != before {
+            // A state change is on the bus at once, not at the next period.
+            self.next_status_s = self.next_status_s.min(now_s);
+        }
         self.emit(now_s, self.supervisor.gate(requested))
     }
 
@@ -644,20 +648,49 @@ mod tests {
                 reported.push((k, s.faults.contains(Faults::BUS_ERROR)));
             }
         }
-        assert_eq!(reported, [(0, true), (100, false), (200, false)]);
+        // No sensor frames in this loop: the fail-safe at k = 16 (age past
+        // timeout − period − wake margin) is a state change, sent at once.
+        assert_eq!(
+            reported,
+            [(0, true), (16, false), (116, false), (216, false)]
+        );
     }
 
     #[test]
     fn status_frames_come_at_the_status_rate() {
         let mut core = Core::new(CoreConfig::default());
         let mut tx = AliveCounter::default();
-        let mut n = 0;
-        for k in 0..1000 {
+        let mut at = Vec::new();
+        for k in 0..1100 {
             let t = k as f64 * 1e-3;
             let f = protocol::encode(&sensors(0.0), tx.next());
             core.on_frame(t, f.id, &f.data);
-            n += core.tick(t).status_frame.is_some() as usize;
+            if core.tick(t).status_frame.is_some() {
+                at.push(k);
+            }
         }
-        assert_eq!(n, 10);
+        // One at start (Init), one at once when Active is reached (third
+        // valid frame), then every 100 ms from there.
+        assert_eq!(&at[..3], &[0, 2, 102], "{at:?}");
+        assert_eq!(at.iter().filter(|&&k| (100..1100).contains(&k)).count(), 10);
+    }
+
+    #[test]
+    fn a_state_change_sends_a_status_frame_at_once() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 50, 0.0);
+        // Sensors stop: the tick that enters FailSafe carries the status.
+        let mut k = 0;
+        let t = loop {
+            k += 1;
+            let t = core.tick(0.049 + k as f64 * 1e-3);
+            if t.state == ControllerState::FailSafe {
+                break t;
+            }
+        };
+        let s = decode_status(&t.status_frame.expect("status on the change"));
+        assert_eq!(s.state, ControllerState::FailSafe);
+        assert!(s.faults.contains(Faults::SENSOR_TIMEOUT));
     }
 }
