@@ -2,6 +2,7 @@
 # HIL run: hpsd and hps-plant close the loop over SocketCAN on vcan0.
 #
 #   hil/run.sh [--vm|--host] [--kill-plant-at S] SCENARIO --out DIR
+#   hil/run.sh [--vm|--host] --faults --out DIR
 #
 # --host   use this machine's vcan0 (created when root and the kernel has vcan)
 # --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
@@ -11,6 +12,8 @@
 #                     (default 50 in the VM, a dedicated bench; off on the host)
 # --baseline S        first run hpsd alone for S seconds (DIR/baseline.log): the
 #                     rate this machine gives it without the plant
+# --faults            the fault-injection suite (hil/faults.sh) on a flat road:
+#                     writes DIR/faults.json, one entry per case
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
 # counts and rates per message, fail-safe timing) and prints a summary.
@@ -19,11 +22,11 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out="" rt_prio="" baseline=""
+mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
@@ -31,6 +34,7 @@ while [ $# -gt 0 ]; do
         --kill-plant-at) kill_at=${2:?--kill-plant-at needs seconds}; shift ;;
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
+        --faults) faults=1 ;;
         --out) out=${2:?--out needs a directory}; shift ;;
         -h|--help) usage ;;
         -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
@@ -39,6 +43,10 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
+if [ "$faults" -eq 1 ]; then
+    [ -z "$scenario" ] || { echo "hil/run.sh: --faults takes no SCENARIO" >&2; usage; }
+    scenario="$root/config/scenarios/faults.toml"
+fi
 [ -n "$scenario" ] || { echo "hil/run.sh: no SCENARIO given" >&2; usage; }
 [ -f "$scenario" ] || { echo "hil/run.sh: scenario file $scenario not found" >&2; exit 2; }
 [ -n "$out" ] || out="$root/out/$(basename "$scenario" .toml)"
@@ -94,24 +102,34 @@ case $mode in
         rm -rf "$stage"
         mkdir -p "$stage"
         cp -r "$root/config" "$stage/config"
-        cp "$here/session.sh" "$stage/session.sh"
+        cp "$here/session.sh" "$here/faults.sh" "$stage/"
         case $scenario in
             "$root/config/"*) guest_scenario="/share/in/config/${scenario#"$root/config/"}" ;;
             *) cp "$scenario" "$stage/config/scenarios/"
                guest_scenario="/share/in/config/scenarios/$(basename "$scenario")" ;;
         esac
-        cat > "$out/guest.sh" <<GUEST
+        if [ "$faults" -eq 1 ]; then
+            cat > "$out/guest.sh" <<GUEST
+#!/bin/sh
+sh /share/in/faults.sh /share/bin /share/in/config /share vcan0
+GUEST
+        else
+            cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
 BASELINE_S=$baseline RT_PRIO=${rt_prio:-50} sh /share/in/session.sh /share/bin /share/in/config $guest_scenario /share vcan0 $kill_at
 GUEST
+        fi
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 4 + 240 }')
         "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --smp "${HPS_VM_SMP:-2}" \
-            --bin "$bin/hpsd" --bin "$bin/hps-plant"
+            --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject"
         ;;
     *) usage ;;
 esac
 
+if [ "$faults" -eq 1 ]; then
+    exec python3 "$here/faults_report.py" "$out"
+fi
 report_args=(--dir "$out" --scenario "$scenario" --mode "$mode")
 [ -z "$kill_at" ] || report_args+=(--kill-plant-at "$kill_at")
 "$bin/hps-report" "${report_args[@]}"

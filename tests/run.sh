@@ -49,6 +49,7 @@ fi
 if [ "$vm" -eq 1 ]; then
     step "HIL over SocketCAN in the VM" tests/hil_vm.sh
     step "bus loss and recovery in the VM" tests/hil_bus_recovery.sh
+    step "fault injection in the VM (faults.json)" hil/run.sh --vm --faults --out out/ci/faults
 fi
 
 echo

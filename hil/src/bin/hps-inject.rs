@@ -37,6 +37,10 @@ struct Args {
     /// Pause between injections, ms.
     #[arg(long, default_value_t = 50)]
     interval_ms: u64,
+    /// Run at this SCHED_FIFO priority, so the reply to a sensor frame goes
+    /// out before the plant's next one (1..=99; needs CAP_SYS_NICE).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,25 +59,49 @@ fn send(sock: &CanSocket, id: u32, data: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// The counter of the next corner-0 sensor frame on the bus.
+/// The counter of the newest corner-0 sensor frame: the socket's queue is
+/// drained first (it fills between injections), then the next frame waited
+/// for, so the reply refers to the plant's latest counter, not a stale one.
 fn next_sensor_counter(sock: &CanSocket) -> Result<u8> {
+    let sensor_counter = |f: &CanFrame| match f {
+        CanFrame::Data(d) if d.raw_id() == ID_CORNER_SENSORS_BASE => {
+            protocol::decode(d.raw_id(), d.data())
+                .ok()
+                .map(|d| d.counter)
+        }
+        _ => None,
+    };
+    sock.set_nonblocking(true).context("non-blocking")?;
+    while sock.read_frame().is_ok() {}
+    sock.set_nonblocking(false).context("blocking")?;
     let deadline = Instant::now() + Duration::from_secs(2);
     while Instant::now() < deadline {
-        let Ok(CanFrame::Data(f)) = sock.read_frame_timeout(Duration::from_millis(200)) else {
+        let Ok(f) = sock.read_frame_timeout(Duration::from_millis(200)) else {
             continue;
         };
-        if f.raw_id() != ID_CORNER_SENSORS_BASE {
+        let Some(mut c) = sensor_counter(&f) else {
             continue;
+        };
+        // Anything newer already queued?
+        sock.set_nonblocking(true).context("non-blocking")?;
+        while let Ok(f) = sock.read_frame() {
+            c = sensor_counter(&f).unwrap_or(c);
         }
-        if let Ok(d) = protocol::decode(f.raw_id(), f.data()) {
-            return Ok(d.counter);
-        }
+        sock.set_nonblocking(false).context("blocking")?;
+        return Ok(c);
     }
     bail!("no sensor frame on the bus within 2 s (is hps-plant running?)")
 }
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    let rt = hps::rt::realtime::RtSettings {
+        fifo_priority: args.rt_priority,
+        ..Default::default()
+    };
+    for w in hps::rt::realtime::apply(&rt) {
+        eprintln!("hps-inject: warning: {w}");
+    }
     let sock =
         CanSocket::open(&args.interface).with_context(|| format!("opening {}", args.interface))?;
     let bogus = Message::CornerSensors(
