@@ -9,7 +9,7 @@
 # Downloads and built images are cached under ${HPS_CACHE:-~/.cache/hps}.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-cd "$root"
+cd "$root" || exit 2
 export HPS_CACHE=${HPS_CACHE:-$HOME/.cache/hps}
 vm=1
 for a in "$@"; do
