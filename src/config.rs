@@ -149,6 +149,12 @@ pub struct RawSupervisor {
     pub pressure_timeout_s: f64,
     /// Largest alive-counter step accepted as "no frame lost", 1..=14.
     pub max_counter_jump: u8,
+    /// Largest rate of change of an active spool command, 1/s (0 = none).
+    pub spool_rate_limit_per_s: f64,
+    /// Plausibility: largest stroke magnitude a sensor may report, m.
+    pub stroke_limit_m: f64,
+    /// Plausibility: largest stroke rate between two sensor frames, m/s.
+    pub max_stroke_rate_m_s: f64,
 }
 
 impl Default for RawSupervisor {
@@ -162,6 +168,9 @@ impl Default for RawSupervisor {
             spool_limit: s.spool_limit,
             pressure_timeout_s: c.pressure_timeout_s,
             max_counter_jump: c.max_counter_jump,
+            spool_rate_limit_per_s: s.spool_rate_limit_per_s,
+            stroke_limit_m: c.stroke_limit_m,
+            max_stroke_rate_m_s: c.max_stroke_rate_m_s,
         }
     }
 }
@@ -609,6 +618,30 @@ impl Config {
             s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0,
             "greater than 0, at most 10 s",
         )?;
+        let rl = s.spool_rate_limit_per_s;
+        check(
+            o,
+            "supervisor.spool_rate_limit_per_s",
+            rl,
+            (0.0..=10_000.0).contains(&rl),
+            "0 (none) to 10000 per s",
+        )?;
+        let sl = s.stroke_limit_m;
+        check(
+            o,
+            "supervisor.stroke_limit_m",
+            sl,
+            sl > 0.0 && sl <= 0.3,
+            "greater than 0, at most 0.3 m (the stroke signal's range)",
+        )?;
+        let sr = s.max_stroke_rate_m_s;
+        check(
+            o,
+            "supervisor.max_stroke_rate_m_s",
+            sr,
+            sr > 0.0 && sr <= 100.0,
+            "greater than 0, at most 100 m/s",
+        )?;
         let j = s.max_counter_jump as f64;
         check(
             o,
@@ -660,12 +693,15 @@ impl Config {
                 wake_margin_s: s.wake_margin_s,
                 resume_valid_frames: s.resume_valid_frames,
                 spool_limit: s.spool_limit,
+                spool_rate_limit_per_s: s.spool_rate_limit_per_s,
             },
             status_period_s: 1.0 / st,
             pressure_timeout_s: s.pressure_timeout_s,
             ride_request_timeout_s: rr.timeout_s,
             ride_offset_limit_m: rr.offset_limit_m,
             max_counter_jump: s.max_counter_jump,
+            stroke_limit_m: s.stroke_limit_m,
+            max_stroke_rate_m_s: s.max_stroke_rate_m_s,
         };
         Ok(Config {
             interface: raw.can.interface.clone(),

@@ -44,6 +44,11 @@ pub struct CoreConfig {
     pub ride_offset_limit_m: f64,
     /// Largest counter step accepted as "no frames lost".
     pub max_counter_jump: u8,
+    /// Plausibility: largest stroke magnitude a sensor may report, m.
+    pub stroke_limit_m: f64,
+    /// Plausibility: largest stroke change between two valid sensor frames,
+    /// per second between them, m/s (plus one stroke LSB of 1e-5 m).
+    pub max_stroke_rate_m_s: f64,
 }
 
 impl Default for CoreConfig {
@@ -60,6 +65,8 @@ impl Default for CoreConfig {
             ride_request_timeout_s: 0.5,
             ride_offset_limit_m: 0.05,
             max_counter_jump: 2,
+            stroke_limit_m: 0.15,
+            max_stroke_rate_m_s: 5.0,
         }
     }
 }
@@ -80,6 +87,9 @@ pub struct RxCounters {
     pub counter_jumps: u64,
     /// Sensor frames with a valid bit cleared or an undecodable enum.
     pub invalid_signals: u64,
+    /// Sensor frames whose values are implausible (stroke out of range or
+    /// changing faster than the strut can).
+    pub implausible: u64,
     /// Valve-command frames for our corner that someone else sent.
     pub foreign_commands: u64,
     /// Frames with an ID the protocol does not define (ignored).
@@ -283,6 +293,17 @@ impl Core {
                     self.sensor_rejected();
                     return;
                 }
+                let jump_limit = self
+                    .health
+                    .last_valid_s
+                    .map(|t| self.cfg.max_stroke_rate_m_s * (rx_time_s - t).max(0.0) + 1e-5);
+                let too_fast =
+                    jump_limit.is_some_and(|l| (s.stroke_m - self.sample.stroke_m).abs() > l);
+                if s.stroke_m.abs() > self.cfg.stroke_limit_m || too_fast {
+                    self.counters.implausible += 1;
+                    self.sensor_rejected();
+                    return;
+                }
                 self.counters.ok += 1;
                 self.sample = SensorSample {
                     stroke_m: s.stroke_m,
@@ -403,7 +424,8 @@ impl Core {
             // A state change is on the bus at once, not at the next period.
             self.next_status_s = self.next_status_s.min(now_s);
         }
-        self.emit(now_s, self.supervisor.gate(requested))
+        let command = self.supervisor.gate(requested, dt_s);
+        self.emit(now_s, command)
     }
 
     /// Shutdown: enter `Stopping` and return the neutral command (and a status
@@ -411,7 +433,8 @@ impl Core {
     pub fn stop(&mut self, now_s: f64) -> Tick {
         self.supervisor.stop();
         self.next_status_s = now_s;
-        self.emit(now_s, self.supervisor.gate(0.0))
+        let command = self.supervisor.gate(0.0, self.cfg.period_s);
+        self.emit(now_s, command)
     }
 
     fn emit(&mut self, now_s: f64, command: ValveCommand) -> Tick {
@@ -572,6 +595,26 @@ mod tests {
         assert_eq!(core.counters().counter_repeats, 1);
         assert_eq!(core.counters().length_errors, 1);
         assert_eq!(core.sample().stroke_m, 0.0);
+    }
+
+    #[test]
+    fn implausible_strokes_are_rejected_and_counted() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 10, 0.0);
+        // Beyond the stroke limit (0.15 m), with a valid CRC and counter.
+        let f = protocol::encode(&sensors(0.2), tx.next());
+        core.on_frame(0.0101, f.id, &f.data);
+        // 20 mm in 1 ms: 20 m/s, faster than the 5 m/s a strut can move.
+        let f = protocol::encode(&sensors(0.02), tx.next());
+        core.on_frame(0.0102, f.id, &f.data);
+        assert_eq!(core.counters().implausible, 2);
+        assert_eq!(core.sample().stroke_m, 0.0);
+        // 4 mm in 1 ms is possible (4 m/s): accepted.
+        let f = protocol::encode(&sensors(0.004), tx.next());
+        core.on_frame(0.0111, f.id, &f.data);
+        assert!((core.sample().stroke_m - 0.004).abs() < 1e-5);
+        assert_eq!(core.counters().implausible, 2);
     }
 
     #[test]

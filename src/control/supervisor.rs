@@ -29,6 +29,9 @@ pub struct SupervisorConfig {
     pub resume_valid_frames: u32,
     /// Largest spool command magnitude the supervisor lets through, (0, 1].
     pub spool_limit: f64,
+    /// Largest rate of change of an active spool command, 1/s (0 = none).
+    /// Going to neutral is never rate limited.
+    pub spool_rate_limit_per_s: f64,
 }
 
 impl Default for SupervisorConfig {
@@ -39,6 +42,7 @@ impl Default for SupervisorConfig {
             wake_margin_s: 0.002,
             resume_valid_frames: 3,
             spool_limit: 1.0,
+            spool_rate_limit_per_s: 200.0,
         }
     }
 }
@@ -60,6 +64,7 @@ pub struct Supervisor {
     cfg: SupervisorConfig,
     state: ControllerState,
     faults: Faults,
+    last_spool: f64,
 }
 
 impl Supervisor {
@@ -69,6 +74,7 @@ impl Supervisor {
             cfg,
             state: ControllerState::Init,
             faults: Faults::default(),
+            last_spool: 0.0,
         }
     }
 
@@ -143,15 +149,26 @@ impl Supervisor {
         self.state = ControllerState::Stopping;
     }
 
-    /// Every valve command passes here.
-    pub fn gate(&self, requested_spool: f64) -> ValveCommand {
+    /// Every valve command passes here: outside `Active`, or for a
+    /// non-finite request, neutral at once; inside, clamped to the spool
+    /// limit and moved from the last command by at most
+    /// `spool_rate_limit_per_s · dt_s`.
+    pub fn gate(&mut self, requested_spool: f64, dt_s: f64) -> ValveCommand {
         if self.state == ControllerState::Active && requested_spool.is_finite() {
             let l = self.cfg.spool_limit;
+            let mut spool = requested_spool.clamp(-l, l);
+            let r = self.cfg.spool_rate_limit_per_s;
+            if r > 0.0 {
+                let step = r * dt_s.max(0.0);
+                spool = spool.clamp(self.last_spool - step, self.last_spool + step);
+            }
+            self.last_spool = spool;
             ValveCommand {
-                spool: requested_spool.clamp(-l, l),
+                spool,
                 mode: ValveMode::Active,
             }
         } else {
+            self.last_spool = 0.0;
             ValveCommand {
                 spool: 0.0,
                 mode: ValveMode::Neutral,
@@ -179,10 +196,10 @@ mod tests {
             s.update(0.0, &SensorHealth::default()),
             ControllerState::Init
         );
-        assert_eq!(s.gate(0.5).mode, ValveMode::Neutral);
+        assert_eq!(s.gate(0.5, 1.0).mode, ValveMode::Neutral);
         assert_eq!(s.update(0.010, &healthy(0.0095)), ControllerState::Active);
         assert_eq!(
-            s.gate(0.5),
+            s.gate(0.5, 1.0),
             ValveCommand {
                 spool: 0.5,
                 mode: ValveMode::Active
@@ -200,7 +217,7 @@ mod tests {
         // age 17.1 ms: the command could outlive the timeout.
         assert_eq!(s.update(0.0171, &healthy(0.0)), ControllerState::FailSafe);
         assert!(s.faults().contains(Faults::SENSOR_TIMEOUT));
-        let c = s.gate(0.7);
+        let c = s.gate(0.7, 1.0);
         assert_eq!((c.spool, c.mode), (0.0, ValveMode::Neutral));
     }
 
@@ -228,7 +245,24 @@ mod tests {
         s.update(0.0, &healthy(0.0));
         s.stop();
         assert_eq!(s.update(0.001, &healthy(0.001)), ControllerState::Stopping);
-        assert_eq!(s.gate(1.0).mode, ValveMode::Neutral);
+        assert_eq!(s.gate(1.0, 1.0).mode, ValveMode::Neutral);
+    }
+
+    #[test]
+    fn active_commands_are_rate_limited_but_neutral_is_immediate() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &healthy(0.0));
+        // 200 /s at 1 ms: 0.2 per tick towards the request.
+        assert!((s.gate(1.0, 1e-3).spool - 0.2).abs() < 1e-12);
+        assert!((s.gate(1.0, 1e-3).spool - 0.4).abs() < 1e-12);
+        assert!((s.gate(-1.0, 1e-3).spool - 0.2).abs() < 1e-12);
+        // Stale data: neutral at once, whatever the last command was.
+        s.update(1.0, &healthy(0.0));
+        let c = s.gate(0.9, 1e-3);
+        assert_eq!((c.spool, c.mode), (0.0, ValveMode::Neutral));
+        // Back to Active: ramps up from neutral again.
+        s.update(1.001, &healthy(1.0008));
+        assert!((s.gate(1.0, 1e-3).spool - 0.2).abs() < 1e-12);
     }
 
     #[test]
@@ -239,8 +273,8 @@ mod tests {
         };
         let mut s = Supervisor::new(cfg);
         s.update(0.0, &healthy(0.0));
-        assert_eq!(s.gate(3.0).spool, 0.8);
-        assert_eq!(s.gate(-3.0).spool, -0.8);
-        assert_eq!(s.gate(f64::NAN).mode, ValveMode::Neutral);
+        assert_eq!(s.gate(3.0, 1.0).spool, 0.8);
+        assert_eq!(s.gate(-3.0, 1.0).spool, -0.8);
+        assert_eq!(s.gate(f64::NAN, 1.0).mode, ValveMode::Neutral);
     }
 }
