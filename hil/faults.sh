@@ -44,7 +44,7 @@ inject 03 counter-jump --count 10; mark 7F1 03
 inject 04 wrong-length --count 10; mark 7F1 04
 mark 7F0 06; sleep 2; mark 7F1 06
 mark 7F0 05
-timeout 2 cangen "$iface" -g 0 -I 555 -L 8 -D r -x 2> /dev/null
+timeout 2 cangen "$iface" -g 0 -I 555 -L 8 -D r 2> "$out/cangen.err"
 mark 7F1 05
 sleep 0.5
 inject 07 foreign-command --count 5 --interval-ms 20; sleep 0.3; mark 7F1 07

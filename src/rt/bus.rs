@@ -262,6 +262,19 @@ impl CanBus {
         })
     }
 
+    /// Let the kernel deliver only data frames with these standard IDs to
+    /// this socket (CAN_RAW_FILTER; error frames still come through their own
+    /// filter). Unrelated traffic — a flood, other ECUs — then costs the
+    /// cycle nothing: the kernel drops it before the socket queue.
+    pub fn accept_only(&self, ids: &[u32]) -> io::Result<()> {
+        let mask = libc::CAN_SFF_MASK | libc::CAN_EFF_FLAG | libc::CAN_RTR_FLAG;
+        let filters: Vec<socketcan::CanFilter> = ids
+            .iter()
+            .map(|&id| socketcan::CanFilter::new(id, mask))
+            .collect();
+        self.sock.set_filters(&filters)
+    }
+
     /// Whether the interface is up and running (has its carrier: a CAN
     /// controller that is bus-off has none), by SIOCGIFFLAGS on this socket.
     pub fn link_up(&self) -> io::Result<bool> {

@@ -23,6 +23,28 @@ pub fn realtime_ns() -> i64 {
     now_ns(libc::CLOCK_REALTIME)
 }
 
+/// CLOCK_REALTIME minus CLOCK_MONOTONIC, ns: maps SocketCAN's realtime
+/// receive timestamps onto the monotonic clock. The realtime read is
+/// bracketed by two monotonic reads and retried (up to 4 times) while they lie
+/// more than 20 µs apart, so a preemption between the reads (an interrupt
+/// storm, say) cannot skew the offset; the tightest bracket's midpoint is used.
+pub fn realtime_minus_monotonic_ns() -> i64 {
+    let mut best = (i64::MAX, 0);
+    for _ in 0..4 {
+        let m0 = monotonic_ns();
+        let r = realtime_ns();
+        let m1 = monotonic_ns();
+        let width = m1 - m0;
+        if width < best.0 {
+            best = (width, r - (m0 + width / 2));
+        }
+        if width <= 20_000 {
+            break;
+        }
+    }
+    best.1
+}
+
 /// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has).
 pub fn sleep_until_ns(deadline_ns: i64) {
     let ts = libc::timespec {
@@ -49,6 +71,13 @@ pub fn sleep_until_ns(deadline_ns: i64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn realtime_offset_is_consistent_with_both_clocks() {
+        let off = realtime_minus_monotonic_ns();
+        let direct = realtime_ns() - monotonic_ns();
+        assert!((off - direct).abs() < 5_000_000, "{off} vs {direct}");
+    }
 
     #[test]
     fn sleeps_until_the_deadline_not_before() {

@@ -37,8 +37,29 @@ use std::sync::mpsc::Receiver;
 /// Shortest time between two attempts to reopen a lost bus, ns.
 pub const REOPEN_INTERVAL_NS: i64 = 100_000_000;
 
+/// The IDs hpsd listens to for `corner`: its sensors, its pressures, the ride
+/// request, and its own valve-command ID (to notice a second sender).
+pub fn rx_ids(corner: crate::protocol::Corner) -> [u32; 4] {
+    use crate::protocol::*;
+    let c = corner.index() as u32;
+    [
+        ID_CORNER_SENSORS_BASE + c,
+        ID_STRUT_PRESSURES_BASE + c,
+        ID_RIDE_REQUEST,
+        ID_VALVE_COMMAND_BASE + c,
+    ]
+}
+
+/// Apply hpsd's receive filter, warning (and running unfiltered) if refused.
+fn filter(bus: &CanBus, corner: crate::protocol::Corner) {
+    if let Err(e) = bus.accept_only(&rx_ids(corner)) {
+        tracing::warn!(error = %e, "CAN receive filter refused; receiving all frames");
+    }
+}
+
 /// The bus as the cycle sees it: a socket, or none while it is lost.
 struct Link {
+    corner: crate::protocol::Corner,
     iface: String,
     bus: Option<CanBus>,
     reopen: Reopen,
@@ -52,8 +73,10 @@ struct Link {
 }
 
 impl Link {
-    fn new(bus: CanBus) -> Self {
+    fn new(bus: CanBus, corner: crate::protocol::Corner) -> Self {
+        filter(&bus, corner);
         Self {
+            corner,
             iface: bus.iface().to_string(),
             bus: Some(bus),
             reopen: Reopen::new(REOPEN_INTERVAL_NS),
@@ -100,6 +123,7 @@ impl Link {
         let Ok(bus) = CanBus::open(&self.iface) else {
             return false;
         };
+        filter(&bus, self.corner);
         if !matches!(bus.link_up(), Ok(true)) {
             return false;
         }
@@ -181,7 +205,7 @@ pub fn run_cycle(
         tracing::warn!("{w}");
     }
     let mut core = Core::new(cfg.core);
-    let mut link = Link::new(bus);
+    let mut link = Link::new(bus, cfg.core.corner);
     let period_ns = (1e9 / cfg.rate_hz).round() as i64;
     let mut ticker = Ticker::new(period_ns, cfg.max_catch_up);
     let t0 = clock::monotonic_ns();
@@ -213,7 +237,7 @@ pub fn run_cycle(
         // Kernel receive timestamps are CLOCK_REALTIME: map them onto the
         // monotonic time base of the core.
         let mono = clock::monotonic_ns();
-        let real_minus_mono = clock::realtime_ns() - mono;
+        let real_minus_mono = clock::realtime_minus_monotonic_ns();
         // The cycle that gets the bus back sends before it receives: its
         // status frame (due at once) tells the bus the state the outage left.
         let reopened = link.poll_reopen(mono, &mut core);

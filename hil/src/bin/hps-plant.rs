@@ -93,6 +93,10 @@ fn run() -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut bus = CanBus::open(&args.interface)?;
+    // The plant's valve driver listens to its valve command only.
+    let corner = pc.bench.corner as u32;
+    bus.accept_only(&[hps::protocol::ID_VALVE_COMMAND_BASE + corner])
+        .context("setting the CAN receive filter")?;
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
