@@ -102,6 +102,13 @@ case $mode in
         rm -rf "$stage"
         mkdir -p "$stage"
         cp -r "$root/config" "$stage/config"
+        # Under TCG a plant step costs ~100x the host's: the VM bench runs the
+        # full model with 2 sub-steps per 1 ms (max_substep_s 5e-4) instead of
+        # 4, so the plant keeps its real-time rate. hps-sim given the same file
+        # (--params DIR/in/config/plant.toml) integrates exactly the same.
+        sed -i "s/^max_substep_s = [0-9.e-]*/max_substep_s = ${HPS_VM_PLANT_SUBSTEP:-5.0e-4}/" \
+            "$stage/config/plant.toml"
+        grep -q "^max_substep_s = ${HPS_VM_PLANT_SUBSTEP:-5.0e-4}" "$stage/config/plant.toml"
         cp "$here/session.sh" "$here/faults.sh" "$stage/"
         case $scenario in
             "$root/config/"*) guest_scenario="/share/in/config/${scenario#"$root/config/"}" ;;

@@ -17,7 +17,9 @@ run "${checks[@]}" run "$out/offset-recovery" --final-stroke-mm 1
 
 run hil/run.sh --vm --baseline 3 config/scenarios/paper.toml --out "$out/paper"
 run "${checks[@]}" run "$out/paper"
-run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid --out "$out/paper-sim"
+# The same plant parameters as the VM run (its staged copy).
+run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
+    --params "$out/paper/in/config/plant.toml" --out "$out/paper-sim"
 run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json" --tol 0.05
 
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
