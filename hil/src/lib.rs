@@ -6,6 +6,7 @@
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
 //! offline). [`plots`] draws the figures of a scenario's runs as SVG.
 pub mod bench;
+pub mod cli;
 pub mod metrics;
 pub mod model;
 pub mod output;

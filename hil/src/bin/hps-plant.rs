@@ -56,13 +56,7 @@ enum Model {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("hps-plant: error: {e:#}");
-            std::process::ExitCode::from(1)
-        }
-    }
+    hps_hil::cli::exit_code("hps-plant", run())
 }
 
 fn run() -> Result<()> {

@@ -65,13 +65,7 @@ impl From<VariantArg> for Variant {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("hps-sim: error: {e:#}");
-            std::process::ExitCode::from(1)
-        }
-    }
+    hps_hil::cli::exit_code("hps-sim", run())
 }
 
 fn run() -> Result<()> {
