@@ -14,6 +14,9 @@
 #                     rate this machine gives it without the plant
 # --faults            the fault-injection suite (hil/faults.sh) on a flat road:
 #                     writes DIR/faults.json, one entry per case
+# --vm-clock C        the VM's time base (hil/vm/run-vm.sh --clock): virtual
+#                     (default: instruction-counted, deterministic, 1 vCPU) or
+#                     host (wall clock, 2 vCPUs, timing varies with the host)
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
 # counts and rates per message, fail-safe timing) and prints a summary.
@@ -22,11 +25,12 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
 mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0
+vm_clock=${HPS_VM_CLOCK:-virtual}
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
@@ -35,6 +39,7 @@ while [ $# -gt 0 ]; do
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --faults) faults=1 ;;
+        --vm-clock) vm_clock=${2:?--vm-clock needs virtual or host}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
         -h|--help) usage ;;
         -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
@@ -102,13 +107,14 @@ case $mode in
         rm -rf "$stage"
         mkdir -p "$stage"
         cp -r "$root/config" "$stage/config"
-        # Under TCG a plant step costs ~100x the host's: the VM bench runs the
-        # full model with 2 sub-steps per 1 ms (max_substep_s 5e-4) instead of
-        # 4, so the plant keeps its real-time rate. hps-sim given the same file
-        # (--params DIR/in/config/plant.toml) integrates exactly the same.
-        sed -i "s/^max_substep_s = [0-9.e-]*/max_substep_s = ${HPS_VM_PLANT_SUBSTEP:-5.0e-4}/" \
-            "$stage/config/plant.toml"
-        grep -q "^max_substep_s = ${HPS_VM_PLANT_SUBSTEP:-5.0e-4}" "$stage/config/plant.toml"
+        # HPS_VM_PLANT_SUBSTEP: a coarser plant sub-step for the host clock,
+        # where a TCG plant step costs ~100x the host's. The staged file is
+        # what hps-sim is given too (--params DIR/in/config/plant.toml).
+        if [ -n "${HPS_VM_PLANT_SUBSTEP:-}" ]; then
+            sed -i "s/^max_substep_s = [0-9.e-]*/max_substep_s = $HPS_VM_PLANT_SUBSTEP/" \
+                "$stage/config/plant.toml"
+            grep -q "^max_substep_s = $HPS_VM_PLANT_SUBSTEP" "$stage/config/plant.toml"
+        fi
         cp "$here/session.sh" "$here/faults.sh" "$stage/"
         case $scenario in
             "$root/config/"*) guest_scenario="/share/in/config/${scenario#"$root/config/"}" ;;
@@ -127,8 +133,8 @@ BASELINE_S=$baseline RT_PRIO=${rt_prio:-50} sh /share/in/session.sh /share/bin /
 GUEST
         fi
         duration=$("$bin/hps-sim" --print-duration "$scenario")
-        timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 4 + 240 }')
-        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --smp "${HPS_VM_SMP:-2}" \
+        timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 12 + 240 }')
+        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
             --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject"
         ;;
     *) usage ;;

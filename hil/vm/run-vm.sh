@@ -4,7 +4,17 @@
 # its status.
 #
 # usage: hil/vm/run-vm.sh --share DIR [--bin FILE]... [--timeout SECONDS]
-#                         [--smp N] [--mem MB]
+#                         [--smp N] [--mem MB] [--clock virtual|host]
+#
+# --clock (default: $HPS_VM_CLOCK, else virtual) is the guest's time base:
+#   virtual  QEMU's instruction counting (-icount shift=0,sleep=off): guest
+#            time advances 1 ns per guest instruction, and jumps over idle
+#            time. The guest is a deterministic 1-GIPS, 1-vCPU machine whose
+#            timing does not depend on the host's load or on the hypervisor
+#            the host itself runs under (an idle host here showed 22 ms
+#            stalls). QEMU 7.2 hangs at SMP bring-up under icount: 1 vCPU.
+#   host     multi-threaded TCG on the wall clock (--smp vCPUs, default 2):
+#            timing is emulation-dominated and varies with the host's load.
 #
 # In the guest: vcan0 exists and is up, PATH starts with /share/bin, and
 # /share/lib (libraries of --bin files that the base image lacks) is on
@@ -19,7 +29,7 @@ usage() {
     exit 2
 }
 
-share="" timeout=600 smp=2 mem=1024
+share="" timeout=600 smp="" mem=1024 clock=${HPS_VM_CLOCK:-virtual}
 bins=()
 while (($#)); do
     case $1 in
@@ -28,6 +38,7 @@ while (($#)); do
         --timeout) timeout=${2:?--timeout needs SECONDS}; shift 2 ;;
         --smp) smp=${2:?--smp needs N}; shift 2 ;;
         --mem) mem=${2:?--mem needs MB}; shift 2 ;;
+        --clock) clock=${2:?--clock needs virtual or host}; shift 2 ;;
         -h | --help) usage ;;
         *) echo "run-vm: unknown argument: $1" >&2; usage ;;
     esac
@@ -36,8 +47,19 @@ done
 [[ -d $share ]] || { echo "run-vm: share dir $share does not exist" >&2; exit 2; }
 share=$(cd "$share" && pwd)
 [[ -f $share/guest.sh ]] || { echo "run-vm: $share/guest.sh missing (the script the guest runs)" >&2; exit 2; }
-[[ $timeout =~ ^[0-9]+$ && $smp =~ ^[0-9]+$ && $mem =~ ^[0-9]+$ ]] ||
+[[ $timeout =~ ^[0-9]+$ && $smp =~ ^[0-9]*$ && $mem =~ ^[0-9]+$ ]] ||
     { echo "run-vm: --timeout, --smp and --mem take whole numbers" >&2; exit 2; }
+case $clock in
+    virtual)
+        [[ -z $smp || $smp == 1 ]] ||
+            { echo "run-vm: --clock virtual runs 1 vCPU (QEMU hangs at SMP bring-up under icount); drop --smp $smp or use --clock host" >&2; exit 2; }
+        smp=1
+        accel=(-accel tcg,thread=single -icount shift=0,sleep=off) ;;
+    host)
+        smp=${smp:-2}
+        accel=(-accel tcg,thread=multi) ;;
+    *) echo "run-vm: --clock $clock: use virtual or host" >&2; exit 2 ;;
+esac
 
 # shellcheck source=SCRIPTDIR/build-initramfs.sh
 source "$HPS_VM_DIR/build-initramfs.sh"
@@ -64,13 +86,17 @@ fi
 rm -f "$share/guest.rc" "$share/guest.uptime" "$share/console.log"
 console=$share/console.log
 
-echo "run-vm: booting $HPS_KVER (TCG, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
+echo "run-vm: booting $HPS_KVER (TCG, $clock clock, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
 start=$(date +%s.%N)
 # tsc=reliable: TCG's per-vCPU TSCs all follow the host clock, but the guest
 # marks them unsynchronised and falls back to the slow emulated HPET.
+# -cpu qemu64 (SSE2, no AVX/FMA): with -cpu max, glibc picks its FMA and AVX2
+# routines, which TCG emulates slowly; a plant step took 280-330 us of guest
+# time against 130 us with qemu64 (host clock, same run). The project's
+# binaries target baseline x86-64 and need nothing more.
 set +e
 timeout -k 10 "$timeout" qemu-system-x86_64 \
-    -accel tcg,thread=multi -cpu max -smp "$smp" -m "$mem" \
+    "${accel[@]}" -cpu "${HPS_VM_CPU:-qemu64}" -smp "$smp" -m "$mem" \
     -nodefaults -no-user-config -display none -monitor none \
     -serial "file:$console" -no-reboot \
     -kernel "$HPS_VMLINUX" -initrd "$HPS_INITRD" \
