@@ -7,6 +7,12 @@
 //! `plant-metrics.json`, and, when the plant was killed, measures how long hpsd
 //! took to send neutral after the last sensor frame (kernel timestamps of
 //! candump).
+//!
+//! Bus stalls: an interval longer than [`STALL_S`] with no frame of any ID
+//! means that neither the plant nor hpsd (two independent senders at 1 kHz)
+//! ran: under emulation, the VM not running the guest. The report counts them
+//! (`bus.stalls`), which tells a rate lost to the machine from one lost by the
+//! code.
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::protocol::{
@@ -15,6 +21,10 @@ use hps::protocol::{
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+
+/// A silence on the whole bus longer than this is a stall (4 periods of the
+/// 1 kHz senders).
+const STALL_S: f64 = 0.004;
 
 #[derive(Parser, Debug)]
 #[command(about = "Summarise a HIL run directory into report.json")]
@@ -50,6 +60,16 @@ struct MsgStats {
     e2e: Option<E2eRx>,
 }
 
+/// Gaps longer than [`STALL_S`] between consecutive frames of any ID:
+/// `(start, length)` in s.
+fn bus_stalls(all_s: &[f64]) -> Vec<(f64, f64)> {
+    all_s
+        .windows(2)
+        .filter(|w| w[1] - w[0] > STALL_S)
+        .map(|w| (w[0], w[1] - w[0]))
+        .collect()
+}
+
 fn name_of(msg: &Message) -> String {
     match msg {
         Message::CornerSensors(c, _) => format!("CornerSensors{}", c.index()),
@@ -71,6 +91,7 @@ fn main() -> Result<()> {
     let mut unparsable = 0u64;
     let mut total = 0u64;
     let mut t_first = f64::NAN;
+    let mut all_s: Vec<f64> = Vec::new();
     let mut last_sensor_s = f64::NAN;
     // (time, state, faults) of every status frame.
     let mut status: Vec<(f64, ControllerState, Faults)> = Vec::new();
@@ -87,6 +108,7 @@ fn main() -> Result<()> {
             t_first = l.time_s;
         }
         let t = l.time_s - t_first;
+        all_s.push(t);
         match protocol::decode(l.id, &l.data) {
             Ok(d) => {
                 let name = name_of(&d.msg);
@@ -132,6 +154,7 @@ fn main() -> Result<()> {
         }
     }
 
+    let stalls = bus_stalls(&all_s);
     let mut messages = serde_json::Map::new();
     let mut crc_total = 0;
     let mut counter_total = 0;
@@ -230,6 +253,13 @@ fn main() -> Result<()> {
             "crc_errors": crc_total,
             "counter_errors": counter_total,
             "messages": messages,
+            "stalls": {
+                "what": "intervals with no frame of any ID on the bus longer than this threshold",
+                "threshold_s": STALL_S,
+                "count": stalls.len(),
+                "total_s": stalls.iter().map(|(_, g)| g).sum::<f64>(),
+                "max_s": stalls.iter().map(|(_, g)| *g).fold(0.0, f64::max),
+            },
         },
         "controller": {
             "state_changes": states,
@@ -256,6 +286,15 @@ fn main() -> Result<()> {
             m["count"],
             m["rate_hz"].as_f64().unwrap_or(0.0),
             m["span_s"].as_f64().unwrap_or(0.0)
+        );
+    }
+    if !stalls.is_empty() {
+        println!(
+            "  bus stalls (no frame for > {:.0} ms): {}, {:.3} s in all, longest {:.1} ms",
+            STALL_S * 1e3,
+            stalls.len(),
+            stalls.iter().map(|(_, g)| g).sum::<f64>(),
+            stalls.iter().map(|(_, g)| *g).fold(0.0, f64::max) * 1e3
         );
     }
     let st: Vec<String> = states
