@@ -155,6 +155,8 @@ pub struct RawSupervisor {
     pub stroke_limit_m: f64,
     /// Plausibility: largest stroke rate between two sensor frames, m/s.
     pub max_stroke_rate_m_s: f64,
+    /// A latched fault clears after its condition has been absent this long, s.
+    pub fault_clear_s: f64,
 }
 
 impl Default for RawSupervisor {
@@ -171,6 +173,7 @@ impl Default for RawSupervisor {
             spool_rate_limit_per_s: s.spool_rate_limit_per_s,
             stroke_limit_m: c.stroke_limit_m,
             max_stroke_rate_m_s: c.max_stroke_rate_m_s,
+            fault_clear_s: c.fault_clear_s,
         }
     }
 }
@@ -613,6 +616,13 @@ impl Config {
         )?;
         check(
             o,
+            "supervisor.fault_clear_s",
+            s.fault_clear_s,
+            s.fault_clear_s >= 0.0 && s.fault_clear_s <= 3600.0,
+            "0 to 3600 s",
+        )?;
+        check(
+            o,
             "supervisor.pressure_timeout_s",
             s.pressure_timeout_s,
             s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0,
@@ -702,6 +712,7 @@ impl Config {
             max_counter_jump: s.max_counter_jump,
             stroke_limit_m: s.stroke_limit_m,
             max_stroke_rate_m_s: s.max_stroke_rate_m_s,
+            fault_clear_s: s.fault_clear_s,
         };
         Ok(Config {
             interface: raw.can.interface.clone(),

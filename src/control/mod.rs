@@ -7,6 +7,7 @@
 //! at the status rate, the status frame) to send. The daemon wraps it in a
 //! real-time cycle on SocketCAN; the offline simulator calls the same code with
 //! simulated time. Nothing here reads a clock, touches a socket or allocates.
+pub mod faults;
 pub mod pid;
 pub mod strategy;
 pub mod supervisor;
@@ -15,6 +16,7 @@ use crate::protocol::{
     self, AliveCounter, ControllerState, ControllerStatus, Corner, DecodeError, E2eRx, Faults,
     Frame, Message, RideMode, ValveCommand,
 };
+use faults::{FaultEvent, FaultMemory, FaultRecord, Reason, Rejection};
 use pid::{Pid, PidGains};
 use strategy::{SkyhookState, Strategy};
 use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
@@ -49,6 +51,9 @@ pub struct CoreConfig {
     /// Plausibility: largest stroke change between two valid sensor frames,
     /// per second between them, m/s (plus one stroke LSB of 1e-5 m).
     pub max_stroke_rate_m_s: f64,
+    /// A latched fault clears once its condition has been absent this long, s
+    /// (see [`faults`]).
+    pub fault_clear_s: f64,
 }
 
 impl Default for CoreConfig {
@@ -67,6 +72,7 @@ impl Default for CoreConfig {
             max_counter_jump: 2,
             stroke_limit_m: 0.15,
             max_stroke_rate_m_s: 5.0,
+            fault_clear_s: 1.0,
         }
     }
 }
@@ -118,7 +124,7 @@ pub struct Tick {
     pub status_frame: Option<Frame>,
     /// Supervisor state after this tick.
     pub state: ControllerState,
-    /// Faults active at this tick.
+    /// Faults latched at this tick (what the status frame carries).
     pub faults: Faults,
 }
 
@@ -140,15 +146,20 @@ pub struct Core {
     last_pressure_s: Option<f64>,
     ride_offset_m: f64,
     last_ride_s: Option<f64>,
-    last_foreign_s: Option<f64>,
+    foreign_id: u32,
     prev_tick_s: Option<f64>,
     next_status_s: f64,
-    e2e_errors_at_status: u64,
     overruns: u32,
-    overruns_at_status: u32,
     worst_period_error_s: f64,
     bus_fault: bool,
-    bus_fault_at_status: bool,
+    memory: FaultMemory,
+    /// Counters at the previous fault update: an event fault is present in
+    /// an update when its counter moved since the one before.
+    e2e_at_update: u64,
+    foreign_at_update: u64,
+    overruns_at_update: u32,
+    sensor_rejection: Rejection,
+    e2e_rejection: (u32, Rejection),
 }
 
 impl Core {
@@ -169,15 +180,18 @@ impl Core {
             last_pressure_s: None,
             ride_offset_m: 0.0,
             last_ride_s: None,
-            last_foreign_s: None,
+            foreign_id: 0,
             prev_tick_s: None,
             next_status_s: 0.0,
-            e2e_errors_at_status: 0,
             overruns: 0,
-            overruns_at_status: 0,
             worst_period_error_s: 0.0,
             bus_fault: false,
-            bus_fault_at_status: false,
+            memory: FaultMemory::new(cfg.fault_clear_s),
+            e2e_at_update: 0,
+            foreign_at_update: 0,
+            overruns_at_update: 0,
+            sensor_rejection: Rejection::Crc,
+            e2e_rejection: (0, Rejection::Crc),
             cfg,
         }
     }
@@ -207,6 +221,21 @@ impl Core {
         self.health.last_valid_s
     }
 
+    /// The fault memory: latched faults with their reasons.
+    pub fn fault_memory(&self) -> &FaultMemory {
+        &self.memory
+    }
+
+    /// The next fault latch or clear not yet taken (for the log), oldest first.
+    pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
+        self.memory.pop_event()
+    }
+
+    /// The record of a latched fault.
+    pub fn fault_record(&self, fault: Faults) -> Option<&FaultRecord> {
+        self.memory.record(fault)
+    }
+
     /// The PID (for its saturation flag and count).
     pub fn pid(&self) -> &Pid {
         &self.pid
@@ -219,17 +248,17 @@ impl Core {
     }
 
     /// Whether the shell's CAN bus is in error (down, gone, bus-off). While
-    /// set, and in the first status frame after it clears, the status carries
-    /// [`Faults::BUS_ERROR`]. When it clears, a status frame is due at the
-    /// next tick, so the bus learns at once what happened meanwhile (the
-    /// state, fail-safe by then, and the fault). The supervisor is not told:
-    /// it sees the missing frames and times out by itself.
+    /// set, [`Faults::BUS_ERROR`] is a present condition (latched, so the
+    /// status frames after the bus is back still carry it for the healing
+    /// time). When it clears, a status frame is due at the next tick, so the
+    /// bus learns at once what happened meanwhile (the state, fail-safe by
+    /// then, and the fault). The supervisor is not told: it sees the missing
+    /// frames and times out by itself.
     pub fn set_bus_fault(&mut self, in_error: bool) {
         if self.bus_fault && !in_error {
             self.next_status_s = f64::NEG_INFINITY;
         }
         self.bus_fault = in_error;
-        self.bus_fault_at_status |= in_error;
     }
 
     /// New tunables at a cycle boundary, bumpless: the PID takes its new
@@ -247,6 +276,7 @@ impl Core {
         new.max_counter_jump = self.cfg.max_counter_jump;
         self.pid.set_gains(new.pid);
         self.supervisor.set_config(new.supervisor);
+        self.memory.set_clear_after_s(new.fault_clear_s);
         if new.strategy != self.cfg.strategy {
             self.skyhook.reset();
         }
@@ -258,9 +288,10 @@ impl Core {
         c.crc_errors + c.length_errors + c.counter_repeats + c.counter_jumps
     }
 
-    fn sensor_rejected(&mut self) {
+    fn sensor_rejected(&mut self, why: Rejection) {
         self.health.consecutive_valid = 0;
         self.health.last_invalid = true;
+        self.sensor_rejection = why;
     }
 
     /// A frame arrived at `rx_time_s` (receive time on the core's clock).
@@ -270,27 +301,42 @@ impl Core {
         let decoded = match protocol::decode(id, data) {
             Ok(d) => d,
             Err(e) => {
-                match e {
-                    DecodeError::UnknownId(_) => self.counters.unrelated += 1,
-                    DecodeError::Length { .. } => self.counters.length_errors += 1,
-                    DecodeError::Crc { .. } => self.counters.crc_errors += 1,
-                    DecodeError::BadEnum { .. } => self.counters.invalid_signals += 1,
+                let why = match e {
+                    DecodeError::UnknownId(_) => {
+                        self.counters.unrelated += 1;
+                        return;
+                    }
+                    DecodeError::Length { .. } => {
+                        self.counters.length_errors += 1;
+                        Rejection::Length
+                    }
+                    DecodeError::Crc { .. } => {
+                        self.counters.crc_errors += 1;
+                        Rejection::Crc
+                    }
+                    DecodeError::BadEnum { .. } => {
+                        self.counters.invalid_signals += 1;
+                        Rejection::InvalidSignal
+                    }
+                };
+                if matches!(why, Rejection::Length | Rejection::Crc) {
+                    self.e2e_rejection = (id, why);
                 }
                 if id == sensor_id {
-                    self.sensor_rejected();
+                    self.sensor_rejected(why);
                 }
                 return;
             }
         };
         match decoded.msg {
             Message::CornerSensors(c, s) if c == corner => {
-                if !self.check_counter(Rx::Sensor, decoded.counter) {
-                    self.sensor_rejected();
+                if let Err(why) = self.check_counter(Rx::Sensor, id, decoded.counter) {
+                    self.sensor_rejected(why);
                     return;
                 }
                 if !(s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid) {
                     self.counters.invalid_signals += 1;
-                    self.sensor_rejected();
+                    self.sensor_rejected(Rejection::InvalidSignal);
                     return;
                 }
                 let jump_limit = self
@@ -301,7 +347,7 @@ impl Core {
                     jump_limit.is_some_and(|l| (s.stroke_m - self.sample.stroke_m).abs() > l);
                 if s.stroke_m.abs() > self.cfg.stroke_limit_m || too_fast {
                     self.counters.implausible += 1;
-                    self.sensor_rejected();
+                    self.sensor_rejected(Rejection::Implausible);
                     return;
                 }
                 self.counters.ok += 1;
@@ -315,7 +361,10 @@ impl Core {
                 self.health.last_invalid = false;
             }
             Message::StrutPressures(c, p) if c == corner => {
-                if !self.check_counter(Rx::Pressure, decoded.counter) {
+                if self
+                    .check_counter(Rx::Pressure, id, decoded.counter)
+                    .is_err()
+                {
                     return;
                 }
                 self.counters.ok += 1;
@@ -324,7 +373,7 @@ impl Core {
                 }
             }
             Message::RideRequest(r) => {
-                if !self.check_counter(Rx::Ride, decoded.counter) {
+                if self.check_counter(Rx::Ride, id, decoded.counter).is_err() {
                     return;
                 }
                 self.counters.ok += 1;
@@ -339,50 +388,76 @@ impl Core {
                 // Our own frames are not looped back to our socket: a valve
                 // command for our corner on the bus came from another sender.
                 self.counters.foreign_commands += 1;
-                self.last_foreign_s = Some(rx_time_s);
+                self.foreign_id = id;
             }
             _ => {}
         }
     }
 
-    fn check_counter(&mut self, rx: Rx, counter: u8) -> bool {
+    /// The alive-counter check of a frame of ours; a failure is counted and
+    /// remembered as the latest E2E reason.
+    fn check_counter(&mut self, rx: Rx, id: u32, counter: u8) -> Result<(), Rejection> {
         let e2e = match rx {
             Rx::Sensor => &mut self.sensor_rx,
             Rx::Pressure => &mut self.pressure_rx,
             Rx::Ride => &mut self.ride_rx,
         };
-        match e2e.check(counter) {
-            Ok(()) => true,
+        let why = match e2e.check(counter) {
+            Ok(()) => return Ok(()),
             Err(protocol::E2eError::Repeated(_)) => {
                 self.counters.counter_repeats += 1;
-                false
+                Rejection::CounterRepeat
             }
             Err(_) => {
                 self.counters.counter_jumps += 1;
-                false
+                Rejection::CounterJump
             }
-        }
+        };
+        self.e2e_rejection = (id, why);
+        Err(why)
     }
 
-    fn faults(&self, now_s: f64) -> Faults {
+    /// The fault conditions present at `now_s`, into the fault memory; returns
+    /// the latched set. Live conditions: sensor timeout and invalid (the
+    /// supervisor's), pressure timeout, bus error. Event conditions, present
+    /// when their counter moved since the last update: E2E errors, foreign
+    /// valve commands, cycle overruns.
+    fn update_faults(&mut self, now_s: f64) -> Faults {
         let mut f = self.supervisor.faults();
-        let stale = |t: Option<f64>, limit: f64| t.is_none_or(|t| now_s - t > limit);
-        if stale(self.last_pressure_s, self.cfg.pressure_timeout_s) {
+        let age = |t: Option<f64>| t.map(|t| now_s - t);
+        let pressure_age = age(self.last_pressure_s);
+        if pressure_age.is_none_or(|a| a > self.cfg.pressure_timeout_s) {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
-        if !stale(self.last_foreign_s, 1.0) {
-            f.insert(Faults::FOREIGN_SENDER);
-        }
-        if self.e2e_error_total() > self.e2e_errors_at_status {
+        let e2e = self.e2e_error_total();
+        if e2e > self.e2e_at_update {
             f.insert(Faults::E2E);
         }
-        if self.overruns > self.overruns_at_status {
+        if self.counters.foreign_commands > self.foreign_at_update {
+            f.insert(Faults::FOREIGN_SENDER);
+        }
+        if self.overruns > self.overruns_at_update {
             f.insert(Faults::OVERRUN);
         }
-        if self.bus_fault || self.bus_fault_at_status {
+        if self.bus_fault {
             f.insert(Faults::BUS_ERROR);
         }
-        f
+        self.e2e_at_update = e2e;
+        self.foreign_at_update = self.counters.foreign_commands;
+        self.overruns_at_update = self.overruns;
+        let sensor_age = age(self.health.last_valid_s);
+        let (sensor_rejection, e2e_rejection) = (self.sensor_rejection, self.e2e_rejection);
+        let (overruns, foreign_id) = (self.overruns, self.foreign_id);
+        self.memory.update(now_s, f, |bit| match bit {
+            Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
+            Faults::SENSOR_INVALID => Reason::SensorRejected(sensor_rejection),
+            Faults::PRESSURE_TIMEOUT => Reason::PressureAge(pressure_age),
+            Faults::OVERRUN => Reason::Overruns(overruns),
+            Faults::FOREIGN_SENDER => Reason::ForeignCommand(foreign_id),
+            Faults::E2E => Reason::E2e(e2e_rejection.0, e2e_rejection.1),
+            _ => Reason::Bus,
+        });
+        self.memory.latched()
     }
 
     /// One control instant at `now_s`: supervisor, PID, command frame, and the
@@ -439,7 +514,7 @@ impl Core {
 
     fn emit(&mut self, now_s: f64, command: ValveCommand) -> Tick {
         let state = self.supervisor.state();
-        let faults = self.faults(now_s);
+        let faults = self.update_faults(now_s);
         let valve_frame = protocol::encode(
             &Message::ValveCommand(self.cfg.corner, command),
             self.valve_tx.next(),
@@ -449,9 +524,6 @@ impl Core {
             if self.next_status_s <= now_s {
                 self.next_status_s = now_s + self.cfg.status_period_s;
             }
-            self.e2e_errors_at_status = self.e2e_error_total();
-            self.overruns_at_status = self.overruns;
-            self.bus_fault_at_status = self.bus_fault;
             let status = ControllerStatus {
                 state,
                 faults,
@@ -673,18 +745,27 @@ mod tests {
     }
 
     #[test]
-    fn bus_fault_shows_in_the_status_until_the_first_status_after_it() {
+    fn bus_fault_stays_latched_for_the_healing_time_after_the_bus_returns() {
         let mut core = Core::new(CoreConfig::default());
         let mut tx = AliveCounter::default();
         let t = run(&mut core, &mut tx, 0.0, 10, 0.0);
         assert!(!t.faults.contains(Faults::BUS_ERROR));
+        while core.pop_fault_event().is_some() {}
         core.set_bus_fault(true);
         assert!(core.tick(0.0102).faults.contains(Faults::BUS_ERROR));
-        // Cleared between two status frames: a status goes out at the next
-        // tick and still says so, the regular ones after it do not.
+        match core.pop_fault_event() {
+            Some(FaultEvent::Latched(r)) => {
+                assert_eq!(r.fault, Faults::BUS_ERROR);
+                assert_eq!(r.reason, Reason::Bus);
+            }
+            e => panic!("expected the bus fault to latch, got {e:?}"),
+        }
+        // Back between two status frames: a status goes out at the next tick
+        // and says so; the regular ones after it do too, until the fault has
+        // been absent for fault_clear_s (1 s).
         core.set_bus_fault(false);
         let mut reported = Vec::new();
-        for k in 0..250 {
+        for k in 0..1200 {
             let t = 0.0103 + k as f64 * 1e-3;
             if let Some(f) = core.tick(t).status_frame {
                 let s = decode_status(&f);
@@ -693,10 +774,84 @@ mod tests {
         }
         // No sensor frames in this loop: the fail-safe at k = 16 (age past
         // timeout − period − wake margin) is a state change, sent at once.
-        assert_eq!(
-            reported,
-            [(0, true), (16, false), (116, false), (216, false)]
+        assert_eq!(reported[..2], [(0, true), (16, true)]);
+        assert_eq!(reported.len(), 13, "{reported:?}");
+        for &(k, bus) in &reported {
+            // Last present at 0.0102 s; ticks at 0.0103 + k ms.
+            assert_eq!(bus, k < 1000, "status at k = {k}: {reported:?}");
+        }
+        let cleared = std::iter::from_fn(|| core.pop_fault_event()).find_map(|e| match e {
+            FaultEvent::Cleared { record, cleared_s } if record.fault == Faults::BUS_ERROR => {
+                Some(cleared_s)
+            }
+            _ => None,
+        });
+        let cleared_s = cleared.expect("a clear event for the bus fault");
+        assert!(
+            (cleared_s - 1.0102).abs() < 1.5e-3,
+            "cleared at {cleared_s}"
         );
+    }
+
+    #[test]
+    fn each_fault_latches_with_its_reason() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 10, 0.0);
+        // A bad CRC on the sensor ID.
+        let good = protocol::encode(&sensors(0.0), tx.next());
+        let mut bad = good;
+        bad.data[7] ^= 0xFF;
+        core.on_frame(0.0101, bad.id, &bad.data);
+        core.tick(0.0102);
+        assert_eq!(
+            core.fault_record(Faults::E2E).map(|r| r.reason),
+            Some(Reason::E2e(good.id, Rejection::Crc))
+        );
+        assert_eq!(
+            core.fault_record(Faults::SENSOR_INVALID).map(|r| r.reason),
+            Some(Reason::SensorRejected(Rejection::Crc))
+        );
+        // A foreign valve command names its ID.
+        let cmd = ValveCommand {
+            spool: 0.5,
+            mode: ValveMode::Active,
+        };
+        let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
+        core.on_frame(0.0103, f.id, &f.data);
+        core.tick(0.0104);
+        assert_eq!(
+            core.fault_record(Faults::FOREIGN_SENDER).map(|r| r.reason),
+            Some(Reason::ForeignCommand(f.id))
+        );
+        // No pressure frames at all: latched as never received.
+        assert_eq!(
+            core.fault_record(Faults::PRESSURE_TIMEOUT)
+                .map(|r| r.reason),
+            Some(Reason::PressureAge(None))
+        );
+        // Overruns from the shell latch with their count.
+        core.set_cycle_stats(3, 0.002);
+        core.tick(0.0105);
+        assert_eq!(
+            core.fault_record(Faults::OVERRUN).map(|r| r.reason),
+            Some(Reason::Overruns(3))
+        );
+        // Sensors stop: the timeout latches with the age it saw, and the
+        // event faults clear 1 s after their last occurrence while the
+        // timeout, still present, stays.
+        for k in 0..1100 {
+            core.tick(0.0106 + k as f64 * 1e-3);
+        }
+        match core.fault_record(Faults::SENSOR_TIMEOUT).map(|r| r.reason) {
+            Some(Reason::SensorAge(Some(a))) => assert!(a > 0.016 && a < 0.019, "age {a}"),
+            r => panic!("sensor timeout reason {r:?}"),
+        }
+        let latched = core.fault_memory().latched();
+        assert!(latched.contains(Faults::SENSOR_TIMEOUT));
+        for gone in [Faults::E2E, Faults::FOREIGN_SENDER, Faults::OVERRUN] {
+            assert!(!latched.contains(gone), "{} still latched", gone.name());
+        }
     }
 
     #[test]

@@ -206,6 +206,21 @@ impl Faults {
     pub const fn is_empty(self) -> bool {
         self.0 == 0
     }
+
+    /// The DBC signal name of a single defined bit (`FaultSensorTimeout`…),
+    /// `"Faults"` for any other value.
+    pub const fn name(self) -> &'static str {
+        match self.0 {
+            0x01 => "FaultSensorTimeout",
+            0x02 => "FaultSensorInvalid",
+            0x04 => "FaultPressureTimeout",
+            0x08 => "FaultOverrun",
+            0x10 => "FaultForeignSender",
+            0x20 => "FaultBusError",
+            0x40 => "FaultE2E",
+            _ => "Faults",
+        }
+    }
 }
 
 /// Health report of the daemon, sent at 10 Hz.

@@ -29,6 +29,7 @@ use super::cycle::Ticker;
 use super::realtime;
 use super::stats::Histogram;
 use crate::config::Config;
+use crate::control::faults::FaultEvent;
 use crate::control::{Core, CoreConfig};
 use crate::protocol::ControllerState;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -184,6 +185,7 @@ impl CycleStats {
             tx_no_buffers = link.no_buffers,
             tx_errors = link.send_errors,
             rx_errors = link.recv_errors,
+            faults_latched = core.fault_memory().latched().0,
             state = ?state,
             "{what}"
         );
@@ -328,6 +330,9 @@ pub fn run_cycle(
             tracing::info!(from = ?last_state, to = ?tick.state, faults = tick.faults.0, t_s = now_s, "supervisor state");
             last_state = tick.state;
         }
+        while let Some(e) = core.pop_fault_event() {
+            log_fault_event(&e);
+        }
         super::notify::LIVENESS.beat(tick.state);
         if stopping {
             let what = if status_sent {
@@ -343,6 +348,30 @@ pub fn run_cycle(
             window = CycleStats::default();
             window_start = wake.woke_ns;
         }
+    }
+}
+
+/// One line per fault latch (warn) and clear (info); only on a change.
+fn log_fault_event(e: &FaultEvent) {
+    match e {
+        FaultEvent::Latched(r) => tracing::warn!(
+            fault = r.fault.name(),
+            reason = ?r.reason,
+            t_s = r.first_s,
+            "fault latched"
+        ),
+        FaultEvent::Cleared {
+            record: r,
+            cleared_s,
+        } => tracing::info!(
+            fault = r.fault.name(),
+            reason = ?r.reason,
+            first_s = r.first_s,
+            last_s = r.last_s,
+            occurrences = r.occurrences,
+            t_s = *cleared_s,
+            "fault cleared"
+        ),
     }
 }
 
