@@ -10,8 +10,10 @@
 # window in candump's kernel timestamps:
 #   01 bad CRC, 02 repeated counter, 03 counter jump, 04 wrong length
 #      (10 frames each from hps-inject, carrying an implausible 0.25 m stroke)
-#   05 a flood of unrelated frames (cangen, no gap) for 2 s, after a 2 s
-#      window without it (06 marks that baseline window)
+#   05 a flood of unrelated frames for 2 s at the full rate of the configured
+#      bus (cangen, one 8-byte frame per frame time at [can] bitrate_bps: 100 %
+#      bus load; on vcan, which has no bitrate, `-g 0` would instead flood as
+#      fast as the CPU can send), after a 2 s window without it (06 marks it)
 #   07 a second sender on the valve-command ID (5 frames)
 #   08 vcan0 down for 1 s, then up
 #   09 hps-plant killed (SIGKILL), then 0A restarted
@@ -44,7 +46,11 @@ inject 03 counter-jump --count 10; mark 7F1 03
 inject 04 wrong-length --count 10; mark 7F1 04
 mark 7F0 06; sleep 2; mark 7F1 06
 mark 7F0 05
-timeout 2 cangen "$iface" -g 0 -I 555 -L 8 -D r 2> "$out/cangen.err"
+# Frame time of an 8-byte standard frame without stuffing: 111 bits.
+bitrate=$(sed -n 's/^bitrate_bps *= *\([0-9]*\).*/\1/p' "$cfg/hpsd.toml")
+gap_ms=$(awk -v b="${bitrate:-500000}" 'BEGIN { printf "%.4f", 111 / b * 1000 }')
+echo "flood: cangen -g $gap_ms (ms), the full rate of a ${bitrate:-500000} bit/s bus" > "$out/cangen.err"
+timeout 2 cangen "$iface" -g "$gap_ms" -I 555 -L 8 -D r 2>> "$out/cangen.err"
 mark 7F1 05
 sleep 0.5
 inject 07 foreign-command --count 5 --interval-ms 20; sleep 0.3; mark 7F1 07

@@ -48,6 +48,8 @@ def main():
     win = lambda n: (marks.get((0x7F0, n)), marks.get((0x7F1, n)))
     valve = [(t, int.from_bytes(d[0:2], "little", signed=True) / 32767.0, d[2] & 3) for t, i, d in fr if i == ID_VALVE and len(d) == 8]
     status = [(t, STATE.get(d[0] & 7, "?"), d[1]) for t, i, d in fr if i == ID_STATUS and len(d) == 8]
+    # (time, overruns since start) from the status frames.
+    overruns = [(t, int.from_bytes(d[2:4], "little")) for t, i, d in fr if i == ID_STATUS and len(d) == 8]
     sensors = [t for t, i, d in fr if i == ID_SENSORS and len(d) == 8]
     cases = []
 
@@ -88,14 +90,30 @@ def main():
             return sum(1 for x in m if x == 1) / len(m) if m else 0.0
 
         ab, af = active_share(b0, b1), active_share(f0, f1)
-        # Judged against the same run without the flood (vm.md): emulation
-        # alone costs cycles and gives short fail-safe blips.
-        ok = flood_frames > 0 and rf >= 0.97 * rb and af >= 0.97 * ab
-        case("flood of unrelated frames: control continues", rf, "valve commands/s during the flood",
-             ">= 97 % of the rate, and >= 97 % of the Active share, of the 2 s before (baseline)", ok,
-             baseline_rate_hz=rb, ratio=rf / rb if rb else None, flood_frames_per_s=flood_frames / (f1 - f0),
-             active_share_flood=af, active_share_baseline=ab,
-             skipped_share_flood=max(0.0, 1 - rf / 1000.0), skipped_share_baseline=max(0.0, 1 - rb / 1000.0))
+
+        def overruns_in(t0, t1):
+            """Overruns hpsd counted between the last status before t0 and
+            the first after t1, and the cycles in that interval."""
+            before = [(t, n) for t, n in overruns if t <= t0]
+            after = [(t, n) for t, n in overruns if t >= t1]
+            if not before or not after:
+                return None, None
+            (ta, na), (tb, nb) = before[-1], after[0]
+            return nb - na, (tb - ta) * 1000.0
+
+        n_flood, cycles_flood = overruns_in(f0, f1)
+        share = n_flood / cycles_flood if n_flood is not None and cycles_flood else None
+        # The rate and the Active share are also judged against the same run
+        # without the flood, which tells a cost of the flood from one of the
+        # machine.
+        ok = (flood_frames > 0 and share is not None and share < 0.001
+              and rf >= 0.97 * rb and af >= 0.97 * ab)
+        case("flood of unrelated frames: control continues", share, "overruns per cycle during the flood",
+             "< 0.1 % of cycles; valve rate and Active share >= 97 % of the 2 s before", ok,
+             overruns_flood=n_flood, cycles_flood=cycles_flood,
+             valve_rate_flood_hz=rf, valve_rate_baseline_hz=rb, ratio=rf / rb if rb else None,
+             flood_frames_per_s=flood_frames / (f1 - f0),
+             active_share_flood=af, active_share_baseline=ab)
     else:
         case("flood of unrelated frames: control continues", None, "", "", False, error="markers missing")
 
@@ -110,7 +128,9 @@ def main():
     t0, t1 = win(8)
     rec = None
     if t0 and t1:
-        after = [t for t, i, _ in fr if t0 < t <= t1 + 5]
+        # From the marker on: under the VM's virtual clock the link goes down
+        # right after it.
+        after = [t for t, i, _ in fr if t0 <= t <= t1 + 5]
         gaps = [(after[k + 1] - after[k], after[k + 1]) for k in range(len(after) - 1)]
         gap, link_up = max(gaps) if gaps else (0, None)
         back = next((t for t, s, f in status if link_up and t >= link_up and s == "Active"), None)
@@ -141,6 +161,9 @@ def main():
         fig = k["figure"]
         fig = f"{fig:.4g}" if isinstance(fig, float) else fig
         extra = f"; max |spool| {k['max_abs_spool_in_window']:.4f}" if k.get("max_abs_spool_in_window") is not None else ""
+        if k.get("flood_frames_per_s") is not None:
+            extra = (f"; {k['overruns_flood']} overruns in {k['cycles_flood']:.0f} cycles, flood {k['flood_frames_per_s']:.0f} frames/s,"
+                     f" valve {k['valve_rate_flood_hz']:.1f} Hz against {k['valve_rate_baseline_hz']:.1f} Hz before")
         print(f"  {'ok  ' if k['pass'] else 'FAIL'}  {k['name']}: {fig} {k['unit']} (limit {k['limit']}){extra}")
     failed = sum(not k["pass"] for k in cases)
     print(f"fault cases: {len(cases) - failed} passed, {failed} failed")
