@@ -86,15 +86,7 @@ pub enum FaultEvent {
 }
 
 /// The bits in slot order.
-const SLOTS: [Faults; 7] = [
-    Faults::SENSOR_TIMEOUT,
-    Faults::SENSOR_INVALID,
-    Faults::PRESSURE_TIMEOUT,
-    Faults::OVERRUN,
-    Faults::FOREIGN_SENDER,
-    Faults::BUS_ERROR,
-    Faults::E2E,
-];
+const SLOTS: [Faults; 7] = Faults::EACH;
 const EVENT_QUEUE: usize = 16;
 
 /// The fault memory. See the module doc.

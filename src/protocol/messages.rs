@@ -176,6 +176,16 @@ impl Faults {
     pub const E2E: Faults = Faults(1 << 6);
     /// Every defined fault bit.
     pub const ALL: Faults = Faults(0x7F);
+    /// Each defined fault bit on its own, in bit order.
+    pub const EACH: [Faults; 7] = [
+        Faults::SENSOR_TIMEOUT,
+        Faults::SENSOR_INVALID,
+        Faults::PRESSURE_TIMEOUT,
+        Faults::OVERRUN,
+        Faults::FOREIGN_SENDER,
+        Faults::BUS_ERROR,
+        Faults::E2E,
+    ];
 
     /// No fault.
     pub const fn empty() -> Self {
@@ -410,20 +420,17 @@ mod tests {
         f.remove(Faults::OVERRUN);
         assert_eq!(f, Faults::E2E);
         assert_eq!(f.bits(), 1 << 6);
-        let all = [
-            Faults::SENSOR_TIMEOUT,
-            Faults::SENSOR_INVALID,
-            Faults::PRESSURE_TIMEOUT,
-            Faults::OVERRUN,
-            Faults::FOREIGN_SENDER,
-            Faults::BUS_ERROR,
-            Faults::E2E,
-        ];
+        let all = Faults::EACH;
         let union = all.iter().fold(0, |acc, f| acc | f.0);
         assert_eq!(union, Faults::ALL.0);
         for (k, f) in all.iter().enumerate() {
             assert_eq!(f.0, 1 << k);
+            assert!(f.name().starts_with("Fault") && f.name() != "Faults");
         }
+        let mut names: Vec<_> = all.iter().map(|f| f.name()).collect();
+        names.dedup();
+        assert_eq!(names.len(), 7);
+        assert_eq!(Faults::ALL.name(), "Faults");
     }
 
     #[test]
