@@ -15,7 +15,7 @@
 //! start_s = 2.0
 //! ```
 //! Parsed strictly (unknown keys are errors that name the file and line).
-use crate::road::RoadSpec;
+use crate::road::{Road, RoadError, RoadSpec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -139,6 +139,18 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The scenario's road at its speed and duration, seen through a tyre of
+    /// `tyre_radius_m` (a CSV road is read relative to the scenario's folder).
+    pub fn road(&self, tyre_radius_m: f64) -> Result<Road, RoadError> {
+        Road::build(
+            &self.road,
+            self.speed_m_s,
+            self.duration_s,
+            tyre_radius_m,
+            &self.base_dir,
+        )
+    }
+
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {

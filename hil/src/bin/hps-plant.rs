@@ -13,7 +13,6 @@ use hps_hil::bench::Bench;
 use hps_hil::model::params::PlantParams;
 use hps_hil::output::{self, MetricsContext};
 use hps_hil::plants;
-use hps_hil::road::Road;
 use hps_hil::scenario::{Scenario, Variant};
 use serde_json::json;
 use std::path::PathBuf;
@@ -75,13 +74,7 @@ fn run() -> Result<()> {
         Model::Hydro => Variant::HydroPid,
         Model::Passive => Variant::Passive,
     };
-    let road = Road::build(
-        &scenario.road,
-        scenario.speed_m_s,
-        scenario.duration_s,
-        pc.tyre.radius_m,
-        &scenario.base_dir,
-    )?;
+    let road = scenario.road(pc.tyre.radius_m)?;
     let plant = plants::build(variant, &pc, scenario.initial.body_offset_m)?;
     let static_state = plant.static_state();
     std::fs::create_dir_all(&args.out)

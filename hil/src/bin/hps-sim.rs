@@ -11,7 +11,7 @@ use hps::config::Config;
 use hps_hil::model::params::PlantParams;
 use hps_hil::output;
 use hps_hil::plots;
-use hps_hil::road::{Road, RoadSpec};
+use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
 use serde_json::json;
@@ -91,13 +91,7 @@ fn run() -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
 
-    let road = Road::build(
-        &scenario.road,
-        scenario.speed_m_s,
-        scenario.duration_s,
-        pc.tyre.radius_m,
-        &scenario.base_dir,
-    )?;
+    let road = scenario.road(pc.tyre.radius_m)?;
     let mut results = Vec::new();
     for &variant in &variants {
         let r = sim::run(&scenario, &road, &pc, &cfg, variant)?;
