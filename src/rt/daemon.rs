@@ -30,6 +30,7 @@ use super::realtime;
 use super::stats::Histogram;
 use crate::config::Config;
 use crate::control::faults::FaultEvent;
+use crate::control::supervisor::SupervisorConfig;
 use crate::control::{Core, CoreConfig};
 use crate::protocol::ControllerState;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -399,14 +400,17 @@ impl Reload {
         tunable("control.pid", a.pid != b.pid);
         tunable("control.strategy", a.strategy != b.strategy);
         tunable("control.setpoint", a.setpoint_m != b.setpoint_m);
-        let (sa, sb) = (&a.supervisor, &b.supervisor);
+        // The whole supervisor tuning but its period, which follows the rate.
+        let sb = SupervisorConfig {
+            period_s: a.supervisor.period_s,
+            ..b.supervisor
+        };
+        tunable("supervisor", a.supervisor != sb);
         tunable(
-            "supervisor",
-            sa.sensor_timeout_s != sb.sensor_timeout_s
-                || sa.wake_margin_s != sb.wake_margin_s
-                || sa.resume_valid_frames != sb.resume_valid_frames
-                || sa.spool_limit != sb.spool_limit,
+            "plausibility",
+            a.stroke_limit_m != b.stroke_limit_m || a.max_stroke_rate_m_s != b.max_stroke_rate_m_s,
         );
+        tunable("fault_clear_s", a.fault_clear_s != b.fault_clear_s);
         tunable("status period", a.status_period_s != b.status_period_s);
         tunable(
             "pressure timeout",
@@ -477,5 +481,26 @@ mod tests {
         let same = Reload::plan(&running, &running.clone());
         assert!(same.changed.is_empty() && same.needs_restart.is_empty());
         assert_eq!(same.core, running.core);
+    }
+
+    #[test]
+    fn every_tunable_alone_is_a_change_that_reaches_the_cycle() {
+        let running = cfg("");
+        type Edit = fn(&mut CoreConfig);
+        let edits: [(&str, Edit); 6] = [
+            ("supervisor", |c| c.supervisor.spool_rate_limit_per_s = 50.0),
+            ("supervisor", |c| c.supervisor.resume_valid_frames = 5),
+            ("plausibility", |c| c.stroke_limit_m = 0.1),
+            ("plausibility", |c| c.max_stroke_rate_m_s = 2.0),
+            ("fault_clear_s", |c| c.fault_clear_s = 5.0),
+            ("pressure timeout", |c| c.pressure_timeout_s = 0.5),
+        ];
+        for (name, edit) in edits {
+            let mut new = running.clone();
+            edit(&mut new.core);
+            let r = Reload::plan(&running, &new);
+            assert_eq!(r.changed, [name]);
+            assert_eq!(r.core, new.core, "{name}: the cycle gets the new value");
+        }
     }
 }
