@@ -16,7 +16,7 @@ use crate::protocol::{
     self, AliveCounter, ControllerState, ControllerStatus, Corner, DecodeError, E2eRx, Faults,
     Frame, Message, RideMode, ValveCommand,
 };
-use faults::{FaultEvent, FaultMemory, FaultRecord, Reason, Rejection};
+use faults::{FaultEvent, FaultMemory, Reason, Rejection};
 use pid::{Pid, PidGains};
 use strategy::{SkyhookState, Strategy};
 use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
@@ -229,11 +229,6 @@ impl Core {
     /// The next fault latch or clear not yet taken (for the log), oldest first.
     pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
         self.memory.pop_event()
-    }
-
-    /// The record of a latched fault.
-    pub fn fault_record(&self, fault: Faults) -> Option<&FaultRecord> {
-        self.memory.record(fault)
     }
 
     /// The PID (for its saturation flag and count).
@@ -805,11 +800,13 @@ mod tests {
         core.on_frame(0.0101, bad.id, &bad.data);
         core.tick(0.0102);
         assert_eq!(
-            core.fault_record(Faults::E2E).map(|r| r.reason),
+            core.fault_memory().record(Faults::E2E).map(|r| r.reason),
             Some(Reason::E2e(good.id, Rejection::Crc))
         );
         assert_eq!(
-            core.fault_record(Faults::SENSOR_INVALID).map(|r| r.reason),
+            core.fault_memory()
+                .record(Faults::SENSOR_INVALID)
+                .map(|r| r.reason),
             Some(Reason::SensorRejected(Rejection::Crc))
         );
         // A foreign valve command names its ID.
@@ -821,12 +818,15 @@ mod tests {
         core.on_frame(0.0103, f.id, &f.data);
         core.tick(0.0104);
         assert_eq!(
-            core.fault_record(Faults::FOREIGN_SENDER).map(|r| r.reason),
+            core.fault_memory()
+                .record(Faults::FOREIGN_SENDER)
+                .map(|r| r.reason),
             Some(Reason::ForeignCommand(f.id))
         );
         // No pressure frames at all: latched as never received.
         assert_eq!(
-            core.fault_record(Faults::PRESSURE_TIMEOUT)
+            core.fault_memory()
+                .record(Faults::PRESSURE_TIMEOUT)
                 .map(|r| r.reason),
             Some(Reason::PressureAge(None))
         );
@@ -834,7 +834,9 @@ mod tests {
         core.set_cycle_stats(3, 0.002);
         core.tick(0.0105);
         assert_eq!(
-            core.fault_record(Faults::OVERRUN).map(|r| r.reason),
+            core.fault_memory()
+                .record(Faults::OVERRUN)
+                .map(|r| r.reason),
             Some(Reason::Overruns(3))
         );
         // Sensors stop: the timeout latches with the age it saw, and the
@@ -843,7 +845,11 @@ mod tests {
         for k in 0..1100 {
             core.tick(0.0106 + k as f64 * 1e-3);
         }
-        match core.fault_record(Faults::SENSOR_TIMEOUT).map(|r| r.reason) {
+        match core
+            .fault_memory()
+            .record(Faults::SENSOR_TIMEOUT)
+            .map(|r| r.reason)
+        {
             Some(Reason::SensorAge(Some(a))) => assert!(a > 0.016 && a < 0.019, "age {a}"),
             r => panic!("sensor timeout reason {r:?}"),
         }
