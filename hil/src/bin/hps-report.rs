@@ -60,14 +60,16 @@ struct MsgStats {
     e2e: Option<E2eRx>,
 }
 
-/// Gaps longer than [`STALL_S`] between consecutive frames of any ID:
-/// `(start, length)` in s.
-fn bus_stalls(all_s: &[f64]) -> Vec<(f64, f64)> {
+/// The gaps longer than [`STALL_S`] between consecutive frames of any ID:
+/// `(count, total, longest)`, s.
+fn bus_stalls(all_s: &[f64]) -> (usize, f64, f64) {
     all_s
         .windows(2)
-        .filter(|w| w[1] - w[0] > STALL_S)
-        .map(|w| (w[0], w[1] - w[0]))
-        .collect()
+        .map(|w| w[1] - w[0])
+        .filter(|&g| g > STALL_S)
+        .fold((0, 0.0, 0.0), |(n, sum, max), g| {
+            (n + 1, sum + g, f64::max(max, g))
+        })
 }
 
 fn name_of(msg: &Message) -> String {
@@ -154,7 +156,7 @@ fn main() -> Result<()> {
         }
     }
 
-    let stalls = bus_stalls(&all_s);
+    let (stall_count, stall_total_s, stall_max_s) = bus_stalls(&all_s);
     let mut messages = serde_json::Map::new();
     let mut crc_total = 0;
     let mut counter_total = 0;
@@ -256,9 +258,9 @@ fn main() -> Result<()> {
             "stalls": {
                 "what": "intervals with no frame of any ID on the bus longer than this threshold",
                 "threshold_s": STALL_S,
-                "count": stalls.len(),
-                "total_s": stalls.iter().map(|(_, g)| g).sum::<f64>(),
-                "max_s": stalls.iter().map(|(_, g)| *g).fold(0.0, f64::max),
+                "count": stall_count,
+                "total_s": stall_total_s,
+                "max_s": stall_max_s,
             },
         },
         "controller": {
@@ -288,13 +290,13 @@ fn main() -> Result<()> {
             m["span_s"].as_f64().unwrap_or(0.0)
         );
     }
-    if !stalls.is_empty() {
+    if stall_count > 0 {
         println!(
             "  bus stalls (no frame for > {:.0} ms): {}, {:.3} s in all, longest {:.1} ms",
             STALL_S * 1e3,
-            stalls.len(),
-            stalls.iter().map(|(_, g)| g).sum::<f64>(),
-            stalls.iter().map(|(_, g)| *g).fold(0.0, f64::max) * 1e3
+            stall_count,
+            stall_total_s,
+            stall_max_s * 1e3
         );
     }
     let st: Vec<String> = states
