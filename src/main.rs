@@ -60,7 +60,7 @@ fn run(args: Args) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = load(&args)?;
-    init_tracing(&cfg.log_level);
+    let _log_flush = init_tracing(&cfg.log_level);
     let bus = CanBus::open(&cfg.interface)?;
     tracing::info!(
         interface = %cfg.interface,
@@ -169,7 +169,14 @@ fn reload(
     }
 }
 
-fn init_tracing(level: &str) {
+/// The log sink: journald under systemd (JOURNAL_STREAM set), else stderr.
+/// The stderr writer is non-blocking (tracing-appender: lines go through a
+/// bounded queue to a writer thread, and are dropped, not waited for, when it
+/// is full), so a log line from the real-time cycle (a state change, a fault,
+/// a summary) never waits on the pipe or file behind stderr. In the VM, where
+/// stderr is a file on the 9p share, a blocking write once stalled the cycle
+/// for 224 ms. The returned guard flushes the queue when dropped.
+fn init_tracing(level: &str) -> Option<tracing_appender::non_blocking::WorkerGuard> {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
@@ -180,18 +187,20 @@ fn init_tracing(level: &str) {
             Ok(journald) => {
                 // Fields keep their names (journald upper-cases them), no prefix.
                 registry.with(journald.with_field_prefix(None)).init();
-                return;
+                return None;
             }
             Err(e) => Some(e),
         }
     } else {
         None
     };
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (writer, guard) = tracing_appender::non_blocking(std::io::stderr());
     registry
         .with(
             tracing_subscriber::fmt::layer()
-                .with_writer(std::io::stderr)
-                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())),
+                .with_writer(writer)
+                .with_ansi(ansi),
         )
         .init();
     if let Some(e) = journal_error {
@@ -199,4 +208,5 @@ fn init_tracing(level: &str) {
             "JOURNAL_STREAM is set but journald cannot be reached ({e}); logging to stderr"
         );
     }
+    Some(guard)
 }
