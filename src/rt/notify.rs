@@ -13,9 +13,14 @@
 //!   `STATUS=`;
 //! - `STATUS=<state>` whenever the supervisor state changes;
 //! - `WATCHDOG=1` every half watchdog interval, **only if the heartbeat
-//!   advanced since the previous ping** ([`watchdog_due`]): a stalled cycle
-//!   thread stops the pings, systemd declares the watchdog failed, kills the
-//!   service and (`Restart=on-failure`) starts it again;
+//!   advanced since the previous poll** ([`watchdog_due`]), i.e. the cycle
+//!   ran within the last [`POLL_PERIOD`]: a stalled cycle thread stops the
+//!   pings, systemd declares the watchdog failed, kills the service and
+//!   (`Restart=on-failure`) starts it again. A ping vouches for the cycle as
+//!   it is now, so no ping goes out after a stall began more than one poll
+//!   period ago, and systemd acts between `WatchdogSec` less the ping period
+//!   and `WatchdogSec` plus one poll period after the stall (measured in the
+//!   VM by `tests/systemd_vm.sh`);
 //! - `STOPPING=1` after the cycle has sent neutral and returned.
 //!
 //! The cycle thread publishes its progress through the process-wide
@@ -118,15 +123,17 @@ pub fn watchdog_interval(usec: Option<&str>, pid: Option<&str>, my_pid: u32) -> 
 }
 
 /// The watchdog rule: ping when half the interval (`ping_period`) has passed
-/// since the last ping **and** the heartbeat moved since then. A heartbeat
-/// that stands still withholds the ping, however long it has been.
+/// since the last ping **and** the heartbeat moved since the previous poll
+/// (one [`POLL_PERIOD`] ago). A heartbeat that stands still withholds the
+/// ping, however long it has been; one that moved only before the previous
+/// poll does too (the cycle may have stalled since).
 pub fn watchdog_due(
     since_last_ping: Duration,
     ping_period: Duration,
     heartbeat: u64,
-    heartbeat_at_last_ping: u64,
+    heartbeat_at_previous_poll: u64,
 ) -> bool {
-    since_last_ping >= ping_period && heartbeat != heartbeat_at_last_ping
+    since_last_ping >= ping_period && heartbeat != heartbeat_at_previous_poll
 }
 
 /// What to tell systemd, decided from the liveness samples (pure).
@@ -135,7 +142,8 @@ pub struct Plan {
     ping_period: Option<Duration>,
     ready: bool,
     last_state: u8,
-    last_ping: Option<(Instant, u64)>,
+    last_ping: Option<Instant>,
+    previous_heartbeat: u64,
 }
 
 impl Plan {
@@ -147,6 +155,7 @@ impl Plan {
             ready: false,
             last_state: 0,
             last_ping: None,
+            previous_heartbeat: 0,
         }
     }
 
@@ -154,6 +163,7 @@ impl Plan {
     /// `state` (wire value), in the order to send them.
     pub fn poll(&mut self, now: Instant, heartbeat: u64, state: u8) -> Vec<String> {
         let mut out = Vec::new();
+        let previous = std::mem::replace(&mut self.previous_heartbeat, heartbeat);
         if heartbeat == 0 {
             return out;
         }
@@ -169,10 +179,10 @@ impl Plan {
         if let Some(period) = self.ping_period {
             let due = match self.last_ping {
                 None => true,
-                Some((at, beat)) => watchdog_due(now.duration_since(at), period, heartbeat, beat),
+                Some(at) => watchdog_due(now.duration_since(at), period, heartbeat, previous),
             };
             if due {
-                self.last_ping = Some((now, heartbeat));
+                self.last_ping = Some(now);
                 out.push("WATCHDOG=1".to_owned());
             }
         }
@@ -406,6 +416,27 @@ mod tests {
             plan.poll(at(10_000), 1001, failsafe),
             ["STATUS=FailSafe", "WATCHDOG=1"]
         );
+    }
+
+    #[test]
+    fn no_ping_vouches_for_a_cycle_that_stalled_before_the_previous_poll() {
+        let t0 = Instant::now();
+        let at = |ms: u64| t0 + Duration::from_millis(ms);
+        let active = ControllerState::Active as u8;
+        let mut plan = Plan::new(Some(Duration::from_secs(2)));
+        assert_eq!(
+            plan.poll(at(0), 1, active),
+            ["READY=1", "STATUS=Active", "WATCHDOG=1"]
+        );
+        // Beats until 400 ms, then the cycle stalls at heartbeat 400.
+        for ms in (100..=400).step_by(100) {
+            assert!(plan.poll(at(ms), ms, active).is_empty());
+        }
+        // 1 s after the last ping the heartbeat is ahead of that ping's, but
+        // it has not moved since the previous poll: no ping.
+        for ms in (500..5_000).step_by(100) {
+            assert!(plan.poll(at(ms), 400, active).is_empty(), "at {ms} ms");
+        }
     }
 
     #[test]
