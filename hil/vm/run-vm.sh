@@ -5,6 +5,17 @@
 #
 # usage: hil/vm/run-vm.sh --share DIR [--bin FILE]... [--timeout SECONDS]
 #                         [--smp N] [--mem MB] [--clock virtual|host]
+#                         [--userland busybox|systemd] [--layer DIR]
+#
+# --userland (default busybox) is what boots:
+#   busybox  the small image of build-initramfs.sh; its /init sets up vcan0,
+#            runs guest.sh as PID 1's child and powers off (seconds to boot).
+#   systemd  the Debian userland of build-rootfs.sh with systemd as PID 1
+#            (rdinit=/sbin/init). hps-vm-guest.service runs guest.sh once the
+#            system is up; vcan0 is whatever the booted units make of it.
+#            --layer DIR is packed as a second cpio archive over the image
+#            (an install of the project: hil/install.sh DESTDIR=DIR);
+#            --bin is not taken (install into the layer instead).
 #
 # --clock (default: $HPS_VM_CLOCK, else virtual) is the guest's time base:
 #   virtual  QEMU's instruction counting (-icount shift=0,sleep=off): guest
@@ -25,11 +36,12 @@ set -euo pipefail
 HPS_VM_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 
 usage() {
-    sed -n '6,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '6,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-share="" timeout=600 smp="" mem=1024 clock=${HPS_VM_CLOCK:-virtual}
+share="" timeout=600 smp="" mem="" clock=${HPS_VM_CLOCK:-virtual}
+userland=busybox layer=""
 bins=()
 while (($#)); do
     case $1 in
@@ -39,6 +51,8 @@ while (($#)); do
         --smp) smp=${2:?--smp needs N}; shift 2 ;;
         --mem) mem=${2:?--mem needs MB}; shift 2 ;;
         --clock) clock=${2:?--clock needs virtual or host}; shift 2 ;;
+        --userland) userland=${2:?--userland needs busybox or systemd}; shift 2 ;;
+        --layer) layer=${2:?--layer needs DIR}; shift 2 ;;
         -h | --help) usage ;;
         *) echo "run-vm: unknown argument: $1" >&2; usage ;;
     esac
@@ -47,7 +61,7 @@ done
 [[ -d $share ]] || { echo "run-vm: share dir $share does not exist" >&2; exit 2; }
 share=$(cd "$share" && pwd)
 [[ -f $share/guest.sh ]] || { echo "run-vm: $share/guest.sh missing (the script the guest runs)" >&2; exit 2; }
-[[ $timeout =~ ^[0-9]+$ && $smp =~ ^[0-9]*$ && $mem =~ ^[0-9]+$ ]] ||
+[[ $timeout =~ ^[0-9]+$ && $smp =~ ^[0-9]*$ && $mem =~ ^[0-9]*$ ]] ||
     { echo "run-vm: --timeout, --smp and --mem take whole numbers" >&2; exit 2; }
 case $clock in
     virtual)
@@ -61,9 +75,36 @@ case $clock in
     *) echo "run-vm: --clock $clock: use virtual or host" >&2; exit 2 ;;
 esac
 
-# shellcheck source=SCRIPTDIR/build-initramfs.sh
-source "$HPS_VM_DIR/build-initramfs.sh"
-hps_vm_initramfs
+append="console=ttyS0 quiet panic=-1 tsc=reliable"
+case $userland in
+    busybox)
+        [[ -z $layer ]] || { echo "run-vm: --layer needs --userland systemd" >&2; exit 2; }
+        mem=${mem:-1024}
+        # shellcheck source=SCRIPTDIR/build-initramfs.sh
+        source "$HPS_VM_DIR/build-initramfs.sh"
+        hps_vm_initramfs
+        initrd=$HPS_INITRD ;;
+    systemd)
+        ((${#bins[@]} == 0)) || { echo "run-vm: --userland systemd takes no --bin; install into a --layer" >&2; exit 2; }
+        # The whole userland unpacks into RAM (about 200 MB).
+        mem=${mem:-1536}
+        # shellcheck source=SCRIPTDIR/build-rootfs.sh
+        source "$HPS_VM_DIR/build-rootfs.sh"
+        hps_vm_rootfs
+        initrd=$HPS_ROOTFS
+        if [[ -n $layer ]]; then
+            [[ -d $layer ]] || { echo "run-vm: --layer $layer is not a directory" >&2; exit 2; }
+            # The kernel unpacks concatenated archives in order, the later
+            # one's files over the earlier's.
+            tmpinitrd=$(mktemp /tmp/hps-vm-initrd.XXXXXX)
+            trap 'rm -f "$tmpinitrd"' EXIT
+            cp "$HPS_ROOTFS" "$tmpinitrd"
+            (cd "$layer" && find . -mindepth 1 | LC_ALL=C sort | cpio -o -H newc -R 0:0 --quiet) | gzip -1 >>"$tmpinitrd"
+            initrd=$tmpinitrd
+        fi
+        append+=" rdinit=/sbin/init systemd.wants=hps-vm-guest.service systemd.show_status=false" ;;
+    *) echo "run-vm: --userland $userland: use busybox or systemd" >&2; exit 2 ;;
+esac
 
 # Per-run binaries go into the share, with any library the base image lacks.
 if ((${#bins[@]})); then
@@ -86,7 +127,7 @@ fi
 rm -f "$share/guest.rc" "$share/guest.uptime" "$share/console.log"
 console=$share/console.log
 
-echo "run-vm: booting $HPS_KVER (TCG, $clock clock, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
+echo "run-vm: booting $HPS_KVER with the $userland userland (TCG, $clock clock, ${smp} vCPU, ${mem} MB, timeout ${timeout}s), console: $console" >&2
 start=$(date +%s.%N)
 # tsc=reliable: TCG's per-vCPU TSCs all follow the host clock, but the guest
 # marks them unsynchronised and falls back to the slow emulated HPET.
@@ -99,8 +140,8 @@ timeout -k 10 "$timeout" qemu-system-x86_64 \
     "${accel[@]}" -cpu "${HPS_VM_CPU:-qemu64}" -smp "$smp" -m "$mem" \
     -nodefaults -no-user-config -display none -monitor none \
     -serial "file:$console" -no-reboot \
-    -kernel "$HPS_VMLINUX" -initrd "$HPS_INITRD" \
-    -append "console=ttyS0 quiet panic=-1 tsc=reliable ${HPS_VM_APPEND:-}" \
+    -kernel "$HPS_VMLINUX" -initrd "$initrd" \
+    -append "$append ${HPS_VM_APPEND:-}" \
     -fsdev "local,id=share,path=$share,security_model=none" \
     -device virtio-9p-pci,fsdev=share,mount_tag=share \
     </dev/null
