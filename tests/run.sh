@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The one test entry: formatting, lints, unit and integration tests, the
-# cantools cross-check of the protocol, the systemd unit checks, and the HIL
-# runs over SocketCAN in a VM.
+# cantools cross-check of the protocol, the systemd unit checks, the HIL
+# runs over SocketCAN in a VM, and the installed units booted under systemd
+# as PID 1 in a VM.
 #
 #   tests/run.sh            everything
 #   tests/run.sh --no-vm    skip the VM HIL runs (no QEMU needed)
@@ -50,6 +51,7 @@ if [ "$vm" -eq 1 ]; then
     step "HIL over SocketCAN in the VM" tests/hil_vm.sh
     step "bus loss and recovery in the VM" tests/hil_bus_recovery.sh
     step "fault injection in the VM (faults.json)" hil/run.sh --vm --faults --out out/ci/faults
+    step "systemd as PID 1 in the VM (install, READY, watchdog, journal)" tests/systemd_vm.sh
 fi
 
 echo
