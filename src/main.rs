@@ -7,7 +7,8 @@
 //! SIGHUP: the config file is read again; a valid one's tunables go to the
 //! cycle (bumpless), an invalid one is refused with a warning and the running
 //! configuration stays. Under systemd (`JOURNAL_STREAM` set) logs go to
-//! journald with their fields, otherwise human-readable to stderr.
+//! journald with their fields (`hps::rt::journal`), otherwise human-readable
+//! to stderr; neither ever blocks the thread that logs.
 //! Under systemd (`Type=notify`) it reports READY, STATUS, WATCHDOG and
 //! STOPPING through `$NOTIFY_SOCKET` (see `hps::rt::notify`).
 use anyhow::Result;
@@ -169,25 +170,35 @@ fn reload(
     }
 }
 
+/// What keeps the log's writer thread draining until exit (held, never read).
+struct LogGuard {
+    _stderr: Option<tracing_appender::non_blocking::WorkerGuard>,
+    _journal: Option<hps::rt::journal::JournalGuard>,
+}
+
 /// The log sink: journald under systemd (JOURNAL_STREAM set), else stderr.
-/// The stderr writer is non-blocking (tracing-appender: lines go through a
-/// bounded queue to a writer thread, and are dropped, not waited for, when it
-/// is full), so a log line from the real-time cycle (a state change, a fault,
-/// a summary) never waits on the pipe or file behind stderr. In the VM, where
-/// stderr is a file on the 9p share, a blocking write once stalled the cycle
-/// for 224 ms. The returned guard flushes the queue when dropped.
-fn init_tracing(level: &str) -> Option<tracing_appender::non_blocking::WorkerGuard> {
+/// Both are non-blocking: a line goes through a bounded queue to a writer
+/// thread, and is dropped (and counted), not waited for, when the queue is
+/// full. So a log line from the real-time cycle (a state change, a fault, a
+/// summary) never waits on journald (`hps::rt::journal`) or on the pipe or
+/// file behind stderr (tracing-appender). In the VM, where stderr is a file
+/// on the 9p share, a blocking write once stalled the cycle for 224 ms. The
+/// returned guard drains the queue at exit.
+fn init_tracing(level: &str) -> LogGuard {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
     let registry = tracing_subscriber::registry().with(filter);
     let journal_error = if std::env::var_os("JOURNAL_STREAM").is_some() {
-        match tracing_journald::layer() {
-            Ok(journald) => {
-                // Fields keep their names (journald upper-cases them), no prefix.
-                registry.with(journald.with_field_prefix(None)).init();
-                return None;
+        let socket = Path::new(hps::rt::journal::JOURNAL_SOCKET);
+        match hps::rt::journal::layer(socket, "hpsd") {
+            Ok((journald, guard)) => {
+                registry.with(journald).init();
+                return LogGuard {
+                    _stderr: None,
+                    _journal: Some(guard),
+                };
             }
             Err(e) => Some(e),
         }
@@ -208,5 +219,8 @@ fn init_tracing(level: &str) -> Option<tracing_appender::non_blocking::WorkerGua
             "JOURNAL_STREAM is set but journald cannot be reached ({e}); logging to stderr"
         );
     }
-    Some(guard)
+    LogGuard {
+        _stderr: Some(guard),
+        _journal: None,
+    }
 }
