@@ -13,9 +13,14 @@ pub mod strategy;
 pub mod supervisor;
 
 use crate::protocol::{
-    self, AliveCounter, ControllerState, ControllerStatus, Corner, DecodeError, E2eRx, Faults,
-    Frame, Message, RideMode, ValveCommand,
+    self, e2e::COUNTER_MODULUS, AliveCounter, ControllerState, ControllerStatus, Corner,
+    DecodeError, E2eRx, Faults, Frame, Message, MessageKind, RideMode, ValveCommand,
 };
+
+/// The sensor frame's cycle time, s (the protocol's `GenMsgCycleTime`).
+fn sensor_cycle_s() -> f64 {
+    f64::from(protocol::message_spec(MessageKind::CornerSensors).cycle_time_ms) * 1e-3
+}
 use faults::{FaultEvent, FaultMemory, Reason, Rejection};
 use pid::{Pid, PidGains};
 use strategy::{SkyhookState, Strategy};
@@ -49,7 +54,11 @@ pub struct CoreConfig {
     /// Plausibility: largest stroke magnitude a sensor may report, m.
     pub stroke_limit_m: f64,
     /// Plausibility: largest stroke change between two valid sensor frames,
-    /// per second between them, m/s (plus one stroke LSB of 1e-5 m).
+    /// per second of sample time between them, m/s (plus one stroke LSB of
+    /// 1e-5 m). The sample time is the larger of the arrival gap and the
+    /// alive-counter steps times the frame's cycle time (1 ms): frames that
+    /// transport jitter delivered back to back are judged by when they were
+    /// sampled, not by when they arrived.
     pub max_stroke_rate_m_s: f64,
     /// A latched fault clears once its condition has been absent this long, s
     /// (see [`faults`]).
@@ -143,6 +152,8 @@ pub struct Core {
     counters: RxCounters,
     health: SensorHealth,
     sample: SensorSample,
+    /// Alive counter of the sensor frame `sample` came from.
+    sample_counter: Option<u8>,
     last_pressure_s: Option<f64>,
     ride_offset_m: f64,
     last_ride_s: Option<f64>,
@@ -176,6 +187,7 @@ impl Core {
             status_tx: AliveCounter::default(),
             counters: RxCounters::default(),
             health: SensorHealth::default(),
+            sample_counter: None,
             sample: SensorSample::default(),
             last_pressure_s: None,
             ride_offset_m: 0.0,
@@ -334,10 +346,13 @@ impl Core {
                     self.sensor_rejected(Rejection::InvalidSignal);
                     return;
                 }
-                let jump_limit = self
-                    .health
-                    .last_valid_s
-                    .map(|t| self.cfg.max_stroke_rate_m_s * (rx_time_s - t).max(0.0) + 1e-5);
+                let sampled_gap_s = self.sample_counter.map_or(0.0, |c| {
+                    let steps = (decoded.counter + COUNTER_MODULUS - c) % COUNTER_MODULUS;
+                    f64::from(steps) * sensor_cycle_s()
+                });
+                let jump_limit = self.health.last_valid_s.map(|t| {
+                    self.cfg.max_stroke_rate_m_s * (rx_time_s - t).max(sampled_gap_s) + 1e-5
+                });
                 let too_fast =
                     jump_limit.is_some_and(|l| (s.stroke_m - self.sample.stroke_m).abs() > l);
                 if s.stroke_m.abs() > self.cfg.stroke_limit_m || too_fast {
@@ -351,6 +366,7 @@ impl Core {
                     body_accel_m_s2: s.body_accel_m_s2,
                     wheel_accel_m_s2: s.wheel_accel_m_s2,
                 };
+                self.sample_counter = Some(decoded.counter);
                 self.health.last_valid_s = Some(rx_time_s);
                 self.health.consecutive_valid = self.health.consecutive_valid.saturating_add(1);
                 self.health.last_invalid = false;
@@ -682,6 +698,33 @@ mod tests {
         core.on_frame(0.0111, f.id, &f.data);
         assert!((core.sample().stroke_m - 0.004).abs() < 1e-5);
         assert_eq!(core.counters().implausible, 2);
+    }
+
+    #[test]
+    fn bunched_frames_are_judged_by_their_sample_time() {
+        // The sender was held up and two frames arrive 20 us apart; their
+        // counters say they were sampled 1 ms (and then 2 ms) apart.
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 10, 0.0);
+        let late = 0.0150;
+        // 3 mm in one sample period (3 m/s, a pothole): accepted.
+        let f = protocol::encode(&sensors(0.003), tx.next());
+        core.on_frame(late, f.id, &f.data);
+        let f = protocol::encode(&sensors(0.006), tx.next());
+        core.on_frame(late + 2e-5, f.id, &f.data);
+        assert_eq!(core.counters().implausible, 0);
+        assert!((core.sample().stroke_m - 0.006).abs() < 1e-5);
+        // One frame lost (counter step 2): 8 mm over 2 ms is 4 m/s, accepted.
+        tx.next();
+        let f = protocol::encode(&sensors(0.014), tx.next());
+        core.on_frame(late + 4e-5, f.id, &f.data);
+        assert_eq!(core.counters().implausible, 0);
+        // 6 mm in one sample period is 6 m/s, beyond 5 m/s: still rejected.
+        let f = protocol::encode(&sensors(0.020), tx.next());
+        core.on_frame(late + 6e-5, f.id, &f.data);
+        assert_eq!(core.counters().implausible, 1);
+        assert!((core.sample().stroke_m - 0.014).abs() < 1e-5);
     }
 
     #[test]
