@@ -9,8 +9,8 @@
 //! What hpsd tells systemd:
 //!
 //! - `READY=1` once the CAN socket is open and the cycle thread has run its
-//!   first cycle ([`Liveness::heartbeat`] > 0), with the supervisor state as
-//!   `STATUS=`;
+//!   first cycle ([`Liveness::heartbeat`] > 0; looked for every
+//!   [`READY_POLL_PERIOD`]), with the supervisor state as `STATUS=`;
 //! - `STATUS=<state>` whenever the supervisor state changes;
 //! - `WATCHDOG=1` every half watchdog interval, **only if the heartbeat
 //!   advanced since the previous poll** ([`watchdog_due`]), i.e. the cycle
@@ -39,6 +39,10 @@ use std::time::{Duration, Instant};
 
 /// How often the tokio side looks at [`LIVENESS`].
 pub const POLL_PERIOD: Duration = Duration::from_millis(100);
+
+/// How often it looks before the first cycle ran, so that `READY=1` follows
+/// the first cycle within a millisecond, not within a [`POLL_PERIOD`].
+pub const READY_POLL_PERIOD: Duration = Duration::from_millis(1);
 
 /// Progress of the cycle thread, shared with the notifier without locks.
 #[derive(Debug)]
@@ -276,6 +280,10 @@ impl Notifier {
         }
         let mut plan = Plan::new(self.watchdog);
         let mut errors = 0u64;
+        while live.heartbeat() == 0 {
+            tokio::time::sleep(READY_POLL_PERIOD).await;
+        }
+        // The interval's first tick is at once: READY=1 goes out now.
         let mut tick = tokio::time::interval(POLL_PERIOD);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
