@@ -188,6 +188,11 @@ def main():
     check(len(active) >= 100, f"{len(active)} active, non-zero valve commands (closed loop)")
     st_frames = [s for _, n, s in loop if n == "ControllerStatus" and s]
     check(any(s["State"] == 1 for s in st_frames), "ControllerStatus reports Active")
+    # The plant under systemd is an ordinary process: its frames can come
+    # late and bunched, and none may be taken for bad data.
+    bad = sum(1 for s in st_frames if s["FaultSensorInvalid"] or s["FaultE2E"])
+    check(bad == 0, f"no sensor frame rejected during the loop ({bad} status frames with "
+          f"FaultSensorInvalid or FaultE2E of {len(st_frames)})")
 
     entries = journal(r)
 
@@ -243,8 +248,21 @@ def main():
         check(e.get("_UID") == uids[0] if uids else False, f"_UID {e.get('_UID')} is the service's user")
         check("PRIORITY" in e and "CODE_FILE" in e and "TARGET" in e,
               f"PRIORITY, CODE_FILE, TARGET present ({e.get('PRIORITY')}, {e.get('CODE_FILE')}, {e.get('TARGET')})")
-    summaries = [e for e in entries if "LATE_P99_US" in e or "OVERRUNS" in e]
-    check(bool(summaries), f"cycle summaries with their fields ({len(summaries)})")
+    final = [e for e in entries if e.get("MESSAGE") == "neutral sent"]
+    if check(len(final) == 1 and "CYCLES" in final[0] and "LATE_MAX_US" in final[0],
+             "the closing cycle summary ('neutral sent') with its fields"):
+        e = final[0]
+        cycles, overruns = int(e["CYCLES"]), int(e["OVERRUNS"])
+        figures["last_run_cycles"] = cycles
+        figures["last_run_overruns"] = overruns
+        figures["last_run_late_p99_us"] = float(e["LATE_P99_US"])
+        figures["last_run_late_max_us"] = float(e["LATE_MAX_US"])
+        check(overruns <= 0.001 * cycles,
+              f"under systemd: {overruns} overruns in {cycles} cycles (<= 0.1 %), wake-up lateness "
+              f"p99 {e['LATE_P99_US']} us, max {e['LATE_MAX_US']} us")
+    latched = [e for e in entries if e.get("MESSAGE") == "fault latched"]
+    check(bool(latched) and all("FAULT" in e and "REASON" in e for e in latched),
+          f"fault latches with FAULT and REASON fields ({len(latched)})")
 
     if a.json:
         with open(a.json, "w") as f:
