@@ -49,7 +49,13 @@ test -L "$layer/etc/systemd/system/multi-user.target.wants/hpsd.service"
 cp target/release/hps-freeze "$share/bin/"
 cp tests/systemd_vm_guest.sh "$share/guest.sh"
 
-hil/vm/run-vm.sh --userland systemd --layer "$layer" --share "$share" --timeout 900
+# The guest kernel is Debian's stock one (PREEMPT_DYNAMIC); booted the way
+# the README tells a user of a non-RT kernel to boot it: preempt=full. With
+# the default (voluntary) preemption, the exec setup of a sandboxed unit
+# (hps-plant.service starting) held hpsd's SCHED_FIFO cycle past a period
+# once in each of two runs; with preempt=full, none.
+HPS_VM_APPEND="preempt=full ${HPS_VM_APPEND:-}" \
+    hil/vm/run-vm.sh --userland systemd --layer "$layer" --share "$share" --timeout 900
 
 py=${HPS_CACHE:-$HOME/.cache/hps}/venv/bin/python
 [ -x "$py" ] && "$py" -c 'import cantools' 2>/dev/null || tests/cantools_crosscheck.sh >/dev/null
