@@ -3,7 +3,16 @@
 # PID 1 in the VM, with the project installed by hil/install.sh and hpsd
 # enabled the way a user enables it, then check what it did.
 #
-#   tests/systemd_vm.sh [--out DIR]      (default out/ci/systemd-vm)
+#   tests/systemd_vm.sh [--out DIR] [--kernel rt|stock]
+#
+# --out     default out/ci/systemd-vm
+# --kernel  the guest's Debian kernel: rt (default) is linux-image-rt-amd64,
+#           PREEMPT_RT, the kernel the README tells a car's computer to run;
+#           stock is linux-image-amd64 (PREEMPT_DYNAMIC), the other VM tests'.
+#           On rt the cycle must not overrun at all; on stock, where the exec
+#           setup of another sandboxed unit can hold the cycle past a period
+#           (measured: once per hps-plant.service start, late by up to
+#           1.5 ms), at most 0.1 % of its cycles may overrun.
 #
 # The userland is debootstrap's minbase with systemd, udev, can-utils
 # (hil/vm/build-rootfs.sh, cached under ${HPS_CACHE:-~/.cache/hps}/vm). The
@@ -20,13 +29,20 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 out=$root/out/ci/systemd-vm
+kernel=rt
 while [ $# -gt 0 ]; do
     case $1 in
         --out) out=${2:?--out needs DIR}; shift ;;
+        --kernel) kernel=${2:?--kernel needs rt or stock}; shift ;;
         *) echo "systemd_vm.sh: unknown argument $1" >&2; exit 2 ;;
     esac
     shift
 done
+case $kernel in
+    rt) export HPS_KERNEL_META=linux-image-rt-amd64 ;;
+    stock) export HPS_KERNEL_META=linux-image-amd64 ;;
+    *) echo "systemd_vm.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
+esac
 rm -rf "$out"
 layer=$out/layer share=$out/share
 mkdir -p "$layer" "$share/bin"
@@ -49,14 +65,9 @@ test -L "$layer/etc/systemd/system/multi-user.target.wants/hpsd.service"
 cp target/release/hps-freeze "$share/bin/"
 cp tests/systemd_vm_guest.sh "$share/guest.sh"
 
-# The guest kernel is Debian's stock one (PREEMPT_DYNAMIC); booted the way
-# the README tells a user of a non-RT kernel to boot it: preempt=full. With
-# the default (voluntary) preemption, the exec setup of a sandboxed unit
-# (hps-plant.service starting) held hpsd's SCHED_FIFO cycle past a period
-# once in each of two runs; with preempt=full, none.
-HPS_VM_APPEND="preempt=full ${HPS_VM_APPEND:-}" \
-    hil/vm/run-vm.sh --userland systemd --layer "$layer" --share "$share" --timeout 900
+hil/vm/run-vm.sh --userland systemd --layer "$layer" --share "$share" --timeout 900
 
 py=${HPS_CACHE:-$HOME/.cache/hps}/venv/bin/python
 [ -x "$py" ] && "$py" -c 'import cantools' 2>/dev/null || tests/cantools_crosscheck.sh >/dev/null
-"$py" tests/systemd_vm_checks.py "$share/results" --dbc config/hps.dbc --json "$out/systemd-vm.json"
+"$py" tests/systemd_vm_checks.py "$share/results" --dbc config/hps.dbc --kernel "$kernel" \
+    --json "$out/systemd-vm.json"

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Judge the systemd VM test (tests/systemd_vm.sh) from the guest's results.
 
-  systemd_vm_checks.py RESULTS --dbc hps.dbc [--json OUT]
+  systemd_vm_checks.py RESULTS --dbc hps.dbc [--kernel rt|stock] [--json OUT]
 
 RESULTS is what tests/systemd_vm_guest.sh saved. Prints every check and the
 figures (boot to READY, watchdog restart times), writes them to OUT, and
@@ -22,6 +22,7 @@ RESTART_S = 1.0  # hpsd.service RestartSec
 POLL_S = 0.1  # hpsd looks at the cycle's heartbeat every 0.1 s (rt/notify.rs)
 PING_S = WATCHDOG_S / 2 + POLL_S  # it pings every half interval, on a poll
 MARGIN_S = POLL_S + 0.4  # a last ping up to one poll into the stall, systemd's timer
+RT_LATE_MAX_US = 200.0  # PREEMPT_RT: the cycle's worst wake-up lateness (measured 11 us)
 STATES = {0: "Init", 1: "Active", 2: "FailSafe", 3: "Stopping"}
 
 
@@ -96,6 +97,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("results")
     ap.add_argument("--dbc", required=True)
+    ap.add_argument("--kernel", choices=("rt", "stock"), default="rt")
     ap.add_argument("--json")
     a = ap.parse_args()
     r = a.results
@@ -105,6 +107,12 @@ def main():
     state = read(f"{r}/system-state").strip()
     failed = read(f"{r}/failed-units", "").strip()
     check(state == "running", f"system state {state!r} (failed units: {failed or 'none'})")
+    boot_log = read(f"{r}/journal.txt")
+    m = re.search(r"kernel: Linux version (\S+) .*? #\d+ SMP (PREEMPT\w*)", boot_log)
+    version, preempt = (m.group(1), m.group(2)) if m else (None, None)
+    figures["kernel"] = f"{version} {preempt}"
+    want = "PREEMPT_RT" if a.kernel == "rt" else "PREEMPT_DYNAMIC"
+    check(preempt == want, f"guest kernel {version}, {preempt} (asked for {a.kernel}: {want})")
     mgr = props(r, "manager")
     figures["userspace_start_s"] = mono_s(mgr, "UserspaceTimestampMonotonic")
     figures["boot_finished_s"] = mono_s(mgr, "FinishTimestampMonotonic")
@@ -120,7 +128,6 @@ def main():
     # networkctl (systemd 252) names the .network but not the .netdev; the
     # netdev's creation is in networkd's log. Nothing else in the image
     # creates vcan0.
-    boot_log = read(f"{r}/journal.txt")
     check(re.search(r"systemd-networkd\[\d+\]: vcan0: netdev ready", boot_log) is not None,
           "systemd-networkd created vcan0 ('vcan0: netdev ready')")
     nc = read(f"{r}/vcan0-networkctl.txt")
@@ -257,9 +264,18 @@ def main():
         figures["last_run_overruns"] = overruns
         figures["last_run_late_p99_us"] = float(e["LATE_P99_US"])
         figures["last_run_late_max_us"] = float(e["LATE_MAX_US"])
-        check(overruns <= 0.001 * cycles,
-              f"under systemd: {overruns} overruns in {cycles} cycles (<= 0.1 %), wake-up lateness "
-              f"p99 {e['LATE_P99_US']} us, max {e['LATE_MAX_US']} us")
+        late = f"wake-up lateness p99 {e['LATE_P99_US']} us, max {e['LATE_MAX_US']} us"
+        if a.kernel == "rt":
+            check(overruns == 0 and float(e["LATE_MAX_US"]) <= RT_LATE_MAX_US,
+                  f"PREEMPT_RT: {overruns} overruns in {cycles} cycles (0), {late} (<= {RT_LATE_MAX_US:.0f} us)")
+        else:
+            check(overruns <= 0.001 * cycles,
+                  f"stock kernel: {overruns} overruns in {cycles} cycles (<= 0.1 %), {late}")
+    overrun_latches = [e for e in entries if e.get("MESSAGE") == "fault latched" and e.get("FAULT") == "FaultOverrun"]
+    figures["overrun_latches_all_runs"] = len(overrun_latches)
+    if a.kernel == "rt":
+        check(not overrun_latches, f"PREEMPT_RT: no overrun in any of hpsd's three runs "
+              f"({len(overrun_latches)} FaultOverrun latched)")
     latched = [e for e in entries if e.get("MESSAGE") == "fault latched"]
     check(bool(latched) and all("FAULT" in e and "REASON" in e for e in latched),
           f"fault latches with FAULT and REASON fields ({len(latched)})")

@@ -60,6 +60,28 @@ _hps_mod_add() {
     _hps_order+=("$path")
 }
 
+# Copy HPS_VM_MODULES (and the optional ones present) with their dependencies
+# into root $1 under lib/modules/<version>/, and list them in load order in
+# $1/etc/hps-vm/modules and the caller's _hps_order.
+_hps_copy_modules() {
+    local root=$1 m p
+    for m in "${HPS_VM_MODULES[@]}"; do
+        p=$(_hps_mod_path "$m")
+        [[ -n $p ]] || { echo "build-initramfs: module $m not in $HPS_MODDIR" >&2; return 1; }
+        _hps_mod_add "$p"
+    done
+    for m in "${HPS_VM_MODULES_OPTIONAL[@]}"; do
+        p=$(_hps_mod_path "$m")
+        if [[ -n $p ]]; then _hps_mod_add "$p"; else echo "build-initramfs: optional module $m absent" >&2; fi
+    done
+    for p in "${_hps_order[@]}"; do
+        mkdir -p "$root/lib/modules/$HPS_KVER/$(dirname "$p")"
+        cp "$HPS_MODDIR/$p" "$root/lib/modules/$HPS_KVER/$p"
+    done
+    mkdir -p "$root/etc/hps-vm"
+    printf '%s\n' "${_hps_order[@]}" >"$root/etc/hps-vm/modules"
+}
+
 # Copy file $1 into root $2 at the same path (following symlinks for the content).
 _hps_copy() {
     local src=$1 root=$2
@@ -180,21 +202,8 @@ hps_vm_initramfs() {
         done < <(/bin/busybox --list)
         # modules, in load order
         local -a _hps_order=()
-        local m p
-        for m in "${HPS_VM_MODULES[@]}"; do
-            p=$(_hps_mod_path "$m")
-            [[ -n $p ]] || { echo "build-initramfs: module $m not in $HPS_MODDIR" >&2; return 1; }
-            _hps_mod_add "$p"
-        done
-        for m in "${HPS_VM_MODULES_OPTIONAL[@]}"; do
-            p=$(_hps_mod_path "$m")
-            if [[ -n $p ]]; then _hps_mod_add "$p"; else echo "build-initramfs: optional module $m absent" >&2; fi
-        done
-        for p in "${_hps_order[@]}"; do
-            mkdir -p "$root/lib/modules/$HPS_KVER/$(dirname "$p")"
-            cp "$HPS_MODDIR/$p" "$root/lib/modules/$HPS_KVER/$p"
-        done
-        printf '%s\n' "${_hps_order[@]}" >"$root/etc/hps-vm/modules"
+        local p
+        _hps_copy_modules "$root" || return 1
         # programs and their libraries
         for p in "${HPS_VM_PROGS[@]}"; do
             _hps_copy_prog "$p" "$root"

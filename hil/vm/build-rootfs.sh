@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Build (or reuse) the cached Debian userland that boots with systemd as PID 1
 # in the VM harness:
-#   ${HPS_CACHE:-$HOME/.cache/hps}/vm/systemd-<hash>.cpio.zst
+#   ${HPS_CACHE:-$HOME/.cache/hps}/vm/systemd-<kernel version>-<hash>.cpio.zst
 #
 # debootstrap --variant=minbase bookworm with systemd, udev, iproute2,
 # can-utils and kmod; the CAN, 9p and virtio modules of Debian's kernel (the
@@ -42,21 +42,8 @@ _hps_rootfs_configure() {
     # Only the modules the harness uses (all of them would triple the image).
     rm -rf "$root/lib/modules"
     local -a _hps_order=()
-    local m p
-    for m in "${HPS_VM_MODULES[@]}"; do
-        p=$(_hps_mod_path "$m")
-        [[ -n $p ]] || { echo "build-rootfs: module $m not in $HPS_MODDIR" >&2; return 1; }
-        _hps_mod_add "$p"
-    done
-    for m in "${HPS_VM_MODULES_OPTIONAL[@]}"; do
-        p=$(_hps_mod_path "$m")
-        [[ -n $p ]] && _hps_mod_add "$p"
-    done
+    _hps_copy_modules "$root" || return 1
     local kmods=$root/lib/modules/$HPS_KVER
-    for p in "${_hps_order[@]}"; do
-        mkdir -p "$kmods/$(dirname "$p")"
-        cp "$HPS_MODDIR/$p" "$kmods/$p"
-    done
     cp "$HPS_MODDIR"/modules.builtin* "$HPS_MODDIR/modules.order" "$kmods/"
     depmod -b "$root" "$HPS_KVER"
     # can-raw and vcan would also load on demand (socket(), netlink); listing
@@ -72,7 +59,6 @@ EOF
     echo hps-vm >"$root/etc/hostname"
     : >"$root/etc/machine-id"
 
-    mkdir -p "$root/etc/hps-vm"
     cat >"$root/etc/hps-vm/run-guest.sh" <<'EOF'
 #!/bin/sh
 # Run /share/guest.sh (hps-vm-guest.service), record its status, power off.
@@ -115,7 +101,6 @@ EOF
     # Drop what a test machine never reads.
     rm -rf "$root"/usr/share/{doc,man,info,locale,lintian} "$root"/var/cache/apt/* \
         "$root"/var/lib/apt/lists/* "$root"/var/log/*.log "$root"/usr/share/zoneinfo/right
-    printf '%s\n' "${_hps_order[@]}" >"$root/etc/hps-vm/modules"
 }
 
 hps_vm_rootfs() {
@@ -133,10 +118,11 @@ hps_vm_rootfs() {
     inputs=$(
         echo "kernel $HPS_KVER suite $HPS_ROOTFS_SUITE packages $HPS_ROOTFS_PACKAGES"
         sha256sum <"$HPS_VM_DIR/build-rootfs.sh"
+        sha256sum <"$HPS_VM_DIR/build-initramfs.sh"
         printf '%s\n' "${HPS_VM_MODULES[@]}" "${HPS_VM_MODULES_OPTIONAL[@]}"
     )
     hash=$(printf '%s\n' "$inputs" | sha256sum | cut -c1-16)
-    out=$cache/vm/systemd-$hash.cpio.zst
+    out=$cache/vm/systemd-$HPS_KVER-$hash.cpio.zst
     if [[ ! -s $out ]]; then
         [[ $(id -u) -eq 0 ]] || { echo "build-rootfs: building $out needs root (debootstrap, chroot)" >&2; return 1; }
         mkdir -p "$cache/vm"
@@ -156,7 +142,8 @@ hps_vm_rootfs() {
         (cd "$root" && find . -mindepth 1 | LC_ALL=C sort | cpio -o -H newc --quiet) |
             zstd -q -T0 -6 >"$out.tmp"
         mv "$out.tmp" "$out"
-        find "$cache/vm" -maxdepth 1 -name 'systemd-*.cpio.zst' ! -name "systemd-$hash.cpio.zst" -delete
+        # Images of this kernel from older inputs go; other kernels' stay.
+        find "$cache/vm" -maxdepth 1 -name "systemd-$HPS_KVER-*.cpio.zst" ! -name "${out##*/}" -delete
         echo "build-rootfs: $(du -h "$out" | cut -f1), $(du -sh "$root" | cut -f1) unpacked, $((SECONDS - t0)) s" >&2
         rm -rf "$root" "$root.log"
     fi

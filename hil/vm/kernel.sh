@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Fetch and unpack Debian's kernel (the package linux-image-amd64 depends on)
 # into ${HPS_CACHE:-$HOME/.cache/hps}/kernel/<version>/, reusing that cache.
+# HPS_KERNEL_META names another meta-package (linux-image-rt-amd64: the
+# PREEMPT_RT flavour); HPS_KERNEL_PKG names the versioned package itself.
 #
 # Executed: prints shell assignments
 #   HPS_KVER=...  HPS_VMLINUZ=...  HPS_VMLINUX=...  HPS_MODDIR=...
@@ -11,26 +13,30 @@ set -euo pipefail
 hps_vm_kernel() {
     local cache=${HPS_CACHE:-$HOME/.cache/hps}
     local pkg=${HPS_KERNEL_PKG:-}
+    local meta=${HPS_KERNEL_META:-linux-image-amd64}
+    # Versioned packages of the flavour: linux-image-6.1.0-N-amd64 or -rt-amd64.
+    local glob='*[0-9]-amd64'
+    [[ $meta == linux-image-rt-amd64 ]] && glob='*-rt-amd64'
     if [[ -z $pkg ]]; then
-        pkg=$(apt-cache depends linux-image-amd64 2>/dev/null |
+        pkg=$(apt-cache depends "$meta" 2>/dev/null |
             sed -n 's/^ *Depends: *\(linux-image-[0-9][^ ]*-amd64\)$/\1/p' | head -n1 || true)
         if [[ -z $pkg ]]; then
             if [[ $(id -u) -eq 0 ]]; then
-                echo "hil/vm/kernel.sh: apt-cache knows no linux-image-amd64; running apt-get update" >&2
+                echo "hil/vm/kernel.sh: apt-cache knows no $meta; running apt-get update" >&2
                 apt-get update >&2
-                pkg=$(apt-cache depends linux-image-amd64 2>/dev/null |
+                pkg=$(apt-cache depends "$meta" 2>/dev/null |
                     sed -n 's/^ *Depends: *\(linux-image-[0-9][^ ]*-amd64\)$/\1/p' | head -n1 || true)
             fi
         fi
         if [[ -z $pkg ]]; then
             # Offline fallback: newest kernel already in the cache.
             local cached
-            cached=$(find "$cache/kernel" -mindepth 1 -maxdepth 1 -type d -name '*-amd64' 2>/dev/null | sort -V | tail -n1 || true)
+            cached=$(find "$cache/kernel" -mindepth 1 -maxdepth 1 -type d -name "$glob" 2>/dev/null | sort -V | tail -n1 || true)
             if [[ -n $cached && -f $cached/.complete ]]; then
                 echo "hil/vm/kernel.sh: apt-cache gave no kernel package; using cached $(basename "$cached")" >&2
                 pkg=linux-image-$(basename "$cached")
             else
-                echo "hil/vm/kernel.sh: cannot find the package linux-image-amd64 depends on (apt-cache depends linux-image-amd64); run apt-get update" >&2
+                echo "hil/vm/kernel.sh: cannot find the package $meta depends on (apt-cache depends $meta); run apt-get update" >&2
                 return 1
             fi
         fi
