@@ -130,13 +130,20 @@ hps_vm_rootfs() {
         mirror=$(_hps_mirror)
         root=$(mktemp -d "$cache/vm/.rootfs.XXXXXX")
         echo "build-rootfs: debootstrap $HPS_ROOTFS_SUITE from $mirror into $root" >&2
-        if ! debootstrap --variant=minbase --include="$HPS_ROOTFS_PACKAGES" \
-            "$HPS_ROOTFS_SUITE" "$root" "$mirror" >"$root.log" 2>&1; then
+        local attempt=1
+        until debootstrap --variant=minbase --include="$HPS_ROOTFS_PACKAGES" \
+            "$HPS_ROOTFS_SUITE" "$root" "$mirror" >"$root.log" 2>&1; do
             tail -n 20 "$root.log" >&2
-            rm -rf "$root" "$root.log"
-            echo "build-rootfs: debootstrap failed" >&2
-            return 1
-        fi
+            if ((attempt == 2)); then
+                rm -rf "$root" "$root.log"
+                echo "build-rootfs: debootstrap failed twice" >&2
+                return 1
+            fi
+            echo "build-rootfs: debootstrap failed; once more in 10 s (a mirror hiccup?)" >&2
+            attempt=2
+            sleep 10
+            rm -rf "$root" && mkdir -p "$root"
+        done
         _hps_rootfs_configure "$root"
         printf '%s\n' "$inputs" >"$root/etc/hps-vm/inputs"
         (cd "$root" && find . -mindepth 1 | LC_ALL=C sort | cpio -o -H newc --quiet) |
