@@ -273,6 +273,14 @@ mod tests {
         out
     }
 
+    /// The fields of the next datagram on `rx` (waits up to 5 s).
+    fn recv_fields(rx: &UnixDatagram) -> HashMap<String, Vec<u8>> {
+        rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut buf = vec![0u8; 4096];
+        let n = rx.recv(&mut buf).unwrap();
+        parse(&buf[..n]).into_iter().collect()
+    }
+
     fn socket_pair(tag: &str) -> (std::path::PathBuf, UnixDatagram) {
         let dir = std::env::temp_dir().join(format!("hps-journal-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -319,10 +327,7 @@ mod tests {
             tracing::warn!(reason = ?Some(3), "fault\nlatched");
         });
         drop(guard); // the subscriber (and the queue's sender) is gone: drained
-        rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-        let mut buf = vec![0u8; 4096];
-        let n = rx.recv(&mut buf).unwrap();
-        let f: HashMap<_, _> = parse(&buf[..n]).into_iter().collect();
+        let f = recv_fields(&rx);
         let s = |k: &str| String::from_utf8(f[k].clone()).unwrap();
         assert_eq!(s("MESSAGE"), "hpsd starting");
         assert_eq!(s("PRIORITY"), "6");
@@ -333,8 +338,7 @@ mod tests {
         assert_eq!(s("TARGET"), module_path!());
         assert!(s("CODE_FILE").ends_with("journal.rs"));
         assert!(s("CODE_LINE").parse::<u32>().is_ok());
-        let n = rx.recv(&mut buf).unwrap();
-        let f: HashMap<_, _> = parse(&buf[..n]).into_iter().collect();
+        let f = recv_fields(&rx);
         assert_eq!(f["MESSAGE"], b"fault\nlatched");
         assert_eq!(f["PRIORITY"], b"4");
         assert_eq!(f["REASON"], b"Some(3)");
@@ -368,11 +372,7 @@ mod tests {
             "nothing dropped in {took:?}"
         );
         // Now read: the first entries are there, in order.
-        rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-        let mut buf = vec![0u8; 4096];
-        let n = rx.recv(&mut buf).unwrap();
-        let f: HashMap<_, _> = parse(&buf[..n]).into_iter().collect();
-        assert_eq!(f["I"], b"0");
+        assert_eq!(recv_fields(&rx)["I"], b"0");
     }
 
     #[test]
@@ -384,11 +384,7 @@ mod tests {
         let subscriber = tracing_subscriber::registry().with(layer);
         tracing::subscriber::with_default(subscriber, || tracing::info!("after the loss"));
         drop(guard);
-        rx.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-        let mut buf = vec![0u8; 4096];
-        let n = rx.recv(&mut buf).unwrap();
-        let f: HashMap<_, _> = parse(&buf[..n]).into_iter().collect();
-        assert_eq!(f["LOG_DROPPED"], b"3");
+        assert_eq!(recv_fields(&rx)["LOG_DROPPED"], b"3");
     }
 
     #[test]
