@@ -21,7 +21,10 @@ WATCHDOG_S = 2.0  # hpsd.service WatchdogSec
 RESTART_S = 1.0  # hpsd.service RestartSec
 POLL_S = 0.1  # hpsd looks at the cycle's heartbeat every 0.1 s (rt/notify.rs)
 PING_S = WATCHDOG_S / 2 + POLL_S  # it pings every half interval, on a poll
-MARGIN_S = POLL_S + 0.4  # a last ping up to one poll into the stall, systemd's timer
+SD_EVENT_ACCURACY_S = 0.25  # systemd's event loop may defer a timer this long
+# On top of WatchdogSec: a last ping up to one poll into the stall, systemd's
+# timer accuracy, and 0.15 s for the kill to be logged.
+MARGIN_S = POLL_S + SD_EVENT_ACCURACY_S + 0.15
 RT_LATE_MAX_US = 200.0  # PREEMPT_RT: the cycle's worst wake-up lateness (measured 11 us)
 STATES = {0: "Init", 1: "Active", 2: "FailSafe", 3: "Stopping"}
 
@@ -213,11 +216,12 @@ def main():
     check(fz.get("ended") is True, "the stopped cycle ended with the service (killed, not released)")
     after = props(r, "freeze-after")
     t_f = fz.get("stopped_monotonic_us", 0) / 1e6
-    watchdog_restart(entries, after, t_f, "freeze", expect_restarts="1")
+    watchdog_restart(entries, after, props(r, "freeze-during"), t_f, "freeze", expect_restarts="1")
 
     print("watchdog: the whole process stopped (SIGSTOP)")
     t_s = int(read(f"{r}/sigstop.uptime_us").strip() or 0) / 1e6
-    watchdog_restart(entries, props(r, "sigstop-after"), t_s, "sigstop", expect_restarts="2")
+    watchdog_restart(entries, props(r, "sigstop-after"), props(r, "sigstop-during"), t_s, "sigstop",
+                     expect_restarts="2")
 
     print("SIGTERM: neutral before exit")
     stop = props(r, "stop")
@@ -288,8 +292,20 @@ def main():
     return 1 if failures else 0
 
 
-def watchdog_restart(entries, after, t0, name, expect_restarts):
+def watchdog_restart(entries, after, during, t0, name, expect_restarts):
     t_w = journal_mono(entries, r"Watchdog timeout", after_s=t0)
+    # The last WATCHDOG=1 systemd received, read while hpsd was stalled.
+    t_p = mono_s(during, "WatchdogTimestampMonotonic")
+    if check(t0 > 0 and t_p is not None and t_p - t0 <= POLL_S + 0.02,
+             f"no ping vouched for the stalled cycle: the last came "
+             f"{(t_p - t0) if t_p and t0 else float('nan'):+.3f} s from the stall (<= one {POLL_S} s poll)"):
+        figures[f"{name}_last_ping_s"] = t_p - t0
+    if t_p is not None and t_w is not None:
+        dt = t_w - t_p
+        figures[f"{name}_ping_to_watchdog_s"] = dt
+        check(WATCHDOG_S <= dt <= WATCHDOG_S + SD_EVENT_ACCURACY_S + 0.05,
+              f"systemd fired {dt:.3f} s after the last ping (WatchdogSec {WATCHDOG_S} s, "
+              f"+ <= {SD_EVENT_ACCURACY_S} s timer accuracy)")
     t_r = mono_s(after, "ActiveEnterTimestampMonotonic")
     check(after.get("NRestarts") == expect_restarts and after.get("ActiveState") == "active",
           f"restarted (NRestarts={after.get('NRestarts')}, {after.get('ActiveState')})")
@@ -300,7 +316,7 @@ def watchdog_restart(entries, after, t0, name, expect_restarts):
         figures[f"{name}_to_watchdog_s"] = dt
         lo, hi = WATCHDOG_S - PING_S, WATCHDOG_S + MARGIN_S
         check(lo <= dt <= hi, f"watchdog fired {dt:.3f} s after the stall (within [{lo:.1f}, {hi:.1f}] s: "
-              f"WatchdogSec {WATCHDOG_S} s less the ping period, plus one poll and 0.4 s)")
+              f"WatchdogSec {WATCHDOG_S} s less the ping period, plus one poll, systemd's 0.25 s timer accuracy and 0.15 s)")
     if t_r is not None and t0 > 0:
         dt = t_r - t0
         figures[f"{name}_to_ready_again_s"] = dt

@@ -76,7 +76,12 @@ wait "$cd_pid" 2>/dev/null
 
 say "freeze: the cycle thread of hpsd ($pid) stopped"
 show hpsd freeze-before
-hps-freeze --pid "$pid" --thread hpsd-cycle --seconds 20 >"$R/freeze.json" 2>"$R/freeze.err"
+hps-freeze --pid "$pid" --thread hpsd-cycle --seconds 20 >"$R/freeze.json" 2>"$R/freeze.err" &
+fz_pid=$!
+# Still frozen and alive: when did systemd get the last ping?
+sleep 0.6
+show hpsd freeze-during
+wait "$fz_pid"
 echo $? >"$R/freeze.rc"
 wait_for hpsd 1 30
 show hpsd freeze-after
@@ -85,6 +90,8 @@ say "sigstop: the whole of hpsd stopped"
 pid=$(prop hpsd MainPID)
 uptime_us >"$R/sigstop.uptime_us"
 kill -STOP "$pid"
+sleep 0.6
+show hpsd sigstop-during
 wait_for hpsd 2 30
 show hpsd sigstop-after
 

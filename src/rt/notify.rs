@@ -18,9 +18,11 @@
 //!   pings, systemd declares the watchdog failed, kills the service and
 //!   (`Restart=on-failure`) starts it again. A ping vouches for the cycle as
 //!   it is now, so no ping goes out after a stall began more than one poll
-//!   period ago, and systemd acts between `WatchdogSec` less the ping period
-//!   and `WatchdogSec` plus one poll period after the stall (measured in the
-//!   VM by `tests/systemd_vm.sh`);
+//!   period ago. systemd acts between `WatchdogSec` less the ping period
+//!   and `WatchdogSec` plus one poll period after the stall, plus up to
+//!   250 ms by which its event loop may defer a timer (sd-event's default
+//!   accuracy): 0.9–2.35 s for `WatchdogSec=2s`, measured 1.16–2.32 s in the
+//!   VM by `tests/systemd_vm.sh`;
 //! - `STOPPING=1` after the cycle has sent neutral and returned.
 //!
 //! The cycle thread publishes its progress through the process-wide
