@@ -217,18 +217,13 @@ impl Faults {
         self.0 == 0
     }
 
-    /// The DBC signal name of a single defined bit (`FaultSensorTimeout`…),
-    /// `"Faults"` for any other value.
-    pub const fn name(self) -> &'static str {
-        match self.0 {
-            0x01 => "FaultSensorTimeout",
-            0x02 => "FaultSensorInvalid",
-            0x04 => "FaultPressureTimeout",
-            0x08 => "FaultOverrun",
-            0x10 => "FaultForeignSender",
-            0x20 => "FaultBusError",
-            0x40 => "FaultE2E",
-            _ => "Faults",
+    /// The DBC signal name of a single defined bit (`FaultSensorTimeout`…,
+    /// from the `ControllerStatus` layout), `"Faults"` for any other value.
+    pub fn name(self) -> &'static str {
+        if self.0.count_ones() == 1 && self.0 & Self::ALL.0 != 0 {
+            super::layout::CONTROLLER_STATUS[1 + self.0.trailing_zeros() as usize].name
+        } else {
+            "Faults"
         }
     }
 }
