@@ -16,15 +16,15 @@ use crate::protocol::{
     self, e2e::COUNTER_MODULUS, AliveCounter, ControllerState, ControllerStatus, Corner,
     DecodeError, E2eRx, Faults, Frame, Message, MessageKind, RideMode, ValveCommand,
 };
+use faults::{FaultEvent, FaultMemory, Reason, Rejection};
+use pid::{Pid, PidGains};
+use strategy::{SkyhookState, Strategy};
+use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
 
 /// The sensor frame's cycle time, s (the protocol's `GenMsgCycleTime`).
 fn sensor_cycle_s() -> f64 {
     f64::from(protocol::message_spec(MessageKind::CornerSensors).cycle_time_ms) * 1e-3
 }
-use faults::{FaultEvent, FaultMemory, Reason, Rejection};
-use pid::{Pid, PidGains};
-use strategy::{SkyhookState, Strategy};
-use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
 
 /// Everything the core needs, validated (see `config`).
 #[derive(Debug, Clone, Copy, PartialEq)]
