@@ -171,9 +171,13 @@ fn reload(
 }
 
 /// What keeps the log's writer thread draining until exit (held, never read).
-struct LogGuard {
-    _stderr: Option<tracing_appender::non_blocking::WorkerGuard>,
-    _journal: Option<hps::rt::journal::JournalGuard>,
+enum LogGuard {
+    Stderr {
+        _guard: tracing_appender::non_blocking::WorkerGuard,
+    },
+    Journal {
+        _guard: hps::rt::journal::JournalGuard,
+    },
 }
 
 /// The log sink: journald under systemd (JOURNAL_STREAM set), else stderr.
@@ -195,10 +199,7 @@ fn init_tracing(level: &str) -> LogGuard {
         match hps::rt::journal::layer(socket, "hpsd") {
             Ok((journald, guard)) => {
                 registry.with(journald).init();
-                return LogGuard {
-                    _stderr: None,
-                    _journal: Some(guard),
-                };
+                return LogGuard::Journal { _guard: guard };
             }
             Err(e) => Some(e),
         }
@@ -219,8 +220,5 @@ fn init_tracing(level: &str) -> LogGuard {
             "JOURNAL_STREAM is set but journald cannot be reached ({e}); logging to stderr"
         );
     }
-    LogGuard {
-        _stderr: Some(guard),
-        _journal: None,
-    }
+    LogGuard::Stderr { _guard: guard }
 }
