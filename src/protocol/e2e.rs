@@ -125,16 +125,21 @@ pub enum E2eError {
 
 /// Receiver-side counter check for one message (one CAN ID).
 ///
-/// The rule, with `delta = (counter - last) mod 15`:
+/// The rule, with `delta = (counter - last) mod 15` and `last` the counter of
+/// the last accepted frame:
 ///
 /// - `counter > 14` → [`E2eError::InvalidCounter`]; the state is unchanged.
 /// - the first counter after [`new`](Self::new) or [`reset`](Self::reset) is
 ///   accepted and becomes `last`.
 /// - `delta == 0` → [`E2eError::Repeated`] (stale); the state is unchanged.
-/// - `delta > max_jump` → [`E2eError::Jump`] (frames lost); the frame is
-///   rejected **but** `last` is resynchronised to it, so that the following
-///   frame is accepted if it is in sequence again.
-/// - otherwise the frame is accepted and `last = counter`.
+/// - `1 <= delta <= max_jump` → accepted; `last = counter`.
+/// - `delta > max_jump` → [`E2eError::Jump`], the frame is rejected, and its
+///   counter is kept as a *candidate*; `last` stays. The next frame is
+///   accepted if it follows `last` (the jumped frame was a stray one: a
+///   spoofed, replayed or out-of-order copy, so one stray frame costs exactly
+///   one rejection and no genuine frame), or if it follows the candidate (the
+///   sender really moved on: frames were lost, and the receiver
+///   resynchronises to it). Either way a jump costs one rejected frame.
 ///
 /// `max_jump == 1` accepts only consecutive counters (no frame may be lost);
 /// `max_jump == 3` tolerates two lost frames in a row. `max_jump` is clamped
@@ -143,6 +148,7 @@ pub enum E2eError {
 pub struct E2eRx {
     max_jump: u8,
     last: Option<u8>,
+    candidate: Option<u8>,
 }
 
 impl E2eRx {
@@ -151,6 +157,7 @@ impl E2eRx {
         Self {
             max_jump: max_jump.clamp(1, COUNTER_MAX),
             last: None,
+            candidate: None,
         }
     }
 
@@ -159,7 +166,7 @@ impl E2eRx {
         self.max_jump
     }
 
-    /// The last counter that `last` was set to (`None` after a reset).
+    /// The counter of the last accepted frame (`None` after a reset).
     pub fn last(&self) -> Option<u8> {
         self.last
     }
@@ -167,6 +174,7 @@ impl E2eRx {
     /// Forgets the last counter; the next valid counter is accepted.
     pub fn reset(&mut self) {
         self.last = None;
+        self.candidate = None;
     }
 
     /// Classifies `counter` according to the rule in the type documentation.
@@ -182,16 +190,22 @@ impl E2eRx {
         if delta == 0 {
             return Err(E2eError::Repeated(counter));
         }
-        self.last = Some(counter);
-        if delta > self.max_jump {
-            return Err(E2eError::Jump {
-                last,
-                got: counter,
-                delta,
-                max_jump: self.max_jump,
-            });
+        let follows = |from: u8| {
+            let d = (counter + COUNTER_MODULUS - from) % COUNTER_MODULUS;
+            d != 0 && d <= self.max_jump
+        };
+        if delta <= self.max_jump || self.candidate.is_some_and(follows) {
+            self.last = Some(counter);
+            self.candidate = None;
+            return Ok(());
         }
-        Ok(())
+        self.candidate = Some(counter);
+        Err(E2eError::Jump {
+            last,
+            got: counter,
+            delta,
+            max_jump: self.max_jump,
+        })
     }
 }
 
@@ -318,13 +332,70 @@ mod tests {
                 max_jump: 2
             })
         );
-        // Resynchronised: in sequence again.
+        assert_eq!(rx.last(), Some(13), "a rejected frame is not accepted");
+        // The sender moved on: the frame after the jumped one follows it and
+        // is accepted; the receiver is resynchronised.
         assert_eq!(rx.check(2), Ok(()));
+        assert_eq!(rx.last(), Some(2));
         // One lost frame is tolerated with max_jump 2, across the wrap too.
         assert_eq!(rx.check(4), Ok(()));
         let mut rx = E2eRx::new(2);
         assert_eq!(rx.check(14), Ok(()));
         assert_eq!(rx.check(1), Ok(()));
+        assert_eq!(rx.last(), Some(1));
+    }
+
+    #[test]
+    fn rx_a_stray_jumped_frame_costs_one_rejection_and_no_genuine_frame() {
+        // A spoofed frame with a counter far ahead (the fault test's
+        // counter jump) between two frames of the real sender.
+        let mut rx = E2eRx::new(2);
+        assert_eq!(rx.check(3), Ok(()));
+        assert!(matches!(rx.check(8), Err(E2eError::Jump { .. })));
+        // The real sender's next frame follows the last accepted one.
+        assert_eq!(rx.check(4), Ok(()));
+        assert_eq!(rx.last(), Some(4));
+        assert_eq!(rx.check(5), Ok(()));
+        // The candidate was dropped: a frame following the stray one is a
+        // jump again, not a resynchronisation.
+        assert!(matches!(rx.check(9), Err(E2eError::Jump { .. })));
+        // A late copy of an older frame (one behind: delta 14) is rejected
+        // once, and the sequence goes on.
+        let mut rx = E2eRx::new(2);
+        for c in 0..=6 {
+            assert_eq!(rx.check(c), Ok(()));
+        }
+        assert!(matches!(
+            rx.check(5),
+            Err(E2eError::Jump { delta: 14, .. })
+        ));
+        assert_eq!(rx.check(7), Ok(()));
+    }
+
+    #[test]
+    fn rx_resynchronises_only_to_a_sender_that_stays_in_sequence() {
+        let mut rx = E2eRx::new(1);
+        assert_eq!(rx.check(0), Ok(()));
+        // Two strays far from each other: neither follows the other.
+        assert!(rx.check(5).is_err());
+        assert!(rx.check(10).is_err());
+        assert_eq!(rx.last(), Some(0));
+        // A restarted sender: 10 was its first frame, 11 follows it.
+        assert_eq!(rx.check(11), Ok(()));
+        assert_eq!(rx.check(12), Ok(()));
+        // A repeat of the candidate is no resynchronisation.
+        let mut rx = E2eRx::new(1);
+        assert_eq!(rx.check(0), Ok(()));
+        assert!(rx.check(7).is_err());
+        assert!(rx.check(7).is_err());
+        assert_eq!(rx.check(1), Ok(()));
+        // A reset drops the candidate too.
+        let mut rx = E2eRx::new(1);
+        assert_eq!(rx.check(0), Ok(()));
+        assert!(rx.check(7).is_err());
+        rx.reset();
+        assert_eq!(rx.check(3), Ok(()));
+        assert!(rx.check(8).is_err(), "8 follows the dropped candidate 7 only");
     }
 
     #[test]
