@@ -365,10 +365,7 @@ mod tests {
         for c in 0..=6 {
             assert_eq!(rx.check(c), Ok(()));
         }
-        assert!(matches!(
-            rx.check(5),
-            Err(E2eError::Jump { delta: 14, .. })
-        ));
+        assert!(matches!(rx.check(5), Err(E2eError::Jump { delta: 14, .. })));
         assert_eq!(rx.check(7), Ok(()));
     }
 
@@ -395,7 +392,10 @@ mod tests {
         assert!(rx.check(7).is_err());
         rx.reset();
         assert_eq!(rx.check(3), Ok(()));
-        assert!(rx.check(8).is_err(), "8 follows the dropped candidate 7 only");
+        assert!(
+            rx.check(8).is_err(),
+            "8 follows the dropped candidate 7 only"
+        );
     }
 
     #[test]
