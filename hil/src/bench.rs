@@ -110,6 +110,17 @@ pub struct BenchStats {
     pub commands_rejected: u64,
     /// Times the valve driver went neutral for lack of commands.
     pub command_timeouts: u64,
+    /// Plant periods advanced.
+    pub steps: u64,
+    /// Periods that applied a command accepted since the period before: in
+    /// lockstep with a controller (hps-sim, or a HIL run whose controller
+    /// ticks between the plant's sample and its next step) every period.
+    pub commands_applied: u64,
+    /// Commands accepted but replaced by a newer one before a period applied
+    /// them (two commands within one period: the controller ran ahead or
+    /// the plant fell behind). Commands that queued before the first period
+    /// are not counted.
+    pub commands_superseded: u64,
 }
 
 /// Frames produced by one period.
@@ -152,6 +163,8 @@ pub struct Bench {
     valve_rx: E2eRx,
     spool_cmd: f64,
     last_cmd_k: Option<u64>,
+    /// Commands accepted since the last period.
+    pending_cmds: u64,
     timed_out: bool,
     stats: BenchStats,
     records: Vec<Record>,
@@ -187,6 +200,7 @@ impl Bench {
             valve_rx: E2eRx::new(2),
             spool_cmd: 0.0,
             last_cmd_k: None,
+            pending_cmds: 0,
             timed_out: false,
             stats: BenchStats::default(),
             records: Vec::with_capacity(n),
@@ -263,6 +277,7 @@ impl Bench {
                 ValveMode::Neutral => 0.0,
             };
             self.last_cmd_k = Some(self.k);
+            self.pending_cmds += 1;
             self.timed_out = false;
         }
     }
@@ -283,6 +298,14 @@ impl Bench {
                 self.timed_out = true;
             }
         }
+        if self.pending_cmds > 0 {
+            self.stats.commands_applied += 1;
+            if self.k > 0 {
+                self.stats.commands_superseded += self.pending_cmds - 1;
+            }
+            self.pending_cmds = 0;
+        }
+        self.stats.steps += 1;
         let n = self.params.substeps.max(1);
         let h = dt / n as f64;
         let t0 = self.time_s();

@@ -131,3 +131,62 @@ fn skyhook_is_more_comfortable_than_the_paper_pid_on_bumps() {
         assert!(sky.metrics.stroke_peak_m < 0.09, "{name}: hits the stops");
     }
 }
+
+#[test]
+fn lockstep_applies_one_fresh_command_every_period() {
+    let s = scenario("offset-recovery.toml");
+    let pid = run(&s, Variant::HydroPid);
+    let b = pid.stats;
+    assert_eq!(b.steps as usize + 1, pid.records.len());
+    // The core's first command answers the first sample: every period but
+    // the first applies a fresh one.
+    assert_eq!(b.commands_applied, b.steps - 1, "{b:?}");
+    assert_eq!(b.commands_superseded, 0, "{b:?}");
+    assert_eq!(b.commands_ok, b.steps, "{b:?}");
+    assert_eq!((b.commands_rejected, b.command_timeouts), (0, 0), "{b:?}");
+    // Without a controller nothing is applied, and the valve driver's
+    // timeout never fires on a spool that is already neutral.
+    let neutral = run(&s, Variant::HydroNeutral);
+    assert_eq!(neutral.stats.commands_applied, 0);
+    assert_eq!(neutral.stats.steps, b.steps);
+}
+
+#[test]
+fn two_commands_in_one_period_count_one_superseded() {
+    use hps::protocol::{self, Corner, Message, ValveCommand, ValveMode};
+    use hps_hil::bench::Bench;
+    let s = scenario("offset-recovery.toml");
+    let params = PlantParams::load(&repo().join("config/plant.toml")).unwrap();
+    let plant = hps_hil::plants::build(Variant::HydroPid, &params, 0.0).unwrap();
+    let road = s.road(params.tyre.radius_m).unwrap();
+    let mut bench = Bench::new(plant, road, s, 9.81, params.bench, params.sensors);
+    let mut counter = protocol::AliveCounter::new();
+    let mut send = |bench: &mut Bench, n: usize| {
+        for _ in 0..n {
+            let cmd = ValveCommand {
+                spool: 0.1,
+                mode: ValveMode::Active,
+            };
+            let f = protocol::encode(
+                &Message::ValveCommand(Corner::FrontLeft, cmd),
+                counter.next(),
+            );
+            bench.on_frame(f.id, &f.data);
+        }
+    };
+    // Queued before the first period: not a supersession.
+    send(&mut bench, 3);
+    bench.advance();
+    send(&mut bench, 1);
+    bench.advance();
+    bench.advance(); // none: not applied
+    send(&mut bench, 2);
+    bench.advance();
+    let b = bench.stats();
+    assert_eq!(
+        (b.steps, b.commands_applied, b.commands_superseded),
+        (4, 3, 1),
+        "{b:?}"
+    );
+    assert_eq!(b.commands_ok, 6);
+}
