@@ -49,7 +49,7 @@ if ! kill -0 "$hpsd" 2>/dev/null; then
 fi
 plant_rc=0
 if [ -n "$kill_at" ]; then
-    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
+    "$bin/hps-plant" --config "$cfg/plant.toml" --controller "$cfg/hpsd.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
         2> "$out/plant.log" &
     plant=$!
     sleep "$kill_at"
@@ -57,7 +57,7 @@ if [ -n "$kill_at" ]; then
     wait "$plant" 2>/dev/null || true
     sleep 1
 else
-    "$bin/hps-plant" --config "$cfg/plant.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
+    "$bin/hps-plant" --config "$cfg/plant.toml" --controller "$cfg/hpsd.toml" --interface "$iface" --out "$out" $plant_rt "$scenario" \
         2> "$out/plant.log" || plant_rc=$?
 fi
 kill -TERM "$hpsd" 2>/dev/null || true

@@ -32,6 +32,11 @@ struct Args {
     /// Plant parameters.
     #[arg(long, default_value = "config/plant.toml")]
     config: PathBuf,
+    /// hpsd's configuration: the stroke setpoint the ride metrics measure
+    /// against, as hps-sim does (without it the setpoint is taken as 0 and
+    /// the report says so).
+    #[arg(long)]
+    controller: Option<PathBuf>,
     /// CAN interface.
     #[arg(long, default_value = "vcan0")]
     interface: String,
@@ -70,6 +75,10 @@ fn run() -> Result<()> {
         .init();
     let scenario = Scenario::load(&args.scenario)?;
     let pc = PlantParams::load(&args.config)?;
+    let setpoint_m = match &args.controller {
+        Some(path) => Some(hps::config::Config::load(path)?.core.setpoint_m),
+        None => None,
+    };
     let variant = match args.model {
         Model::Hydro => Variant::HydroPid,
         Model::Passive => Variant::Passive,
@@ -139,7 +148,7 @@ fn run() -> Result<()> {
     }
     let wall_s = (wake.woke_ns - first.woke_ns) as f64 * 1e-9;
     let ctx = MetricsContext {
-        s_ref_m: 0.0,
+        s_ref_m: setpoint_m.unwrap_or(0.0),
         s_min_m: pc.stops.s_min_m,
         s_max_m: pc.stops.s_max_m,
         settle_from_s: scenario.payload.as_ref().map(|p| p.start_s),
@@ -155,6 +164,10 @@ fn run() -> Result<()> {
         "simulated_s": bench.time_s(),
         "completed": bench.done(),
         "metrics": metrics,
+        "setpoint": {
+            "s_ref_m": setpoint_m.unwrap_or(0.0),
+            "from": args.controller.as_ref().map_or("none (0 assumed; --controller FILE gives hpsd's)".to_string(), |p| p.display().to_string()),
+        },
         "static": static_state,
         "final": last,
         "bench": bench.stats(),
