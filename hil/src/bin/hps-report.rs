@@ -8,6 +8,14 @@
 //! took to send neutral after the last sensor frame (kernel timestamps of
 //! candump).
 //!
+//! Lockstep: while the plant runs, hpsd must send exactly one valve command
+//! between two of the plant's sensor frames, computed from the first of
+//! them, so the plant applies it at its next step as the offline simulator
+//! does. `lockstep` in the report counts the sensor intervals without a
+//! command or with more than one, and gives the age of the newest sample at
+//! each command (kernel timestamps): above one period, hpsd's phase slipped
+//! and the HIL loop has a period more delay than the simulation.
+//!
 //! Bus stalls: an interval longer than [`STALL_S`] with no frame of any ID
 //! means that neither the plant nor hpsd (two independent senders at 1 kHz)
 //! ran: under emulation, the VM not running the guest. The report counts them
@@ -38,6 +46,10 @@ struct Args {
     /// host or vm (recorded in the report).
     #[arg(long, default_value = "host")]
     mode: String,
+    /// The time base of the run: `virtual` (the VM's instruction-counted
+    /// clock) or `host` (the wall clock). Recorded in the report.
+    #[arg(long, default_value = "host")]
+    clock: String,
     /// The plant was killed this many seconds in: measure the fail-safe.
     #[arg(long)]
     kill_plant_at: Option<f64>,
@@ -95,6 +107,8 @@ fn main() -> Result<()> {
     let mut t_first = f64::NAN;
     let mut all_s: Vec<f64> = Vec::new();
     let mut last_sensor_s = f64::NAN;
+    // Times of the corner-0 sensor frames.
+    let mut sensor_s: Vec<f64> = Vec::new();
     // (time, state, faults) of every status frame.
     let mut status: Vec<(f64, ControllerState, Faults)> = Vec::new();
     // (time, mode, spool) of every valve command for corner 0.
@@ -130,7 +144,10 @@ fn main() -> Result<()> {
                     }
                 }
                 match d.msg {
-                    Message::CornerSensors(c, _) if c.index() == 0 => last_sensor_s = t,
+                    Message::CornerSensors(c, _) if c.index() == 0 => {
+                        last_sensor_s = t;
+                        sensor_s.push(t);
+                    }
                     Message::ValveCommand(c, v) if c.index() == 0 => {
                         commands.push((t, v.mode, v.spool))
                     }
@@ -235,6 +252,8 @@ fn main() -> Result<()> {
         Value::Null
     };
 
+    let lockstep = lockstep(&sensor_s, &commands);
+
     let baseline = std::fs::read_to_string(args.dir.join("baseline.log"))
         .ok()
         .map(|t| valve_rate(&t));
@@ -247,6 +266,7 @@ fn main() -> Result<()> {
     let report = json!({
         "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
         "mode": args.mode,
+        "clock": args.clock,
         "plant": plant,
         "bus": {
             "frames": total,
@@ -268,6 +288,7 @@ fn main() -> Result<()> {
             "active_valve_commands": active_commands,
             "valve_commands": commands.len(),
         },
+        "lockstep": lockstep,
         "failsafe": failsafe,
         "baseline": baseline.map(|(n, span, rate)| json!({
             "what": "hpsd alone (no plant) on the same machine, before the run",
@@ -324,6 +345,15 @@ fn main() -> Result<()> {
             f("levelling_error_m") * 1e3
         );
     }
+    if let Some(l) = lockstep.as_object() {
+        let f = |k: &str| l.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        println!(
+            "  lockstep: {} sensor intervals, {} without a command, {} with more than one; sample age at the command p50 {:.0} us, max {:.0} us",
+            l["intervals"], l["intervals_without_command"], l["intervals_with_several_commands"],
+            f("sample_age_p50_s") * 1e6,
+            f("sample_age_max_s") * 1e6
+        );
+    }
     if let Some((n, span, rate)) = baseline {
         println!("  baseline: hpsd alone {n} valve commands, {rate:.1} Hz over {span:.2} s");
     }
@@ -336,6 +366,50 @@ fn main() -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The lockstep figures of the module doc: over the intervals between
+/// consecutive sensor frames, how many hold no valve command and how many
+/// more than one, and the age of the newest sensor frame at each command
+/// sent while the plant ran.
+fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
+    let (Some(&first), Some(&last)) = (sensor_s.first(), sensor_s.last()) else {
+        return Value::Null;
+    };
+    let cmd_s: Vec<f64> = commands
+        .iter()
+        .map(|c| c.0)
+        .filter(|&t| t > first && t <= last)
+        .collect();
+    let (mut without, mut several) = (0u64, 0u64);
+    let mut ages: Vec<f64> = Vec::with_capacity(cmd_s.len());
+    let mut j = 0;
+    for w in sensor_s.windows(2) {
+        let mut n = 0;
+        while j < cmd_s.len() && cmd_s[j] <= w[1] {
+            if cmd_s[j] > w[0] {
+                n += 1;
+                ages.push(cmd_s[j] - w[0]);
+            }
+            j += 1;
+        }
+        match n {
+            0 => without += 1,
+            1 => {}
+            _ => several += 1,
+        }
+    }
+    ages.sort_by(f64::total_cmp);
+    let q =
+        |p: f64| (!ages.is_empty()).then(|| ages[((ages.len() - 1) as f64 * p).round() as usize]);
+    json!({
+        "what": "valve commands per interval between consecutive corner-0 sensor frames while the plant ran, and the age of the newest sensor frame at each command (kernel timestamps)",
+        "intervals": sensor_s.len() - 1,
+        "intervals_without_command": without,
+        "intervals_with_several_commands": several,
+        "sample_age_p50_s": q(0.5),
+        "sample_age_max_s": ages.last(),
+    })
 }
 
 /// `(frames, span, rate)` of the corner-0 valve commands in a candump log.
@@ -357,4 +431,40 @@ fn valve_rate(text: &str) -> (u64, f64, f64) {
         0.0
     };
     (n, span, rate)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmds(t: &[f64]) -> Vec<(f64, ValveMode, f64)> {
+        t.iter().map(|&t| (t, ValveMode::Active, 0.1)).collect()
+    }
+
+    #[test]
+    fn lockstep_counts_intervals_without_or_with_several_commands() {
+        let sensors = [0.0, 0.001, 0.002, 0.003, 0.004];
+        // One command 0.3 ms after each sample: in lockstep.
+        let ok = lockstep(&sensors, &cmds(&[0.0003, 0.0013, 0.0023, 0.0033, 0.0043]));
+        assert_eq!(ok["intervals"], 4);
+        assert_eq!(ok["intervals_without_command"], 0);
+        assert_eq!(ok["intervals_with_several_commands"], 0);
+        let max = ok["sample_age_max_s"].as_f64().unwrap();
+        assert!((max - 0.0003).abs() < 1e-9, "{max}");
+        // A command missing in the second interval, two in the third; the
+        // command after the last sample is outside the plant's span.
+        let bad = lockstep(&sensors, &cmds(&[0.0003, 0.0021, 0.0029, 0.0033, 0.0043]));
+        assert_eq!(bad["intervals_without_command"], 1);
+        assert_eq!(bad["intervals_with_several_commands"], 1);
+        let max = bad["sample_age_max_s"].as_f64().unwrap();
+        assert!((max - 0.0009).abs() < 1e-9, "{max}");
+        assert!(lockstep(&[], &cmds(&[0.1])).is_null());
+    }
+
+    #[test]
+    fn stalls_are_gaps_longer_than_the_threshold() {
+        let (n, total, max) = bus_stalls(&[0.0, 0.001, 0.010, 0.011, 0.020]);
+        assert_eq!(n, 2);
+        assert!((total - 0.018).abs() < 1e-12 && (max - 0.009).abs() < 1e-12);
+    }
 }
