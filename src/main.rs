@@ -6,7 +6,9 @@
 //! config or a missing interface: one line on stderr and a nonzero exit.
 //! SIGHUP: the config file is read again; a valid one's tunables go to the
 //! cycle (bumpless), an invalid one is refused with a warning and the running
-//! configuration stays. Under systemd (`JOURNAL_STREAM` set) logs go to
+//! configuration stays. SIGUSR1: the cycle logs its counters since the start
+//! (frames accepted and rejected by kind, overruns, sample age) in one
+//! `counters` line. Under systemd (`JOURNAL_STREAM` set) logs go to
 //! journald with their fields (`hps::rt::journal`), otherwise human-readable
 //! to stderr; neither ever blocks the thread that logs.
 //! Under systemd (`Type=notify`) it reports READY, STATUS, WATCHDOG and
@@ -75,13 +77,15 @@ fn run(args: Args) -> Result<ExitCode> {
     );
 
     let stop = Arc::new(AtomicBool::new(false));
+    let dump = Arc::new(AtomicBool::new(false));
     let (reload_tx, reload_rx) = std::sync::mpsc::sync_channel(1);
     let cycle = {
         let stop = stop.clone();
+        let dump = dump.clone();
         let cfg = cfg.clone();
         std::thread::Builder::new()
             .name("hpsd-cycle".into())
-            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &reload_rx))?
+            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &dump, &reload_rx))?
     };
 
     let notifier = Notifier::from_env().unwrap_or_else(|e| {
@@ -96,6 +100,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let mut term = signal(SignalKind::terminate())?;
         let mut int = signal(SignalKind::interrupt())?;
         let mut hup = signal(SignalKind::hangup())?;
+        let mut usr1 = signal(SignalKind::user_defined1())?;
         // One supervisor for the whole run (it keeps its watchdog state).
         let supervise = notifier.supervise(&LIVENESS);
         tokio::pin!(supervise);
@@ -104,6 +109,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 _ = term.recv() => break "SIGTERM",
                 _ = int.recv() => break "SIGINT",
                 _ = hup.recv() => reload(&args, &mut cfg, &reload_tx),
+                _ = usr1.recv() => dump.store(true, Ordering::Relaxed),
                 _ = &mut supervise => unreachable!("supervise never returns"),
             }
         };

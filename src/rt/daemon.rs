@@ -6,7 +6,8 @@
 //! frame to the core, ticks it, and sends the valve command (and the status
 //! frame when due). Cycle statistics (wake-up lateness, sample age at use,
 //! compute and send time) go into fixed-size histograms and are logged every
-//! `summary_period_s`; nothing is logged per cycle above debug. When `stop` is
+//! `summary_period_s`; nothing is logged per cycle above debug. On request
+//! (SIGUSR1 in hpsd) the cycle logs its counters since the start at once. When `stop` is
 //! set the core's stop tick (neutral) is sent and the loop returns.
 //!
 //! A lost bus never ends the loop. When the interface goes down (ENETDOWN),
@@ -148,8 +149,15 @@ pub struct CycleStats {
     pub cycles: u64,
     /// Wake-up lateness, ns.
     pub late: Histogram,
-    /// Age of the sensor sample the tick used, ns.
+    /// Age of the sensor sample the tick used, ns (Active cycles).
     pub sample_age: Histogram,
+    /// Largest age of a sample at its first use, ns: with the sensor frames
+    /// at the control rate, below one period while the cycle keeps its phase
+    /// to the sender (each sample used in the period it arrived in).
+    pub fresh_age_max_ns: i64,
+    /// Active cycles that used the same sample as the cycle before (no new
+    /// sample arrived in between: a frame lost, late, or the sender gone).
+    pub reused_samples: u64,
     /// Wake-up to tick done (receive + control), ns.
     pub compute: Histogram,
     /// Time spent sending, ns.
@@ -170,6 +178,9 @@ impl CycleStats {
             late_max_us = self.late.max_ns() as f64 / 1e3,
             age_p50_us = us(&self.sample_age, 0.5),
             age_p99_us = us(&self.sample_age, 0.99),
+            age_max_us = self.sample_age.max_ns() as f64 / 1e3,
+            fresh_age_max_us = self.fresh_age_max_ns as f64 / 1e3,
+            reused_samples = self.reused_samples,
             compute_p99_us = us(&self.compute, 0.99),
             send_p99_us = us(&self.send, 0.99),
             rx_ok = c.ok,
@@ -197,11 +208,15 @@ impl CycleStats {
 pub const SUMMARY_PERIOD_S: f64 = 10.0;
 
 /// Run the cycle until `stop` is set; returns the whole-run statistics.
-/// `reload` carries new tunables (see the module doc).
+/// `reload` carries new tunables (see the module doc). When `dump` is set
+/// (hpsd's SIGUSR1) the cycle clears it and logs its counters since the
+/// start (`counters`, the fields of the closing summary), so a test or an
+/// operator can difference them around an event.
 pub fn run_cycle(
     cfg: &Config,
     bus: CanBus,
     stop: &AtomicBool,
+    dump: &AtomicBool,
     reload: &Receiver<CoreConfig>,
 ) -> CycleStats {
     for w in realtime::apply(&cfg.realtime) {
@@ -218,6 +233,8 @@ pub fn run_cycle(
     let mut window = CycleStats::default();
     let mut window_start = t0;
     let mut worst_late_window_ns: i64 = 0;
+    // Receive time of the sample the previous Active cycle used.
+    let mut used_rx_s: Option<f64> = None;
     loop {
         let wake = ticker.wait();
         if let Ok(new) = reload.try_recv() {
@@ -317,14 +334,25 @@ pub fn run_cycle(
         if tick.status_frame.is_some() {
             worst_late_window_ns = 0;
         }
+        // Age of the sample the command was computed from (Active only).
+        let used = match (tick.state, core.last_sensor_rx_s()) {
+            (ControllerState::Active, Some(rx)) => Some((rx, ((now_s - rx) * 1e9) as i64)),
+            _ => None,
+        };
+        let reused = used.is_some_and(|(rx, _)| used_rx_s == Some(rx));
+        used_rx_s = used.map(|(rx, _)| rx);
         for s in [&mut total, &mut window] {
             s.cycles += 1;
             s.late.record(wake.late_ns());
             s.compute.record(ticked_ns - wake.woke_ns);
             s.send.record(sent_ns - ticked_ns);
-            // Age of the sample the command was computed from (Active only).
-            if let (ControllerState::Active, Some(rx)) = (tick.state, core.last_sensor_rx_s()) {
-                s.sample_age.record(((now_s - rx) * 1e9) as i64);
+            if let Some((_, age_ns)) = used {
+                s.sample_age.record(age_ns);
+                if reused {
+                    s.reused_samples += 1;
+                } else {
+                    s.fresh_age_max_ns = s.fresh_age_max_ns.max(age_ns);
+                }
             }
         }
         if tick.state != last_state {
@@ -343,6 +371,10 @@ pub fn run_cycle(
             };
             total.log(what, &ticker, &core, &link, tick.state);
             return total;
+        }
+        if dump.load(Ordering::Relaxed) {
+            dump.store(false, Ordering::Relaxed);
+            total.log("counters", &ticker, &core, &link, tick.state);
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
             window.log("cycle summary", &ticker, &core, &link, tick.state);
