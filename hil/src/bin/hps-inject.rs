@@ -12,6 +12,12 @@
 //! - `foreign-command`: not a sensor frame but a valve command for corner 0
 //!   (spool 0.5, active) from a second sender.
 //!
+//! And `flood`: unrelated 8-byte frames (ID `--flood-id`) at the full frame
+//! rate of a bus of `--bitrate-bps` (one frame per 111-bit frame time, 100 %
+//! load) for `--seconds`, on absolute deadlines: a late wake-up sends every
+//! frame that fell due, so the mean rate holds under emulation, where a
+//! relative sleep per frame (cangen -g) falls short.
+//!
 //! Prints one JSON line: the case and how many frames were injected.
 use anyhow::{bail, Context, Result};
 use clap::Parser;
@@ -37,6 +43,15 @@ struct Args {
     /// Pause between injections, ms.
     #[arg(long, default_value_t = 50)]
     interval_ms: u64,
+    /// flood: the nominal bitrate of the bus whose full rate is flooded.
+    #[arg(long, default_value_t = 500_000)]
+    bitrate_bps: u32,
+    /// flood: how long, s.
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+    /// flood: the CAN ID of the frames (one the protocol does not use).
+    #[arg(long, default_value = "0x555", value_parser = parse_id)]
+    flood_id: u32,
     /// Run at this SCHED_FIFO priority, so the reply to a sensor frame goes
     /// out before the plant's next one (1..=99; needs CAP_SYS_NICE).
     #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
@@ -50,6 +65,42 @@ enum Case {
     CounterJump,
     WrongLength,
     ForeignCommand,
+    Flood,
+}
+
+/// Bits of a classic 8-byte data frame with a standard ID, without stuffing.
+const FRAME_BITS: f64 = 111.0;
+
+fn parse_id(s: &str) -> Result<u32, String> {
+    let v = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(h) => u32::from_str_radix(h, 16),
+        None => s.parse(),
+    }
+    .map_err(|e| format!("{s}: {e}"))?;
+    if v > 0x7FF {
+        return Err(format!("{s}: not a standard (11-bit) CAN ID"));
+    }
+    Ok(v)
+}
+
+/// The flood case: see the module doc. Returns (frames sent, send errors).
+fn flood(sock: &CanSocket, args: &Args) -> Result<(u64, u64)> {
+    if args.bitrate_bps == 0 || args.seconds.is_nan() || args.seconds <= 0.0 {
+        bail!("flood needs --bitrate-bps > 0 and --seconds > 0");
+    }
+    let period_ns = (FRAME_BITS / args.bitrate_bps as f64 * 1e9).round() as i64;
+    let n = (args.seconds * 1e9 / period_ns as f64).round() as u64;
+    let mut ticker = hps::rt::cycle::Ticker::new(period_ns, u64::MAX / 2);
+    let (mut sent, mut errors) = (0u64, 0u64);
+    for k in 0..n {
+        ticker.wait();
+        let data = k.to_le_bytes();
+        match send(sock, args.flood_id, &data) {
+            Ok(()) => sent += 1,
+            Err(_) => errors += 1,
+        }
+    }
+    Ok((sent, errors))
 }
 
 fn send(sock: &CanSocket, id: u32, data: &[u8]) -> Result<()> {
@@ -115,6 +166,15 @@ fn main() -> Result<()> {
             stroke_valid: true,
         },
     );
+    if args.case == Case::Flood {
+        let (sent, errors) = flood(&sock, &args)?;
+        println!(
+            "{{\"case\": \"Flood\", \"injected\": {sent}, \"send_errors\": {errors}, \"seconds\": {}, \"rate_hz\": {}}}",
+            args.seconds,
+            args.bitrate_bps as f64 / FRAME_BITS
+        );
+        return Ok(());
+    }
     for _ in 0..args.count {
         match args.case {
             Case::ForeignCommand => {
@@ -133,7 +193,7 @@ fn main() -> Result<()> {
                     Case::RepeatCounter => (c, 8, false),
                     Case::CounterJump => (next(5), 8, false),
                     Case::WrongLength => (next(1), 7, false),
-                    Case::ForeignCommand => unreachable!(),
+                    Case::ForeignCommand | Case::Flood => unreachable!(),
                 };
                 let mut f = protocol::encode(&bogus, counter);
                 if flip_crc {
