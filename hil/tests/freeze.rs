@@ -4,6 +4,12 @@
 //! The target is a Python process whose thread `ticker` (prctl PR_SET_NAME)
 //! counts while its main thread answers on stdin with the count. While
 //! `ticker` is frozen the count must hold and the main thread must answer.
+//!
+//! ptrace of a process that is not our child needs CAP_SYS_PTRACE. As root
+//! (CI) the freeze test runs; otherwise it is reported as ignored with the
+//! reason in its name, so the skip shows in the test's own output line — and
+//! under `CI=true` without root it fails instead, since CI must run it.
+use libtest_mimic::{Arguments, Failed, Trial};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -31,13 +37,45 @@ fn ticks(stdin: &mut impl std::io::Write, out: &mut impl BufRead) -> u64 {
     line.trim().parse().unwrap()
 }
 
-#[test]
-fn freezes_only_the_named_thread() {
-    if unsafe { libc::geteuid() } != 0 {
-        // ptrace of a non-child needs CAP_SYS_PTRACE (CI runs as root).
-        eprintln!("SKIPPED: hps-freeze needs root (CAP_SYS_PTRACE)");
-        return;
+fn main() -> std::process::ExitCode {
+    let args = Arguments::from_args();
+    let root = unsafe { libc::geteuid() } == 0;
+    let in_ci = std::env::var("CI").is_ok_and(|v| v == "true");
+    let freeze = if root {
+        Trial::test(
+            "freezes_only_the_named_thread",
+            wrap(freezes_only_the_named_thread),
+        )
+    } else if in_ci {
+        Trial::test("freezes_only_the_named_thread", || {
+            Err("CI=true but not root: the ptrace freeze test must run in CI (as root)".into())
+        })
+    } else {
+        Trial::test(
+            "freezes_only_the_named_thread [SKIPPED: needs root (CAP_SYS_PTRACE)]",
+            || Ok(()),
+        )
+        .with_ignored_flag(true)
+    };
+    let tests = vec![
+        freeze,
+        Trial::test(
+            "names_the_threads_when_the_name_is_wrong",
+            wrap(names_the_threads_when_the_name_is_wrong),
+        ),
+    ];
+    libtest_mimic::run(&args, tests).exit_code()
+}
+
+/// A test body that asserts: libtest-mimic takes its panic as the failure.
+fn wrap(f: fn()) -> impl FnOnce() -> Result<(), Failed> + Send + 'static {
+    move || {
+        f();
+        Ok(())
     }
+}
+
+fn freezes_only_the_named_thread() {
     let mut child = Command::new("python3")
         .args(["-c", TARGET])
         .stdin(Stdio::piped())
@@ -86,7 +124,6 @@ fn freezes_only_the_named_thread() {
     child.wait().unwrap();
 }
 
-#[test]
 fn names_the_threads_when_the_name_is_wrong() {
     let me = std::process::id().to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_hps-freeze"))
