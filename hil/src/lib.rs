@@ -4,12 +4,14 @@
 //! ([`road`]), the ride metrics of ISO 2631-1 ([`metrics`]), the scenarios
 //! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
-//! offline). [`plots`] draws the figures of a scenario's runs as SVG.
+//! offline). [`plots`] draws the figures of a scenario's runs as SVG; [`phase`]
+//! puts the HIL plant's samples half a period before the controller's ticks.
 pub mod bench;
 pub mod cli;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod phase;
 pub mod plants;
 pub mod plots;
 pub mod road;

@@ -67,6 +67,15 @@ impl Ticker {
         }
     }
 
+    /// First deadline at `first_ns` (CLOCK_MONOTONIC), then every period:
+    /// a ticker that keeps a chosen phase to another one.
+    pub fn starting_at(first_ns: i64, period_ns: i64, max_catch_up: u64) -> Self {
+        Self {
+            next_ns: first_ns,
+            ..Self::new(period_ns, max_catch_up)
+        }
+    }
+
     /// Period, ns.
     pub fn period_ns(&self) -> i64 {
         self.period_ns

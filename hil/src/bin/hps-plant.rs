@@ -5,6 +5,12 @@
 //! their rate, applies the valve commands it receives (through the same E2E
 //! checks as a valve driver), and at the end (or on SIGINT/SIGTERM) writes its
 //! ground truth to `OUT/plant.csv` and its metrics to `OUT/plant-metrics.json`.
+//!
+//! Before its first step it listens to the controller's valve commands for
+//! a moment and puts its own deadlines half a period after their phase
+//! (`hps_hil::phase`), so that the controller ticks between each sample and
+//! the plant's next step, as in the offline lockstep; `--free-running`
+//! starts at once on an arbitrary phase instead.
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::rt::bus::CanBus;
@@ -46,6 +52,14 @@ struct Args {
     /// Output directory.
     #[arg(long, default_value = "out/plant")]
     out: PathBuf,
+    /// Start at once on an arbitrary phase, without aligning to the
+    /// controller's valve commands.
+    #[arg(long)]
+    free_running: bool,
+    /// How long to wait for the controller's commands to align to, s
+    /// (without them the plant starts free-running and says so).
+    #[arg(long, default_value_t = 2.0)]
+    align_timeout_s: f64,
     /// Run the plant loop at this SCHED_FIFO priority (1..=99; needs CAP_SYS_NICE).
     #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
     rt_priority: Option<i32>,
@@ -116,9 +130,36 @@ fn run() -> Result<()> {
     let period_ns = (pc.bench.sensor_period_s * 1e9).round() as i64;
     tracing::info!(scenario = %scenario.name, model = ?args.model, interface = %args.interface, duration_s = scenario.duration_s, "plant running");
 
+    let phase = if args.free_running {
+        None
+    } else {
+        align(
+            &mut bus,
+            &mut bench,
+            corner,
+            period_ns,
+            args.align_timeout_s,
+        )
+    };
+    match &phase {
+        Some(p) => tracing::info!(
+            controller_phase_us = p.controller_phase_ns as f64 / 1e3,
+            spread_us = p.spread_ns as f64 / 1e3,
+            commands = p.commands,
+            "aligned: sampling half a period before the controller's tick"
+        ),
+        None if !args.free_running => tracing::warn!(
+            timeout_s = args.align_timeout_s,
+            "no valve commands to align to; free-running on an arbitrary phase"
+        ),
+        None => {}
+    }
     // A plant simulates every period: late wake-ups are caught up (up to
     // 200 ms behind), so simulated time keeps pace with the wall clock.
-    let mut ticker = Ticker::new(period_ns, 200);
+    let mut ticker = match &phase {
+        Some(p) => Ticker::starting_at(p.first_deadline_ns, period_ns, 200),
+        None => Ticker::new(period_ns, 200),
+    };
     let mut worst_late_ns = 0i64;
     let mut send_errors = 0u64;
     let mut periods = 0u64;
@@ -171,6 +212,12 @@ fn run() -> Result<()> {
         "static": static_state,
         "final": last,
         "bench": bench.stats(),
+        "phase": phase.as_ref().map(|p| json!({
+            "what": "the plant's deadlines half a period after the phase of the controller's valve commands",
+            "controller_phase_s": p.controller_phase_ns as f64 * 1e-9,
+            "spread_s": p.spread_ns as f64 * 1e-9,
+            "commands": p.commands,
+        })),
         "timing": {
             "periods": periods,
             "overruns": ticker.overruns(),
@@ -192,4 +239,62 @@ fn run() -> Result<()> {
         "plant done"
     );
     Ok(())
+}
+
+/// The plant's alignment to the controller (see the module doc).
+struct Alignment {
+    /// Phase of the controller's commands on the period grid, ns.
+    controller_phase_ns: i64,
+    /// Largest distance of one command's phase from it, ns.
+    spread_ns: i64,
+    /// Commands it was measured on.
+    commands: usize,
+    /// The plant's first deadline, ns (CLOCK_MONOTONIC).
+    first_deadline_ns: i64,
+}
+
+/// Commands measured for the phase.
+const ALIGN_COMMANDS: usize = 32;
+
+/// Listen to the controller's valve commands (handing each to the bench's
+/// valve driver) until [`ALIGN_COMMANDS`] arrived or `timeout_s` passed,
+/// and place the first deadline half a period after their phase.
+fn align(
+    bus: &mut CanBus,
+    bench: &mut Bench,
+    corner: u32,
+    period_ns: i64,
+    timeout_s: f64,
+) -> Option<Alignment> {
+    use hps::rt::clock;
+    let id = hps::protocol::ID_VALVE_COMMAND_BASE + corner;
+    let end_ns = clock::monotonic_ns() + (timeout_s * 1e9) as i64;
+    let mut times = Vec::with_capacity(ALIGN_COMMANDS);
+    while times.len() < ALIGN_COMMANDS && clock::monotonic_ns() < end_ns {
+        let real_minus_mono = clock::realtime_minus_monotonic_ns();
+        match bus.recv() {
+            Ok(Some(f)) => {
+                bench.on_frame(f.id, f.payload());
+                if f.id == id {
+                    times.push(f.rx_realtime_ns - real_minus_mono);
+                }
+            }
+            _ => clock::sleep_until_ns(clock::monotonic_ns() + 100_000),
+        }
+    }
+    if times.len() < 4 {
+        return None;
+    }
+    let controller_phase_ns = hps_hil::phase::phase_of(&times, period_ns)?;
+    Some(Alignment {
+        controller_phase_ns,
+        spread_ns: hps_hil::phase::phase_spread_ns(&times, period_ns)?,
+        commands: times.len(),
+        first_deadline_ns: hps_hil::phase::first_deadline(
+            clock::monotonic_ns(),
+            period_ns,
+            controller_phase_ns,
+            period_ns / 2,
+        ),
+    })
 }
