@@ -11,8 +11,8 @@
 //! Lockstep: while the plant runs, hpsd must send exactly one valve command
 //! between two of the plant's sensor frames, computed from the first of
 //! them, so the plant applies it at its next step as the offline simulator
-//! does. `lockstep` in the report counts the sensor intervals without a
-//! command or with more than one, and gives the age of the newest sample at
+//! does. `lockstep` in the report counts the sensor intervals (from the
+//! plant's second period on) without a command or with more than one, and gives the age of the newest sample at
 //! each command (kernel timestamps): above one period, hpsd's phase slipped
 //! and the HIL loop has a period more delay than the simulation.
 //!
@@ -384,7 +384,9 @@ fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
     let (mut without, mut several) = (0u64, 0u64);
     let mut ages: Vec<f64> = Vec::with_capacity(cmd_s.len());
     let mut j = 0;
-    for w in sensor_s.windows(2) {
+    // The plant's first period is not a whole one (its first step runs at
+    // once, the second on its grid): it is not judged.
+    for w in sensor_s.windows(2).skip(1) {
         let mut n = 0;
         while j < cmd_s.len() && cmd_s[j] <= w[1] {
             if cmd_s[j] > w[0] {
@@ -404,7 +406,7 @@ fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
         |p: f64| (!ages.is_empty()).then(|| ages[((ages.len() - 1) as f64 * p).round() as usize]);
     json!({
         "what": "valve commands per interval between consecutive corner-0 sensor frames while the plant ran, and the age of the newest sensor frame at each command (kernel timestamps)",
-        "intervals": sensor_s.len() - 1,
+        "intervals": sensor_s.len().saturating_sub(2),
         "intervals_without_command": without,
         "intervals_with_several_commands": several,
         "sample_age_p50_s": q(0.5),
@@ -443,7 +445,8 @@ mod tests {
 
     #[test]
     fn lockstep_counts_intervals_without_or_with_several_commands() {
-        let sensors = [0.0, 0.001, 0.002, 0.003, 0.004];
+        // The first period is short and holds no command: not judged.
+        let sensors = [-0.0004, 0.0, 0.001, 0.002, 0.003, 0.004];
         // One command 0.3 ms after each sample: in lockstep.
         let ok = lockstep(&sensors, &cmds(&[0.0003, 0.0013, 0.0023, 0.0033, 0.0043]));
         assert_eq!(ok["intervals"], 4);
