@@ -1,20 +1,36 @@
 #!/usr/bin/env python3
 """Measure the fault-injection run of hil/faults.sh into DIR/faults.json.
 
-    faults_report.py DIR [--timeout-s 0.020]
+    faults_report.py DIR [--timeout-s 0.020] [--injected 10]
 
-Reads DIR/candump.log (candump -L, kernel timestamps) and hpsd's counters from
-the last line of DIR/hpsd.log. One entry per case: its name, the measured
-figure, its limit and pass/fail. Exits nonzero if any case fails.
+Reads DIR/candump.log (candump -L, kernel timestamps), hpsd's `counters`
+lines (one per SIGUSR1, in the order of DIR/snapshots.txt) and its closing
+line from DIR/hpsd.log, and the injection record DIR/injections.txt. One
+entry per case: its name, the measured figure, its limit and pass/fail, each
+judged on the case's own window (between its marker frames). Exits nonzero if
+any case fails.
+
+The rejected frames of each window are counted twice, independently: by
+hpsd (the difference of its counters around the case) and from the log, by
+this script's own E2E receiver (CRC-8 J1850 over the ID and payload, the
+alive counter with the receiver rule of hps::protocol::e2e, the frame
+length). Both must equal what was injected, kind by kind.
 """
 import argparse
 import json
+import os
 import re
 import sys
+import tomllib
 
-ID_SENSORS, ID_VALVE, ID_STATUS = 0x100, 0x0A0, 0x300
+ID_SENSORS, ID_VALVE, ID_STATUS, ID_FLOOD = 0x100, 0x0A0, 0x300, 0x555
 STATE = {0: "Init", 1: "Active", 2: "FailSafe", 3: "Stopping"}
 F_SENSOR_TIMEOUT, F_FOREIGN, F_BUS = 1 << 0, 1 << 4, 1 << 5
+# hps-inject's implausible stroke, 0.25 m at 1e-5 m per bit.
+BOGUS_STROKE_RAW = 25000
+# Bits of a classic 8-byte data frame with a standard ID, without stuffing.
+FRAME_BITS = 111
+REJECT_KINDS = ("crc_errors", "counter_repeats", "counter_jumps", "length_errors")
 
 
 def parse(path):
@@ -26,11 +42,60 @@ def parse(path):
     return frames
 
 
-def counters(log):
-    last = [l for l in open(log) if "neutral sent" in l]
-    if not last:
-        return {}
-    return {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)\b", last[-1])}
+def fields(line):
+    return {k: float(v) for k, v in re.findall(r"(\w+)=(-?[0-9.]+(?:e-?\d+)?)\b", line)}
+
+
+def crc8_j1850(data_id, payload):
+    crc = 0xFF
+    for b in data_id.to_bytes(2, "little") + bytes(payload):
+        crc ^= b
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+class E2eRx:
+    """The receiver rule of the counter, written again from its documentation."""
+
+    def __init__(self, max_jump):
+        self.max_jump, self.last, self.candidate = max(1, min(14, max_jump)), None, None
+
+    def follows(self, counter, ref):
+        d = (counter - ref) % 15
+        return 0 < d <= self.max_jump
+
+    def check(self, counter):
+        if counter > 14:
+            return "invalid"
+        if self.last is None:
+            self.last = counter
+            return None
+        if counter == self.last:
+            return "counter_repeats"
+        if self.follows(counter, self.last) or (self.candidate is not None and self.follows(counter, self.candidate)):
+            self.last, self.candidate = counter, None
+            return None
+        self.candidate = counter
+        return "counter_jumps"
+
+
+def classify_sensor_frames(frames, max_jump):
+    """(time, verdict, bogus) of every corner-0 sensor frame, in log order:
+    verdict None (accepted) or the kind of rejection."""
+    rx = E2eRx(max_jump)
+    out = []
+    for t, i, d in frames:
+        if i != ID_SENSORS:
+            continue
+        bogus = len(d) >= 6 and int.from_bytes(d[4:6], "little", signed=True) == BOGUS_STROKE_RAW
+        if len(d) != 8:
+            out.append((t, "length_errors", bogus))
+        elif crc8_j1850(ID_SENSORS, d[:7]) != d[7]:
+            out.append((t, "crc_errors", bogus))
+        else:
+            out.append((t, rx.check(d[6] >> 4), bogus))
+    return out
 
 
 def main():
@@ -38,52 +103,87 @@ def main():
     p.add_argument("dir")
     p.add_argument("--timeout-s", type=float, default=0.020)
     p.add_argument("--injected", type=int, default=10)
+    p.add_argument("--recovery-limit-s", type=float, default=0.12,
+                   help="link back -> Active: one reopen interval (0.1 s) plus the resume frames")
     a = p.parse_args()
-    fr = parse(f"{a.dir}/candump.log")
-    c = counters(f"{a.dir}/hpsd.log")
+    d = a.dir
+    fr = parse(f"{d}/candump.log")
+    hpsd_log = open(f"{d}/hpsd.log").read().splitlines()
+    closing = [l for l in hpsd_log if "neutral sent" in l]
+    c = {k: int(v) for k, v in fields(closing[-1]).items()} if closing else {}
+    cfg_path = f"{d}/in/config/hpsd.toml"
+    cfg = tomllib.load(open(cfg_path, "rb")) if os.path.exists(cfg_path) else {}
+    max_jump = cfg.get("supervisor", {}).get("max_counter_jump", 2)
+    bitrate = cfg.get("can", {}).get("bitrate_bps", 500000)
+
+    snaps = [tuple(l.split()) for l in open(f"{d}/snapshots.txt")] if os.path.exists(f"{d}/snapshots.txt") else []
+    counter_lines = [fields(l) for l in hpsd_log if re.search(r"\bcounters\b", l) and "rx_ok=" in l]
+    snap = dict(zip(snaps, counter_lines))
+    injections = open(f"{d}/injections.txt").read() if os.path.exists(f"{d}/injections.txt") else ""
+
     marks = {}
-    for t, i, d in fr:
-        if i in (0x7F0, 0x7F1) and d:
-            marks[(i, d[0])] = t
+    for t, i, data in fr:
+        if i in (0x7F0, 0x7F1) and data:
+            marks.setdefault((i, data[0]), t)
     win = lambda n: (marks.get((0x7F0, n)), marks.get((0x7F1, n)))
-    valve = [(t, int.from_bytes(d[0:2], "little", signed=True) / 32767.0, d[2] & 3) for t, i, d in fr if i == ID_VALVE and len(d) == 8]
-    status = [(t, STATE.get(d[0] & 7, "?"), d[1]) for t, i, d in fr if i == ID_STATUS and len(d) == 8]
+    valve = [(t, int.from_bytes(x[0:2], "little", signed=True) / 32767.0, x[2] & 3) for t, i, x in fr if i == ID_VALVE and len(x) == 8]
+    status = [(t, STATE.get(x[0] & 7, "?"), x[1]) for t, i, x in fr if i == ID_STATUS and len(x) == 8]
     # (time, overruns since start) from the status frames.
-    overruns = [(t, int.from_bytes(d[2:4], "little")) for t, i, d in fr if i == ID_STATUS and len(d) == 8]
-    sensors = [t for t, i, d in fr if i == ID_SENSORS and len(d) == 8]
+    overruns = [(t, int.from_bytes(x[2:4], "little")) for t, i, x in fr if i == ID_STATUS and len(x) == 8]
+    sensors = [t for t, i, x in fr if i == ID_SENSORS and len(x) == 8]
+    verdicts = classify_sensor_frames(fr, max_jump)
     cases = []
 
     def case(name, figure, unit, limit, ok, **detail):
         cases.append({"name": name, "figure": figure, "unit": unit, "limit": limit, "pass": bool(ok), **detail})
 
+    case("the session: snapshots and injections", len(counter_lines), "hpsd counter lines for the SIGUSR1 snapshots",
+         f"== {len(snaps)} snapshots taken; no injection failed",
+         len(snaps) > 0 and len(counter_lines) == len(snaps) and not os.path.exists(f"{d}/injection-failed"),
+         injection_failed=open(f"{d}/injection-failed").read().strip() if os.path.exists(f"{d}/injection-failed") else None)
+
     def max_spool(t0, t1):
         v = [abs(s) for t, s, _ in valve if t0 <= t <= t1]
         return max(v) if v else None
 
-    for n, name, key in ((1, "bad CRC", "crc_errors"), (2, "repeated counter", "counter_repeats"),
-                         (3, "counter jump", "counter_jumps"), (4, "wrong length", "length_errors")):
+    # 1-4: each kind of bad frame, exactly as many rejected as injected, and
+    # nothing else rejected in the window (no genuine frame lost with them).
+    expect = {1: ("bad CRC", {"crc_errors"}), 2: ("repeated counter", {"counter_repeats", "counter_jumps"}),
+              3: ("counter jump", {"counter_jumps"}), 4: ("wrong length", {"length_errors"})}
+    for n, (name, kinds) in expect.items():
         t0, t1 = win(n)
-        got = c.get(key)
-        if n == 2 and got is not None:
-            # A stale copy that reaches hpsd after the plant's next frame is a
-            # jump back, not a repeat: rejected all the same. Count both.
-            got = got + max(0, c.get("counter_jumps", 0) - 2 * a.injected)
-        spool = max_spool(t0, t1) if t0 and t1 else None
-        exact = key in ("crc_errors", "length_errors")
-        ok = got is not None and (got == a.injected if exact else got >= a.injected) and spool is not None and spool <= 0.05
-        unit = "frames counted by hpsd" if n != 2 else "frames counted by hpsd (repeats, plus jumps beyond the 2 per injection of case 3)"
-        case(f"{name}: rejected and counted, output unaffected", got, unit,
-             f"{'==' if exact else '>='} {a.injected} injected; |spool| <= 0.05 in the window", ok,
-             max_abs_spool_in_window=spool, hpsd_counter=key, hpsd_count=c.get(key))
+        if not (t0 and t1):
+            case(f"{name}: rejected and counted, output unaffected", None, "", "", False, error="markers missing")
+            continue
+        inw = [v for v in verdicts if t0 <= v[0] <= t1]
+        log = {k: sum(1 for v in inw if v[1] == k) for k in REJECT_KINDS}
+        on_bus = sum(1 for v in inw if v[2])
+        bogus_accepted = sum(1 for v in inw if v[2] and v[1] is None)
+        b, e = snap.get((f"{n:02X}", "before")), snap.get((f"{n:02X}", "after"))
+        hp = {k: int(e[k] - b[k]) for k in REJECT_KINDS} if b and e else None
+        got_log = sum(log[k] for k in kinds)
+        got_hpsd = sum(hp[k] for k in kinds) if hp else None
+        others_zero = all(log[k] == 0 for k in REJECT_KINDS if k not in kinds) and hp is not None \
+            and all(hp[k] == 0 for k in REJECT_KINDS if k not in kinds)
+        spool = max_spool(t0, t1)
+        ok = (on_bus == a.injected and got_log == a.injected and got_hpsd == a.injected and hp == log
+              and others_zero and bogus_accepted == 0 and spool is not None and spool <= 0.05)
+        case(f"{name}: rejected and counted, output unaffected", got_hpsd,
+             f"frames rejected by hpsd in the window ({' + '.join(sorted(kinds))})",
+             f"== {a.injected} injected, == the log's own count, kind by kind; no other rejection in the window; |spool| <= 0.05", ok,
+             injected_on_bus=on_bus, rejected_by_log_kind=log, rejected_by_hpsd_kind=hp,
+             injected_accepted_by_log=bogus_accepted, max_abs_spool_in_window=spool)
 
     def rate(t0, t1):
         n = sum(1 for t, _, _ in valve if t0 <= t <= t1)
         return n / (t1 - t0) if t1 > t0 else 0.0
 
     (b0, b1), (f0, f1) = win(6), win(5)
+    full_rate = bitrate / FRAME_BITS
     if all((b0, b1, f0, f1)):
         rb, rf = rate(b0, b1), rate(f0, f1)
-        flood_frames = sum(1 for t, i, _ in fr if i == 0x555 and f0 <= t <= f1)
+        flood_t = [t for t, i, _ in fr if i == ID_FLOOD and f0 <= t <= f1]
+        flood_rate = (len(flood_t) - 1) / (flood_t[-1] - flood_t[0]) if len(flood_t) > 1 and flood_t[-1] > flood_t[0] else 0.0
 
         def active_share(t0, t1):
             m = [mode for t, _, mode in valve if t0 <= t <= t1]
@@ -103,16 +203,18 @@ def main():
 
         n_flood, cycles_flood = overruns_in(f0, f1)
         share = n_flood / cycles_flood if n_flood is not None and cycles_flood else None
-        # The rate and the Active share are also judged against the same run
-        # without the flood, which tells a cost of the flood from one of the
-        # machine.
-        ok = (flood_frames > 0 and share is not None and share < 0.001
-              and rf >= 0.97 * rb and af >= 0.97 * ab)
+        # The flood must be a real one: at least 90 % of the configured bus's
+        # frame rate, for its 2 s. The rate and the Active share are judged
+        # against the same run without the flood, which tells a cost of the
+        # flood from one of the machine.
+        ok = (flood_rate >= 0.9 * full_rate and len(flood_t) >= 0.9 * full_rate * 2.0
+              and share is not None and share < 0.001 and rf >= 0.97 * rb and af >= 0.97 * ab)
         case("flood of unrelated frames: control continues", share, "overruns per cycle during the flood",
-             "< 0.1 % of cycles; valve rate and Active share >= 97 % of the 2 s before", ok,
+             f"flood >= 90 % of the bus's {full_rate:.0f} frames/s for 2 s; < 0.1 % of cycles overrun; valve rate and Active share >= 97 % of the 2 s before", ok,
              overruns_flood=n_flood, cycles_flood=cycles_flood,
              valve_rate_flood_hz=rf, valve_rate_baseline_hz=rb, ratio=rf / rb if rb else None,
-             flood_frames_per_s=flood_frames / (f1 - f0),
+             flood_frames=len(flood_t), flood_frames_per_s=flood_rate, bus_full_rate_frames_per_s=full_rate,
+             flood_share_of_full_rate=flood_rate / full_rate,
              active_share_flood=af, active_share_baseline=ab)
     else:
         case("flood of unrelated frames: control continues", None, "", "", False, error="markers missing")
@@ -123,47 +225,71 @@ def main():
     first = next((t for t, s, f in status if sent and t >= sent and f & F_FOREIGN), None)
     lat = first - sent if first and sent else None
     case("second sender on the valve-command ID: detected", lat, "s from the first foreign frame to FaultForeignSender in the status",
-         "<= 0.15 s", lat is not None and lat <= 0.15, hpsd_foreign_commands=c.get("foreign_commands"))
+         "<= 0.15 s; hpsd counted the 5 foreign commands", lat is not None and lat <= 0.15 and c.get("foreign_commands") == 5,
+         hpsd_foreign_commands=c.get("foreign_commands"))
 
     t0, t1 = win(8)
-    rec = None
     if t0 and t1:
         # From the marker on: under the VM's virtual clock the link goes down
-        # right after it.
+        # right after it. The outage is the longest silence on the bus.
         after = [t for t, i, _ in fr if t0 <= t <= t1 + 5]
         gaps = [(after[k + 1] - after[k], after[k + 1]) for k in range(len(after) - 1)]
         gap, link_up = max(gaps) if gaps else (0, None)
-        back = next((t for t, s, f in status if link_up and t >= link_up and s == "Active"), None)
+        after_up = [(t, s, f) for t, s, f in status if link_up and t >= link_up]
+        first_status = after_up[0] if after_up else None
+        back = next((t for t, s, f in after_up if s == "Active"), None)
         rec = back - link_up if back and link_up else None
+        links_ok = (f"ok ip link set vcan0 down" in injections and f"ok ip link set vcan0 up" in injections)
+        bus_fault_seen = first_status is not None and first_status[1] == "FailSafe" and bool(first_status[2] & F_BUS)
         case("vcan0 down 1 s then up: recovers without a restart", rec, "s from the link back to Active",
-             "<= 0.5 s", rec is not None and rec <= 0.5, outage_s=gap)
+             f"<= {a.recovery_limit_s} s; outage >= 0.9 s; first status after it FailSafe with FaultBusError; both ip link commands succeeded",
+             rec is not None and rec <= a.recovery_limit_s and gap >= 0.9 and bus_fault_seen and links_ok,
+             outage_s=gap, first_status_after=first_status and {"state": first_status[1], "faults": first_status[2]},
+             ip_link_commands_ok=links_ok)
+    else:
+        case("vcan0 down 1 s then up: recovers without a restart", None, "", "", False, error="markers missing")
 
     t0, t1 = win(9)
     last = max((t for t in sensors if t0 and t0 - 1 <= t <= t1), default=None)
     neutral = next((t for t, s, m in valve if last and t > last and m == 0), None)
     lat = neutral - last if neutral and last else None
+    fault = next((t for t, s, f in status if last and t > last and s == "FailSafe" and f & F_SENSOR_TIMEOUT), None)
+    flat = fault - last if fault and last else None
+    driven = sum(1 for t, s, m in valve if neutral and t1 and neutral < t <= t1 and m == 1)
     case("hps-plant killed: neutral within the sensor timeout", lat, "s from the last sensor frame to the first neutral command",
-         f"<= {a.timeout_s} s", lat is not None and lat <= a.timeout_s)
+         f"<= {a.timeout_s} s, and the status FailSafe + FaultSensorTimeout within it; no active command after",
+         lat is not None and lat <= a.timeout_s and flat is not None and flat <= a.timeout_s and driven == 0,
+         fault_status_latency_s=flat, active_commands_after_neutral=driven)
 
     t0, t1 = win(10)
     first = next((t for t in sensors if t0 and t >= t0), None)
     act = next((t for t, s, f in status if first and t >= first and s == "Active"), None)
     lat = act - first if act and first else None
+    prc = open(f"{d}/plant2.rc").read().strip() if os.path.exists(f"{d}/plant2.rc") else None
     case("hps-plant restarted: Active again", lat, "s from the first valid sensor frame to an Active status",
-         "<= 0.1 s", lat is not None and lat <= 0.1)
+         "<= 0.1 s; the plant exits 0 on SIGTERM", lat is not None and lat <= 0.1 and prc == "0", plant_exit_code=prc)
 
-    rc = open(f"{a.dir}/hpsd.rc").read().strip() if __import__("os").path.exists(f"{a.dir}/hpsd.rc") else "?"
+    rc = open(f"{d}/hpsd.rc").read().strip() if os.path.exists(f"{d}/hpsd.rc") else "?"
     case("hpsd ran through every fault and exited 0 on SIGTERM", rc, "exit code", "0", rc == "0")
 
-    out = {"cases": cases, "hpsd_counters": c}
-    json.dump(out, open(f"{a.dir}/faults.json", "w"), indent=2)
+    out = {"cases": cases, "hpsd_counters": c, "max_counter_jump": max_jump, "bitrate_bps": bitrate}
+    json.dump(out, open(f"{d}/faults.json", "w"), indent=2)
     for k in cases:
         fig = k["figure"]
         fig = f"{fig:.4g}" if isinstance(fig, float) else fig
-        extra = f"; max |spool| {k['max_abs_spool_in_window']:.4f}" if k.get("max_abs_spool_in_window") is not None else ""
+        extra = ""
+        if k.get("rejected_by_hpsd_kind") is not None:
+            nz = lambda m: {x: v for x, v in m.items() if v} or "none"
+            extra = (f"; on the bus {k['injected_on_bus']}, log {nz(k['rejected_by_log_kind'])}, hpsd {nz(k['rejected_by_hpsd_kind'])},"
+                     f" max |spool| {k['max_abs_spool_in_window']:.4f}")
         if k.get("flood_frames_per_s") is not None:
-            extra = (f"; {k['overruns_flood']} overruns in {k['cycles_flood']:.0f} cycles, flood {k['flood_frames_per_s']:.0f} frames/s,"
+            extra = (f"; {k['overruns_flood']} overruns in {k['cycles_flood']:.0f} cycles, flood {k['flood_frames_per_s']:.0f} frames/s"
+                     f" ({100 * k['flood_share_of_full_rate']:.1f} % of {k['bus_full_rate_frames_per_s']:.0f}),"
                      f" valve {k['valve_rate_flood_hz']:.1f} Hz against {k['valve_rate_baseline_hz']:.1f} Hz before")
+        if k.get("outage_s") is not None:
+            extra = f"; outage {k['outage_s']:.3f} s, first status after {k['first_status_after']}"
+        if k.get("fault_status_latency_s") is not None:
+            extra = f"; fault status after {k['fault_status_latency_s']:.4f} s"
         print(f"  {'ok  ' if k['pass'] else 'FAIL'}  {k['name']}: {fig} {k['unit']} (limit {k['limit']}){extra}")
     failed = sum(not k["pass"] for k in cases)
     print(f"fault cases: {len(cases) - failed} passed, {failed} failed")

@@ -8,6 +8,9 @@
 # --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
 # neither  the host when it can, else the VM
 # --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
+# --controller FILE   hpsd's configuration for the run instead of
+#                     config/hpsd.toml (staged as DIR/in/config/hpsd.toml; the
+#                     plant's metrics use its stroke setpoint too)
 # --rt-priority N     run hpsd's cycle at SCHED_FIFO N and the plant at N-1
 #                     (default 50 in the VM, a dedicated bench; off on the host)
 # --baseline S        first run hpsd alone for S seconds (DIR/baseline.log): the
@@ -25,17 +28,18 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,26p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0
+mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller=""
 vm_clock=${HPS_VM_CLOCK:-virtual}
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
         --host) mode=host ;;
         --kill-plant-at) kill_at=${2:?--kill-plant-at needs seconds}; shift ;;
+        --controller) controller=${2:?--controller needs a file}; shift ;;
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --faults) faults=1 ;;
@@ -55,6 +59,7 @@ fi
 [ -n "$scenario" ] || { echo "hil/run.sh: no SCENARIO given" >&2; usage; }
 [ -f "$scenario" ] || { echo "hil/run.sh: scenario file $scenario not found" >&2; exit 2; }
 [ -n "$out" ] || out="$root/out/$(basename "$scenario" .toml)"
+[ -z "$controller" ] || [ -f "$controller" ] || { echo "hil/run.sh: controller config $controller not found" >&2; exit 2; }
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 scenario=$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")
@@ -87,6 +92,10 @@ need_tools() {
 echo "hil/run.sh: building release binaries"
 (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
 bin="$root/target/release"
+if [ -n "$controller" ] && ! "$bin/hpsd" --check-config "$controller" >/dev/null; then
+    echo "hil/run.sh: $controller is not a valid hpsd configuration" >&2
+    exit 2
+fi
 rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
 
 case $mode in
@@ -99,7 +108,14 @@ case $mode in
             }
         fi
         if [ "$(id -u)" -eq 0 ]; then ip link set vcan0 up; fi
-        BASELINE_S=$baseline RT_PRIO=$rt_prio sh "$here/session.sh" "$bin" "$root/config" "$scenario" "$out" vcan0 $kill_at
+        cfg_dir="$root/config"
+        if [ -n "$controller" ]; then
+            rm -rf "$out/in"; mkdir -p "$out/in"
+            cp -r "$root/config" "$out/in/config"
+            cp "$controller" "$out/in/config/hpsd.toml"
+            cfg_dir="$out/in/config"
+        fi
+        BASELINE_S=$baseline RT_PRIO=$rt_prio sh "$here/session.sh" "$bin" "$cfg_dir" "$scenario" "$out" vcan0 $kill_at
         ;;
     vm)
         "$here/vm/deps.sh"
@@ -107,6 +123,7 @@ case $mode in
         rm -rf "$stage"
         mkdir -p "$stage"
         cp -r "$root/config" "$stage/config"
+        [ -z "$controller" ] || cp "$controller" "$stage/config/hpsd.toml"
         # HPS_VM_PLANT_SUBSTEP: a coarser plant sub-step for the host clock,
         # where a TCG plant step costs ~100x the host's. The staged file is
         # what hps-sim is given too (--params DIR/in/config/plant.toml).
@@ -143,6 +160,8 @@ esac
 if [ "$faults" -eq 1 ]; then
     exec python3 "$here/faults_report.py" "$out"
 fi
-report_args=(--dir "$out" --scenario "$scenario" --mode "$mode")
+clock=host
+[ "$mode" = host ] || clock=$vm_clock
+report_args=(--dir "$out" --scenario "$scenario" --mode "$mode" --clock "$clock")
 [ -z "$kill_at" ] || report_args+=(--kill-plant-at "$kill_at")
 "$bin/hps-report" "${report_args[@]}"

@@ -8,8 +8,10 @@
 # runs `ip link set vcan0 down; sleep 1; ip link set vcan0 up`. From the
 # candump log (marker 0x7FE just before the link goes down; the outage is the
 # longest silence after it, ended by the first frame on the bus) this checks that hpsd's status went FailSafe with
-# BUS_ERROR and then Active again after the outage, that Active valve commands
-# resumed, and that hpsd exited 0 on SIGTERM. Then, in the same run, SIGHUP
+# BUS_ERROR and then Active again within 120 ms of the link coming back (one
+# reopen interval of 100 ms plus the resume frames), that Active valve
+# commands resumed, and that hpsd exited 0 on SIGTERM and the plant 0 at the
+# end of its scenario. Then, in the same run, SIGHUP
 # reloads: an invalid config is refused (warning, hpsd runs on), a valid one
 # with kp = 6.0 is applied by the cycle. Prints the recovery time: link
 # up to the first Active status frame (and to the first Active valve command).
@@ -76,6 +78,8 @@ python3 - "$share" <<'PY'
 import sys, pathlib
 d = pathlib.Path(sys.argv[1])
 fail = []
+# One reopen interval of hpsd (100 ms) plus the resume frames and a margin.
+RECOVERY_LIMIT_S = 0.12
 def check(ok, what):
     print(("  ok    " if ok else "  FAIL  ") + what)
     if not ok:
@@ -83,6 +87,8 @@ def check(ok, what):
 
 hpsd_rc = (d / "hpsd.rc").read_text().strip()
 check(hpsd_rc == "0", f"hpsd exited {hpsd_rc} on SIGTERM")
+plant_rc = (d / "plant.rc").read_text().strip()
+check(plant_rc == "0", f"hps-plant exited {plant_rc} at the end of its scenario")
 log = (d / "hpsd.log").read_text()
 check(log.count("CAN bus lost") == 1, "hpsd logged the loss once")
 check(log.count("CAN bus back") == 1, "hpsd logged the recovery once")
@@ -126,7 +132,10 @@ check(first_cmd is not None, "Active valve commands resumed")
 if first_active and first_cmd:
     n_cmd = sum(1 for v in valve if v[0] > first_cmd[0] and v[1] == 1)
     check(n_cmd > 1000, f"{n_cmd} Active valve commands after recovery")
-    print(f"  recovery: link up -> first Active status {1e3 * (first_active[0] - up):.1f} ms, "
+    # hpsd tries to reopen every 100 ms; then 3 valid sensor frames resume it.
+    rec = first_active[0] - up
+    check(rec <= RECOVERY_LIMIT_S,
+          f"recovery: link up -> first Active status {1e3 * rec:.1f} ms (limit {1e3 * RECOVERY_LIMIT_S:.0f} ms), "
           f"-> first Active valve command {1e3 * (first_cmd[0] - up):.1f} ms "
           f"(bus silent {1e3 * gap:.0f} ms)")
 sys.exit(1 if fail else 0)

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Assertions on HIL run directories (report.json, candump.log).
 
-  hil_checks.py run DIR [--final-stroke-mm X]   rates, CRC/counter errors, closed loop
-  hil_checks.py agree DIR SIM_REPORT [--tol F]  HIL vs hps-sim (Wk rms, peak stroke)
+  hil_checks.py run DIR [--final-stroke-mm X]   rates, CRC/counter errors, the plant's
+                                                counters, lockstep phase, closed loop
+  hil_checks.py agree DIR SIM_REPORT [--tol F]  HIL vs hps-sim (setpoint, Wk rms, peak stroke)
   hil_checks.py failsafe DIR [--limit S]        neutral after the plant was killed
   hil_checks.py dbc-decode DBC LOG...           every frame decodes with cantools
 
@@ -10,6 +11,7 @@ Each prints the measured figures and exits nonzero when one is out of bounds.
 """
 import argparse
 import json
+import re
 import sys
 
 failures = []
@@ -26,11 +28,34 @@ def load(path):
         return json.load(f)
 
 
+def hpsd_summary(path):
+    """The fields of hpsd's last summary line (`neutral sent`: the whole run)."""
+    lines = [l for l in open(path) if "neutral sent" in l]
+    if not lines:
+        return None
+    return {k: float(v) for k, v in re.findall(r"(\w+)=(-?[0-9.]+(?:e-?\d+)?)\b", lines[-1])}
+
+
+def read_rc(path):
+    try:
+        return open(path).read().strip()
+    except OSError:
+        return None
+
+
 def cmd_run(a):
     r = load(f"{a.dir}/report.json")
     bus = r["bus"]
     msgs = bus["messages"]
-    print(f"{a.dir}: {bus['frames']} frames")
+    clock = r.get("clock", "host")
+    # Only the VM on the wall clock (--vm-clock host) may fall short of the
+    # rate for reasons of the machine; on the virtual clock and on a real
+    # host the rate is required as it is.
+    emulated = r.get("mode") == "vm" and clock == "host"
+    print(f"{a.dir}: {bus['frames']} frames ({r.get('mode')}, {clock} clock)")
+    for name in ("hpsd", "plant"):
+        rc = read_rc(f"{a.dir}/{name}.rc")
+        check(rc == "0", f"{name} exit code {rc} (0)")
     check(bus["crc_errors"] == 0, f"CRC errors = {bus['crc_errors']}")
     check(bus["counter_errors"] == 0, f"counter errors = {bus['counter_errors']}")
     check(bus["unparsable_lines"] == 0, f"unparsable candump lines = {bus['unparsable_lines']}")
@@ -45,37 +70,78 @@ def cmd_run(a):
         err = abs(m["rate_hz"] - a.rate) / a.rate
         check(m["span_s"] >= a.min_span, f"{name} span {m['span_s']:.2f} s >= {a.min_span} s")
         what = f"{name} rate {m['rate_hz']:.1f} Hz, {100 * err:.2f} % from {a.rate:.0f} Hz (limit {100 * a.tol:.0f} %)"
-        if err <= a.tol or base is None or base >= a.rate * (1 - a.tol):
+        if err <= a.tol or not emulated or base is None or base >= a.rate * (1 - a.tol):
             check(err <= a.tol, what)
         else:
-            # The machine itself cannot give hpsd the rate (emulation): judge
-            # against what hpsd alone got in the same boot, and say so.
+            # The VM on the wall clock cannot give hpsd the rate (emulation):
+            # judge against what hpsd alone got in the same boot, and say so.
             rel = m["rate_hz"] / base
-            check(rel >= 1 - a.tol, f"{what}; EMULATION-LIMITED: hpsd alone got only {base:.1f} Hz here, the run reaches {100 * rel:.1f} % of that (limit {100 * (1 - a.tol):.0f} %)")
+            check(rel >= 1 - a.tol, f"{what}; EMULATION-LIMITED (--vm-clock host): hpsd alone got only {base:.1f} Hz here, the run reaches {100 * rel:.1f} % of that (limit {100 * (1 - a.tol):.0f} %)")
     for name in ("StrutPressures0", "ControllerStatus"):
         m = msgs.get(name, {})
         print(f"  info  {name} rate {m.get('rate_hz', 0):.2f} Hz, {m.get('count', 0)} frames")
     plant = r["plant"]
     check(plant is not None and plant.get("completed"), "plant completed the scenario")
+    if plant:
+        b, tm = plant["bench"], plant["timing"]
+        check(b["commands_rejected"] == 0, f"plant: valve commands rejected = {b['commands_rejected']}")
+        check(b["command_timeouts"] == 0, f"plant: valve-driver command timeouts = {b['command_timeouts']}")
+        check(b["commands_applied"] == b["steps"] and b["steps"] > 0,
+              f"plant: {b['commands_applied']} of {b['steps']} steps applied a fresh valve command (all)")
+        check(b["commands_superseded"] == 0, f"plant: commands superseded before a step applied them = {b['commands_superseded']}")
+        for k in ("overruns", "skipped"):
+            what = f"plant: {k} = {tm[k]}"
+            if emulated:
+                print(f"  info  {what} (EMULATION-LIMITED, --vm-clock host: not judged)")
+            else:
+                check(tm[k] == 0, what)
+    period_s = 1.0 / a.rate
+    # The ordering the HIL-vs-sim agreement rests on: hpsd ticks between the
+    # plant's sample k and its next step, so each command answers the newest
+    # sample and is applied one period after it, as in hps-sim.
+    ls = r.get("lockstep")
+    check(ls is not None, "lockstep section present")
+    if ls:
+        check(ls["intervals_without_command"] == 0 and ls["intervals_with_several_commands"] == 0,
+              f"lockstep: of {ls['intervals']} sensor intervals, {ls['intervals_without_command']} without a valve command, "
+              f"{ls['intervals_with_several_commands']} with several (0 and 0)")
+        mx = ls["sample_age_max_s"]
+        check(mx is not None and mx < period_s,
+              f"lockstep: newest sample's age at each command p50 {1e6 * (ls['sample_age_p50_s'] or float('nan')):.0f} us, "
+              f"max {1e6 * (mx or float('nan')):.0f} us (< one period, {1e6 * period_s:.0f} us)")
+    h = hpsd_summary(f"{a.dir}/hpsd.log")
+    check(h is not None, "hpsd's closing summary in hpsd.log")
+    if h:
+        p50, fresh = h.get("age_p50_us", float("nan")), h.get("fresh_age_max_us", float("nan"))
+        check(0 < p50 < 1e6 * period_s and 0 < fresh < 1e6 * period_s,
+              f"hpsd: sample age at use p50 {p50:.0f} us, largest at first use {fresh:.0f} us (both inside the period, {1e6 * period_s:.0f} us)")
+        print(f"  info  hpsd: {h.get('reused_samples', 0):.0f} Active cycles reused a sample (the last ones after the plant stopped)")
     ctl = r["controller"]
     states = [s["state"] for s in ctl["state_changes"]]
     check("Active" in states, f"controller states {states} include Active")
     check(ctl["active_valve_commands"] > 0, f"{ctl['active_valve_commands']} active non-zero valve commands (loop closed)")
     if a.final_stroke_mm is not None and plant:
-        s = abs(plant["final"]["stroke_m"]) * 1e3
+        s_ref = plant.get("setpoint", {}).get("s_ref_m", 0.0)
+        s = abs(plant["final"]["stroke_m"] - s_ref) * 1e3
         e = plant["metrics"]["levelling_error_m"] * 1e3
-        check(s <= a.final_stroke_mm, f"final stroke |s| = {s:.3f} mm <= {a.final_stroke_mm} mm")
+        check(s <= a.final_stroke_mm, f"final stroke |s - s_ref| = {s:.3f} mm <= {a.final_stroke_mm} mm (s_ref {1e3 * s_ref:.1f} mm)")
         check(e <= a.final_stroke_mm, f"levelling error (last 1 s) = {e:.3f} mm <= {a.final_stroke_mm} mm")
 
 
 def cmd_agree(a):
-    hil = load(f"{a.dir}/report.json")["plant"]["metrics"]
-    runs = load(a.sim_report)["runs"]
-    sim = next(r["metrics"] for r in runs if r["name"] == a.variant)
+    plant = load(f"{a.dir}/report.json")["plant"]
+    hil = plant["metrics"]
+    sim_report = load(a.sim_report)
+    sim = next(r["metrics"] for r in sim_report["runs"] if r["name"] == a.variant)
+    # The same stroke setpoint on both sides: the plant's (from hpsd's
+    # config in the run) and the simulator's controller.
+    s_hil = plant.get("setpoint", {}).get("s_ref_m")
+    s_sim = sim_report["params"]["controller"]["control"]["setpoint_m"]
+    check(s_hil is not None and s_hil == s_sim, f"stroke setpoint: HIL plant {s_hil} m, sim {s_sim} m (equal)")
     for key in ("wk_rms_m_s2", "stroke_peak_m"):
         h, s = hil[key], sim[key]
         d = abs(h - s) / abs(s)
-        check(d <= a.tol, f"{key}: HIL {h:.6g}, sim {s:.6g}, difference {100 * d:.2f} % (limit {100 * a.tol:.0f} %)")
+        check(d <= a.tol, f"{key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} (limit {a.tol:.0e})")
 
 
 def cmd_failsafe(a):
@@ -86,7 +152,14 @@ def cmd_failsafe(a):
     lat = f["neutral_latency_s"]
     check(lat is not None and lat <= a.limit, f"first neutral command {1e3 * (lat or float('nan')):.2f} ms after the last sensor frame (limit {1e3 * a.limit:.1f} ms)")
     fl = f["fault_status_latency_s"]
-    check(fl is not None, f"status frame with FailSafe + FaultSensorTimeout {1e3 * (fl or float('nan')):.1f} ms after the last sensor frame")
+    # A supervisor state change puts a status frame on the bus in the same
+    # cycle as the first neutral command.
+    check(fl is not None and fl <= a.limit,
+          f"status frame with FailSafe + FaultSensorTimeout {1e3 * (fl or float('nan')):.2f} ms after the last sensor frame (limit {1e3 * a.limit:.1f} ms)")
+    if lat is not None and fl is not None:
+        check(abs(fl - lat) <= 1e-3, f"the fault status and the first neutral command within one cycle of each other ({1e3 * (fl - lat):+.3f} ms)")
+    rc = read_rc(f"{a.dir}/hpsd.rc")
+    check(rc == "0", f"hpsd exit code {rc} after the plant was killed (0)")
     check(f["active_commands_after_neutral"] == 0, f"active commands after neutral = {f['active_commands_after_neutral']}")
 
 
@@ -125,7 +198,9 @@ def main():
     g.add_argument("dir")
     g.add_argument("sim_report")
     g.add_argument("--variant", default="hydro-pid")
-    g.add_argument("--tol", type=float, default=0.05)
+    # The HIL run and the simulation integrate the same plant on the same
+    # frames: they differ only by float formatting of the log, ~1e-6.
+    g.add_argument("--tol", type=float, default=1e-3)
     f = sub.add_parser("failsafe")
     f.add_argument("dir")
     f.add_argument("--limit", type=float, default=0.020)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # HIL over real SocketCAN inside the VM: the closed loop on vcan0, rates, E2E,
-# agreement with hps-sim, the fail-safe when the plant dies, and hpsd's error
-# for a missing interface. Figures go to out/ci/*/report.json.
+# the plant's own counters and the lockstep phase, agreement with hps-sim
+# (with the default and with a non-zero stroke setpoint), the fail-safe when
+# the plant dies, and hpsd's error for a missing interface. Figures go to out/ci/*/report.json.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -20,7 +21,19 @@ run "${checks[@]}" run "$out/paper"
 # The same plant parameters as the VM run (its staged copy).
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
     --params "$out/paper/in/config/plant.toml" --out "$out/paper-sim"
-run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json" --tol 0.05
+run "${checks[@]}" agree "$out/paper" "$out/paper-sim/report.json"
+
+# A non-zero stroke setpoint (ride height raised 12 mm) on the paper road: hpsd, the plant's
+# metrics and hps-sim all use it; the HIL run must agree with the simulation.
+mkdir -p "$out/setpoint-cfg"
+sed 's/^setpoint_m = .*/setpoint_m = 0.012        # raised ride height for this test/' config/hpsd.toml \
+    > "$out/setpoint-cfg/hpsd.toml"
+grep -q '^setpoint_m = 0.012 ' "$out/setpoint-cfg/hpsd.toml"
+run hil/run.sh --vm --controller "$out/setpoint-cfg/hpsd.toml" config/scenarios/paper.toml --out "$out/setpoint"
+run "${checks[@]}" run "$out/setpoint"
+run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
+    --config "$out/setpoint/in/config/hpsd.toml" --params "$out/setpoint/in/config/plant.toml" --out "$out/setpoint-sim"
+run "${checks[@]}" agree "$out/setpoint" "$out/setpoint-sim/report.json"
 
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
 run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
