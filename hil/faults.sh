@@ -61,7 +61,7 @@ snap() { # case, before|after
     sleep 0.05
 }
 start_plant() {
-    "$bin/hps-plant" --config "$cfg/plant.toml" --controller "$cfg/hpsd.toml" --interface "$iface" --rt-priority 49 \
+    "$bin/hps-plant" --config "$cfg/plant.toml" --controller "$cfg/hpsd.toml" --interface "$iface" --rt-priority 49 --lock-memory \
         --out "$out/$1" "$cfg/scenarios/faults.toml" 2> "$out/$1.log" &
     plant=$!
 }

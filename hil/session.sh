@@ -17,7 +17,7 @@ mkdir -p "$out"
 hpsd_rt="" plant_rt=""
 if [ -n "${RT_PRIO:-}" ]; then
     hpsd_rt="--rt-priority $RT_PRIO"
-    plant_rt="--rt-priority $((RT_PRIO - 1))"
+    plant_rt="--rt-priority $((RT_PRIO - 1)) --lock-memory"
 fi
 if [ -n "${BASELINE_S:-}" ]; then
     candump -L -r 4194304 "$iface" > /tmp/baseline.log &

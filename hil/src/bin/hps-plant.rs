@@ -63,6 +63,11 @@ struct Args {
     /// Run the plant loop at this SCHED_FIFO priority (1..=99; needs CAP_SYS_NICE).
     #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
     rt_priority: Option<i32>,
+    /// mlockall before the loop: every page of the program (its code
+    /// included) is in memory before the first step, so no step waits on a
+    /// page fault (needs CAP_IPC_LOCK or a high enough RLIMIT_MEMLOCK).
+    #[arg(long)]
+    lock_memory: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -114,6 +119,7 @@ fn run() -> Result<()> {
     }
     let rt = hps::rt::realtime::RtSettings {
         fifo_priority: args.rt_priority,
+        lock_memory: args.lock_memory,
         ..Default::default()
     };
     for w in hps::rt::realtime::apply(&rt) {
@@ -156,8 +162,19 @@ fn run() -> Result<()> {
     }
     // A plant simulates every period: late wake-ups are caught up (up to
     // 200 ms behind), so simulated time keeps pace with the wall clock.
+    // The first deadline from a clock read after the log lines above (a
+    // write to a slow log file must not eat into the first period).
     let mut ticker = match &phase {
-        Some(p) => Ticker::starting_at(p.first_deadline_ns, period_ns, 200),
+        Some(p) => Ticker::starting_at(
+            hps_hil::phase::first_deadline(
+                hps::rt::clock::monotonic_ns(),
+                period_ns,
+                p.controller_phase_ns,
+                period_ns / 2,
+            ),
+            period_ns,
+            200,
+        ),
         None => Ticker::new(period_ns, 200),
     };
     let mut worst_late_ns = 0i64;
@@ -249,8 +266,6 @@ struct Alignment {
     spread_ns: i64,
     /// Commands it was measured on.
     commands: usize,
-    /// The plant's first deadline, ns (CLOCK_MONOTONIC).
-    first_deadline_ns: i64,
 }
 
 /// Commands measured for the phase.
@@ -258,7 +273,7 @@ const ALIGN_COMMANDS: usize = 32;
 
 /// Listen to the controller's valve commands (handing each to the bench's
 /// valve driver) until [`ALIGN_COMMANDS`] arrived or `timeout_s` passed,
-/// and place the first deadline half a period after their phase.
+/// and measure their phase.
 fn align(
     bus: &mut CanBus,
     bench: &mut Bench,
@@ -290,11 +305,5 @@ fn align(
         controller_phase_ns,
         spread_ns: hps_hil::phase::phase_spread_ns(&times, period_ns)?,
         commands: times.len(),
-        first_deadline_ns: hps_hil::phase::first_deadline(
-            clock::monotonic_ns(),
-            period_ns,
-            controller_phase_ns,
-            period_ns / 2,
-        ),
     })
 }
