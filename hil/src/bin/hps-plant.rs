@@ -181,6 +181,10 @@ fn run() -> Result<()> {
     let mut send_errors = 0u64;
     let mut periods = 0u64;
     let (mut step_sum_ns, mut step_max_ns) = (0i64, 0i64);
+    // A warm-up period: the process's first timed wake-up came up to 0.7 ms
+    // late in the VM (the first step then ran on the controller's previous
+    // tick), the second one is on time. Its lateness is reported.
+    let warm_up = ticker.wait();
     let first = ticker.wait();
     let mut wake = first;
     loop {
@@ -240,6 +244,7 @@ fn run() -> Result<()> {
             "overruns": ticker.overruns(),
             "skipped": ticker.skipped(),
             "worst_late_s": worst_late_ns as f64 * 1e-9,
+            "warm_up_late_s": warm_up.late_ns() as f64 * 1e-9,
             "wall_s": wall_s,
             "rate_hz": if wall_s > 0.0 { (periods - 1) as f64 / wall_s } else { 0.0 },
             "send_errors": send_errors,
