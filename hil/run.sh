@@ -17,6 +17,10 @@
 #                     rate this machine gives it without the plant
 # --faults            the fault-injection suite (hil/faults.sh) on a flat road:
 #                     writes DIR/faults.json, one entry per case
+# --kernel K          the VM's Debian kernel: rt (default; linux-image-rt-amd64,
+#                     PREEMPT_RT, what a car's computer runs) or stock
+#                     (linux-image-amd64, whose occasional ~0.5 ms kernel
+#                     stalls can slip hpsd past the plant's next step)
 # --vm-clock C        the VM's time base (hil/vm/run-vm.sh --clock): virtual
 #                     (default: instruction-counted, deterministic, 1 vCPU) or
 #                     host (wall clock, 2 vCPUs, timing varies with the host)
@@ -28,12 +32,13 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,26p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
 mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller=""
 vm_clock=${HPS_VM_CLOCK:-virtual}
+kernel=rt
 while [ $# -gt 0 ]; do
     case $1 in
         --vm) mode=vm ;;
@@ -44,6 +49,7 @@ while [ $# -gt 0 ]; do
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --faults) faults=1 ;;
         --vm-clock) vm_clock=${2:?--vm-clock needs virtual or host}; shift ;;
+        --kernel) kernel=${2:?--kernel needs rt or stock}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
         -h|--help) usage ;;
         -*) echo "hil/run.sh: unknown option $1" >&2; usage ;;
@@ -52,6 +58,11 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
+case $kernel in
+    rt) kernel_meta=linux-image-rt-amd64 ;;
+    stock) kernel_meta=linux-image-amd64 ;;
+    *) echo "hil/run.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
+esac
 if [ "$faults" -eq 1 ]; then
     [ -z "$scenario" ] || { echo "hil/run.sh: --faults takes no SCENARIO" >&2; usage; }
     scenario="$root/config/scenarios/faults.toml"
@@ -151,7 +162,7 @@ GUEST
         fi
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 12 + 240 }')
-        "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
+        HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
             --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject"
         ;;
     *) usage ;;
@@ -163,5 +174,6 @@ fi
 clock=host
 [ "$mode" = host ] || clock=$vm_clock
 report_args=(--dir "$out" --scenario "$scenario" --mode "$mode" --clock "$clock")
+[ "$mode" = host ] || report_args+=(--kernel "$kernel")
 [ -z "$kill_at" ] || report_args+=(--kill-plant-at "$kill_at")
 "$bin/hps-report" "${report_args[@]}"

@@ -138,6 +138,16 @@ fi
 mount -t 9p -o trans=virtio,version=9p2000.L,msize=262144,rw,cache=none share /share ||
     die "cannot mount the 9p share (mount_tag=share)"
 [ -f /share/guest.sh ] || die "/share/guest.sh missing"
+# The programs run from RAM: copied off the share and bound over it, so no
+# exec or page fault of a test reads 9p. (On the virtual clock a slow 9p read
+# lets guest time jump ahead while the program is not yet running: a
+# "sleep 3" could end before hpsd had started.)
+for d in bin lib; do
+    [ -d "/share/$d" ] || continue
+    mkdir -p "/run/share-$d"
+    cp -a "/share/$d/." "/run/share-$d/" && mount -o bind "/run/share-$d" "/share/$d" ||
+        die "cannot copy /share/$d into RAM"
+done
 [ -d /share/lib ] && export LD_LIBRARY_PATH=/share/lib
 read -r up _ </proc/uptime
 log "guest.sh start uptime=$up"

@@ -50,6 +50,9 @@ struct Args {
     /// clock) or `host` (the wall clock). Recorded in the report.
     #[arg(long, default_value = "host")]
     clock: String,
+    /// The VM's kernel (`rt` or `stock`), recorded in the report.
+    #[arg(long)]
+    kernel: Option<String>,
     /// The plant was killed this many seconds in: measure the fail-safe.
     #[arg(long)]
     kill_plant_at: Option<f64>,
@@ -267,6 +270,7 @@ fn main() -> Result<()> {
         "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
         "mode": args.mode,
         "clock": args.clock,
+        "kernel": args.kernel,
         "plant": plant,
         "bus": {
             "frames": total,
