@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build (or reuse) the cached base initramfs for the VM harness:
-#   ${HPS_CACHE:-$HOME/.cache/hps}/vm/base-<hash>.cpio.gz
+#   ${HPS_CACHE:-$HOME/.cache/hps}/vm/base-<kernel version>-<hash>.cpio.gz
 # It holds busybox-static, the CAN + 9p + virtio modules of Debian's kernel,
 # can-utils, iproute2's ip, the C runtime libraries that Rust release
 # binaries need, and an /init that sets up vcan0, mounts the host share at
@@ -194,7 +194,9 @@ hps_vm_initramfs() {
         dpkg-query -W -f='${Package} ${Version}\n' busybox-static can-utils iproute2 libc6 libgcc-s1 2>/dev/null || true
     )
     hash=$(printf '%s\n' "$inputs" | sha256sum | cut -c1-16)
-    out=$cache/vm/base-$hash.cpio.gz
+    # One image per kernel: the HIL runs boot PREEMPT_RT, other tests the
+    # stock kernel, and neither rebuilds the other's.
+    out=$cache/vm/base-$HPS_KVER-$hash.cpio.gz
     if [[ ! -s $out || ! -s $out.files ]]; then
         echo "build-initramfs: building $out" >&2
         mkdir -p "$cache/vm"
@@ -240,8 +242,10 @@ hps_vm_initramfs() {
         # manifest (absolute guest paths), read by run-vm.sh to resolve --bin libraries
         (cd "$root" && find . -mindepth 1 | sed 's|^\.||' | LC_ALL=C sort) >"$out.files"
         mv "$out.tmp" "$out"
-        # drop images built from older inputs
-        find "$cache/vm" -maxdepth 1 -name 'base-*.cpio.gz*' ! -name "base-$hash.cpio.gz*" -delete
+        # drop this kernel's images built from older inputs (and images of
+        # the old naming, base-<hash> without the kernel)
+        find "$cache/vm" -maxdepth 1 \( -name "base-$HPS_KVER-*.cpio.gz*" -o -regex '.*/base-[0-9a-f]*\.cpio\.gz.*' \) \
+            ! -name "base-$HPS_KVER-$hash.cpio.gz*" -delete
         echo "build-initramfs: $(du -h "$out" | cut -f1) (${#_hps_order[@]} modules)" >&2
         rm -rf "$root"
     fi
