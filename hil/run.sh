@@ -162,14 +162,21 @@ GUEST
         fi
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 12 + 240 }')
+        guest_rc=0
         HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
-            --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject"
+            --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject" || guest_rc=$?
+        # A fault session that stopped on a failed injection still gets its
+        # report (which says so); a HIL session that failed ends here.
+        [ "$guest_rc" -eq 0 ] || [ "$faults" -eq 1 ] || exit "$guest_rc"
         ;;
     *) usage ;;
 esac
 
 if [ "$faults" -eq 1 ]; then
-    exec python3 "$here/faults_report.py" "$out"
+    report_rc=0
+    python3 "$here/faults_report.py" "$out" || report_rc=$?
+    [ "${guest_rc:-0}" -eq 0 ] || { echo "hil/run.sh: the fault session failed (exit $guest_rc)" >&2; exit "$guest_rc"; }
+    exit "$report_rc"
 fi
 clock=host
 [ "$mode" = host ] || clock=$vm_clock

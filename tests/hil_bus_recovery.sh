@@ -114,7 +114,7 @@ for line in (d / "candump.log").read_text().splitlines():
     elif ident == 0x0A0 and len(b) == 8:
         valve.append((t, b[2] & 3))
 check(marker is not None, "link-down marker in the log")
-if fail:
+if marker is None:
     sys.exit(1)
 # The outage: the longest silence on the bus after the marker.
 after_marker = [t for t in frames if t >= marker]
