@@ -288,6 +288,8 @@ def main():
                      f" valve {k['valve_rate_flood_hz']:.1f} Hz against {k['valve_rate_baseline_hz']:.1f} Hz before")
         if k.get("outage_s") is not None:
             extra = f"; outage {k['outage_s']:.3f} s, first status after {k['first_status_after']}"
+        if k.get("injection_failed"):
+            extra = f"; injection failed: {k['injection_failed']}"
         if k.get("fault_status_latency_s") is not None:
             extra = f"; fault status after {k['fault_status_latency_s']:.4f} s"
         print(f"  {'ok  ' if k['pass'] else 'FAIL'}  {k['name']}: {fig} {k['unit']} (limit {k['limit']}){extra}")

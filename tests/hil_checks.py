@@ -89,6 +89,8 @@ def cmd_run(a):
         check(b["commands_applied"] == b["steps"] and b["steps"] > 0,
               f"plant: {b['commands_applied']} of {b['steps']} steps applied a fresh valve command (all)")
         check(b["commands_superseded"] == 0, f"plant: commands superseded before a step applied them = {b['commands_superseded']}")
+        stale = tm.get("stale_command_steps")
+        check(stale == 0, f"plant: steps whose newest command arrived before the plant's previous sample went out = {stale} (0: each step applies the answer to the newest sample)")
         for k in ("overruns", "skipped"):
             what = f"plant: {k} = {tm[k]}"
             if emulated:

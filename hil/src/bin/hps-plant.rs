@@ -187,9 +187,28 @@ fn run() -> Result<()> {
     let warm_up = ticker.wait();
     let first = ticker.wait();
     let mut wake = first;
+    // The lockstep seen from the plant: the newest valve command a step
+    // applies must have arrived after the plant's previous sample went out,
+    // or it answers an older sample and the loop runs a period behind the
+    // offline simulation (a command that arrives after the wake-up it was
+    // meant for shows only here: on the bus it is still before the next
+    // sample).
+    let cmd_id = hps::protocol::ID_VALVE_COMMAND_BASE + corner;
+    let mut newest_cmd_ns: Option<i64> = None;
+    let mut sample_sent_ns: Option<i64> = None;
+    let mut stale_command_steps = 0u64;
     loop {
+        let real_minus_mono = hps::rt::clock::realtime_minus_monotonic_ns();
         while let Some(f) = bus.recv().unwrap_or(None) {
+            if f.id == cmd_id {
+                newest_cmd_ns = Some(f.rx_realtime_ns - real_minus_mono);
+            }
             bench.on_frame(f.id, f.payload());
+        }
+        if let (Some(sent), Some(cmd)) = (sample_sent_ns, newest_cmd_ns) {
+            if cmd < sent {
+                stale_command_steps += 1;
+            }
         }
         let t_step = hps::rt::clock::monotonic_ns();
         let out = bench.advance();
@@ -197,6 +216,7 @@ fn run() -> Result<()> {
         step_sum_ns += step_ns;
         step_max_ns = step_max_ns.max(step_ns);
         periods += 1;
+        sample_sent_ns = Some(hps::rt::clock::monotonic_ns());
         for f in std::iter::once(&out.sensors).chain(out.pressures.as_ref()) {
             if bus.send(f).is_err() {
                 send_errors += 1;
@@ -245,6 +265,7 @@ fn run() -> Result<()> {
             "skipped": ticker.skipped(),
             "worst_late_s": worst_late_ns as f64 * 1e-9,
             "warm_up_late_s": warm_up.late_ns() as f64 * 1e-9,
+            "stale_command_steps": stale_command_steps,
             "wall_s": wall_s,
             "rate_hz": if wall_s > 0.0 { (periods - 1) as f64 / wall_s } else { 0.0 },
             "send_errors": send_errors,
