@@ -1,14 +1,20 @@
-//! The hydropneumatic quarter car of `shared/design/model.md`, integrated by a
-//! linearly implicit, L-stable Rosenbrock method.
+//! Hydropneumatic vehicles of `C` struts under one body with `B` degrees of
+//! freedom, integrated by a linearly implicit, L-stable Rosenbrock method;
+//! [`HydroCar`] is the quarter car of `shared/design/model.md`, the
+//! one-corner vehicle (`B = 1`, `C = 1`); the full car
+//! ([`super::fullcar::FullCar`]) is four corners under a heave-roll-pitch body.
 //!
 //! # Equations and state
-//! Quarter car with tyre lift-off, double-acting cylinder, damping manifold
-//! (regularised bleed orifice + blow-off each way) to a diaphragm accumulator
-//! on each chamber (or on B only with `rod_accumulator = false`), 4/3 servo
-//! valve between an ideal pump and the reservoir, second-order spool with a
-//! stop at ±1, seal friction, end stops, cavitation floor. Ten states:
-//! `z_s, ż_s, z_u, ż_u, W_B, W_A, V_oB, V_oA, x, ẋ`, plus the integrated valve
-//! flow `∫Q_v dt` for the oil bookkeeping.
+//! Each corner: a wheel with a tyre that can lift off, and one
+//! [`super::strut::Strut`] (double-acting cylinder, damping manifold —
+//! regularised bleed orifice + blow-off each way — to a diaphragm
+//! accumulator on each chamber, or on B only with `rod_accumulator = false`;
+//! 4/3 servo valve between an ideal pump and the reservoir, second-order
+//! spool with a stop at ±1, seal friction, end stops, cavitation floor). Body,
+//! wheels, tyres and bars: [`super::chassis`]. States: the body's `q, q̇`
+//! (`z_s, ż_s` for the quarter car), and per corner `z_u, ż_u, W_B, W_A,
+//! V_oB, V_oA, x, ẋ` plus the integrated valve flow `∫Q_v dt` for the oil
+//! bookkeeping (ten states for the quarter car, 38 + 4 for the full car).
 //!
 //! # Oil bookkeeping and compressibility
 //! A chamber's state is its oil content `W` (m³ of oil at the chamber's static
@@ -29,682 +35,156 @@
 //! # Integration
 //! The plant is stiff (manifold relaxation 20–220 µs, oil column ≈ 56 Hz) and
 //! must run far faster than real time. Each `step(dt)` takes
-//! `n = ceil(dt / solver.max_substep_s)` equal sub-steps (default 0.25 ms, 4
+//! `n = ceil(dt / max_substep_s)` equal sub-steps (default 0.25 ms, 4
 //! per 1 ms HIL step) of ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999): two
 //! stages, order 2 for any Jacobian approximation (a W-method), L-stable with
-//! `γ = 1 + 1/√2`, one LU per sub-step (of the 6×6 left after eliminating the
-//! kinematic rows and the spool), two right-hand sides. The
-//! Jacobian is analytic (checked against finite differences in the tests);
-//! the road within a step is `road_m + road_rate_m_s·τ` (the time derivative
-//! enters through ROS2's `f_t` term). The spool stop is a projection after each
-//! sub-step (`x` clipped to ±1, outward `ẋ` zeroed). The system is diagonally
-//! rescaled before the LU so the pivots see comparable magnitudes.
+//! `γ = 1 + 1/√2`, one factorisation of `I − γh·J` per sub-step, two
+//! right-hand sides. The Jacobian is analytic (checked against finite
+//! differences in the tests) except for the anti-roll bars, which it leaves
+//! out (a W-method keeps order 2 with any matrix; the bars are soft against
+//! the tyres and struts, so stability does not need them); the road within a
+//! step is `road_m + road_rate_m_s·τ` (the time derivative enters through
+//! ROS2's `f_t` term). The spool stop is a projection after each sub-step
+//! (`x` clipped to ±1, outward `ẋ` zeroed).
+//!
+//! The linear solve exploits the structure. The kinematic rows (`ż = v` for
+//! body, wheels and spools) and each spool (which nothing feeds back into)
+//! are eliminated exactly. What is left is block-arrow: each corner's wheel
+//! velocity and four hydraulic states form a 5×5 block that couples to the
+//! body only through the body's velocity at that corner, `ς_i = G_i·k_q̇`
+//! (its stroke and stroke rate), and the body feels the corner only through
+//! its strut force. Each block is factored on its own (partial pivoting after
+//! a diagonal rescaling by powers of two, so the pivots see comparable
+//! magnitudes), the body's `B×B` Schur complement `M − c·Σ σ_i·G_iᵀG_i`
+//! is assembled from one extra block solve per corner, and a solve is: one
+//! block solve per corner, the small body solve, one update per corner. The
+//! cost grows linearly with the number of corners.
+//!
 //! Cost: every transcendental of an evaluation (two `ln` for the chambers, an
 //! `ln`+`exp` per gas spring, eight `sqrt` in the four `φ`, one `exp` for the
-//! friction `tanh`) sits in the state part [`Hyd`], evaluated twice per
-//! sub-step; the car keeps the one of its current state, so `truth()` and the
-//! next step's first stage cost no further evaluation.
-//! Accuracy against a Dormand–Prince reference at rtol 1e-9
-//! ([`super::reference`]) and the step-halving order are pinned by tests.
+//! friction `tanh`) sits in the strut's state part
+//! ([`super::strut::StrutEval`]), evaluated twice per sub-step; the vehicle
+//! keeps the one of its current state, so `truth()` and the next step's first
+//! stage cost no further evaluation. Accuracy against a Dormand–Prince
+//! reference at rtol 1e-9 ([`super::reference`]) and the step-halving order
+//! are pinned by tests.
 //!
 //! Nothing here reads a clock, does I/O or allocates in `step`.
-use super::elements::{end_stop, friction, manifold, phi};
+// Index loops over corners and body freedoms read as the equations.
+#![allow(clippy::needless_range_loop)]
+use super::chassis::{Chassis, CornerIn, TyreOut, VehicleIn, Wheel};
 use super::params::{ParamError, PlantParams};
+use super::strut::{CornerState, Strut, StrutEval, NC, QV, VOA, VOB, VU, WA, WB, X, XD, ZU};
 use super::{Inputs, Plant, StaticState, Truth};
-use nalgebra::{SMatrix, SVector};
 
-/// Number of states.
-pub(crate) const N: usize = 10;
-/// A state vector.
-pub(crate) type State = SVector<f64, N>;
-type Jac = SMatrix<f64, N, N>;
-
-pub(crate) const ZS: usize = 0;
-pub(crate) const VS: usize = 1;
-pub(crate) const ZU: usize = 2;
-pub(crate) const VU: usize = 3;
-pub(crate) const WB: usize = 4;
-pub(crate) const WA: usize = 5;
-pub(crate) const VOB: usize = 6;
-pub(crate) const VOA: usize = 7;
-pub(crate) const X: usize = 8;
-pub(crate) const XD: usize = 9;
-
-/// Inputs of one step call, sanitised.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct StepInputs {
-    /// Spool command clamped to [-1, 1] (a non-finite command is 0).
-    pub u: f64,
-    /// Road height at the start of the step, m.
-    pub road0_m: f64,
-    /// Road rate over the step, m/s.
-    pub road_rate_m_s: f64,
-    /// Payload, N, down +.
-    pub load_n: f64,
+/// The state of a vehicle: body positions and velocities, and each corner's row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct VState<const B: usize, const C: usize> {
+    pub q: [f64; B],
+    pub qd: [f64; B],
+    pub c: [CornerState; C],
 }
 
-impl StepInputs {
-    pub(crate) fn new(i: &Inputs) -> Self {
-        let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
+impl<const B: usize, const C: usize> VState<B, C> {
+    pub(crate) fn zeros() -> Self {
         Self {
-            u: fin(i.spool_cmd).clamp(-1.0, 1.0),
-            road0_m: fin(i.road_m),
-            road_rate_m_s: fin(i.road_rate_m_s),
-            load_n: fin(i.load_n),
+            q: [0.0; B],
+            qd: [0.0; B],
+            c: [[0.0; NC]; C],
         }
     }
+
+    /// Element-wise `f(self, o)`.
+    #[inline(always)]
+    pub(crate) fn zip(&self, o: &Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Self {
+            q: std::array::from_fn(|j| f(self.q[j], o.q[j])),
+            qd: std::array::from_fn(|j| f(self.qd[j], o.qd[j])),
+            c: std::array::from_fn(|i| std::array::from_fn(|k| f(self.c[i][k], o.c[i][k]))),
+        }
+    }
+
+    /// `self + a·o`.
+    #[inline(always)]
+    pub(crate) fn axpy(&self, a: f64, o: &Self) -> Self {
+        self.zip(o, |x, y| x + a * y)
+    }
+
+    /// The states as one flat list: `q`, `q̇`, then corner by corner.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) fn flat(&self) -> impl Iterator<Item = f64> + '_ {
+        self.q
+            .iter()
+            .chain(&self.qd)
+            .chain(self.c.iter().flatten())
+            .copied()
+    }
+
+    /// Mutable access by flat index (see [`Self::flat`]).
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) fn at_mut(&mut self, k: usize) -> &mut f64 {
+        if k < B {
+            &mut self.q[k]
+        } else if k < 2 * B {
+            &mut self.qd[k - B]
+        } else {
+            let r = k - 2 * B;
+            &mut self.c[r / NC][r % NC]
+        }
+    }
+
+    /// Number of states.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) const LEN: usize = 2 * B + NC * C;
 }
 
-/// One evaluation of the right-hand side (and, if asked, its Jacobian), as
-/// the reference solver and the tests use it; the integrator uses the parts
-/// ([`Hyd`], [`Rhs`], [`JacRows`]) directly.
-#[derive(Debug, Clone)]
-// The Jacobian and pressures are read by the unit tests only.
-#[cfg_attr(not(test), allow(dead_code))]
-pub(crate) struct Eval {
-    pub f: State,
-    /// Total valve flow into the strut, m³/s (derivative of `∫Q_v`).
-    pub fq: f64,
-    pub jac: Jac,
-    /// Gradient of `fq`.
-    pub jq: State,
-    pub p_b: f64,
+/// The right-hand side at one state and time, and what the inputs add to it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rhs<const B: usize, const C: usize> {
+    pub f: VState<B, C>,
+    /// `∂(ż_u)/∂t` of each corner (the road ramp through the tyre).
+    pub ft_vu: [f64; C],
+    pub tyre: [TyreOut; C],
 }
 
-/// The part of the right-hand side that depends on the state alone (not on
-/// the inputs or the time): chamber and gas pressures, manifold and valve
-/// flows, strut force, and the partial derivatives the Jacobian is built from.
-/// It holds every transcendental function of an evaluation, so the
-/// integrator computes it once per state and [`HydroCar`] keeps the one of its
-/// current state for `truth()` and the next step.
+/// Jacobian of one corner in the form the solver uses. Block rows, in order,
+/// are `ż_u, Ẇ_B, Ẇ_A, V̇_oB, V̇_oA`; each depends on the body only through the
+/// stroke `s = G·q − z_u` and its rate.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Hyd {
-    p_b: f64,
-    dpb_dw: f64,
-    dpb_ds: f64,
-    p_a: f64,
-    dpa_dw: f64,
-    dpa_ds: f64,
-    p_gb: f64,
-    dpgb: f64,
-    vgb: f64,
-    p_ga: f64,
-    dpga: f64,
-    vga: f64,
-    q_ob: f64,
-    dqob_ddp: f64,
-    dqob_dvo_x: f64,
-    q_oa: f64,
-    dqoa_ddp: f64,
-    dqoa_dvo_x: f64,
-    q_vb: f64,
-    dqvb_dx: f64,
-    dqvb_dpb: f64,
-    q_va: f64,
-    dqva_dx: f64,
-    dqva_dpa: f64,
-    live_x: f64,
-    f_strut: f64,
+pub(crate) struct CornerJac {
+    /// `∂row/∂s`, `∂row/∂ṡ`.
+    r_s: [f64; 5],
+    r_sd: [f64; 5],
+    /// Direct `∂row/∂z_u`, `∂row/∂ż_u` (the tyre), beyond the stroke's.
+    dzu: [f64; 5],
+    dvu: [f64; 5],
+    /// `∂row/∂(W_B, W_A, V_oB, V_oA)`.
+    dw: [[f64; 4]; 5],
+    /// `∂row/∂x`.
+    dx: [f64; 5],
+    /// Strut force partials: `∂F/∂s`, `∂F/∂ṡ`, `∂F/∂W_B`, `∂F/∂W_A`.
     df_ds: f64,
     df_dsd: f64,
-}
-
-/// Right-hand side at one state and time: `f`, the valve flow and the parts
-/// that depend on the inputs.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Rhs {
-    f: State,
-    fq: f64,
-    ft_vu: f64,
-    contact: bool,
-    f_tyre: f64,
-    z_r: f64,
-}
-
-/// The Jacobian in the form the solver uses: the six dynamic rows
-/// (`ż_s`, `ż_u`, `W_B`, `W_A`, `V_oB`, `V_oA`, in [`RED`] order) as dense
-/// rows over all states, and the spool row. The kinematic rows (`ż = v` for
-/// body, wheel and spool) are ones, implicit.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct JacRows {
-    red: [[f64; N]; 6],
+    f_wb: f64,
+    f_wa: f64,
+    /// Valve flow partials: `∂/∂s`, `∂/∂W_B`, `∂/∂W_A`, `∂/∂x`.
+    q_s: f64,
+    q_wb: f64,
+    q_wa: f64,
+    q_x: f64,
+    /// Spool row `ẍ`: `∂/∂x`, `∂/∂ẋ`.
     xd_x: f64,
     xd_xd: f64,
 }
 
-impl JacRows {
-    /// The dense `N×N` matrix.
-    pub(crate) fn to_dense(self) -> Jac {
-        let mut j = Jac::zeros();
-        j[(ZS, VS)] = 1.0;
-        j[(ZU, VU)] = 1.0;
-        j[(X, XD)] = 1.0;
-        j[(XD, X)] = self.xd_x;
-        j[(XD, XD)] = self.xd_xd;
-        for (a, &i) in RED.iter().enumerate() {
-            for c in 0..N {
-                j[(i, c)] = self.red[a][c];
-            }
-        }
-        j
-    }
+/// Corner-block unknowns: the state index of each block row/column.
+const BLK: [usize; 5] = [VU, WB, WA, VOB, VOA];
 
-    /// The rows of a dense Jacobian with the plant's kinematic rows.
-    #[cfg(test)]
-    pub(crate) fn from_dense(jac: &Jac) -> Self {
-        let mut red = [[0.0; N]; 6];
-        for (a, &i) in RED.iter().enumerate() {
-            for c in 0..N {
-                red[a][c] = jac[(i, c)];
-            }
-        }
-        Self {
-            red,
-            xd_x: jac[(XD, X)],
-            xd_xd: jac[(XD, XD)],
-        }
-    }
-}
-/// Derived constants of the hydropneumatic plant.
-#[derive(Debug, Clone)]
-pub(crate) struct Dynamics {
-    m_s: f64,
-    m_u: f64,
-    g: f64,
-    k_t: f64,
-    c_t: f64,
-    delta0: f64,
-    a_b: f64,
-    a_a: f64,
-    v_b0: f64,
-    v_a0: f64,
-    s_min: f64,
-    s_max: f64,
-    k_stop: f64,
-    c_stop: f64,
-    beta: f64,
-    p_min: f64,
-    p_ref_b: f64,
-    p_ref_a: f64,
-    r_min_b: f64,
-    r_min_a: f64,
-    g_ob: f64,
-    dptr_b: f64,
-    g_oa: f64,
-    dptr_a: f64,
-    dp_bo: f64,
-    k_bo: f64,
-    v0_b: f64,
-    pgs_b: f64,
-    vgs_b: f64,
-    n_b: f64,
-    v0_a: f64,
-    pgs_a: f64,
-    vgs_a: f64,
-    n_a: f64,
-    rod_acc: bool,
-    p_s: f64,
-    p_r: f64,
-    k_v: f64,
-    dptr_v: f64,
-    /// Spool `ω_v²` and `2·ζ_v·ω_v`.
-    omega2: f64,
-    two_zeta_omega: f64,
-    g_leak: f64,
-    f_v: f64,
-    f_c: f64,
-    v_eps: f64,
-    band: f64,
-    pub(crate) max_substep_s: f64,
-}
-
-/// Chamber pressure from content and volume: `(p, ∂p/∂W, ∂p/∂s)`.
-#[inline]
-fn chamber(
-    w: f64,
-    v: f64,
-    dv_ds: f64,
-    p_ref: f64,
-    r_min: f64,
-    beta: f64,
-    p_min: f64,
-) -> (f64, f64, f64) {
-    let r = w / v;
-    if r > r_min {
-        (p_ref + beta * r.ln(), beta / w, -beta * dv_ds / v)
-    } else {
-        (p_min, 0.0, 0.0)
-    }
-}
-
-/// Diaphragm bottoming: outflow fades to 0 as `V_o` goes to 0 over `band`.
-/// Returns `(Q, ∂Q/∂Δp, extra ∂Q/∂V_o)`.
-#[inline]
-fn bottoming(q: f64, dq: f64, v_o: f64, band: f64) -> (f64, f64, f64) {
-    if q >= 0.0 || v_o >= band {
-        (q, dq, 0.0)
-    } else if v_o <= 0.0 {
-        (0.0, 0.0, 0.0)
-    } else {
-        let f = v_o / band;
-        (q * f, dq * f, q / band)
-    }
-}
-
-/// Gas pressure and `∂p_g/∂V_o` for oil content `v_o`.
-#[inline]
-fn gas(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
-    let vg_min = 1e-3 * vgs;
-    let raw = v0 - v_o;
-    let (vg, live) = if raw > vg_min {
-        (raw, 1.0)
-    } else {
-        (vg_min, 0.0)
-    };
-    // (V_gs/V_g)^n as exp(n·ln(V_gs/V_g)): two cheap libm calls instead of powf.
-    let p = pgs * (n * (vgs / vg).ln()).exp();
-    (p, live * n * p / vg, vg)
-}
-
-impl Dynamics {
-    pub(crate) fn new(p: &PlantParams) -> Result<Self, ParamError> {
-        p.validate("parameters")?;
-        let (p_bs, p_as) = p.static_pressures_pa();
-        let beta = p.oil.bulk_modulus_pa;
-        let k_or = (2.0 / p.oil.density_kg_m3).sqrt();
-        let ab = &p.accumulator_b;
-        let aa = &p.accumulator_a;
-        let v = &p.valve;
-        Ok(Self {
-            m_s: p.vehicle.m_s_kg,
-            m_u: p.vehicle.m_u_kg,
-            g: p.vehicle.g_m_s2,
-            k_t: p.tyre.k_t_n_m,
-            c_t: p.tyre.c_t_n_s_m,
-            delta0: (p.vehicle.m_s_kg + p.vehicle.m_u_kg) * p.vehicle.g_m_s2 / p.tyre.k_t_n_m,
-            a_b: p.cylinder.area_b_m2,
-            a_a: p.cylinder.area_a_m2,
-            v_b0: p.cylinder.volume_b0_m3,
-            v_a0: p.cylinder.volume_a0_m3,
-            s_min: p.stops.s_min_m,
-            s_max: p.stops.s_max_m,
-            k_stop: p.stops.k_stop_n_m,
-            c_stop: p.stops.c_stop_n_s_m,
-            beta,
-            p_min: p.oil.p_min_pa,
-            p_ref_b: p_bs,
-            p_ref_a: p_as,
-            r_min_b: ((p.oil.p_min_pa - p_bs) / beta).exp(),
-            r_min_a: ((p.oil.p_min_pa - p_as) / beta).exp(),
-            g_ob: p.orifice_b.c_d * p.orifice_b.area_m2 * k_or,
-            dptr_b: p.orifice_b.dp_transition_pa,
-            g_oa: p.orifice_a.c_d * p.orifice_a.area_m2 * k_or,
-            dptr_a: p.orifice_a.dp_transition_pa,
-            dp_bo: p.blow_off.dp_crack_pa,
-            k_bo: p.blow_off.k_m3_s_pa,
-            v0_b: ab.volume_m3,
-            pgs_b: p_bs,
-            vgs_b: ab.precharge_pa * ab.volume_m3 / p_bs,
-            n_b: ab.polytropic_n,
-            v0_a: aa.volume_m3,
-            pgs_a: p_as,
-            vgs_a: aa.precharge_pa * aa.volume_m3 / p_as,
-            n_a: aa.polytropic_n,
-            rod_acc: p.rod_accumulator,
-            p_s: v.supply_pa,
-            p_r: v.reservoir_pa,
-            k_v: v.q_nominal_m3_s / v.dp_nominal_pa.sqrt(),
-            dptr_v: v.dp_transition_pa,
-            omega2: v.omega_rad_s * v.omega_rad_s,
-            two_zeta_omega: 2.0 * v.zeta * v.omega_rad_s,
-            g_leak: v.leakage_m3_s_pa,
-            f_v: p.friction.f_v_n_s_m,
-            f_c: p.friction.f_c_n,
-            v_eps: p.friction.v_eps_m_s,
-            band: p.solver.diaphragm_band_m3,
-            max_substep_s: p.solver.max_substep_s,
-        })
-    }
-
-    /// Static equilibrium with the body `offset` above ride height: the
-    /// pressures of the nominal state, chamber B holding `A_B·offset` more oil
-    /// (chamber A `A_A·offset` less), accumulators at their static fill.
-    pub(crate) fn static_state(&self, offset_m: f64) -> State {
-        let mut y = State::zeros();
-        y[ZS] = offset_m;
-        y[WB] = self.v_b0 + self.a_b * offset_m;
-        y[WA] = self.v_a0 - self.a_a * offset_m;
-        y[VOB] = self.v0_b - self.vgs_b;
-        y[VOA] = if self.rod_acc {
-            self.v0_a - self.vgs_a
-        } else {
-            0.0
-        };
-        y
-    }
-
-    pub(crate) fn static_pressures(&self) -> StaticState {
-        StaticState {
-            p_b_pa: self.p_ref_b,
-            p_a_pa: self.p_ref_a,
-        }
-    }
-
-    /// The state-only part of the right-hand side at `y`, with the partials
-    /// (inlined at each call so the partials a caller does not read vanish).
-    #[inline(always)]
-    pub(crate) fn hyd(&self, y: &State) -> Hyd {
-        let s = y[ZS] - y[ZU];
-        let sd = y[VS] - y[VU];
-
-        // Chambers.
-        let vb_raw = self.v_b0 + self.a_b * s;
-        let (vb, dvb) = if vb_raw > 1e-3 * self.v_b0 {
-            (vb_raw, self.a_b)
-        } else {
-            (1e-3 * self.v_b0, 0.0)
-        };
-        let va_raw = self.v_a0 - self.a_a * s;
-        let (va, dva) = if va_raw > 1e-3 * self.v_a0 {
-            (va_raw, -self.a_a)
-        } else {
-            (1e-3 * self.v_a0, 0.0)
-        };
-        let (p_b, dpb_dw, dpb_ds) = chamber(
-            y[WB],
-            vb,
-            dvb,
-            self.p_ref_b,
-            self.r_min_b,
-            self.beta,
-            self.p_min,
-        );
-        let (p_a, dpa_dw, dpa_ds) = chamber(
-            y[WA],
-            va,
-            dva,
-            self.p_ref_a,
-            self.r_min_a,
-            self.beta,
-            self.p_min,
-        );
-
-        // Manifold B.
-        let (p_gb, dpgb, vgb) = gas(y[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
-        let (qb, dqb) = manifold(p_b - p_gb, self.g_ob, self.dptr_b, self.k_bo, self.dp_bo);
-        let (q_ob, dqob_ddp, dqob_dvo_x) = bottoming(qb, dqb, y[VOB], self.band);
-
-        // Manifold A.
-        let (p_ga, dpga, vga, q_oa, dqoa_ddp, dqoa_dvo_x) = if self.rod_acc {
-            let (p_ga, dpga, vga) = gas(y[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a);
-            let (qa, dqa) = manifold(p_a - p_ga, self.g_oa, self.dptr_a, self.k_bo, self.dp_bo);
-            let (q, dq, dx) = bottoming(qa, dqa, y[VOA], self.band);
-            (p_ga, dpga, vga, q, dq, dx)
-        } else {
-            (f64::NAN, 0.0, f64::NAN, 0.0, 0.0, 0.0)
-        };
-
-        // Valve.
-        let x_raw = y[X];
-        let x = x_raw.clamp(-1.0, 1.0);
-        let live_x = if x_raw.abs() <= 1.0 { 1.0 } else { 0.0 };
-        let kv = self.k_v;
-        let (mut q_vb, dqvb_dx, mut dqvb_dpb, mut q_va, dqva_dx, mut dqva_dpa);
-        if x >= 0.0 {
-            let (f1, d1) = phi(self.p_s - p_b, self.dptr_v);
-            let (f2, d2) = phi(p_a - self.p_r, self.dptr_v);
-            q_vb = kv * x * f1;
-            dqvb_dx = kv * f1;
-            dqvb_dpb = -kv * x * d1;
-            q_va = -kv * x * f2;
-            dqva_dx = -kv * f2;
-            dqva_dpa = -kv * x * d2;
-        } else {
-            let (f1, d1) = phi(p_b - self.p_r, self.dptr_v);
-            let (f2, d2) = phi(self.p_s - p_a, self.dptr_v);
-            q_vb = kv * x * f1;
-            dqvb_dx = kv * f1;
-            dqvb_dpb = kv * x * d1;
-            q_va = -kv * x * f2;
-            dqva_dx = -kv * f2;
-            dqva_dpa = kv * x * d2;
-        }
-        if self.g_leak > 0.0 {
-            q_vb += self.g_leak * (self.p_s + self.p_r - 2.0 * p_b);
-            dqvb_dpb -= 2.0 * self.g_leak;
-            q_va += self.g_leak * (self.p_s + self.p_r - 2.0 * p_a);
-            dqva_dpa -= 2.0 * self.g_leak;
-        }
-
-        // Strut force on the body.
-        let (ff, dff) = friction(sd, self.f_v, self.f_c, self.v_eps);
-        let (fs, dfs_ds, dfs_dsd) =
-            end_stop(s, sd, self.s_min, self.s_max, self.k_stop, self.c_stop);
-        let f_strut = self.a_b * p_b - self.a_a * p_a - ff + fs;
-
-        Hyd {
-            p_b,
-            dpb_dw,
-            dpb_ds,
-            p_a,
-            dpa_dw,
-            dpa_ds,
-            p_gb,
-            dpgb,
-            vgb,
-            p_ga,
-            dpga,
-            vga,
-            q_ob,
-            dqob_ddp,
-            dqob_dvo_x,
-            q_oa,
-            dqoa_ddp,
-            dqoa_dvo_x,
-            q_vb,
-            dqvb_dx,
-            dqvb_dpb,
-            q_va,
-            dqva_dx,
-            dqva_dpa,
-            live_x,
-            f_strut,
-            df_ds: self.a_b * dpb_ds - self.a_a * dpa_ds + dfs_ds,
-            df_dsd: -dff + dfs_dsd,
-        }
-    }
-
-    /// Right-hand side at state `y` (whose state part is `h`), time `tau`
-    /// into the step.
-    #[inline]
-    pub(crate) fn rhs(&self, y: &State, h: &Hyd, tau: f64, inp: &StepInputs) -> Rhs {
-        // Tyre.
-        let z_r = inp.road0_m + inp.road_rate_m_s * tau;
-        let delta = self.delta0 + z_r - y[ZU];
-        let ft_raw = self.k_t * delta + self.c_t * (inp.road_rate_m_s - y[VU]);
-        let contact = delta > 0.0 && ft_raw > 0.0;
-        let f_tyre = if contact { ft_raw } else { 0.0 };
-
-        let mut f = State::zeros();
-        f[ZS] = y[VS];
-        f[VS] = (h.f_strut - self.m_s * self.g - inp.load_n) / self.m_s;
-        f[ZU] = y[VU];
-        f[VU] = (-h.f_strut + f_tyre - self.m_u * self.g) / self.m_u;
-        f[WB] = h.q_vb - h.q_ob;
-        f[WA] = h.q_va - h.q_oa;
-        f[VOB] = h.q_ob;
-        f[VOA] = h.q_oa;
-        f[X] = y[XD];
-        f[XD] = self.omega2 * (inp.u - y[X]) - self.two_zeta_omega * y[XD];
-        Rhs {
-            f,
-            fq: h.q_vb + h.q_va,
-            ft_vu: if contact {
-                self.k_t * inp.road_rate_m_s / self.m_u
-            } else {
-                0.0
-            },
-            contact,
-            f_tyre,
-            z_r,
-        }
-    }
-
-    /// Jacobian of the right-hand side from the state part `h` (and whether
-    /// the tyre is in contact), and the gradient of the valve flow.
-    #[inline]
-    pub(crate) fn jac_rows(&self, h: &Hyd, contact: bool) -> (JacRows, State) {
-        let mut red = [[0.0; N]; 6];
-        // ∂/∂(z_s, z_u) of a function of s = z_s − z_u: (d, −d).
-        let (qob_s, qoa_s) = (h.dpb_ds * h.dqob_ddp, h.dpa_ds * h.dqoa_ddp);
-        let (qvb_s, qva_s) = (h.dpb_ds * h.dqvb_dpb, h.dpa_ds * h.dqva_dpa);
-        let (qob_w, qoa_w) = (h.dpb_dw * h.dqob_ddp, h.dpa_dw * h.dqoa_ddp);
-        let (qvb_w, qva_w) = (h.dpb_dw * h.dqvb_dpb, h.dpa_dw * h.dqva_dpa);
-        let qob_vo = -h.dqob_ddp * h.dpgb + h.dqob_dvo_x;
-        let qoa_vo = -h.dqoa_ddp * h.dpga + h.dqoa_dvo_x;
-        let (qvb_x, qva_x) = (h.dqvb_dx * h.live_x, h.dqva_dx * h.live_x);
-        let (f_wb, f_wa) = (self.a_b * h.dpb_dw, -self.a_a * h.dpa_dw);
-
-        // ż_s.
-        let r = &mut red[0];
-        r[ZS] = h.df_ds / self.m_s;
-        r[ZU] = -h.df_ds / self.m_s;
-        r[VS] = h.df_dsd / self.m_s;
-        r[VU] = -h.df_dsd / self.m_s;
-        r[WB] = f_wb / self.m_s;
-        r[WA] = f_wa / self.m_s;
-        // ż_u.
-        let (kt, ct) = if contact {
-            (self.k_t, self.c_t)
-        } else {
-            (0.0, 0.0)
-        };
-        let r = &mut red[1];
-        r[ZS] = -h.df_ds / self.m_u;
-        r[ZU] = (h.df_ds - kt) / self.m_u;
-        r[VS] = -h.df_dsd / self.m_u;
-        r[VU] = (h.df_dsd - ct) / self.m_u;
-        r[WB] = -f_wb / self.m_u;
-        r[WA] = -f_wa / self.m_u;
-        // W_B.
-        let r = &mut red[2];
-        r[ZS] = qvb_s - qob_s;
-        r[ZU] = -qvb_s - -qob_s;
-        r[WB] = qvb_w - qob_w;
-        r[VOB] = -qob_vo;
-        r[X] = qvb_x;
-        // W_A.
-        let r = &mut red[3];
-        r[ZS] = qva_s - qoa_s;
-        r[ZU] = -qva_s - -qoa_s;
-        r[WA] = qva_w - qoa_w;
-        r[VOA] = -qoa_vo;
-        r[X] = qva_x;
-        // V_oB.
-        let r = &mut red[4];
-        r[ZS] = qob_s;
-        r[ZU] = -qob_s;
-        r[WB] = qob_w;
-        r[VOB] = qob_vo;
-        // V_oA.
-        let r = &mut red[5];
-        r[ZS] = qoa_s;
-        r[ZU] = -qoa_s;
-        r[WA] = qoa_w;
-        r[VOA] = qoa_vo;
-
-        let mut jq = State::zeros();
-        jq[ZS] = qvb_s + qva_s;
-        jq[ZU] = -qvb_s + -qva_s;
-        jq[WB] = qvb_w;
-        jq[WA] = qva_w;
-        jq[X] = qvb_x + qva_x;
-        (
-            JacRows {
-                red,
-                xd_x: -self.omega2,
-                xd_xd: -self.two_zeta_omega,
-            },
-            jq,
-        )
-    }
-
-    /// Right-hand side at state `y`, time `tau` into the step; Jacobian if `JAC`.
-    pub(crate) fn eval<const JAC: bool>(&self, y: &State, tau: f64, inp: &StepInputs) -> Eval {
-        let h = self.hyd(y);
-        let r = self.rhs(y, &h, tau, inp);
-        let (jac, jq) = if JAC {
-            let (rows, jq) = self.jac_rows(&h, r.contact);
-            (rows.to_dense(), jq)
-        } else {
-            (Jac::zeros(), State::zeros())
-        };
-        Eval {
-            f: r.f,
-            fq: r.fq,
-            jac,
-            jq,
-            p_b: h.p_b,
-        }
-    }
-
-    /// Spool stop: clip `x` to ±1 and stop outward motion there.
-    #[inline]
-    pub(crate) fn project(y: &mut State) {
-        if y[X] > 1.0 {
-            y[X] = 1.0;
-            y[XD] = y[XD].min(0.0);
-        } else if y[X] < -1.0 {
-            y[X] = -1.0;
-            y[XD] = y[XD].max(0.0);
-        }
-    }
-
-    /// Truth at state `y` (time `tau` into a step with inputs `inp`).
-    pub(crate) fn truth(&self, y: &State, tau: f64, inp: &StepInputs) -> Truth {
-        self.truth_with(y, &self.hyd(y), tau, inp)
-    }
-
-    /// Truth at state `y` whose state part `h` is already known.
-    pub(crate) fn truth_with(&self, y: &State, h: &Hyd, tau: f64, inp: &StepInputs) -> Truth {
-        let r = self.rhs(y, h, tau, inp);
-        // Gas stiffness and orifice damping at the wheel: outputs only.
-        let mut k_gas = self.n_b * h.p_gb * self.a_b * self.a_b / h.vgb;
-        let mut c_or = self.a_b * self.a_b / h.dqob_ddp.max(1e-30);
-        if self.rod_acc {
-            k_gas += self.n_a * h.p_ga * self.a_a * self.a_a / h.vga;
-            c_or += self.a_a * self.a_a / h.dqoa_ddp.max(1e-30);
-        }
-        Truth {
-            z_r_m: r.z_r,
-            z_s_m: y[ZS],
-            z_u_m: y[ZU],
-            stroke_m: y[ZS] - y[ZU],
-            a_s_m_s2: r.f[VS],
-            a_u_m_s2: r.f[VU],
-            tyre_force_n: r.f_tyre,
-            p_b_pa: h.p_b,
-            p_a_pa: h.p_a,
-            p_gb_pa: h.p_gb,
-            p_ga_pa: h.p_ga,
-            stiffness_n_m: k_gas,
-            damping_n_s_m: c_or,
-            spool_x: y[X].clamp(-1.0, 1.0),
-            spool_u: inp.u,
-        }
-    }
-}
-
-/// States solved by the reduced dense system; the positions and the spool
-/// are eliminated by hand (their rows of `J` are kinematic).
-const RED: [usize; 6] = [VS, VU, WB, WA, VOB, VOA];
-
-/// Scales for the diagonal rescaling of the reduced solve: one unit of each
+/// Scales for the diagonal rescaling of a corner block: one unit of each
 /// state is a comparable physical amount (≈1 cm/s, ≈1e-9 m³ of chamber oil
 /// ≈ 0.2 bar, ≈1 cm³ of accumulator oil ≈ 0.5 bar of gas). Powers of two
 /// (2⁻⁷, 2⁻³⁰, 2⁻²⁰), so the rescaling itself is exact.
-const RED_SCALE: [f64; 6] = [
-    1.0 / (1u64 << 7) as f64,
+const BLK_SCALE: [f64; 5] = [
     1.0 / (1u64 << 7) as f64,
     1.0 / (1u64 << 30) as f64,
     1.0 / (1u64 << 30) as f64,
@@ -713,36 +193,21 @@ const RED_SCALE: [f64; 6] = [
 ];
 
 /// ROS2 coefficient `γ = 1 + 1/√2`.
-const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+pub(crate) const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-/// LU factors of `I − c·J` exploiting its structure: `ż = v` rows and the
-/// spool block (which nothing feeds back into) are eliminated exactly, leaving
-/// a 6×6 system in `(ż_s, ż_u, W_B, W_A, V_oB, V_oA)`, factored with partial
-/// pivoting after diagonal rescaling.
-#[derive(Debug, Clone)]
-pub(crate) struct IterMatrix {
-    c: f64,
-    lu: [[f64; 6]; 6],
-    /// Reciprocals of the pivots.
-    inv_diag: [f64; 6],
-    piv: [usize; 6],
-    den_xd: f64,
-    ok: bool,
-}
-
-/// Step `K` of the LU with partial pivoting of a 6×6: choose the pivot of
+/// Step `K` of the LU with partial pivoting of an `N×N`: choose the pivot of
 /// column `K`, swap it into row `K`, eliminate below. False if the pivot is
 /// zero or not finite.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // the textbook LU
-fn lu_column<const K: usize>(
-    lu: &mut [[f64; 6]; 6],
-    piv: &mut [usize; 6],
-    inv_diag: &mut [f64; 6],
+fn lu_column<const N: usize, const K: usize>(
+    lu: &mut [[f64; N]; N],
+    piv: &mut [usize; N],
+    inv_diag: &mut [f64; N],
 ) -> bool {
     let mut p = K;
     let mut best = lu[K][K].abs();
-    for r in K + 1..6 {
+    for r in K + 1..N {
         let v = lu[r][K].abs();
         if v > best {
             p = r;
@@ -761,165 +226,546 @@ fn lu_column<const K: usize>(
     let inv = 1.0 / d;
     inv_diag[K] = inv;
     let pivot_row = lu[K];
-    for r in K + 1..6 {
+    for r in K + 1..N {
         let f = lu[r][K] * inv;
         lu[r][K] = f;
-        for col in K + 1..6 {
+        for col in K + 1..N {
             lu[r][col] -= f * pivot_row[col];
         }
     }
     true
 }
 
+/// A factored 5×5 corner block (scaled, pivoted).
+#[derive(Debug, Clone, Copy, Default)]
+struct BlockLu {
+    lu: [[f64; 5]; 5],
+    inv_diag: [f64; 5],
+    piv: [usize; 5],
+}
+
 // Index loops read as the textbook LU; iterator chains would obscure it.
 #[allow(clippy::needless_range_loop)]
-impl IterMatrix {
-    /// Factor `I − c·J` of a dense Jacobian with the plant's kinematic rows.
-    #[cfg(test)]
-    pub(crate) fn new(jac: &Jac, c: f64) -> Self {
-        Self::factor(&JacRows::from_dense(jac), c)
-    }
-
-    /// Solve `(I − c·J)·k = r`. `jac` must be the matrix this was built from.
-    #[cfg(test)]
-    pub(crate) fn solve(&self, jac: &Jac, r: &State) -> State {
-        self.solve_rows(&JacRows::from_dense(jac), r)
-    }
-
-    /// Factor `I − c·J`.
-    #[inline]
-    pub(crate) fn factor(jac: &JacRows, c: f64) -> Self {
-        let mut lu = [[0.0; 6]; 6];
-        let c2 = c * c;
-        for a in 0..6 {
-            let row = &jac.red[a];
-            for (b, &j) in RED.iter().enumerate() {
-                let mut m = -c * row[j];
-                if j == VS {
-                    m -= c2 * row[ZS];
-                } else if j == VU {
-                    m -= c2 * row[ZU];
-                }
-                if a == b {
-                    m += 1.0;
-                }
+impl BlockLu {
+    /// Factor the unscaled block `a`; `None` if singular.
+    #[inline(always)]
+    fn factor(a: &[[f64; 5]; 5]) -> Option<Self> {
+        let mut lu = [[0.0; 5]; 5];
+        for r in 0..5 {
+            for col in 0..5 {
                 // Exact: the scales are powers of two.
-                lu[a][b] = m * (RED_SCALE[b] / RED_SCALE[a]);
+                lu[r][col] = a[r][col] * (BLK_SCALE[col] / BLK_SCALE[r]);
             }
         }
-        let mut piv = [0usize; 6];
-        let mut inv_diag = [0.0; 6];
+        let mut piv = [0usize; 5];
+        let mut inv_diag = [0.0; 5];
         // Column by column with constant bounds, so each step unrolls fully.
-        let ok = lu_column::<0>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<1>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<2>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<3>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<4>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<5>(&mut lu, &mut piv, &mut inv_diag);
-        let den_xd = 1.0 - c * jac.xd_xd - c2 * jac.xd_x;
-        Self {
-            c,
-            lu,
-            inv_diag,
-            piv,
-            den_xd,
-            ok: ok && den_xd != 0.0,
-        }
+        let ok = lu_column::<5, 0>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<5, 1>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<5, 2>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<5, 3>(&mut lu, &mut piv, &mut inv_diag)
+            && lu_column::<5, 4>(&mut lu, &mut piv, &mut inv_diag);
+        ok.then_some(Self { lu, inv_diag, piv })
     }
 
-    /// Solve `(I − c·J)·k = r`. `jac` must be the matrix this was built from.
-    #[inline]
-    pub(crate) fn solve_rows(&self, jac: &JacRows, r: &State) -> State {
-        let c = self.c;
-        let mut k = State::zeros();
-        if !self.ok {
-            // Singular iteration matrix (not seen in practice): explicit stage.
-            return *r;
-        }
-        k[XD] = (r[XD] + c * jac.xd_x * r[X]) / self.den_xd;
-        k[X] = r[X] + c * k[XD];
-        let mut b = [0.0; 6];
-        for (a, &i) in RED.iter().enumerate() {
-            let row = &jac.red[a];
-            // Exact: the scales are powers of two.
-            b[a] = (r[i]
-                + c * (row[ZS] * r[ZS] + row[ZU] * r[ZU] + row[X] * k[X] + row[XD] * k[XD]))
-                * (1.0 / RED_SCALE[a]);
-        }
+    /// Solve `a·y = r` for the unscaled block `a` this was built from.
+    #[inline(always)]
+    fn solve(&self, r: &[f64; 5]) -> [f64; 5] {
+        let mut b: [f64; 5] = std::array::from_fn(|a| r[a] * (1.0 / BLK_SCALE[a]));
         // The factorisation swapped whole rows (multipliers included): apply
         // every interchange first, then substitute.
-        for kk in 0..6 {
+        for kk in 0..5 {
             b.swap(kk, self.piv[kk]);
         }
-        for kk in 0..6 {
-            for r2 in kk + 1..6 {
+        for kk in 0..5 {
+            for r2 in kk + 1..5 {
                 b[r2] -= self.lu[r2][kk] * b[kk];
             }
         }
-        for kk in (0..6).rev() {
+        for kk in (0..5).rev() {
             let mut v = b[kk];
-            for col in kk + 1..6 {
+            for col in kk + 1..5 {
                 v -= self.lu[kk][col] * b[col];
             }
             b[kk] = v * self.inv_diag[kk];
         }
-        for (a, &i) in RED.iter().enumerate() {
-            k[i] = b[a] * RED_SCALE[a];
-        }
-        k[ZS] = r[ZS] + c * k[VS];
-        k[ZU] = r[ZU] + c * k[VU];
-        k
+        std::array::from_fn(|a| b[a] * BLK_SCALE[a])
     }
 }
 
-/// One ROS2 sub-step of length `h` from `(y, q)` at `tau`: `r1` is the
-/// right-hand side at `y`, `jac`/`jq` its Jacobian and valve-flow gradient
-/// (ROS2 keeps order 2 with any Jacobian, a W-method), `m` the factored
-/// `I − γh·J`. Returns the new state and integrated valve volume.
-#[inline]
-#[allow(clippy::too_many_arguments)] // the hot path: no bundling struct
-fn ros2_step(
-    dy: &Dynamics,
-    m: &IterMatrix,
-    jac: &JacRows,
-    jq: &State,
-    r1: &Rhs,
-    y: &State,
-    q: f64,
-    tau: f64,
-    h: f64,
-    inp: &StepInputs,
-) -> (State, f64) {
-    let gh = GAMMA * h;
-    let ft = gh * h * r1.ft_vu;
-    let mut rhs1 = r1.f * h;
-    rhs1[VU] += ft;
-    let k1 = m.solve_rows(jac, &rhs1);
-    let k1q = h * r1.fq + gh * jq.dot(&k1);
-    let y2 = y + k1;
-    let r2 = dy.rhs(&y2, &dy.hyd(&y2), tau + h, inp);
-    let mut rhs2 = r2.f * h - k1 * 2.0;
-    rhs2[VU] -= ft;
-    let k2 = m.solve_rows(jac, &rhs2);
-    let k2q = h * r2.fq - 2.0 * k1q + gh * jq.dot(&k2);
-    let mut y_new = y + k1 * 1.5 + k2 * 0.5;
-    Dynamics::project(&mut y_new);
-    (y_new, q + 1.5 * k1q + 0.5 * k2q)
+/// Invert a small `B×B` matrix by Gauss–Jordan with partial pivoting.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn invert_small<const B: usize>(m: &[[f64; B]; B]) -> Option<[[f64; B]; B]> {
+    let mut a = *m;
+    let mut inv = [[0.0; B]; B];
+    for (j, row) in inv.iter_mut().enumerate() {
+        row[j] = 1.0;
+    }
+    for col in 0..B {
+        let mut p = col;
+        for r in col + 1..B {
+            if a[r][col].abs() > a[p][col].abs() {
+                p = r;
+            }
+        }
+        if a[p][col].abs() <= 1e-300 || !a[p][col].is_finite() {
+            return None;
+        }
+        a.swap(col, p);
+        inv.swap(col, p);
+        let d = 1.0 / a[col][col];
+        for k in 0..B {
+            a[col][k] *= d;
+            inv[col][k] *= d;
+        }
+        for r in 0..B {
+            if r != col {
+                let f = a[r][col];
+                if f != 0.0 {
+                    for k in 0..B {
+                        a[r][k] -= f * a[col][k];
+                        inv[r][k] -= f * inv[col][k];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
 }
 
-/// The hydropneumatic quarter car (model.md), the plant the bench runs.
+/// The factored iteration matrix `I − c·J` of a vehicle.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct IterMatrix<const B: usize, const C: usize> {
+    c: f64,
+    jac: [CornerJac; C],
+    blk: [BlockLu; C],
+    /// `A_i⁻¹·b_i`: a block's response to a unit body velocity at its corner.
+    v: [[f64; 5]; C],
+    /// The block's force row `a_i` (over the block unknowns) and `e_F,i`.
+    a: [[f64; 3]; C],
+    den_xd: [f64; C],
+    s_inv: [[f64; B]; B],
+    ok: bool,
+}
+
+/// Derived constants of a hydropneumatic vehicle: its chassis and struts.
+#[derive(Debug, Clone)]
+pub(crate) struct Model<const B: usize, const C: usize> {
+    pub chassis: Chassis<B, C>,
+    pub struts: [Strut; C],
+}
+
+impl<const B: usize, const C: usize> Model<B, C> {
+    /// Stroke and stroke rate of corner `i`.
+    #[inline(always)]
+    pub(crate) fn stroke(&self, y: &VState<B, C>, i: usize) -> (f64, f64) {
+        (
+            self.chassis.at(i, &y.q) - y.c[i][ZU],
+            self.chassis.at(i, &y.qd) - y.c[i][VU],
+        )
+    }
+
+    /// The struts' state parts at `y`.
+    #[inline(always)]
+    pub(crate) fn evals(&self, y: &VState<B, C>) -> [StrutEval; C] {
+        std::array::from_fn(|i| {
+            let (s, sd) = self.stroke(y, i);
+            self.struts[i].eval(s, sd, &y.c[i])
+        })
+    }
+
+    /// Right-hand side at `y` (whose strut parts are `h`), `tau` into a step.
+    #[inline(always)]
+    pub(crate) fn rhs(
+        &self,
+        y: &VState<B, C>,
+        h: &[StrutEval; C],
+        tau: f64,
+        inp: &VehicleIn<B, C>,
+    ) -> Rhs<B, C> {
+        let ch = &self.chassis;
+        let mut f_body: [f64; C] = std::array::from_fn(|i| h[i].f_strut);
+        if ch.n_bars > 0 {
+            let s: [f64; C] = std::array::from_fn(|i| self.stroke(y, i).0);
+            let bars = ch.bar_forces(&s);
+            for i in 0..C {
+                f_body[i] += bars[i];
+            }
+        }
+        let mut f = VState::zeros();
+        f.q = y.qd;
+        f.qd = ch.body_accel(&f_body, &inp.ext);
+        let mut ft_vu = [0.0; C];
+        let tyre: [TyreOut; C] = std::array::from_fn(|i| {
+            let c = &y.c[i];
+            let ci = &inp.corner[i];
+            let t = ch.tyre(i, c[ZU], c[VU], tau, ci);
+            let fc = &mut f.c[i];
+            fc[ZU] = c[VU];
+            fc[VU] = ch.wheel_accel(i, f_body[i], t.f_n, ci);
+            self.struts[i].rates(&h[i], c, ci.u, fc);
+            if t.contact {
+                ft_vu[i] = ch.wheels[i].k_t * ci.road_rate_m_s / ch.wheels[i].m_u;
+            }
+            t
+        });
+        Rhs { f, ft_vu, tyre }
+    }
+
+    /// The Jacobian of each corner from the strut parts and tyre contacts.
+    #[inline(always)]
+    pub(crate) fn jac(&self, h: &[StrutEval; C], tyre: &[TyreOut; C]) -> [CornerJac; C] {
+        std::array::from_fn(|i| {
+            let st = &self.struts[i];
+            let sj = st.jac(&h[i]);
+            let w: &Wheel = &self.chassis.wheels[i];
+            let (kt, ct) = if tyre[i].contact {
+                (w.k_t, w.c_t)
+            } else {
+                (0.0, 0.0)
+            };
+            let mu = w.m_u;
+            let hh = &h[i];
+            let mut j = CornerJac {
+                df_ds: hh.df_ds,
+                df_dsd: hh.df_dsd,
+                f_wb: sj.f_wb,
+                f_wa: sj.f_wa,
+                q_s: sj.q_s,
+                q_wb: sj.q_wb,
+                q_wa: sj.q_wa,
+                q_x: sj.q_x,
+                xd_x: -st.omega2,
+                xd_xd: -st.two_zeta_omega,
+                ..Default::default()
+            };
+            // Wheel row.
+            j.r_s[0] = -hh.df_ds / mu;
+            j.r_sd[0] = -hh.df_dsd / mu;
+            j.dzu[0] = -kt / mu;
+            j.dvu[0] = -ct / mu;
+            j.dw[0] = [-sj.f_wb / mu, -sj.f_wa / mu, 0.0, 0.0];
+            // Hydraulic rows.
+            for r in 0..4 {
+                j.r_s[r + 1] = sj.ds[r];
+                j.dw[r + 1] = sj.dh[r];
+                j.dx[r + 1] = sj.dx[r];
+            }
+            j
+        })
+    }
+
+    /// Factor `I − c·J` (see the module doc).
+    #[inline(always)]
+    pub(crate) fn factor(&self, jac: &[CornerJac; C], c: f64) -> IterMatrix<B, C> {
+        let c2 = c * c;
+        let mut ok = true;
+        let mut blk = [BlockLu::default(); C];
+        let mut v = [[0.0; 5]; C];
+        let mut a = [[0.0; 3]; C];
+        let mut den_xd = [0.0; C];
+        let mut s: [[f64; B]; B] = [[0.0; B]; B];
+        for j in 0..B {
+            s[j][j] = self.chassis.mass[j];
+        }
+        for i in 0..C {
+            let jc = &jac[i];
+            let mut m = [[0.0; 5]; 5];
+            let mut bcol = [0.0; 5];
+            for r in 0..5 {
+                m[r][0] = -c * (-jc.r_sd[r] + jc.dvu[r]) - c2 * (-jc.r_s[r] + jc.dzu[r]);
+                for k in 0..4 {
+                    m[r][k + 1] = -c * jc.dw[r][k];
+                }
+                m[r][r] += 1.0;
+                bcol[r] = -c * (jc.r_sd[r] + c * jc.r_s[r]);
+            }
+            match BlockLu::factor(&m) {
+                Some(lu) => {
+                    blk[i] = lu;
+                    v[i] = lu.solve(&bcol);
+                }
+                None => ok = false,
+            }
+            let e_f = jc.df_dsd + c * jc.df_ds;
+            a[i] = [-e_f, jc.f_wb, jc.f_wa];
+            let sigma = e_f - (a[i][0] * v[i][0] + a[i][1] * v[i][1] + a[i][2] * v[i][2]);
+            let g = &self.chassis.geo[i];
+            for r in 0..B {
+                for k in 0..B {
+                    s[r][k] -= c * sigma * g[r] * g[k];
+                }
+            }
+            den_xd[i] = 1.0 - c * jc.xd_xd - c2 * jc.xd_x;
+            ok &= den_xd[i] != 0.0;
+        }
+        let s_inv = match invert_small(&s) {
+            Some(inv) => inv,
+            None => {
+                ok = false;
+                [[0.0; B]; B]
+            }
+        };
+        IterMatrix {
+            c,
+            jac: *jac,
+            blk,
+            v,
+            a,
+            den_xd,
+            s_inv,
+            ok,
+        }
+    }
+
+    /// Solve `(I − c·J)·k = r` with the factored `m`.
+    #[inline(always)]
+    pub(crate) fn solve(&self, m: &IterMatrix<B, C>, r: &VState<B, C>) -> VState<B, C> {
+        if !m.ok {
+            // Singular iteration matrix (not seen in practice): explicit stage.
+            return *r;
+        }
+        let c = m.c;
+        let ch = &self.chassis;
+        let mut k = VState::zeros();
+        let mut u = [[0.0; 5]; C];
+        let mut rb: [f64; B] = std::array::from_fn(|j| ch.mass[j] * r.qd[j]);
+        for i in 0..C {
+            let jc = &m.jac[i];
+            let ri = &r.c[i];
+            let ki = &mut k.c[i];
+            ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) / m.den_xd[i];
+            ki[X] = ri[X] + c * ki[XD];
+            let rs = ch.at(i, &r.q) - ri[ZU];
+            let rhs: [f64; 5] = std::array::from_fn(|a| {
+                ri[BLK[a]] + c * (jc.r_s[a] * rs + jc.dzu[a] * ri[ZU] + jc.dx[a] * ki[X])
+            });
+            u[i] = m.blk[i].solve(&rhs);
+            let alpha = m.a[i][0] * u[i][0] + m.a[i][1] * u[i][1] + m.a[i][2] * u[i][2];
+            let t = c * (jc.df_ds * rs + alpha);
+            let g = &ch.geo[i];
+            for j in 0..B {
+                rb[j] += g[j] * t;
+            }
+        }
+        for j in 0..B {
+            let mut acc = 0.0;
+            for l in 0..B {
+                acc += m.s_inv[j][l] * rb[l];
+            }
+            k.qd[j] = acc;
+            k.q[j] = r.q[j] + c * acc;
+        }
+        for i in 0..C {
+            let jc = &m.jac[i];
+            let vs = ch.at(i, &k.qd);
+            let ri = &r.c[i];
+            let ki = &mut k.c[i];
+            for a in 0..5 {
+                ki[BLK[a]] = u[i][a] - m.v[i][a] * vs;
+            }
+            ki[ZU] = ri[ZU] + c * ki[VU];
+            let ks = ch.at(i, &k.q) - ki[ZU];
+            ki[QV] =
+                ri[QV] + c * (jc.q_s * ks + jc.q_wb * ki[WB] + jc.q_wa * ki[WA] + jc.q_x * ki[X]);
+        }
+        k
+    }
+
+    /// Spool stops of every corner.
+    #[inline(always)]
+    pub(crate) fn project(y: &mut VState<B, C>) {
+        for c in &mut y.c {
+            Strut::project(c);
+        }
+    }
+
+    /// One ROS2 sub-step of length `h` from `y` (strut parts `hy`) at `tau`.
+    #[inline(always)]
+    pub(crate) fn ros2_step(
+        &self,
+        y: &VState<B, C>,
+        hy: &[StrutEval; C],
+        tau: f64,
+        h: f64,
+        inp: &VehicleIn<B, C>,
+    ) -> VState<B, C> {
+        let gh = GAMMA * h;
+        let r1 = self.rhs(y, hy, tau, inp);
+        // A fresh Jacobian every sub-step: freezing it over a 1 ms call
+        // was measured to cost p_B accuracy (blow-off and lift-off switch
+        // within a call) for a ~10 % gain.
+        let m = self.factor(&self.jac(hy, &r1.tyre), gh);
+        let mut rhs1 = r1.f.zip(&r1.f, |x, _| x * h);
+        let mut ft = [0.0; C];
+        for i in 0..C {
+            ft[i] = gh * h * r1.ft_vu[i];
+            rhs1.c[i][VU] += ft[i];
+        }
+        let k1 = self.solve(&m, &rhs1);
+        let y2 = y.axpy(1.0, &k1);
+        let r2 = self.rhs(&y2, &self.evals(&y2), tau + h, inp);
+        let mut rhs2 = r2.f.zip(&k1, |f, k| f * h - k * 2.0);
+        for i in 0..C {
+            rhs2.c[i][VU] -= ft[i];
+        }
+        let k2 = self.solve(&m, &rhs2);
+        let mut y_new = y.zip(&k1, |a, b| a + b * 1.5).zip(&k2, |a, b| a + b * 0.5);
+        Self::project(&mut y_new);
+        y_new
+    }
+
+    /// Truth of corner `i` from the right-hand side `r` at `y` (strut part `h`).
+    pub(crate) fn corner_truth(
+        &self,
+        y: &VState<B, C>,
+        h: &[StrutEval; C],
+        r: &Rhs<B, C>,
+        i: usize,
+        inp: &VehicleIn<B, C>,
+    ) -> Truth {
+        let (k, d) = self.struts[i].stiffness_damping(&h[i]);
+        let c = &y.c[i];
+        let z_s = self.chassis.at(i, &y.q);
+        Truth {
+            z_r_m: r.tyre[i].z_r_m,
+            z_s_m: z_s,
+            z_u_m: c[ZU],
+            stroke_m: z_s - c[ZU],
+            a_s_m_s2: self.chassis.at(i, &r.f.qd),
+            a_u_m_s2: r.f.c[i][VU],
+            tyre_force_n: r.tyre[i].f_n,
+            p_b_pa: h[i].p_b,
+            p_a_pa: h[i].p_a,
+            p_gb_pa: h[i].p_gb,
+            p_ga_pa: h[i].p_ga,
+            stiffness_n_m: k,
+            damping_n_s_m: d,
+            spool_x: c[X].clamp(-1.0, 1.0),
+            spool_u: inp.corner[i].u,
+        }
+    }
+}
+
+/// A hydropneumatic vehicle in motion: its model, state and clock. The
+/// vehicles the bench runs ([`HydroCar`], [`super::fullcar::FullCar`]) wrap
+/// one of these.
+#[derive(Debug, Clone)]
+pub(crate) struct Sim<const B: usize, const C: usize> {
+    pub model: Model<B, C>,
+    pub y: VState<B, C>,
+    /// Strut parts at `y` (kept in step with `y`): `truth()` reads them, the
+    /// next step's first stage reuses them.
+    pub hyd: [StrutEval; C],
+    pub t_s: f64,
+    pub last: VehicleIn<B, C>,
+    pub last_dt_s: f64,
+    pub max_substep_s: f64,
+}
+
+impl<const B: usize, const C: usize> Sim<B, C> {
+    /// At `y` (a static equilibrium), with sub-steps of at most
+    /// `max_substep_s`; `nominal` are the inputs `truth()` assumes before
+    /// the first step (gravity, no payload).
+    pub(crate) fn new(
+        model: Model<B, C>,
+        y: VState<B, C>,
+        nominal: VehicleIn<B, C>,
+        max_substep_s: f64,
+    ) -> Self {
+        let hyd = model.evals(&y);
+        Self {
+            model,
+            y,
+            hyd,
+            t_s: 0.0,
+            last: nominal,
+            last_dt_s: 0.0,
+            max_substep_s,
+        }
+    }
+
+    /// Advance by `dt_s` with `inp` held (road ramped).
+    #[inline]
+    pub(crate) fn step(&mut self, dt_s: f64, inp: &VehicleIn<B, C>) {
+        if dt_s.is_nan() || dt_s <= 0.0 {
+            return;
+        }
+        let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
+        let h = dt_s / n as f64;
+        let (mut y, mut hy) = (self.y, self.hyd);
+        for k in 0..n {
+            let tau = k as f64 * h;
+            y = self.model.ros2_step(&y, &hy, tau, h, inp);
+            hy = self.model.evals(&y);
+        }
+        self.y = y;
+        self.hyd = hy;
+        self.t_s += dt_s;
+        self.last = *inp;
+        self.last_dt_s = dt_s;
+    }
+
+    /// Right-hand side at the current state (end of the last step).
+    pub(crate) fn rhs_now(&self) -> Rhs<B, C> {
+        self.model
+            .rhs(&self.y, &self.hyd, self.last_dt_s, &self.last)
+    }
+
+    /// Set a state and re-evaluate the strut parts.
+    pub(crate) fn set_state(&mut self, y: VState<B, C>) {
+        self.y = y;
+        self.hyd = self.model.evals(&y);
+    }
+}
+
+/// The quarter car's model from its parameters: one corner under a heave-only
+/// body of mass `m_s`.
+pub(crate) fn quarter_model(params: &PlantParams) -> Result<Model<1, 1>, ParamError> {
+    params.validate("parameters")?;
+    let v = &params.vehicle;
+    let strut = Strut::new(params, v.m_s_kg * v.g_m_s2, "vehicle.m_s_kg")?;
+    Ok(Model {
+        chassis: Chassis {
+            mass: [v.m_s_kg],
+            geo: [[1.0]],
+            wheels: [Wheel {
+                m_u: v.m_u_kg,
+                k_t: params.tyre.k_t_n_m,
+                c_t: params.tyre.c_t_n_s_m,
+                delta0: (v.m_s_kg + v.m_u_kg) * v.g_m_s2 / params.tyre.k_t_n_m,
+            }],
+            bars: Default::default(),
+            n_bars: 0,
+            g: v.g_m_s2,
+        },
+        struts: [strut],
+    })
+}
+
+/// The quarter car's static state with the body `offset_m` above ride height.
+pub(crate) fn quarter_static(model: &Model<1, 1>, offset_m: f64) -> VState<1, 1> {
+    let mut y = VState::zeros();
+    y.q[0] = offset_m;
+    model.struts[0].static_state(offset_m, &mut y.c[0]);
+    y
+}
+
+/// The quarter car's step inputs.
+pub(crate) fn quarter_inputs(p: &Chassis<1, 1>, i: &Inputs) -> VehicleIn<1, 1> {
+    let load = super::chassis::finite_or_zero(i.load_n);
+    VehicleIn {
+        corner: [CornerIn::new(i.spool_cmd, i.road_m, i.road_rate_m_s, 0.0)],
+        ext: [-p.mass[0] * p.g - load],
+    }
+}
+
+/// The hydropneumatic quarter car (model.md), the plant the bench runs: the
+/// one-corner vehicle.
 #[derive(Debug, Clone)]
 pub struct HydroCar {
-    dy: Dynamics,
-    y: State,
-    /// State part of the right-hand side at `y` (kept in step with `y`):
-    /// `truth()` reads it, the next step's first stage reuses it.
-    hyd: Hyd,
-    q_valve_m3: f64,
-    t_s: f64,
-    last: StepInputs,
-    last_dt_s: f64,
-    max_substep_s: f64,
+    sim: Sim<1, 1>,
 }
 
 impl HydroCar {
@@ -928,176 +774,262 @@ impl HydroCar {
     /// oil). Errors if the parameters are invalid or the offset is not strictly
     /// between the stops.
     pub fn new(params: &PlantParams, body_offset_m: f64) -> Result<Self, ParamError> {
-        let dy = Dynamics::new(params)?;
+        let model = quarter_model(params)?;
         params.check_offset(body_offset_m)?;
-        let y = dy.static_state(body_offset_m);
-        let max_substep_s = dy.max_substep_s;
+        let y = quarter_static(&model, body_offset_m);
+        let nominal = quarter_inputs(&model.chassis, &Inputs::default());
         Ok(Self {
-            hyd: dy.hyd(&y),
-            dy,
-            y,
-            q_valve_m3: 0.0,
-            t_s: 0.0,
-            last: StepInputs::default(),
-            last_dt_s: 0.0,
-            max_substep_s,
+            sim: Sim::new(model, y, nominal, params.solver.max_substep_s),
         })
     }
 
     /// Override the largest sub-step, s (for convergence studies).
     pub fn set_max_substep_s(&mut self, h_s: f64) {
-        self.max_substep_s = h_s;
+        self.sim.max_substep_s = h_s;
     }
 
     /// Oil held by both chambers and both accumulators, m³ (as volumes at each
     /// chamber's static pressure; see the module doc).
     pub fn oil_volume_m3(&self) -> f64 {
-        self.y[WB] + self.y[WA] + self.y[VOB] + self.y[VOA]
+        let c = &self.sim.y.c[0];
+        c[WB] + c[WA] + c[VOB] + c[VOA]
     }
 
     /// Oil the valve has delivered into the strut since the start, m³.
     pub fn valve_volume_m3(&self) -> f64 {
-        self.q_valve_m3
+        self.sim.y.c[0][QV]
     }
 
     /// Set body and wheel velocities, m/s (to start a free response).
     pub fn set_velocities(&mut self, v_s_m_s: f64, v_u_m_s: f64) {
-        self.y[VS] = v_s_m_s;
-        self.y[VU] = v_u_m_s;
-        self.hyd = self.dy.hyd(&self.y);
+        let mut y = self.sim.y;
+        y.qd[0] = v_s_m_s;
+        y.c[0][VU] = v_u_m_s;
+        self.sim.set_state(y);
     }
 }
 
 impl Plant for HydroCar {
     fn step(&mut self, dt_s: f64, inputs: &Inputs) {
-        if dt_s.is_nan() || dt_s <= 0.0 {
-            return;
-        }
-        let inp = StepInputs::new(inputs);
-        let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
-        let h = dt_s / n as f64;
-        let c = GAMMA * h;
-        let (mut y, mut q, mut hy) = (self.y, self.q_valve_m3, self.hyd);
-        for k in 0..n {
-            let tau = k as f64 * h;
-            // A fresh Jacobian every sub-step: freezing it over a 1 ms call
-            // was measured to cost p_B accuracy (blow-off and lift-off switch
-            // within a call) for a ~10 % gain.
-            let r1 = self.dy.rhs(&y, &hy, tau, &inp);
-            let (jac, jq) = self.dy.jac_rows(&hy, r1.contact);
-            let m = IterMatrix::factor(&jac, c);
-            (y, q) = ros2_step(&self.dy, &m, &jac, &jq, &r1, &y, q, tau, h, &inp);
-            hy = self.dy.hyd(&y);
-        }
-        self.y = y;
-        self.hyd = hy;
-        self.q_valve_m3 = q;
-        self.t_s += dt_s;
-        self.last = inp;
-        self.last_dt_s = dt_s;
+        let inp = quarter_inputs(&self.sim.model.chassis, inputs);
+        self.sim.step(dt_s, &inp);
     }
 
     fn time_s(&self) -> f64 {
-        self.t_s
+        self.sim.t_s
     }
 
     fn truth(&self) -> Truth {
-        self.dy
-            .truth_with(&self.y, &self.hyd, self.last_dt_s, &self.last)
+        let s = &self.sim;
+        let r = s.rhs_now();
+        s.model.corner_truth(&s.y, &s.hyd, &r, 0, &s.last)
     }
 
     fn static_state(&self) -> Option<StaticState> {
-        Some(self.dy.static_pressures())
+        let (p_b_pa, p_a_pa) = self.sim.model.struts[0].static_pressures_pa();
+        Some(StaticState { p_b_pa, p_a_pa })
+    }
+}
+
+/// Test support: the dense Jacobian of a vehicle and flat state vectors.
+#[cfg(test)]
+pub(crate) mod dense {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    pub(crate) fn to_vec<const B: usize, const C: usize>(y: &VState<B, C>) -> DVector<f64> {
+        DVector::from_iterator(VState::<B, C>::LEN, y.flat())
+    }
+
+    /// The dense Jacobian the structured solver factors.
+    pub(crate) fn jacobian<const B: usize, const C: usize>(
+        m: &Model<B, C>,
+        jac: &[CornerJac; C],
+    ) -> DMatrix<f64> {
+        let n = VState::<B, C>::LEN;
+        let ch = &m.chassis;
+        let mut j = DMatrix::zeros(n, n);
+        let base = |i: usize| 2 * B + NC * i;
+        for b in 0..B {
+            j[(b, B + b)] = 1.0;
+        }
+        for (i, jc) in jac.iter().enumerate() {
+            let g = &ch.geo[i];
+            let o = base(i);
+            for r in 0..B {
+                let mr = ch.mass[r];
+                for k in 0..B {
+                    j[(B + r, k)] += g[r] * jc.df_ds * g[k] / mr;
+                    j[(B + r, B + k)] += g[r] * jc.df_dsd * g[k] / mr;
+                }
+                j[(B + r, o + ZU)] = -g[r] * jc.df_ds / mr;
+                j[(B + r, o + VU)] = -g[r] * jc.df_dsd / mr;
+                j[(B + r, o + WB)] = g[r] * jc.f_wb / mr;
+                j[(B + r, o + WA)] = g[r] * jc.f_wa / mr;
+            }
+            j[(o + ZU, o + VU)] = 1.0;
+            for (a, &row) in BLK.iter().enumerate() {
+                for k in 0..B {
+                    j[(o + row, k)] = jc.r_s[a] * g[k];
+                    j[(o + row, B + k)] = jc.r_sd[a] * g[k];
+                }
+                j[(o + row, o + ZU)] = -jc.r_s[a] + jc.dzu[a];
+                j[(o + row, o + VU)] = -jc.r_sd[a] + jc.dvu[a];
+                for (w, &col) in [WB, WA, VOB, VOA].iter().enumerate() {
+                    j[(o + row, o + col)] = jc.dw[a][w];
+                }
+                j[(o + row, o + X)] = jc.dx[a];
+            }
+            j[(o + X, o + XD)] = 1.0;
+            j[(o + XD, o + X)] = jc.xd_x;
+            j[(o + XD, o + XD)] = jc.xd_xd;
+            for k in 0..B {
+                j[(o + QV, k)] = jc.q_s * g[k];
+            }
+            j[(o + QV, o + ZU)] = -jc.q_s;
+            j[(o + QV, o + WB)] = jc.q_wb;
+            j[(o + QV, o + WA)] = jc.q_wa;
+            j[(o + QV, o + X)] = jc.q_x;
+        }
+        j
+    }
+
+    /// Check the analytic Jacobian at `y` against central differences of the
+    /// right-hand side; `steps[k]` is the difference step of flat state `k`.
+    pub(crate) fn check_jacobian<const B: usize, const C: usize>(
+        m: &Model<B, C>,
+        y: &VState<B, C>,
+        inp: &VehicleIn<B, C>,
+        steps: &[f64],
+    ) {
+        let h = m.evals(y);
+        let r = m.rhs(y, &h, 0.0, inp);
+        let ana = jacobian(m, &m.jac(&h, &r.tyre));
+        let f0 = to_vec(&r.f);
+        let n = VState::<B, C>::LEN;
+        for col in 0..n {
+            let mut yp = *y;
+            *yp.at_mut(col) += steps[col];
+            let mut ym = *y;
+            *ym.at_mut(col) -= steps[col];
+            let fp = to_vec(&m.rhs(&yp, &m.evals(&yp), 0.0, inp).f);
+            let fm = to_vec(&m.rhs(&ym, &m.evals(&ym), 0.0, inp).f);
+            for row in 0..n {
+                let num = (fp[row] - fm[row]) / (2.0 * steps[col]);
+                let a = ana[(row, col)];
+                let tol = 1e-5 * num.abs().max(a.abs()) + 1e-9 * f0[row].abs() / steps[col] + 1e-14;
+                assert!(
+                    (num - a).abs() <= tol,
+                    "J[{row},{col}] analytic {a} vs fd {num}"
+                );
+            }
+        }
+    }
+
+    /// Check the structured solve against a dense LU of `I − c·J`.
+    pub(crate) fn check_solve<const B: usize, const C: usize>(
+        m: &Model<B, C>,
+        jac: &[CornerJac; C],
+        c: f64,
+        r: &VState<B, C>,
+    ) {
+        let n = VState::<B, C>::LEN;
+        let dj = jacobian(m, jac);
+        let it = m.factor(jac, c);
+        let k = to_vec(&m.solve(&it, r));
+        let dense = (DMatrix::identity(n, n) - dj * c)
+            .lu()
+            .solve(&to_vec(r))
+            .unwrap();
+        for i in 0..n {
+            let tol = 1e-9 * dense[i].abs() + 1e-12 * dense.amax() * 1e-9;
+            assert!(
+                (k[i] - dense[i]).abs() <= tol,
+                "c {c} k[{i}] {} vs {}",
+                k[i],
+                dense[i]
+            );
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::dense::*;
     use super::*;
+
+    /// Difference steps of the quarter car's states.
+    const QSTEPS: [f64; 11] = [
+        1e-6, 1e-5, 1e-6, 1e-5, 1e-12, 1e-12, 1e-9, 1e-9, 1e-5, 1e-3, 1e-12,
+    ];
+
+    fn moving_quarter(dy: &Model<1, 1>) -> VState<1, 1> {
+        let mut y = quarter_static(dy, 0.01);
+        // A state off equilibrium: moving, pressures off static, spool open,
+        // blow-off open in B, tyre in contact.
+        y.qd[0] = 0.3;
+        let c = &mut y.c[0];
+        c[VU] = -0.5;
+        c[ZU] = 0.004;
+        c[WB] *= 1.0 + 15e5 / 1.2e9;
+        c[WA] *= 1.0 - 3e5 / 1.2e9;
+        c[X] = 0.4;
+        c[XD] = 20.0;
+        y
+    }
 
     #[test]
     fn analytic_jacobian_matches_finite_differences() {
         let p = PlantParams::default();
-        let dy = Dynamics::new(&p).unwrap();
-        let mut y = dy.static_state(0.01);
-        // A state off equilibrium: moving, pressures off static, spool open,
-        // blow-off open in B, tyre in contact.
-        y[VS] = 0.3;
-        y[VU] = -0.5;
-        y[ZU] = 0.004;
-        y[WB] *= 1.0 + 15e5 / 1.2e9;
-        y[WA] *= 1.0 - 3e5 / 1.2e9;
-        y[X] = 0.4;
-        y[XD] = 20.0;
+        let dy = quarter_model(&p).unwrap();
+        let y = moving_quarter(&dy);
         for u in [0.6, -0.6] {
             let mut y = y;
-            y[X] = u * 0.7;
-            let inp = StepInputs {
-                u,
-                road0_m: 0.01,
-                road_rate_m_s: 0.2,
-                load_n: 100.0,
+            y.c[0][X] = u * 0.7;
+            let inp = VehicleIn {
+                corner: [CornerIn {
+                    u,
+                    road0_m: 0.01,
+                    road_rate_m_s: 0.2,
+                    geo_load_n: 0.0,
+                }],
+                ext: [-p.vehicle.m_s_kg * p.vehicle.g_m_s2 - 100.0],
             };
-            let e = dy.eval::<true>(&y, 0.0, &inp);
-            for j in 0..N {
-                let h = [1e-3, 1e-2, 1e-3, 1e-2, 1e-9, 1e-9, 1e-6, 1e-6, 1e-2, 1.0][j] * 1e-3;
-                let mut yp = y;
-                yp[j] += h;
-                let mut ym = y;
-                ym[j] -= h;
-                let fp = dy.eval::<false>(&yp, 0.0, &inp);
-                let fm = dy.eval::<false>(&ym, 0.0, &inp);
-                for i in 0..N {
-                    let num = (fp.f[i] - fm.f[i]) / (2.0 * h);
-                    let ana = e.jac[(i, j)];
-                    let tol = 1e-5 * (num.abs().max(ana.abs())) + 1e-9 * e.f[i].abs() / h + 1e-14;
-                    assert!(
-                        (num - ana).abs() <= tol,
-                        "J[{i},{j}] analytic {ana} vs fd {num} (u={u})"
-                    );
-                }
-                let num_q = (fp.fq - fm.fq) / (2.0 * h);
-                assert!((num_q - e.jq[j]).abs() <= 1e-5 * num_q.abs().max(e.jq[j].abs()) + 1e-14);
-            }
+            check_jacobian(&dy, &y, &inp, &QSTEPS);
         }
     }
 
     #[test]
     fn structured_solve_matches_dense_lu() {
         let p = PlantParams::default();
-        let dy = Dynamics::new(&p).unwrap();
-        let mut y = dy.static_state(0.02);
-        y[VS] = 0.8;
-        y[WB] *= 1.0 + 40e5 / 1.2e9;
-        y[X] = -0.5;
-        let inp = StepInputs {
-            u: -0.5,
-            ..Default::default()
-        };
-        let e = dy.eval::<true>(&y, 0.0, &inp);
+        let dy = quarter_model(&p).unwrap();
+        let mut y = quarter_static(&dy, 0.02);
+        y.qd[0] = 0.8;
+        y.c[0][WB] *= 1.0 + 40e5 / 1.2e9;
+        y.c[0][X] = -0.5;
+        let inp = quarter_inputs(
+            &dy.chassis,
+            &Inputs {
+                spool_cmd: -0.5,
+                ..Default::default()
+            },
+        );
+        let h = dy.evals(&y);
+        let r = dy.rhs(&y, &h, 0.0, &inp);
+        let jac = dy.jac(&h, &r.tyre);
         for c in [1e-5, 2.5e-4 * GAMMA, 1e-2] {
-            let mut r = State::zeros();
-            for i in 0..N {
-                r[i] = e.f[i] * 1e-3 * (1.0 + i as f64);
+            let mut rr = r.f;
+            for k in 0..VState::<1, 1>::LEN {
+                *rr.at_mut(k) *= 1e-3 * (1.0 + k as f64);
             }
-            let k = IterMatrix::new(&e.jac, c).solve(&e.jac, &r);
-            let dense = (Jac::identity() - e.jac * c).lu().solve(&r).unwrap();
-            for i in 0..N {
-                let tol = 1e-9 * dense[i].abs() + 1e-12 * dense.amax() * 1e-9;
-                assert!(
-                    (k[i] - dense[i]).abs() <= tol,
-                    "c {c} k[{i}] {} vs {}",
-                    k[i],
-                    dense[i]
-                );
-            }
+            check_solve(&dy, &jac, c, &rr);
         }
     }
 
     #[test]
     fn structured_solve_pivots_correctly() {
-        // A dense pseudo-random Jacobian with the plant's kinematic rows, so
-        // partial pivoting has to swap rows.
+        // A pseudo-random corner Jacobian (dense where the structure allows),
+        // so partial pivoting has to swap rows.
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
@@ -1105,42 +1037,50 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let mut jac = Jac::zeros();
-        for &i in &RED {
-            for j in 0..N {
-                jac[(i, j)] = 3.0 * rnd();
+        let dy = quarter_model(&PlantParams::default()).unwrap();
+        let mut jc = CornerJac::default();
+        for a in 0..5 {
+            jc.r_s[a] = 3.0 * rnd();
+            jc.r_sd[a] = 3.0 * rnd();
+            jc.dzu[a] = 3.0 * rnd();
+            jc.dvu[a] = 3.0 * rnd();
+            jc.dx[a] = 3.0 * rnd();
+            for w in 0..4 {
+                jc.dw[a][w] = 3.0 * rnd();
             }
         }
-        jac[(ZS, VS)] = 1.0;
-        jac[(ZU, VU)] = 1.0;
-        jac[(X, XD)] = 1.0;
-        jac[(XD, X)] = -4.0;
-        jac[(XD, XD)] = -1.0;
-        let r = State::from_fn(|_, _| rnd());
+        jc.df_ds = 300.0 * rnd();
+        jc.df_dsd = 300.0 * rnd();
+        jc.f_wb = 300.0 * rnd();
+        jc.f_wa = 300.0 * rnd();
+        jc.q_s = rnd();
+        jc.q_x = rnd();
+        jc.xd_x = -4.0;
+        jc.xd_xd = -1.0;
+        let mut r = VState::<1, 1>::zeros();
+        for k in 0..VState::<1, 1>::LEN {
+            *r.at_mut(k) = rnd();
+        }
         for c in [0.3, 1.0, 2.0] {
-            let k = IterMatrix::new(&jac, c).solve(&jac, &r);
-            let dense = (Jac::identity() - jac * c).lu().solve(&r).unwrap();
-            assert!(
-                (k - dense).amax() < 1e-9 * dense.amax(),
-                "c {c}: {k} vs {dense}"
-            );
+            check_solve(&dy, &[jc], c, &r);
         }
     }
 
     #[test]
     fn static_state_is_an_equilibrium() {
         let p = PlantParams::default();
-        let dy = Dynamics::new(&p).unwrap();
+        let dy = quarter_model(&p).unwrap();
         for off in [0.0, 0.01, -0.02] {
-            let y = dy.static_state(off);
-            let e = dy.eval::<false>(&y, 0.0, &StepInputs::default());
+            let y = quarter_static(&dy, off);
+            let inp = quarter_inputs(&dy.chassis, &Inputs::default());
+            let h = dy.evals(&y);
+            let f = dy.rhs(&y, &h, 0.0, &inp).f;
             assert!(
-                e.f[VS].abs() < 1e-9 && e.f[VU].abs() < 1e-9,
-                "{off}: {:?}",
-                e.f
+                f.qd[0].abs() < 1e-9 && f.c[0][VU].abs() < 1e-9,
+                "{off}: {f:?}"
             );
-            assert!(e.f[WB].abs() < 1e-18 && e.f[VOB].abs() < 1e-18);
-            assert!((e.p_b - p.static_pressures_pa().0).abs() < 1e-6);
+            assert!(f.c[0][WB].abs() < 1e-18 && f.c[0][VOB].abs() < 1e-18);
+            assert!((h[0].p_b - p.static_pressures_pa().0).abs() < 1e-6);
         }
     }
 }

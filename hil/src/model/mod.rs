@@ -9,11 +9,13 @@
 //! extension. SI units throughout; pressures absolute.
 use serde::Serialize;
 
+pub(crate) mod chassis;
 pub mod elements;
 pub mod hydro;
 pub mod params;
 pub mod passive;
 pub mod reference;
+pub(crate) mod strut;
 
 pub use hydro::HydroCar;
 pub use params::{ParamError, PlantParams};

@@ -515,10 +515,78 @@ impl PlantParams {
     /// Chamber pressures at static equilibrium `(p_B, p_A)`, Pa: `p_A` as chosen,
     /// `p_B` from `A_B·p_B − A_A·p_A = m_s·g`.
     pub fn static_pressures_pa(&self) -> (f64, f64) {
+        self.static_pressures_for_pa(self.vehicle.m_s_kg * self.vehicle.g_m_s2)
+    }
+
+    /// Chamber pressures `(p_B, p_A)`, Pa, of a strut carrying `force_n` (N)
+    /// at rest: `p_A` as chosen, `p_B` from `A_B·p_B − A_A·p_A = force_n`.
+    pub fn static_pressures_for_pa(&self, force_n: f64) -> (f64, f64) {
         let c = &self.cylinder;
         let p_a = c.p_a_static_pa;
-        let p_b = (self.vehicle.m_s_kg * self.vehicle.g_m_s2 + c.area_a_m2 * p_a) / c.area_b_m2;
+        let p_b = (force_n + c.area_a_m2 * p_a) / c.area_b_m2;
         (p_b, p_a)
+    }
+
+    /// Check static chamber pressures `(p_b, p_a)` against the supply and the
+    /// accumulator precharges (a strut must be able to carry its load).
+    pub(crate) fn check_static_pressures(
+        &self,
+        origin: &str,
+        p_b: f64,
+        p_a: f64,
+    ) -> Result<(), ParamError> {
+        let bad = |key: &str, value: f64, allowed: String| ParamError::Invalid {
+            origin: origin.to_owned(),
+            key: key.to_owned(),
+            value,
+            allowed,
+        };
+        let va = &self.valve;
+        if !(p_b.is_finite() && p_b > va.reservoir_pa) {
+            return Err(bad(
+                "cylinder.area_b_m2",
+                self.cylinder.area_b_m2,
+                format!(
+                    "gives a static p_B = {p_b:.0} Pa, not above the reservoir pressure: the strut's static load must be positive"
+                ),
+            ));
+        }
+        if !(va.supply_pa.is_finite() && va.supply_pa > p_b && va.supply_pa > p_a) {
+            return Err(bad(
+                "valve.supply_pa",
+                va.supply_pa,
+                format!(
+                    "must exceed both static chamber pressures (p_B = {p_b:.0} Pa, p_A = {p_a:.0} Pa) or the valve cannot move the strut"
+                ),
+            ));
+        }
+        let accs: &[(&str, &Accumulator, f64)] = if self.rod_accumulator {
+            &[
+                ("accumulator_b", &self.accumulator_b, p_b),
+                ("accumulator_a", &self.accumulator_a, p_a),
+            ]
+        } else {
+            &[("accumulator_b", &self.accumulator_b, p_b)]
+        };
+        for &(name, acc, p_static) in accs {
+            if acc.precharge_pa >= p_static {
+                return Err(bad(
+                    &format!("{name}.precharge_pa"),
+                    acc.precharge_pa,
+                    format!(
+                        "must be below the static gas pressure {p_static:.0} Pa, or the accumulator holds no oil at rest"
+                    ),
+                ));
+            }
+            if !(acc.polytropic_n.is_finite() && (1.0..=2.0).contains(&acc.polytropic_n)) {
+                return Err(bad(
+                    &format!("{name}.polytropic_n"),
+                    acc.polytropic_n,
+                    "must be in [1, 2] (1 isothermal, 1.4 adiabatic nitrogen)".to_owned(),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Check every value; the first offending key is reported.
@@ -619,7 +687,6 @@ impl PlantParams {
                 "must be below the reservoir pressure `valve.reservoir_pa`",
             ));
         }
-        let (p_b, p_a) = self.static_pressures_pa();
         if !(c.p_a_static_pa.is_finite() && c.p_a_static_pa > va.reservoir_pa) {
             return Err(bad(
                 "cylinder.p_a_static_pa",
@@ -627,43 +694,20 @@ impl PlantParams {
                 "must be finite and above the reservoir pressure `valve.reservoir_pa`",
             ));
         }
-        if !(va.supply_pa.is_finite() && va.supply_pa > p_b && va.supply_pa > p_a) {
-            return Err(bad(
-                "valve.supply_pa",
-                va.supply_pa,
-                &format!(
-                    "must exceed both static chamber pressures (p_B = {p_b:.0} Pa, p_A = {p_a:.0} Pa) or the valve cannot move the strut"
-                ),
-            ));
+        pos("accumulator_b.volume_m3", self.accumulator_b.volume_m3)?;
+        pos(
+            "accumulator_b.precharge_pa",
+            self.accumulator_b.precharge_pa,
+        )?;
+        if self.rod_accumulator {
+            pos("accumulator_a.volume_m3", self.accumulator_a.volume_m3)?;
+            pos(
+                "accumulator_a.precharge_pa",
+                self.accumulator_a.precharge_pa,
+            )?;
         }
-        let accs: &[(&str, &Accumulator, f64)] = if self.rod_accumulator {
-            &[
-                ("accumulator_b", &self.accumulator_b, p_b),
-                ("accumulator_a", &self.accumulator_a, p_a),
-            ]
-        } else {
-            &[("accumulator_b", &self.accumulator_b, p_b)]
-        };
-        for &(name, acc, p_static) in accs {
-            pos(&format!("{name}.volume_m3"), acc.volume_m3)?;
-            pos(&format!("{name}.precharge_pa"), acc.precharge_pa)?;
-            if acc.precharge_pa >= p_static {
-                return Err(bad(
-                    &format!("{name}.precharge_pa"),
-                    acc.precharge_pa,
-                    &format!(
-                        "must be below the static gas pressure {p_static:.0} Pa, or the accumulator holds no oil at rest"
-                    ),
-                ));
-            }
-            if !(acc.polytropic_n.is_finite() && (1.0..=2.0).contains(&acc.polytropic_n)) {
-                return Err(bad(
-                    &format!("{name}.polytropic_n"),
-                    acc.polytropic_n,
-                    "must be in [1, 2] (1 isothermal, 1.4 adiabatic nitrogen)",
-                ));
-            }
-        }
+        let (p_b, p_a) = self.static_pressures_pa();
+        self.check_static_pressures(origin, p_b, p_a)?;
         pos("valve.q_nominal_m3_s", va.q_nominal_m3_s)?;
         pos("valve.dp_nominal_pa", va.dp_nominal_pa)?;
         pos("valve.dp_transition_pa", va.dp_transition_pa)?;
