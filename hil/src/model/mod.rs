@@ -1,4 +1,6 @@
-//! Pure physics of the quarter car: the plants the bench can simulate.
+//! Pure physics of the plants the bench can simulate: the quarter car and the
+//! full car, built from one strut model ([`strut`]) with the body, wheels and
+//! tyres composed around it ([`chassis`]).
 //!
 //! Every plant is a step function: [`Plant::step`] advances the state by `dt_s`
 //! under the given [`Inputs`] and touches no clock, socket or file. The real-time
@@ -11,14 +13,16 @@ use serde::Serialize;
 
 pub(crate) mod chassis;
 pub mod elements;
+pub mod fullcar;
 pub mod hydro;
 pub mod params;
 pub mod passive;
 pub mod reference;
 pub(crate) mod strut;
 
+pub use fullcar::{FullCar, FullInputs, FullPlant, FullTruth, PassiveFullCar, ReferenceFullCar};
 pub use hydro::HydroCar;
-pub use params::{ParamError, PlantParams};
+pub use params::{FullCarParams, ParamError, PlantParams};
 pub use passive::PassiveCar;
 pub use reference::ReferenceCar;
 

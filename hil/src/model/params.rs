@@ -398,6 +398,117 @@ impl Default for Solver {
     }
 }
 
+/// `[fullcar]`: the full car's body, geometry and anti-roll bars (the
+/// struts, tyres, valves and the passive spring and damper are the tables
+/// above, the same at every corner). ISO 8855 axes: x forward, y left, z up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FullCarParams {
+    /// Sprung (body) mass, kg.
+    pub m_s_kg: f64,
+    /// Unsprung mass per wheel, kg.
+    pub m_u_kg: f64,
+    /// Distance of the sprung centre of gravity behind the front axle, m.
+    pub a_m: f64,
+    /// Distance of the sprung centre of gravity ahead of the rear axle, m.
+    pub b_m: f64,
+    /// Front track, m.
+    pub track_front_m: f64,
+    /// Rear track, m.
+    pub track_rear_m: f64,
+    /// Height of the sprung centre of gravity above the ground, m.
+    pub h_cg_m: f64,
+    /// Roll-centre height, m.
+    pub h_rc_m: f64,
+    /// Pitch-centre height, m.
+    pub h_pc_m: f64,
+    /// Roll moment of inertia of the body about its centre of gravity, kg·m².
+    pub i_xx_kg_m2: f64,
+    /// Pitch moment of inertia of the body about its centre of gravity, kg·m².
+    pub i_yy_kg_m2: f64,
+    /// Front anti-roll bar rate at the wheel, N/m (0: no bar).
+    pub k_bar_front_n_m: f64,
+    /// Rear anti-roll bar rate at the wheel, N/m (0: no bar).
+    pub k_bar_rear_n_m: f64,
+}
+
+impl Default for FullCarParams {
+    fn default() -> Self {
+        Self {
+            m_s_kg: 1200.0,
+            m_u_kg: 40.0,
+            a_m: 1.35,
+            b_m: 1.35,
+            track_front_m: 1.55,
+            track_rear_m: 1.55,
+            h_cg_m: 0.55,
+            h_rc_m: 0.10,
+            h_pc_m: 0.0,
+            i_xx_kg_m2: 450.0,
+            i_yy_kg_m2: 1800.0,
+            k_bar_front_n_m: 15_000.0,
+            k_bar_rear_n_m: 8_000.0,
+        }
+    }
+}
+
+impl FullCarParams {
+    /// Static load of each corner's strut (0 FL, 1 FR, 2 RL, 3 RR), N: the
+    /// body's weight split over the axles by the lever rule, equally left and
+    /// right (the centre of gravity is on the centre line).
+    pub fn corner_loads_n(&self, g_m_s2: f64) -> [f64; 4] {
+        let w = self.m_s_kg * g_m_s2;
+        let l = self.a_m + self.b_m;
+        let front = 0.5 * w * self.b_m / l;
+        let rear = 0.5 * w * self.a_m / l;
+        [front, front, rear, rear]
+    }
+
+    /// Check every value; the first offending key is reported.
+    pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
+        let bad = |key: &str, value: f64, allowed: &str| ParamError::Invalid {
+            origin: origin.to_owned(),
+            key: format!("fullcar.{key}"),
+            value,
+            allowed: allowed.to_owned(),
+        };
+        let pos = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(key, v, "must be finite and > 0"))
+            }
+        };
+        pos("m_s_kg", self.m_s_kg)?;
+        pos("m_u_kg", self.m_u_kg)?;
+        pos("a_m", self.a_m)?;
+        pos("b_m", self.b_m)?;
+        pos("track_front_m", self.track_front_m)?;
+        pos("track_rear_m", self.track_rear_m)?;
+        pos("h_cg_m", self.h_cg_m)?;
+        pos("i_xx_kg_m2", self.i_xx_kg_m2)?;
+        pos("i_yy_kg_m2", self.i_yy_kg_m2)?;
+        for (key, v) in [("h_rc_m", self.h_rc_m), ("h_pc_m", self.h_pc_m)] {
+            if !(v.is_finite() && v >= 0.0 && v < self.h_cg_m) {
+                return Err(bad(
+                    key,
+                    v,
+                    "must be finite, >= 0 and below the centre of gravity `fullcar.h_cg_m`",
+                ));
+            }
+        }
+        for (key, v) in [
+            ("k_bar_front_n_m", self.k_bar_front_n_m),
+            ("k_bar_rear_n_m", self.k_bar_rear_n_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(key, v, "must be finite and >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// All parameters of the plants. Defaults: model.md's table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -441,6 +552,8 @@ pub struct PlantParams {
     pub sensors: crate::bench::SensorParams,
     /// Bench timing and valve driver.
     pub bench: crate::bench::BenchParams,
+    /// The full car's body, geometry and bars.
+    pub fullcar: FullCarParams,
 }
 
 impl Default for PlantParams {
@@ -463,6 +576,7 @@ impl Default for PlantParams {
             solver: Solver::default(),
             sensors: Default::default(),
             bench: Default::default(),
+            fullcar: FullCarParams::default(),
         }
     }
 }
@@ -729,7 +843,7 @@ impl PlantParams {
             ));
         }
         pos("solver.diaphragm_band_m3", s.diaphragm_band_m3)?;
-        Ok(())
+        self.fullcar.validate(origin)
     }
 
     /// Check that a body offset keeps the static state between the stops.

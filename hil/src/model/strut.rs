@@ -105,7 +105,7 @@ pub(crate) struct StrutJac {
 }
 
 /// Derived constants of one strut.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct Strut {
     a_b: f64,
     a_a: f64,
