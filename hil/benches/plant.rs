@@ -4,8 +4,15 @@
 //! by a `truth()` read (as the HIL plant does every period), with a slow spool
 //! sine so the valve works too. Single-threaded, pinned to one core when the
 //! OS allows; each plant is run `REPS` times and the median, fastest and
-//! slowest repetition are printed. `cargo bench -p hps-hil --bench plant`.
-use hps_hil::model::{HydroCar, Inputs, PassiveCar, Plant, PlantParams};
+//! slowest repetition are printed. The full car runs the same road on its
+//! left track, the right track the same 0.5 m later, the rear wheels the
+//! front's delayed by the wheelbase, a slow a_y sine and a spool sine per
+//! corner; its truth (all four corners and the body) is read every step too.
+//! `cargo bench -p hps-hil --bench plant`.
+use hps_hil::model::{
+    FullCar, FullInputs, FullPlant, HydroCar, Inputs, PassiveCar, PassiveFullCar, Plant,
+    PlantParams,
+};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -49,6 +56,25 @@ fn inputs(n: usize) -> Vec<Inputs> {
         .collect()
 }
 
+/// The full car's inputs of the whole run.
+fn full_inputs(n: usize) -> Vec<FullInputs> {
+    let delay = [0.0, 0.05, 0.27, 0.32];
+    (0..n)
+        .map(|k| {
+            let t = k as f64 * DT;
+            let mut i = FullInputs {
+                a_y_m_s2: 3.0 * (0.5 * t).sin(),
+                ..Default::default()
+            };
+            for (c, d) in delay.iter().enumerate() {
+                (i.road_m[c], i.road_rate_m_s[c]) = road((t - d).max(0.0));
+                i.spool_cmd[c] = 0.1 * (2.0 * t + c as f64).sin();
+            }
+            i
+        })
+        .collect()
+}
+
 /// CPU time of this thread, s (not advanced while the thread is descheduled,
 /// so a loaded host shows in the wall figure but not in this one).
 fn thread_cpu_s() -> f64 {
@@ -88,14 +114,43 @@ fn bench(name: &str, make: &dyn Fn() -> Box<dyn Plant>) {
     let inp = inputs(n);
     // Warm-up (caches, branch predictors, CPU clock).
     run_once(make, &inp[..n / 10]);
-    let (mut walls, mut cpus): (Vec<f64>, Vec<f64>) =
-        (0..REPS).map(|_| run_once(make, &inp)).unzip();
+    let (walls, cpus): (Vec<f64>, Vec<f64>) = (0..REPS).map(|_| run_once(make, &inp)).unzip();
+    report(name, n, walls, cpus);
+}
+
+/// As [`run_once`] for a full car.
+fn run_full_once(make: &dyn Fn() -> Box<dyn FullPlant>, inp: &[FullInputs]) -> (f64, f64) {
+    let mut plant = make();
+    let mut acc = 0.0;
+    let cpu0 = thread_cpu_s();
+    let start = Instant::now();
+    for i in inp {
+        plant.step(DT, black_box(i));
+        acc += plant.truth().corner[3].stroke_m;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let cpu = thread_cpu_s() - cpu0;
+    black_box(acc);
+    (wall, cpu)
+}
+
+/// As [`bench`] for a full car.
+fn bench_full(name: &str, make: &dyn Fn() -> Box<dyn FullPlant>) {
+    let n = (SIM_S / DT).round() as usize;
+    let inp = full_inputs(n);
+    run_full_once(make, &inp[..n / 10]);
+    let (walls, cpus): (Vec<f64>, Vec<f64>) = (0..REPS).map(|_| run_full_once(make, &inp)).unzip();
+    report(name, n, walls, cpus);
+}
+
+/// Print the median, fastest and slowest of the repetitions.
+fn report(name: &str, n: usize, mut walls: Vec<f64>, mut cpus: Vec<f64>) {
     walls.sort_by(f64::total_cmp);
     cpus.sort_by(f64::total_cmp);
     let (med, cpu) = (walls[REPS / 2], cpus[REPS / 2]);
     let ns = |w: f64| w / n as f64 * 1e9;
     println!(
-        "{name:>10}: {:>6.0}× real time, {:>6.0} ns per 1 ms step wall (median of {REPS} × {SIM_S:.0} s; \
+        "{name:>14}: {:>6.0}× real time, {:>6.0} ns per 1 ms step wall (median of {REPS} × {SIM_S:.0} s; \
          fastest {:.0}, slowest {:.0}); thread CPU {:.0} ns per step ({:.0}×)",
         SIM_S / med,
         ns(med),
@@ -142,5 +197,9 @@ fn main() {
     });
     bench("PassiveCar", &move || {
         Box::new(PassiveCar::new(&p, 0.0).unwrap())
+    });
+    bench_full("FullCar", &move || Box::new(FullCar::new(&def).unwrap()));
+    bench_full("PassiveFullCar", &move || {
+        Box::new(PassiveFullCar::new(&def).unwrap())
     });
 }
