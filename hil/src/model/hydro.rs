@@ -53,9 +53,9 @@
 //! velocity and four hydraulic states form a 5×5 block that couples to the
 //! body only through the body's velocity at that corner, `ς_i = G_i·k_q̇`
 //! (its stroke and stroke rate), and the body feels the corner only through
-//! its strut force. Each block is factored on its own (partial pivoting after
-//! a diagonal rescaling by powers of two, so the pivots see comparable
-//! magnitudes), the body's `B×B` Schur complement `M − c·Σ σ_i·G_iᵀG_i`
+//! its strut force. Each block is itself an arrow (the two chambers with
+//! their accumulators meet only at the wheel) and is eliminated as two 2×2s
+//! and a scalar; the body's `B×B` Schur complement `M − c·Σ σ_i·G_iᵀG_i`
 //! is assembled from one extra block solve per corner, and a solve is: one
 //! block solve per corner, the small body solve, one update per corner. The
 //! cost grows linearly with the number of corners.
@@ -97,10 +97,22 @@ impl<const B: usize, const C: usize> VState<B, C> {
     /// Element-wise `f(self, o)`.
     #[inline(always)]
     pub(crate) fn zip(&self, o: &Self, f: impl Fn(f64, f64) -> f64) -> Self {
-        Self {
-            q: std::array::from_fn(|j| f(self.q[j], o.q[j])),
-            qd: std::array::from_fn(|j| f(self.qd[j], o.qd[j])),
-            c: std::array::from_fn(|i| std::array::from_fn(|k| f(self.c[i][k], o.c[i][k]))),
+        let mut r = *self;
+        r.zip_in_place(o, f);
+        r
+    }
+
+    /// Element-wise `self = f(self, o)` (plain loops: they vectorise).
+    #[inline(always)]
+    pub(crate) fn zip_in_place(&mut self, o: &Self, f: impl Fn(f64, f64) -> f64) {
+        for j in 0..B {
+            self.q[j] = f(self.q[j], o.q[j]);
+            self.qd[j] = f(self.qd[j], o.qd[j]);
+        }
+        for i in 0..C {
+            for k in 0..NC {
+                self.c[i][k] = f(self.c[i][k], o.c[i][k]);
+            }
         }
     }
 
@@ -180,116 +192,92 @@ pub(crate) struct CornerJac {
 /// Corner-block unknowns: the state index of each block row/column.
 const BLK: [usize; 5] = [VU, WB, WA, VOB, VOA];
 
-/// Scales for the diagonal rescaling of a corner block: one unit of each
-/// state is a comparable physical amount (≈1 cm/s, ≈1e-9 m³ of chamber oil
-/// ≈ 0.2 bar, ≈1 cm³ of accumulator oil ≈ 0.5 bar of gas). Powers of two
-/// (2⁻⁷, 2⁻³⁰, 2⁻²⁰), so the rescaling itself is exact.
-const BLK_SCALE: [f64; 5] = [
-    1.0 / (1u64 << 7) as f64,
-    1.0 / (1u64 << 30) as f64,
-    1.0 / (1u64 << 30) as f64,
-    1.0 / (1u64 << 20) as f64,
-    1.0 / (1u64 << 20) as f64,
-];
-
 /// ROS2 coefficient `γ = 1 + 1/√2`.
 pub(crate) const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-/// Step `K` of the LU with partial pivoting of an `N×N`: choose the pivot of
-/// column `K`, swap it into row `K`, eliminate below. False if the pivot is
-/// zero or not finite.
-#[inline(always)]
-#[allow(clippy::needless_range_loop)] // the textbook LU
-fn lu_column<const N: usize, const K: usize>(
-    lu: &mut [[f64; N]; N],
-    piv: &mut [usize; N],
-    inv_diag: &mut [f64; N],
-) -> bool {
-    let mut p = K;
-    let mut best = lu[K][K].abs();
-    for r in K + 1..N {
-        let v = lu[r][K].abs();
-        if v > best {
-            p = r;
-            best = v;
-        }
-    }
-    piv[K] = p;
-    if p != K {
-        let (top, bottom) = lu.split_at_mut(p);
-        std::mem::swap(&mut top[K], &mut bottom[0]);
-    }
-    let d = lu[K][K];
-    if d.abs() < 1e-300 || !d.is_finite() {
-        return false;
-    }
-    let inv = 1.0 / d;
-    inv_diag[K] = inv;
-    let pivot_row = lu[K];
-    for r in K + 1..N {
-        let f = lu[r][K] * inv;
-        lu[r][K] = f;
-        for col in K + 1..N {
-            lu[r][col] -= f * pivot_row[col];
-        }
-    }
-    true
-}
-
-/// A factored 5×5 corner block (scaled, pivoted).
+/// A factored 5×5 corner block of `I − c·J`, unknowns `(ż_u, W_B, W_A,
+/// V_oB, V_oA)`. The block is itself an arrow: chamber B and its accumulator
+/// couple to chamber A and its accumulator only through the wheel (the
+/// stroke), and the wheel row sees the chambers' oil but not the
+/// accumulators'. So each chamber pair is a 2×2 (in m³, well conditioned:
+/// `I − c·J` of a relaxing manifold), eliminated in terms of `ż_u`, and the
+/// wheel's own Schur complement is a scalar.
 #[derive(Debug, Clone, Copy, Default)]
-struct BlockLu {
-    lu: [[f64; 5]; 5],
-    inv_diag: [f64; 5],
-    piv: [usize; 5],
+struct CornerBlock {
+    /// Inverses of the `(W_B, V_oB)` and `(W_A, V_oA)` blocks.
+    pb_inv: [[f64; 2]; 2],
+    pa_inv: [[f64; 2]; 2],
+    /// Each pair's response to a unit `ż_u`.
+    beta_b: [f64; 2],
+    beta_a: [f64; 2],
+    /// The wheel row's `W_B` and `W_A` entries.
+    m01: f64,
+    m02: f64,
+    /// Reciprocal of the wheel's Schur complement.
+    inv_d: f64,
 }
 
-// Index loops read as the textbook LU; iterator chains would obscure it.
-#[allow(clippy::needless_range_loop)]
-impl BlockLu {
-    /// Factor the unscaled block `a`; `None` if singular.
+/// Inverse of a 2×2, `None` if singular.
+#[inline(always)]
+fn inv2(a: f64, b: f64, c: f64, d: f64) -> Option<[[f64; 2]; 2]> {
+    let det = a * d - b * c;
+    if det.abs() <= 1e-300 || !det.is_finite() {
+        return None;
+    }
+    let r = 1.0 / det;
+    Some([[d * r, -b * r], [-c * r, a * r]])
+}
+
+impl CornerBlock {
+    /// Factor the block `m` (rows and columns `ż_u, W_B, W_A, V_oB, V_oA`),
+    /// whose zero pattern is the strut's; `None` if singular.
     #[inline(always)]
-    fn factor(a: &[[f64; 5]; 5]) -> Option<Self> {
-        let mut lu = [[0.0; 5]; 5];
-        for r in 0..5 {
-            for col in 0..5 {
-                // Exact: the scales are powers of two.
-                lu[r][col] = a[r][col] * (BLK_SCALE[col] / BLK_SCALE[r]);
-            }
+    fn factor(m: &[[f64; 5]; 5]) -> Option<Self> {
+        let pb_inv = inv2(m[1][1], m[1][3], m[3][1], m[3][3])?;
+        let pa_inv = inv2(m[2][2], m[2][4], m[4][2], m[4][4])?;
+        let beta_b = [
+            pb_inv[0][0] * m[1][0] + pb_inv[0][1] * m[3][0],
+            pb_inv[1][0] * m[1][0] + pb_inv[1][1] * m[3][0],
+        ];
+        let beta_a = [
+            pa_inv[0][0] * m[2][0] + pa_inv[0][1] * m[4][0],
+            pa_inv[1][0] * m[2][0] + pa_inv[1][1] * m[4][0],
+        ];
+        let d = m[0][0] - m[0][1] * beta_b[0] - m[0][2] * beta_a[0];
+        if d.abs() <= 1e-300 || !d.is_finite() {
+            return None;
         }
-        let mut piv = [0usize; 5];
-        let mut inv_diag = [0.0; 5];
-        // Column by column with constant bounds, so each step unrolls fully.
-        let ok = lu_column::<5, 0>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<5, 1>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<5, 2>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<5, 3>(&mut lu, &mut piv, &mut inv_diag)
-            && lu_column::<5, 4>(&mut lu, &mut piv, &mut inv_diag);
-        ok.then_some(Self { lu, inv_diag, piv })
+        Some(Self {
+            pb_inv,
+            pa_inv,
+            beta_b,
+            beta_a,
+            m01: m[0][1],
+            m02: m[0][2],
+            inv_d: 1.0 / d,
+        })
     }
 
-    /// Solve `a·y = r` for the unscaled block `a` this was built from.
+    /// Solve `m·y = r` for the block `m` this was built from.
     #[inline(always)]
     fn solve(&self, r: &[f64; 5]) -> [f64; 5] {
-        let mut b: [f64; 5] = std::array::from_fn(|a| r[a] * (1.0 / BLK_SCALE[a]));
-        // The factorisation swapped whole rows (multipliers included): apply
-        // every interchange first, then substitute.
-        for kk in 0..5 {
-            b.swap(kk, self.piv[kk]);
-        }
-        for kk in 0..5 {
-            for r2 in kk + 1..5 {
-                b[r2] -= self.lu[r2][kk] * b[kk];
-            }
-        }
-        for kk in (0..5).rev() {
-            let mut v = b[kk];
-            for col in kk + 1..5 {
-                v -= self.lu[kk][col] * b[col];
-            }
-            b[kk] = v * self.inv_diag[kk];
-        }
-        std::array::from_fn(|a| b[a] * BLK_SCALE[a])
+        let (p, q) = (&self.pb_inv, &self.pa_inv);
+        let ab = [
+            p[0][0] * r[1] + p[0][1] * r[3],
+            p[1][0] * r[1] + p[1][1] * r[3],
+        ];
+        let aa = [
+            q[0][0] * r[2] + q[0][1] * r[4],
+            q[1][0] * r[2] + q[1][1] * r[4],
+        ];
+        let vu = (r[0] - self.m01 * ab[0] - self.m02 * aa[0]) * self.inv_d;
+        [
+            vu,
+            ab[0] - self.beta_b[0] * vu,
+            aa[0] - self.beta_a[0] * vu,
+            ab[1] - self.beta_b[1] * vu,
+            aa[1] - self.beta_a[1] * vu,
+        ]
     }
 }
 
@@ -338,8 +326,9 @@ fn invert_small<const B: usize>(m: &[[f64; B]; B]) -> Option<[[f64; B]; B]> {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct IterMatrix<const B: usize, const C: usize> {
     c: f64,
-    jac: [CornerJac; C],
-    blk: [BlockLu; C],
+    /// What the solve needs of each corner's Jacobian.
+    rows: [SolveRows; C],
+    blk: [CornerBlock; C],
     /// `A_i⁻¹·b_i`: a block's response to a unit body velocity at its corner.
     v: [[f64; 5]; C],
     /// The block's force row `a_i` (over the block unknowns) and `e_F,i`.
@@ -347,6 +336,21 @@ pub(crate) struct IterMatrix<const B: usize, const C: usize> {
     den_xd: [f64; C],
     s_inv: [[f64; B]; B],
     ok: bool,
+}
+
+/// The parts of a corner's Jacobian that enter the right-hand sides of a
+/// solve (the rest is in the factors).
+#[derive(Debug, Clone, Copy, Default)]
+struct SolveRows {
+    r_s: [f64; 5],
+    dzu: [f64; 5],
+    dx: [f64; 5],
+    df_ds: f64,
+    q_s: f64,
+    q_wb: f64,
+    q_wa: f64,
+    q_x: f64,
+    xd_x: f64,
 }
 
 /// Derived constants of a hydropneumatic vehicle: its chassis and struts.
@@ -369,10 +373,18 @@ impl<const B: usize, const C: usize> Model<B, C> {
     /// The struts' state parts at `y`.
     #[inline(always)]
     pub(crate) fn evals(&self, y: &VState<B, C>) -> [StrutEval; C] {
-        std::array::from_fn(|i| {
+        let mut h = [StrutEval::default(); C];
+        self.evals_into(y, &mut h);
+        h
+    }
+
+    /// The struts' state parts at `y`, into `h`.
+    #[inline(always)]
+    pub(crate) fn evals_into(&self, y: &VState<B, C>, h: &mut [StrutEval; C]) {
+        for i in 0..C {
             let (s, sd) = self.stroke(y, i);
-            self.struts[i].eval(s, sd, &y.c[i])
-        })
+            h[i] = self.struts[i].eval(s, sd, &y.c[i]);
+        }
     }
 
     /// Right-hand side at `y` (whose strut parts are `h`), `tau` into a step.
@@ -385,48 +397,63 @@ impl<const B: usize, const C: usize> Model<B, C> {
         inp: &VehicleIn<B, C>,
     ) -> Rhs<B, C> {
         let ch = &self.chassis;
-        let mut f_body: [f64; C] = std::array::from_fn(|i| h[i].f_strut);
+        let mut f_body = [0.0; C];
+        for i in 0..C {
+            f_body[i] = h[i].f_strut;
+        }
         if ch.n_bars > 0 {
-            let s: [f64; C] = std::array::from_fn(|i| self.stroke(y, i).0);
+            let mut s = [0.0; C];
+            for i in 0..C {
+                s[i] = self.stroke(y, i).0;
+            }
             let bars = ch.bar_forces(&s);
             for i in 0..C {
                 f_body[i] += bars[i];
             }
         }
-        let mut f = VState::zeros();
-        f.q = y.qd;
-        f.qd = ch.body_accel(&f_body, &inp.ext);
-        let mut ft_vu = [0.0; C];
-        let tyre: [TyreOut; C] = std::array::from_fn(|i| {
+        let mut r = Rhs {
+            f: VState::zeros(),
+            ft_vu: [0.0; C],
+            tyre: [TyreOut::default(); C],
+        };
+        r.f.q = y.qd;
+        r.f.qd = ch.body_accel(&f_body, &inp.ext);
+        for i in 0..C {
             let c = &y.c[i];
             let ci = &inp.corner[i];
             let t = ch.tyre(i, c[ZU], c[VU], tau, ci);
-            let fc = &mut f.c[i];
+            let fc = &mut r.f.c[i];
             fc[ZU] = c[VU];
             fc[VU] = ch.wheel_accel(i, f_body[i], t.f_n, ci);
             self.struts[i].rates(&h[i], c, ci.u, fc);
             if t.contact {
-                ft_vu[i] = ch.wheels[i].k_t * ci.road_rate_m_s / ch.wheels[i].m_u;
+                r.ft_vu[i] = ch.wheels[i].k_t * ci.road_rate_m_s / ch.wheels[i].m_u;
             }
-            t
-        });
-        Rhs { f, ft_vu, tyre }
+            r.tyre[i] = t;
+        }
+        r
     }
 
     /// The Jacobian of each corner from the strut parts and tyre contacts.
     #[inline(always)]
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) fn jac(&self, h: &[StrutEval; C], tyre: &[TyreOut; C]) -> [CornerJac; C] {
-        std::array::from_fn(|i| {
+        std::array::from_fn(|i| self.corner_jac(i, &h[i], &tyre[i]))
+    }
+
+    /// The Jacobian of corner `i` from its strut part and tyre contact.
+    #[inline(always)]
+    fn corner_jac(&self, i: usize, hh: &StrutEval, tyre: &TyreOut) -> CornerJac {
+        {
             let st = &self.struts[i];
-            let sj = st.jac(&h[i]);
+            let sj = st.jac(hh);
             let w: &Wheel = &self.chassis.wheels[i];
-            let (kt, ct) = if tyre[i].contact {
+            let (kt, ct) = if tyre.contact {
                 (w.k_t, w.c_t)
             } else {
                 (0.0, 0.0)
             };
             let mu = w.m_u;
-            let hh = &h[i];
             let mut j = CornerJac {
                 df_ds: hh.df_ds,
                 df_dsd: hh.df_dsd,
@@ -453,15 +480,33 @@ impl<const B: usize, const C: usize> Model<B, C> {
                 j.dx[r + 1] = sj.dx[r];
             }
             j
-        })
+        }
     }
 
-    /// Factor `I − c·J` (see the module doc).
-    #[inline(always)]
+    /// Factor `I − c·J` of the Jacobian `jac` (see the module doc).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) fn factor(&self, jac: &[CornerJac; C], c: f64) -> IterMatrix<B, C> {
+        self.factor_with(c, |i| jac[i])
+    }
+
+    /// Factor `I − c·J` of the Jacobian at the strut parts `h` and tyre
+    /// contacts `tyre`, one corner's Jacobian at a time.
+    #[inline(always)]
+    pub(crate) fn factor_at(
+        &self,
+        h: &[StrutEval; C],
+        tyre: &[TyreOut; C],
+        c: f64,
+    ) -> IterMatrix<B, C> {
+        self.factor_with(c, |i| self.corner_jac(i, &h[i], &tyre[i]))
+    }
+
+    #[inline(always)]
+    fn factor_with(&self, c: f64, jac_of: impl Fn(usize) -> CornerJac) -> IterMatrix<B, C> {
         let c2 = c * c;
+        let mut rows = [SolveRows::default(); C];
         let mut ok = true;
-        let mut blk = [BlockLu::default(); C];
+        let mut blk = [CornerBlock::default(); C];
         let mut v = [[0.0; 5]; C];
         let mut a = [[0.0; 3]; C];
         let mut den_xd = [0.0; C];
@@ -470,7 +515,18 @@ impl<const B: usize, const C: usize> Model<B, C> {
             s[j][j] = self.chassis.mass[j];
         }
         for i in 0..C {
-            let jc = &jac[i];
+            let jc = &jac_of(i);
+            rows[i] = SolveRows {
+                r_s: jc.r_s,
+                dzu: jc.dzu,
+                dx: jc.dx,
+                df_ds: jc.df_ds,
+                q_s: jc.q_s,
+                q_wb: jc.q_wb,
+                q_wa: jc.q_wa,
+                q_x: jc.q_x,
+                xd_x: jc.xd_x,
+            };
             let mut m = [[0.0; 5]; 5];
             let mut bcol = [0.0; 5];
             for r in 0..5 {
@@ -481,7 +537,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
                 m[r][r] += 1.0;
                 bcol[r] = -c * (jc.r_sd[r] + c * jc.r_s[r]);
             }
-            match BlockLu::factor(&m) {
+            match CornerBlock::factor(&m) {
                 Some(lu) => {
                     blk[i] = lu;
                     v[i] = lu.solve(&bcol);
@@ -509,7 +565,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
         };
         IterMatrix {
             c,
-            jac: *jac,
+            rows,
             blk,
             v,
             a,
@@ -532,7 +588,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
         let mut u = [[0.0; 5]; C];
         let mut rb: [f64; B] = std::array::from_fn(|j| ch.mass[j] * r.qd[j]);
         for i in 0..C {
-            let jc = &m.jac[i];
+            let jc = &m.rows[i];
             let ri = &r.c[i];
             let ki = &mut k.c[i];
             ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) / m.den_xd[i];
@@ -558,7 +614,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             k.q[j] = r.q[j] + c * acc;
         }
         for i in 0..C {
-            let jc = &m.jac[i];
+            let jc = &m.rows[i];
             let vs = ch.at(i, &k.qd);
             let ri = &r.c[i];
             let ki = &mut k.c[i];
@@ -596,8 +652,9 @@ impl<const B: usize, const C: usize> Model<B, C> {
         // A fresh Jacobian every sub-step: freezing it over a 1 ms call
         // was measured to cost p_B accuracy (blow-off and lift-off switch
         // within a call) for a ~10 % gain.
-        let m = self.factor(&self.jac(hy, &r1.tyre), gh);
-        let mut rhs1 = r1.f.zip(&r1.f, |x, _| x * h);
+        let m = self.factor_at(hy, &r1.tyre, gh);
+        let mut rhs1 = r1.f;
+        rhs1.zip_in_place(&r1.f, |x, _| x * h);
         let mut ft = [0.0; C];
         for i in 0..C {
             ft[i] = gh * h * r1.ft_vu[i];
@@ -606,12 +663,15 @@ impl<const B: usize, const C: usize> Model<B, C> {
         let k1 = self.solve(&m, &rhs1);
         let y2 = y.axpy(1.0, &k1);
         let r2 = self.rhs(&y2, &self.evals(&y2), tau + h, inp);
-        let mut rhs2 = r2.f.zip(&k1, |f, k| f * h - k * 2.0);
+        let mut rhs2 = r2.f;
+        rhs2.zip_in_place(&k1, |f, k| f * h - k * 2.0);
         for i in 0..C {
             rhs2.c[i][VU] -= ft[i];
         }
         let k2 = self.solve(&m, &rhs2);
-        let mut y_new = y.zip(&k1, |a, b| a + b * 1.5).zip(&k2, |a, b| a + b * 0.5);
+        let mut y_new = *y;
+        y_new.zip_in_place(&k1, |a, b| a + b * 1.5);
+        y_new.zip_in_place(&k2, |a, b| a + b * 0.5);
         Self::project(&mut y_new);
         y_new
     }
@@ -698,7 +758,7 @@ impl<const B: usize, const C: usize> Sim<B, C> {
         for k in 0..n {
             let tau = k as f64 * h;
             y = self.model.ros2_step(&y, &hy, tau, h, inp);
-            hy = self.model.evals(&y);
+            self.model.evals_into(&y, &mut hy);
         }
         self.y = y;
         self.hyd = hy;
@@ -1027,9 +1087,10 @@ mod tests {
     }
 
     #[test]
-    fn structured_solve_pivots_correctly() {
-        // A pseudo-random corner Jacobian (dense where the structure allows),
-        // so partial pivoting has to swap rows.
+    fn structured_solve_matches_dense_lu_on_a_random_jacobian() {
+        // A pseudo-random corner Jacobian, dense wherever the strut's
+        // structure allows (chamber B and its accumulator do not see chamber
+        // A or its accumulator; the wheel row sees no accumulator).
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
@@ -1046,7 +1107,14 @@ mod tests {
             jc.dvu[a] = 3.0 * rnd();
             jc.dx[a] = 3.0 * rnd();
             for w in 0..4 {
-                jc.dw[a][w] = 3.0 * rnd();
+                let structural = match a {
+                    0 => w < 2,
+                    1 | 3 => w == 0 || w == 2,
+                    _ => w == 1 || w == 3,
+                };
+                if structural {
+                    jc.dw[a][w] = 3.0 * rnd();
+                }
             }
         }
         jc.df_ds = 300.0 * rnd();
