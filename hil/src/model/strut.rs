@@ -163,9 +163,29 @@ fn chamber(
 ) -> (f64, f64, f64) {
     let r = w / v;
     if r > r_min {
-        (p_ref + beta * r.ln(), beta / w, -beta * dv_ds / v)
+        (p_ref + beta * ln_near_one(r), beta / w, -beta * dv_ds / v)
     } else {
         (p_min, 0.0, 0.0)
+    }
+}
+
+/// `ln r`, by the series of `2·atanh((r − 1)/(r + 1))` when `r` is within
+/// 1/64 of 1 (a chamber within ≈190 bar of its static pressure: nearly always),
+/// libm's `ln` otherwise. The series is truncated where its next term is below
+/// 1e-22 of the result, so both agree to round-off (see the test); it costs
+/// one division instead of a `ln` call.
+#[inline(always)]
+pub(crate) fn ln_near_one(r: f64) -> f64 {
+    let d = r - 1.0;
+    if d.abs() < 1.0 / 64.0 {
+        let u = d / (r + 1.0);
+        let u2 = u * u;
+        let poly = 1.0
+            + u2 * (1.0 / 3.0
+                + u2 * (1.0 / 5.0 + u2 * (1.0 / 7.0 + u2 * (1.0 / 9.0 + u2 * (1.0 / 11.0)))));
+        2.0 * u * poly
+    } else {
+        r.ln()
     }
 }
 
@@ -467,5 +487,29 @@ impl Strut {
             c_or += self.a_a * self.a_a / h.dqoa_ddp.max(1e-30);
         }
         (k_gas, c_or)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ln_near_one_is_ln_to_round_off() {
+        let mut worst = 0.0f64;
+        let mut r = 1.0 - 1.0 / 60.0;
+        while r < 1.0 + 1.0 / 60.0 {
+            let (a, b) = (ln_near_one(r), r.ln());
+            if b != 0.0 {
+                worst = worst.max(((a - b) / b).abs());
+            }
+            r += 1.37e-6;
+        }
+        // A few ulps: β times the absolute error is below 1e-8 Pa.
+        assert!(worst < 1e-15, "relative error {worst:e}");
+        assert_eq!(ln_near_one(1.0), 0.0);
+        for r in [0.5, 0.98, 1.02, 3.0] {
+            assert_eq!(ln_near_one(r), f64::ln(r));
+        }
     }
 }
