@@ -8,7 +8,8 @@
 //! left track, the right track the same 0.5 m later, the rear wheels the
 //! front's delayed by the wheelbase, a slow a_y sine and a spool sine per
 //! corner; its truth (all four corners and the body) is read every step too.
-//! `cargo bench -p hps-hil --bench plant`.
+//! `cargo bench -p hps-hil --bench plant`; `HPS_BENCH=FullCar` (any part
+//! of a name) runs only the plants whose names contain it.
 use hps_hil::model::{
     FullCar, FullInputs, FullPlant, HydroCar, Inputs, PassiveCar, PassiveFullCar, Plant,
     PlantParams,
@@ -109,7 +110,15 @@ fn run_once(make: &dyn Fn() -> Box<dyn Plant>, inp: &[Inputs]) -> (f64, f64) {
     (wall, cpu)
 }
 
+/// Whether `HPS_BENCH` selects the plant `name`.
+fn selected(name: &str) -> bool {
+    std::env::var("HPS_BENCH").map_or(true, |f| name.contains(&f))
+}
+
 fn bench(name: &str, make: &dyn Fn() -> Box<dyn Plant>) {
+    if !selected(name) {
+        return;
+    }
     let n = (SIM_S / DT).round() as usize;
     let inp = inputs(n);
     // Warm-up (caches, branch predictors, CPU clock).
@@ -136,6 +145,9 @@ fn run_full_once(make: &dyn Fn() -> Box<dyn FullPlant>, inp: &[FullInputs]) -> (
 
 /// As [`bench`] for a full car.
 fn bench_full(name: &str, make: &dyn Fn() -> Box<dyn FullPlant>) {
+    if !selected(name) {
+        return;
+    }
     let n = (SIM_S / DT).round() as usize;
     let inp = full_inputs(n);
     run_full_once(make, &inp[..n / 10]);
@@ -150,7 +162,7 @@ fn report(name: &str, n: usize, mut walls: Vec<f64>, mut cpus: Vec<f64>) {
     let (med, cpu) = (walls[REPS / 2], cpus[REPS / 2]);
     let ns = |w: f64| w / n as f64 * 1e9;
     println!(
-        "{name:>14}: {:>6.0}× real time, {:>6.0} ns per 1 ms step wall (median of {REPS} × {SIM_S:.0} s; \
+        "{name:>16}: {:>6.0}× real time, {:>6.0} ns per 1 ms step wall (median of {REPS} × {SIM_S:.0} s; \
          fastest {:.0}, slowest {:.0}); thread CPU {:.0} ns per step ({:.0}×)",
         SIM_S / med,
         ns(med),
@@ -199,6 +211,13 @@ fn main() {
         Box::new(PassiveCar::new(&p, 0.0).unwrap())
     });
     bench_full("FullCar", &move || Box::new(FullCar::new(&def).unwrap()));
+    // Three sub-steps per 1 ms step: faster, about twice the error against
+    // the reference (hil/tests/fullcar.rs).
+    bench_full("FullCar h=1/3ms", &move || {
+        let mut car = FullCar::new(&def).unwrap();
+        car.set_max_substep_s(1e-3 / 3.0);
+        Box::new(car)
+    });
     bench_full("PassiveFullCar", &move || {
         Box::new(PassiveFullCar::new(&def).unwrap())
     });

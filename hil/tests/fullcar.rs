@@ -342,30 +342,58 @@ fn agrees_with_the_reference_on_bumps_and_a_step_steer() {
             ..Default::default()
         }
     };
-    let mut car = FullCar::new(&p).unwrap();
+    // The default sub-step (0.25 ms, 4 per 1 ms step), three per step, two.
+    let hs = [2.5e-4, 1e-3 / 3.0, 5e-4];
+    let mut cars: Vec<FullCar> = hs
+        .iter()
+        .map(|&h| {
+            let mut c = FullCar::new(&p).unwrap();
+            c.set_max_substep_s(h);
+            c
+        })
+        .collect();
     let mut reference = ReferenceFullCar::new(&p, 1e-9).unwrap();
-    let (mut ez, mut es, mut ep, mut er) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    // Per sub-step: max errors of z_s (m), s (m), p_B (Pa) over the corners, roll (rad).
+    let mut errs = vec![[0.0f64; 4]; hs.len()];
     for k in 0..2000 {
         let i = inputs(k);
-        car.step(DT, &i);
         reference.step(DT, &i);
-        let (a, b) = (car.truth(), reference.truth());
-        er = er.max((a.roll_rad - b.roll_rad).abs());
-        for c in 0..4 {
-            let (x, y) = (&a.corner[c], &b.corner[c]);
-            ez = ez.max((x.z_s_m - y.z_s_m).abs());
-            es = es.max((x.stroke_m - y.stroke_m).abs());
-            ep = ep.max((x.p_b_pa - y.p_b_pa).abs());
+        let b = reference.truth();
+        for (car, e) in cars.iter_mut().zip(errs.iter_mut()) {
+            car.step(DT, &i);
+            let a = car.truth();
+            e[3] = e[3].max((a.roll_rad - b.roll_rad).abs());
+            for c in 0..4 {
+                let (x, y) = (&a.corner[c], &b.corner[c]);
+                e[0] = e[0].max((x.z_s_m - y.z_s_m).abs());
+                e[1] = e[1].max((x.stroke_m - y.stroke_m).abs());
+                e[2] = e[2].max((x.p_b_pa - y.p_b_pa).abs());
+            }
         }
     }
-    eprintln!(
-        "full car vs reference: z_s {ez:.3e} m, s {es:.3e} m, p_B {ep:.3e} Pa, roll {er:.3e} rad"
-    );
-    // The quarter car's bounds on its bump (hil/tests/model.rs).
+    for (h, e) in hs.iter().zip(&errs) {
+        eprintln!(
+            "h {h:.3e} s: full car vs reference: z_s {:.3e} m, s {:.3e} m, p_B {:.3e} Pa, roll {:.3e} rad",
+            e[0], e[1], e[2], e[3]
+        );
+    }
+    // At the default sub-step: the quarter car's bounds on its bump
+    // (hil/tests/model.rs), roll to 2e-5 rad.
+    let e = errs[0];
     assert!(
-        ez < 2e-5 && es < 1.5e-4 && ep < 0.5e5 && er < 2e-5,
-        "{ez} {es} {ep} {er}"
+        e[0] < 2e-5 && e[1] < 1.5e-4 && e[2] < 0.5e5 && e[3] < 2e-5,
+        "{e:?}"
     );
+    // Three sub-steps per 1 ms step (the faster setting the bench reports):
+    // about twice those errors.
+    let e = errs[1];
+    assert!(
+        e[0] < 5e-5 && e[1] < 2.5e-4 && e[2] < 0.8e5 && e[3] < 4e-5,
+        "{e:?}"
+    );
+    // Second order: halving 0.5 ms to 0.25 ms cuts the stroke error 3-6×.
+    let ratio = errs[2][1] / errs[0][1];
+    assert!(ratio > 3.0 && ratio < 6.0, "order: ratio {ratio}");
 }
 
 #[test]

@@ -328,7 +328,7 @@ fn compare_with_reference(
 #[test]
 fn agrees_with_reference_on_the_sine_bump() {
     let mut p = PlantParams::default();
-    for h in [5e-4, 2.5e-4, 1.25e-4] {
+    for h in [5e-4, 1e-3 / 3.0, 2.5e-4, 1.25e-4] {
         p.solver.max_substep_s = h;
         let (ez, es, ep) = compare_with_reference(&p, 1500, |k| bump_inputs(k, 0.5));
         eprintln!("h {h:.2e}: bump vs reference: z_s {ez:.3e} m, s {es:.3e} m, p_B {ep:.3e} Pa");
