@@ -16,12 +16,43 @@ pub fn phi(dp_pa: f64, dp_tr_pa: f64) -> (f64, f64) {
     (value, slope)
 }
 
+/// Four [`phi`]s at once, `(values, slopes)`: the same arithmetic in loops
+/// over four lanes, which the compiler turns into packed square roots and
+/// divisions (a strut evaluates its two manifolds and two valve lands so).
+#[inline(always)]
+pub fn phi4(dp_pa: [f64; 4], dp_tr_pa: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    let mut value = [0.0; 4];
+    let mut slope = [0.0; 4];
+    for k in 0..4 {
+        let (dp, tr) = (dp_pa[k], dp_tr_pa[k]);
+        let w = dp * dp + tr * tr;
+        let r = 1.0 / w.sqrt().sqrt();
+        value[k] = dp * r;
+        let r2 = r * r;
+        slope[k] = r * (0.5 * dp * dp + tr * tr) * (r2 * r2);
+    }
+    (value, slope)
+}
+
 /// Damping manifold flow, m³/s, positive from chamber to accumulator, and
 /// `dQ/dΔp`: bleed orifice of gain `g = C_d·A_0·sqrt(2/ρ)` in parallel with a
 /// blow-off valve each way (`k_bo` above `dp_bo`).
 #[inline]
 pub fn manifold(dp_pa: f64, g: f64, dp_tr_pa: f64, k_bo: f64, dp_bo_pa: f64) -> (f64, f64) {
     let (ph, dph) = phi(dp_pa, dp_tr_pa);
+    manifold_with(dp_pa, ph, dph, g, k_bo, dp_bo_pa)
+}
+
+/// [`manifold`] from `φ(Δp)` and its slope already computed.
+#[inline(always)]
+pub fn manifold_with(
+    dp_pa: f64,
+    ph: f64,
+    dph: f64,
+    g: f64,
+    k_bo: f64,
+    dp_bo_pa: f64,
+) -> (f64, f64) {
     let over = dp_pa.abs() - dp_bo_pa;
     if over > 0.0 {
         (g * ph + dp_pa.signum() * k_bo * over, g * dph + k_bo)
@@ -79,6 +110,16 @@ mod tests {
                 (phi(dp, 1e6).1 - num).abs() < 1e-6 * num.abs() + 1e-12,
                 "{dp}"
             );
+        }
+    }
+
+    #[test]
+    fn phi4_is_four_phis() {
+        let dp = [-3e6, 1.0, 5e4, 7e6];
+        let tr = [1e6, 1e5, 1e5, 1e6];
+        let (v, s) = phi4(dp, tr);
+        for k in 0..4 {
+            assert_eq!((v[k], s[k]), phi(dp[k], tr[k]), "{k}");
         }
     }
 

@@ -16,7 +16,7 @@
 //! A strut's states live in its corner's state row ([`CornerState`]), next to
 //! its wheel's: `W_B, W_A, V_oB, V_oA, x, ẋ` and the integrated valve flow.
 //! Pure scalar arithmetic: no clock, no I/O, no allocation.
-use super::elements::{end_stop, friction, manifold, phi};
+use super::elements::{end_stop, friction, manifold_with, phi4};
 use super::params::{ParamError, PlantParams};
 
 /// Number of states of one corner: wheel position and velocity, the strut's
@@ -339,44 +339,55 @@ impl Strut {
             self.p_min,
         );
 
-        // Manifold B.
+        // Gas springs.
         let (p_gb, dpgb, vgb) = gas(c[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
-        let (qb, dqb) = manifold(p_b - p_gb, self.g_ob, self.dptr_b, self.k_bo, self.dp_bo);
-        let (q_ob, dqob_ddp, dqob_dvo_x) = bottoming(qb, dqb, c[VOB], self.band);
-
-        // Manifold A.
-        let (p_ga, dpga, vga, q_oa, dqoa_ddp, dqoa_dvo_x) = if self.rod_acc {
-            let (p_ga, dpga, vga) = gas(c[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a);
-            let (qa, dqa) = manifold(p_a - p_ga, self.g_oa, self.dptr_a, self.k_bo, self.dp_bo);
-            let (q, dq, dx) = bottoming(qa, dqa, c[VOA], self.band);
-            (p_ga, dpga, vga, q, dq, dx)
+        let (p_ga, dpga, vga) = if self.rod_acc {
+            gas(c[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a)
         } else {
-            (f64::NAN, 0.0, f64::NAN, 0.0, 0.0, 0.0)
+            (f64::NAN, 0.0, f64::NAN)
         };
 
-        // Valve.
+        // The four turbulent laws at once: manifolds B and A, the two valve
+        // lands the spool's side opens.
         let x_raw = c[X];
         let x = x_raw.clamp(-1.0, 1.0);
         let live_x = if x_raw.abs() <= 1.0 { 1.0 } else { 0.0 };
+        let dp_a = if self.rod_acc { p_a - p_ga } else { 0.0 };
+        let (dv1, dv2) = if x >= 0.0 {
+            (self.p_s - p_b, p_a - self.p_r)
+        } else {
+            (p_b - self.p_r, self.p_s - p_a)
+        };
+        let (ph, dph) = phi4(
+            [p_b - p_gb, dp_a, dv1, dv2],
+            [self.dptr_b, self.dptr_a, self.dptr_v, self.dptr_v],
+        );
+
+        // Manifold B.
+        let (qb, dqb) = manifold_with(p_b - p_gb, ph[0], dph[0], self.g_ob, self.k_bo, self.dp_bo);
+        let (q_ob, dqob_ddp, dqob_dvo_x) = bottoming(qb, dqb, c[VOB], self.band);
+
+        // Manifold A.
+        let (q_oa, dqoa_ddp, dqoa_dvo_x) = if self.rod_acc {
+            let (qa, dqa) = manifold_with(dp_a, ph[1], dph[1], self.g_oa, self.k_bo, self.dp_bo);
+            bottoming(qa, dqa, c[VOA], self.band)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+
+        // Valve.
         let kv = self.k_v;
+        let (f1, d1, f2, d2) = (ph[2], dph[2], ph[3], dph[3]);
         let (mut q_vb, dqvb_dx, mut dqvb_dpb, mut q_va, dqva_dx, mut dqva_dpa);
+        q_vb = kv * x * f1;
+        dqvb_dx = kv * f1;
+        q_va = -kv * x * f2;
+        dqva_dx = -kv * f2;
         if x >= 0.0 {
-            let (f1, d1) = phi(self.p_s - p_b, self.dptr_v);
-            let (f2, d2) = phi(p_a - self.p_r, self.dptr_v);
-            q_vb = kv * x * f1;
-            dqvb_dx = kv * f1;
             dqvb_dpb = -kv * x * d1;
-            q_va = -kv * x * f2;
-            dqva_dx = -kv * f2;
             dqva_dpa = -kv * x * d2;
         } else {
-            let (f1, d1) = phi(p_b - self.p_r, self.dptr_v);
-            let (f2, d2) = phi(self.p_s - p_a, self.dptr_v);
-            q_vb = kv * x * f1;
-            dqvb_dx = kv * f1;
             dqvb_dpb = kv * x * d1;
-            q_va = -kv * x * f2;
-            dqva_dx = -kv * f2;
             dqva_dpa = kv * x * d2;
         }
         if self.g_leak > 0.0 {
