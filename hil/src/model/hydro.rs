@@ -1,6 +1,6 @@
 //! Hydropneumatic vehicles of `C` struts under one body with `B` degrees of
 //! freedom, integrated by a linearly implicit, L-stable Rosenbrock method;
-//! [`HydroCar`] is the quarter car of `shared/design/model.md`, the
+//! [`HydroCar`] is the quarter car of the plant model, the
 //! one-corner vehicle (`B = 1`, `C = 1`); the full car
 //! ([`super::fullcar::FullCar`]) is four corners under a heave-roll-pitch body.
 //!
@@ -60,14 +60,17 @@
 //! block solve per corner, the small body solve, one update per corner. The
 //! cost grows linearly with the number of corners.
 //!
-//! Cost: every transcendental of an evaluation (two `ln` for the chambers, an
-//! `ln`+`exp` per gas spring, eight `sqrt` in the four `φ`, one `exp` for the
+//! Cost: every transcendental of an evaluation (the chambers' `ln`, by its
+//! series near the static fill; an `ln`+`exp` per gas spring; the square roots
+//! of the four turbulent laws, in one four-lane call; one `exp` for the
 //! friction `tanh`) sits in the strut's state part
 //! ([`super::strut::StrutEval`]), evaluated twice per sub-step; the vehicle
 //! keeps the one of its current state, so `truth()` and the next step's first
 //! stage cost no further evaluation. Accuracy against a Dormand–Prince
 //! reference at rtol 1e-9 ([`super::reference`]) and the step-halving order
-//! are pinned by tests.
+//! are pinned by tests, for the quarter car and the full car; so is the full
+//! car's accuracy at three sub-steps per 1 ms step (about twice the default's
+//! error, about 1.4× faster).
 //!
 //! Nothing here reads a clock, does I/O or allocates in `step`.
 // Index loops over corners and body freedoms read as the equations.

@@ -1,4 +1,5 @@
-//! Parameters of the hydropneumatic and passive quarter-car plants.
+//! Parameters of the hydropneumatic and passive plants: the quarter car and
+//! the full car (`[fullcar]`: body, geometry, anti-roll bars).
 //!
 //! Raw TOML (serde, unknown keys rejected) is parsed into [`PlantParams`], then
 //! validated: every error names the key (`section.key`) and what is allowed.
