@@ -129,6 +129,44 @@ fn passive_pitch_under_braking_matches_the_hand_figure() {
 }
 
 #[test]
+fn the_pitch_centre_moves_load_from_the_springs_to_the_links() {
+    // With the pitch centre raised to 0.2 m the links carry 0.2/0.55 of the
+    // braking load transfer straight to the tyres: the suspension pitches
+    // less, the tyres the same (the total transfer M·a_x·h/L is unchanged).
+    // Hand figures from the springs (k_s·2·(a² + b²)) and tyres (k_t).
+    let mut p = PlantParams::default();
+    p.fullcar.h_pc_m = 0.2;
+    let f = p.fullcar;
+    let a_x = -0.8 * G;
+    let l = f.a_m + f.b_m;
+    let k_pitch = p.passive.k_s_n_m * 2.0 * (f.a_m * f.a_m + f.b_m * f.b_m);
+    let susp = (f.m_s_kg * -a_x * (f.h_cg_m - f.h_pc_m) / k_pitch).to_degrees();
+    let tyre_load = f.m_s_kg * -a_x * f.h_cg_m / l / 2.0;
+    let wheels = (2.0 * tyre_load / p.tyre.k_t_n_m / l).to_degrees();
+    let mut car = PassiveFullCar::new(&p).unwrap();
+    let tr = run(&mut car, 2300, |k| FullInputs {
+        a_x_m_s2: a_x * (k as f64 * DT / 0.3).min(1.0),
+        ..Default::default()
+    });
+    let t = tr.last().unwrap();
+    let c = &t.corner;
+    let sim_wheels =
+        (-(0.5 * (c[0].z_u_m + c[1].z_u_m) - 0.5 * (c[2].z_u_m + c[3].z_u_m)) / l).to_degrees();
+    let sim_susp = t.pitch_rad.to_degrees() - sim_wheels;
+    eprintln!(
+        "h_pc 0.2 m: suspension pitch {sim_susp:.3}° (hand {susp:.3}°), wheels {sim_wheels:.3}° (hand {wheels:.3}°)"
+    );
+    assert!((sim_susp / susp - 1.0).abs() < 0.05, "{sim_susp} vs {susp}");
+    assert!(
+        (sim_wheels / wheels - 1.0).abs() < 0.05,
+        "{sim_wheels} vs {wheels}"
+    );
+    // Front tyres loaded, rear unloaded.
+    let st = f.m_s_kg * G / 4.0 + f.m_u_kg * G;
+    assert!(c[0].tyre_force_n > st && c[2].tyre_force_n < st);
+}
+
+#[test]
 fn static_equilibrium_of_all_four_corners_is_analytic() {
     // An asymmetric car, so front and rear corners carry different loads.
     let mut p = PlantParams::default();
