@@ -20,7 +20,8 @@ pub fn phi(dp_pa: f64, dp_tr_pa: f64) -> (f64, f64) {
 /// over four lanes, which the compiler turns into packed square roots and
 /// divisions (a strut evaluates its two manifolds and two valve lands so).
 #[inline(always)]
-pub fn phi4(dp_pa: [f64; 4], dp_tr_pa: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+/// The slopes only if `P` (0 otherwise).
+pub fn phi4<const P: bool>(dp_pa: [f64; 4], dp_tr_pa: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     let mut value = [0.0; 4];
     let mut slope = [0.0; 4];
     for k in 0..4 {
@@ -28,8 +29,10 @@ pub fn phi4(dp_pa: [f64; 4], dp_tr_pa: [f64; 4]) -> ([f64; 4], [f64; 4]) {
         let w = dp * dp + tr * tr;
         let r = 1.0 / w.sqrt().sqrt();
         value[k] = dp * r;
-        let r2 = r * r;
-        slope[k] = r * (0.5 * dp * dp + tr * tr) * (r2 * r2);
+        if P {
+            let r2 = r * r;
+            slope[k] = r * (0.5 * dp * dp + tr * tr) * (r2 * r2);
+        }
     }
     (value, slope)
 }
@@ -66,6 +69,12 @@ pub fn manifold_with(
 pub fn friction(v_m_s: f64, f_v: f64, f_c: f64, v_eps: f64) -> (f64, f64) {
     let th = tanh(v_m_s / v_eps);
     (f_v * v_m_s + f_c * th, f_v + f_c * (1.0 - th * th) / v_eps)
+}
+
+/// The value of [`friction`] alone.
+#[inline(always)]
+pub fn friction_value(v_m_s: f64, f_v: f64, f_c: f64, v_eps: f64) -> f64 {
+    f_v * v_m_s + f_c * tanh(v_m_s / v_eps)
 }
 
 /// `tanh` from one `exp`, `sign(x)·(1 − e^{−2|x|})/(1 + e^{−2|x|})`: several
@@ -117,7 +126,8 @@ mod tests {
     fn phi4_is_four_phis() {
         let dp = [-3e6, 1.0, 5e4, 7e6];
         let tr = [1e6, 1e5, 1e5, 1e6];
-        let (v, s) = phi4(dp, tr);
+        let (v, s) = phi4::<true>(dp, tr);
+        assert_eq!(phi4::<false>(dp, tr), (v, [0.0; 4]));
         for k in 0..4 {
             assert_eq!((v[k], s[k]), phi(dp[k], tr[k]), "{k}");
         }

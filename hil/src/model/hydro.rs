@@ -381,6 +381,18 @@ impl<const B: usize, const C: usize> Model<B, C> {
         h
     }
 
+    /// The struts' state parts at `y` without the partials (right-hand
+    /// sides only).
+    #[inline(always)]
+    pub(crate) fn evals_values(&self, y: &VState<B, C>) -> [StrutEval; C] {
+        let mut h = [StrutEval::default(); C];
+        for i in 0..C {
+            let (s, sd) = self.stroke(y, i);
+            h[i] = self.struts[i].eval_values(s, sd, &y.c[i]);
+        }
+        h
+    }
+
     /// The struts' state parts at `y`, into `h`.
     #[inline(always)]
     pub(crate) fn evals_into(&self, y: &VState<B, C>, h: &mut [StrutEval; C]) {
@@ -665,7 +677,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
         }
         let k1 = self.solve(&m, &rhs1);
         let y2 = y.axpy(1.0, &k1);
-        let r2 = self.rhs(&y2, &self.evals(&y2), tau + h, inp);
+        let r2 = self.rhs(&y2, &self.evals_values(&y2), tau + h, inp);
         let mut rhs2 = r2.f;
         rhs2.zip_in_place(&k1, |f, k| f * h - k * 2.0);
         for i in 0..C {

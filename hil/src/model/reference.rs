@@ -123,7 +123,7 @@ impl<const B: usize, const C: usize> Reference<B, C> {
     }
 
     fn rhs(&self, y: &VState<B, C>, tau: f64, inp: &VehicleIn<B, C>) -> VState<B, C> {
-        self.model.rhs(y, &self.model.evals(y), tau, inp).f
+        self.model.rhs(y, &self.model.evals_values(y), tau, inp).f
     }
 
     /// Largest scaled error component of the embedded estimate `e` (already

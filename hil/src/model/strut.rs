@@ -16,7 +16,7 @@
 //! A strut's states live in its corner's state row ([`CornerState`]), next to
 //! its wheel's: `W_B, W_A, V_oB, V_oA, x, ẋ` and the integrated valve flow.
 //! Pure scalar arithmetic: no clock, no I/O, no allocation.
-use super::elements::{end_stop, friction, manifold_with, phi4};
+use super::elements::{end_stop, friction, friction_value, manifold_with, phi4};
 use super::params::{ParamError, PlantParams};
 
 /// Number of states of one corner: wheel position and velocity, the strut's
@@ -150,9 +150,10 @@ pub(crate) struct Strut {
     band: f64,
 }
 
-/// Chamber pressure from content and volume: `(p, ∂p/∂W, ∂p/∂s)`.
-#[inline]
-fn chamber(
+/// Chamber pressure from content and volume: `(p, ∂p/∂W, ∂p/∂s)` (the
+/// partials 0 unless `P`).
+#[inline(always)]
+fn chamber<const P: bool>(
     w: f64,
     v: f64,
     dv_ds: f64,
@@ -163,7 +164,12 @@ fn chamber(
 ) -> (f64, f64, f64) {
     let r = w / v;
     if r > r_min {
-        (p_ref + beta * ln_near_one(r), beta / w, -beta * dv_ds / v)
+        let p = p_ref + beta * ln_near_one(r);
+        if P {
+            (p, beta / w, -beta * dv_ds / v)
+        } else {
+            (p, 0.0, 0.0)
+        }
     } else {
         (p_min, 0.0, 0.0)
     }
@@ -203,9 +209,9 @@ fn bottoming(q: f64, dq: f64, v_o: f64, band: f64) -> (f64, f64, f64) {
     }
 }
 
-/// Gas pressure and `∂p_g/∂V_o` for oil content `v_o`.
-#[inline]
-fn gas(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
+/// Gas pressure, `∂p_g/∂V_o` (0 unless `P`) and gas volume for oil content `v_o`.
+#[inline(always)]
+fn gas<const P: bool>(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
     let vg_min = 1e-3 * vgs;
     let raw = v0 - v_o;
     let (vg, live) = if raw > vg_min {
@@ -215,7 +221,7 @@ fn gas(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f64, f64) {
     };
     // (V_gs/V_g)^n as exp(n·ln(V_gs/V_g)): two cheap libm calls instead of powf.
     let p = pgs * (n * (vgs / vg).ln()).exp();
-    (p, live * n * p / vg, vg)
+    (p, if P { live * n * p / vg } else { 0.0 }, vg)
 }
 
 impl Strut {
@@ -307,6 +313,18 @@ impl Strut {
     /// `c` (inlined at each call so the partials a caller does not read vanish).
     #[inline(always)]
     pub(crate) fn eval(&self, s: f64, sd: f64, c: &CornerState) -> StrutEval {
+        self.eval_impl::<true>(s, sd, c)
+    }
+
+    /// As [`Self::eval`] without the partial derivatives (they are 0): what a
+    /// right-hand side alone needs (ROS2's second stage, the reference).
+    #[inline(always)]
+    pub(crate) fn eval_values(&self, s: f64, sd: f64, c: &CornerState) -> StrutEval {
+        self.eval_impl::<false>(s, sd, c)
+    }
+
+    #[inline(always)]
+    fn eval_impl<const P: bool>(&self, s: f64, sd: f64, c: &CornerState) -> StrutEval {
         // Chambers.
         let vb_raw = self.v_b0 + self.a_b * s;
         let (vb, dvb) = if vb_raw > 1e-3 * self.v_b0 {
@@ -320,7 +338,7 @@ impl Strut {
         } else {
             (1e-3 * self.v_a0, 0.0)
         };
-        let (p_b, dpb_dw, dpb_ds) = chamber(
+        let (p_b, dpb_dw, dpb_ds) = chamber::<P>(
             c[WB],
             vb,
             dvb,
@@ -329,7 +347,7 @@ impl Strut {
             self.beta,
             self.p_min,
         );
-        let (p_a, dpa_dw, dpa_ds) = chamber(
+        let (p_a, dpa_dw, dpa_ds) = chamber::<P>(
             c[WA],
             va,
             dva,
@@ -340,9 +358,9 @@ impl Strut {
         );
 
         // Gas springs.
-        let (p_gb, dpgb, vgb) = gas(c[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
+        let (p_gb, dpgb, vgb) = gas::<P>(c[VOB], self.v0_b, self.pgs_b, self.vgs_b, self.n_b);
         let (p_ga, dpga, vga) = if self.rod_acc {
-            gas(c[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a)
+            gas::<P>(c[VOA], self.v0_a, self.pgs_a, self.vgs_a, self.n_a)
         } else {
             (f64::NAN, 0.0, f64::NAN)
         };
@@ -358,7 +376,7 @@ impl Strut {
         } else {
             (p_b - self.p_r, self.p_s - p_a)
         };
-        let (ph, dph) = phi4(
+        let (ph, dph) = phi4::<P>(
             [p_b - p_gb, dp_a, dv1, dv2],
             [self.dptr_b, self.dptr_a, self.dptr_v, self.dptr_v],
         );
@@ -398,7 +416,11 @@ impl Strut {
         }
 
         // Strut force on the body.
-        let (ff, dff) = friction(sd, self.f_v, self.f_c, self.v_eps);
+        let (ff, dff) = if P {
+            friction(sd, self.f_v, self.f_c, self.v_eps)
+        } else {
+            (friction_value(sd, self.f_v, self.f_c, self.v_eps), 0.0)
+        };
         let (fs, dfs_ds, dfs_dsd) =
             end_stop(s, sd, self.s_min, self.s_max, self.k_stop, self.c_stop);
         let f_strut = self.a_b * p_b - self.a_a * p_a - ff + fs;
