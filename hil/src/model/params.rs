@@ -1,4 +1,5 @@
-//! Parameters of the hydropneumatic and passive quarter-car plants.
+//! Parameters of the hydropneumatic and passive plants: the quarter car and
+//! the full car (`[fullcar]`: body, geometry, anti-roll bars).
 //!
 //! Raw TOML (serde, unknown keys rejected) is parsed into [`PlantParams`], then
 //! validated: every error names the key (`section.key`) and what is allowed.
@@ -398,6 +399,117 @@ impl Default for Solver {
     }
 }
 
+/// `[fullcar]`: the full car's body, geometry and anti-roll bars (the
+/// struts, tyres, valves and the passive spring and damper are the tables
+/// above, the same at every corner). ISO 8855 axes: x forward, y left, z up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FullCarParams {
+    /// Sprung (body) mass, kg.
+    pub m_s_kg: f64,
+    /// Unsprung mass per wheel, kg.
+    pub m_u_kg: f64,
+    /// Distance of the sprung centre of gravity behind the front axle, m.
+    pub a_m: f64,
+    /// Distance of the sprung centre of gravity ahead of the rear axle, m.
+    pub b_m: f64,
+    /// Front track, m.
+    pub track_front_m: f64,
+    /// Rear track, m.
+    pub track_rear_m: f64,
+    /// Height of the sprung centre of gravity above the ground, m.
+    pub h_cg_m: f64,
+    /// Roll-centre height, m.
+    pub h_rc_m: f64,
+    /// Pitch-centre height, m.
+    pub h_pc_m: f64,
+    /// Roll moment of inertia of the body about its centre of gravity, kg·m².
+    pub i_xx_kg_m2: f64,
+    /// Pitch moment of inertia of the body about its centre of gravity, kg·m².
+    pub i_yy_kg_m2: f64,
+    /// Front anti-roll bar rate at the wheel, N/m (0: no bar).
+    pub k_bar_front_n_m: f64,
+    /// Rear anti-roll bar rate at the wheel, N/m (0: no bar).
+    pub k_bar_rear_n_m: f64,
+}
+
+impl Default for FullCarParams {
+    fn default() -> Self {
+        Self {
+            m_s_kg: 1200.0,
+            m_u_kg: 40.0,
+            a_m: 1.35,
+            b_m: 1.35,
+            track_front_m: 1.55,
+            track_rear_m: 1.55,
+            h_cg_m: 0.55,
+            h_rc_m: 0.10,
+            h_pc_m: 0.0,
+            i_xx_kg_m2: 450.0,
+            i_yy_kg_m2: 1800.0,
+            k_bar_front_n_m: 15_000.0,
+            k_bar_rear_n_m: 8_000.0,
+        }
+    }
+}
+
+impl FullCarParams {
+    /// Static load of each corner's strut (0 FL, 1 FR, 2 RL, 3 RR), N: the
+    /// body's weight split over the axles by the lever rule, equally left and
+    /// right (the centre of gravity is on the centre line).
+    pub fn corner_loads_n(&self, g_m_s2: f64) -> [f64; 4] {
+        let w = self.m_s_kg * g_m_s2;
+        let l = self.a_m + self.b_m;
+        let front = 0.5 * w * self.b_m / l;
+        let rear = 0.5 * w * self.a_m / l;
+        [front, front, rear, rear]
+    }
+
+    /// Check every value; the first offending key is reported.
+    pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
+        let bad = |key: &str, value: f64, allowed: &str| ParamError::Invalid {
+            origin: origin.to_owned(),
+            key: format!("fullcar.{key}"),
+            value,
+            allowed: allowed.to_owned(),
+        };
+        let pos = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(key, v, "must be finite and > 0"))
+            }
+        };
+        pos("m_s_kg", self.m_s_kg)?;
+        pos("m_u_kg", self.m_u_kg)?;
+        pos("a_m", self.a_m)?;
+        pos("b_m", self.b_m)?;
+        pos("track_front_m", self.track_front_m)?;
+        pos("track_rear_m", self.track_rear_m)?;
+        pos("h_cg_m", self.h_cg_m)?;
+        pos("i_xx_kg_m2", self.i_xx_kg_m2)?;
+        pos("i_yy_kg_m2", self.i_yy_kg_m2)?;
+        for (key, v) in [("h_rc_m", self.h_rc_m), ("h_pc_m", self.h_pc_m)] {
+            if !(v.is_finite() && v >= 0.0 && v < self.h_cg_m) {
+                return Err(bad(
+                    key,
+                    v,
+                    "must be finite, >= 0 and below the centre of gravity `fullcar.h_cg_m`",
+                ));
+            }
+        }
+        for (key, v) in [
+            ("k_bar_front_n_m", self.k_bar_front_n_m),
+            ("k_bar_rear_n_m", self.k_bar_rear_n_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(key, v, "must be finite and >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// All parameters of the plants. Defaults: model.md's table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -441,6 +553,8 @@ pub struct PlantParams {
     pub sensors: crate::bench::SensorParams,
     /// Bench timing and valve driver.
     pub bench: crate::bench::BenchParams,
+    /// The full car's body, geometry and bars.
+    pub fullcar: FullCarParams,
 }
 
 impl Default for PlantParams {
@@ -463,6 +577,7 @@ impl Default for PlantParams {
             solver: Solver::default(),
             sensors: Default::default(),
             bench: Default::default(),
+            fullcar: FullCarParams::default(),
         }
     }
 }
@@ -515,10 +630,78 @@ impl PlantParams {
     /// Chamber pressures at static equilibrium `(p_B, p_A)`, Pa: `p_A` as chosen,
     /// `p_B` from `A_B·p_B − A_A·p_A = m_s·g`.
     pub fn static_pressures_pa(&self) -> (f64, f64) {
+        self.static_pressures_for_pa(self.vehicle.m_s_kg * self.vehicle.g_m_s2)
+    }
+
+    /// Chamber pressures `(p_B, p_A)`, Pa, of a strut carrying `force_n` (N)
+    /// at rest: `p_A` as chosen, `p_B` from `A_B·p_B − A_A·p_A = force_n`.
+    pub fn static_pressures_for_pa(&self, force_n: f64) -> (f64, f64) {
         let c = &self.cylinder;
         let p_a = c.p_a_static_pa;
-        let p_b = (self.vehicle.m_s_kg * self.vehicle.g_m_s2 + c.area_a_m2 * p_a) / c.area_b_m2;
+        let p_b = (force_n + c.area_a_m2 * p_a) / c.area_b_m2;
         (p_b, p_a)
+    }
+
+    /// Check static chamber pressures `(p_b, p_a)` against the supply and the
+    /// accumulator precharges (a strut must be able to carry its load).
+    pub(crate) fn check_static_pressures(
+        &self,
+        origin: &str,
+        p_b: f64,
+        p_a: f64,
+    ) -> Result<(), ParamError> {
+        let bad = |key: &str, value: f64, allowed: String| ParamError::Invalid {
+            origin: origin.to_owned(),
+            key: key.to_owned(),
+            value,
+            allowed,
+        };
+        let va = &self.valve;
+        if !(p_b.is_finite() && p_b > va.reservoir_pa) {
+            return Err(bad(
+                "cylinder.area_b_m2",
+                self.cylinder.area_b_m2,
+                format!(
+                    "gives a static p_B = {p_b:.0} Pa, not above the reservoir pressure: the strut's static load must be positive"
+                ),
+            ));
+        }
+        if !(va.supply_pa.is_finite() && va.supply_pa > p_b && va.supply_pa > p_a) {
+            return Err(bad(
+                "valve.supply_pa",
+                va.supply_pa,
+                format!(
+                    "must exceed both static chamber pressures (p_B = {p_b:.0} Pa, p_A = {p_a:.0} Pa) or the valve cannot move the strut"
+                ),
+            ));
+        }
+        let accs: &[(&str, &Accumulator, f64)] = if self.rod_accumulator {
+            &[
+                ("accumulator_b", &self.accumulator_b, p_b),
+                ("accumulator_a", &self.accumulator_a, p_a),
+            ]
+        } else {
+            &[("accumulator_b", &self.accumulator_b, p_b)]
+        };
+        for &(name, acc, p_static) in accs {
+            if acc.precharge_pa >= p_static {
+                return Err(bad(
+                    &format!("{name}.precharge_pa"),
+                    acc.precharge_pa,
+                    format!(
+                        "must be below the static gas pressure {p_static:.0} Pa, or the accumulator holds no oil at rest"
+                    ),
+                ));
+            }
+            if !(acc.polytropic_n.is_finite() && (1.0..=2.0).contains(&acc.polytropic_n)) {
+                return Err(bad(
+                    &format!("{name}.polytropic_n"),
+                    acc.polytropic_n,
+                    "must be in [1, 2] (1 isothermal, 1.4 adiabatic nitrogen)".to_owned(),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Check every value; the first offending key is reported.
@@ -619,7 +802,6 @@ impl PlantParams {
                 "must be below the reservoir pressure `valve.reservoir_pa`",
             ));
         }
-        let (p_b, p_a) = self.static_pressures_pa();
         if !(c.p_a_static_pa.is_finite() && c.p_a_static_pa > va.reservoir_pa) {
             return Err(bad(
                 "cylinder.p_a_static_pa",
@@ -627,43 +809,20 @@ impl PlantParams {
                 "must be finite and above the reservoir pressure `valve.reservoir_pa`",
             ));
         }
-        if !(va.supply_pa.is_finite() && va.supply_pa > p_b && va.supply_pa > p_a) {
-            return Err(bad(
-                "valve.supply_pa",
-                va.supply_pa,
-                &format!(
-                    "must exceed both static chamber pressures (p_B = {p_b:.0} Pa, p_A = {p_a:.0} Pa) or the valve cannot move the strut"
-                ),
-            ));
+        pos("accumulator_b.volume_m3", self.accumulator_b.volume_m3)?;
+        pos(
+            "accumulator_b.precharge_pa",
+            self.accumulator_b.precharge_pa,
+        )?;
+        if self.rod_accumulator {
+            pos("accumulator_a.volume_m3", self.accumulator_a.volume_m3)?;
+            pos(
+                "accumulator_a.precharge_pa",
+                self.accumulator_a.precharge_pa,
+            )?;
         }
-        let accs: &[(&str, &Accumulator, f64)] = if self.rod_accumulator {
-            &[
-                ("accumulator_b", &self.accumulator_b, p_b),
-                ("accumulator_a", &self.accumulator_a, p_a),
-            ]
-        } else {
-            &[("accumulator_b", &self.accumulator_b, p_b)]
-        };
-        for &(name, acc, p_static) in accs {
-            pos(&format!("{name}.volume_m3"), acc.volume_m3)?;
-            pos(&format!("{name}.precharge_pa"), acc.precharge_pa)?;
-            if acc.precharge_pa >= p_static {
-                return Err(bad(
-                    &format!("{name}.precharge_pa"),
-                    acc.precharge_pa,
-                    &format!(
-                        "must be below the static gas pressure {p_static:.0} Pa, or the accumulator holds no oil at rest"
-                    ),
-                ));
-            }
-            if !(acc.polytropic_n.is_finite() && (1.0..=2.0).contains(&acc.polytropic_n)) {
-                return Err(bad(
-                    &format!("{name}.polytropic_n"),
-                    acc.polytropic_n,
-                    "must be in [1, 2] (1 isothermal, 1.4 adiabatic nitrogen)",
-                ));
-            }
-        }
+        let (p_b, p_a) = self.static_pressures_pa();
+        self.check_static_pressures(origin, p_b, p_a)?;
         pos("valve.q_nominal_m3_s", va.q_nominal_m3_s)?;
         pos("valve.dp_nominal_pa", va.dp_nominal_pa)?;
         pos("valve.dp_transition_pa", va.dp_transition_pa)?;
@@ -685,7 +844,7 @@ impl PlantParams {
             ));
         }
         pos("solver.diaphragm_band_m3", s.diaphragm_band_m3)?;
-        Ok(())
+        self.fullcar.validate(origin)
     }
 
     /// Check that a body offset keeps the static state between the stops.
