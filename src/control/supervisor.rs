@@ -83,11 +83,6 @@ impl Supervisor {
         self.cfg = cfg;
     }
 
-    /// The tuning in use.
-    pub fn config(&self) -> &SupervisorConfig {
-        &self.cfg
-    }
-
     /// Current state.
     pub fn state(&self) -> ControllerState {
         self.state
@@ -276,5 +271,66 @@ mod tests {
         assert_eq!(s.gate(3.0, 1.0).spool, 0.8);
         assert_eq!(s.gate(-3.0, 1.0).spool, -0.8);
         assert_eq!(s.gate(f64::NAN, 1.0).mode, ValveMode::Neutral);
+    }
+
+    #[test]
+    fn stale_data_keeps_init_and_failsafe_however_many_frames_came_before() {
+        // A valid frame arrived once, long ago: not fresh, so neither the
+        // frame count nor having left `Init` makes the valve driveable.
+        let stale = healthy(0.0);
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        assert_eq!(s.update(1.0, &stale), ControllerState::FailSafe);
+        assert!(s.faults().contains(Faults::SENSOR_TIMEOUT));
+        assert_eq!(s.update(1.001, &stale), ControllerState::FailSafe);
+        assert_eq!(s.gate(0.5, 1.0).mode, ValveMode::Neutral);
+    }
+
+    #[test]
+    fn init_stays_init_until_the_first_valid_frame() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        let none = SensorHealth {
+            last_invalid: true,
+            ..SensorHealth::default()
+        };
+        assert_eq!(s.update(0.5, &none), ControllerState::Init);
+        assert_eq!(
+            s.faults(),
+            Faults(Faults::SENSOR_TIMEOUT.0 | Faults::SENSOR_INVALID.0)
+        );
+        // Once in FailSafe it never returns to Init.
+        s.update(1.0, &healthy(0.0));
+        assert_eq!(s.update(1.001, &none), ControllerState::FailSafe);
+    }
+
+    #[test]
+    fn a_zero_rate_limit_lets_the_command_through_at_once() {
+        let cfg = SupervisorConfig {
+            spool_rate_limit_per_s: 0.0,
+            ..Default::default()
+        };
+        let mut s = Supervisor::new(cfg);
+        s.update(0.0, &healthy(0.0));
+        assert_eq!(s.gate(0.9, 1e-3).spool, 0.9);
+        assert_eq!(s.gate(-0.9, 1e-3).spool, -0.9);
+    }
+
+    #[test]
+    fn set_config_takes_effect_at_once_and_keeps_the_state() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &healthy(0.0));
+        // Age 5 ms: fresh under the default 20 ms timeout.
+        assert_eq!(s.update(0.005, &healthy(0.0)), ControllerState::Active);
+        s.set_config(SupervisorConfig {
+            sensor_timeout_s: 0.010,
+            spool_limit: 0.3,
+            spool_rate_limit_per_s: 0.0,
+            ..Default::default()
+        });
+        assert_eq!(s.state(), ControllerState::Active, "the state stays");
+        // The new limit, and no rate limit (the default would allow 0.2).
+        assert_eq!(s.gate(1.0, 1e-3).spool, 0.3);
+        // Age 7.1 ms + 1 ms period + 2 ms margin > 10 ms: stale under the
+        // new timeout (fresh under the old one).
+        assert_eq!(s.update(0.0071, &healthy(0.0)), ControllerState::FailSafe);
     }
 }
