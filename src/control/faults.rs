@@ -118,11 +118,6 @@ impl FaultMemory {
         self.clear_after_s = clear_after_s;
     }
 
-    /// The healing time, s.
-    pub fn clear_after_s(&self) -> f64 {
-        self.clear_after_s
-    }
-
     /// At `now_s` the conditions `present` hold; `reason` gives the reason
     /// of each (asked only for a fault that latches now).
     pub fn update(&mut self, now_s: f64, present: Faults, reason: impl Fn(Faults) -> Reason) {
@@ -176,11 +171,6 @@ impl FaultMemory {
     /// The record of a latched fault.
     pub fn record(&self, fault: Faults) -> Option<&FaultRecord> {
         self.records.iter().flatten().find(|r| r.fault == fault)
-    }
-
-    /// Every latched record, in bit order.
-    pub fn records(&self) -> impl Iterator<Item = &FaultRecord> {
-        self.records.iter().flatten()
     }
 
     /// The next event not yet taken, oldest first.
@@ -268,23 +258,101 @@ mod tests {
         assert!(m.latched().is_empty(), "0.5 s after");
     }
 
-    #[test]
-    fn a_full_event_queue_drops_the_oldest_and_counts() {
-        let mut m = FaultMemory::new(0.0);
-        for k in 0..20 {
+    /// The time an event happened at: its latch or its clear.
+    fn stamp_s(e: Option<FaultEvent>) -> Option<f64> {
+        match e? {
+            FaultEvent::Latched(r) => Some(r.first_s),
+            FaultEvent::Cleared { cleared_s, .. } => Some(cleared_s),
+        }
+    }
+
+    /// One event at each whole second of `from_s..to_s`: with no healing
+    /// time, the E2E fault latches at even and clears at odd seconds.
+    fn one_event_a_second(m: &mut FaultMemory, from_s: u32, to_s: u32) {
+        for k in from_s..to_s {
             let f = if k % 2 == 0 {
                 Faults::E2E
             } else {
                 Faults::empty()
             };
-            m.update(k as f64, f, reason);
+            m.update(f64::from(k), f, reason);
         }
-        // 10 latches + 10 clears = 20 events into 16 slots.
+    }
+
+    #[test]
+    fn a_full_event_queue_drops_the_oldest_and_keeps_the_rest_in_order() {
+        let mut m = FaultMemory::new(0.0);
+        // 20 events into 16 slots: the first 4 are dropped.
+        one_event_a_second(&mut m, 0, 20);
         assert_eq!(m.dropped_events(), 4);
-        let mut n = 0;
-        while m.pop_event().is_some() {
-            n += 1;
+        for k in 4..20 {
+            assert_eq!(stamp_s(m.pop_event()), Some(f64::from(k)));
         }
-        assert_eq!(n, 16);
+        assert_eq!(m.pop_event(), None);
+        // Drained, the queue takes events again (and drops none).
+        one_event_a_second(&mut m, 20, 22);
+        assert_eq!(stamp_s(m.pop_event()), Some(20.0));
+        assert_eq!(stamp_s(m.pop_event()), Some(21.0));
+        assert_eq!(m.pop_event(), None);
+        assert_eq!(m.dropped_events(), 4);
+    }
+
+    #[test]
+    fn the_event_queue_wraps_around_without_losing_or_reordering() {
+        let mut m = FaultMemory::new(0.0);
+        one_event_a_second(&mut m, 0, 10);
+        for k in 0..6 {
+            assert_eq!(stamp_s(m.pop_event()), Some(f64::from(k)));
+        }
+        // 4 queued from slot 6 on, 10 more: the last ones wrap to slot 0.
+        one_event_a_second(&mut m, 10, 20);
+        for k in 6..20 {
+            assert_eq!(stamp_s(m.pop_event()), Some(f64::from(k)));
+        }
+        assert_eq!(m.pop_event(), None);
+        assert_eq!(m.dropped_events(), 0);
+    }
+
+    #[test]
+    fn occurrences_count_the_appearances_not_the_ticks_present() {
+        let asked = std::cell::Cell::new(0);
+        let counting = |f| {
+            asked.set(asked.get() + 1);
+            reason(f)
+        };
+        let mut m = FaultMemory::new(1.0);
+        for k in 0..4 {
+            m.update(f64::from(k) * 0.01, Faults::OVERRUN, counting);
+        }
+        assert_eq!(m.record(Faults::OVERRUN).map(|r| r.occurrences), Some(1));
+        m.update(0.04, Faults::empty(), counting);
+        m.update(0.05, Faults::OVERRUN, counting);
+        m.update(0.06, Faults::OVERRUN, counting);
+        m.update(0.07, Faults::empty(), counting);
+        m.update(0.08, Faults::OVERRUN, counting);
+        let r = *m.record(Faults::OVERRUN).expect("latched");
+        assert_eq!(r.occurrences, 3);
+        assert_eq!((r.first_s, r.last_s, r.present), (0.0, 0.08, true));
+        // The reason is the first occurrence's: asked once, at the latch.
+        assert_eq!(asked.get(), 1);
+    }
+
+    #[test]
+    fn a_new_healing_time_applies_to_the_faults_already_latched() {
+        let mut m = FaultMemory::new(1.0);
+        m.update(0.0, Faults::BUS_ERROR, reason);
+        m.update(0.1, Faults::empty(), reason);
+        m.set_clear_after_s(0.2);
+        m.update(0.15, Faults::empty(), reason);
+        assert!(m.latched().contains(Faults::BUS_ERROR), "0.15 s after");
+        m.update(0.2, Faults::empty(), reason);
+        assert!(m.latched().is_empty(), "0.2 s after, not 1 s");
+        // And a longer one holds a later fault longer.
+        m.set_clear_after_s(2.0);
+        m.update(1.0, Faults::BUS_ERROR, reason);
+        m.update(2.5, Faults::empty(), reason);
+        assert!(m.latched().contains(Faults::BUS_ERROR), "1.5 s after");
+        m.update(3.0, Faults::empty(), reason);
+        assert!(m.latched().is_empty(), "2 s after");
     }
 }
