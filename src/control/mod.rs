@@ -928,14 +928,12 @@ mod tests {
         let mut tx = AliveCounter::default();
         run(&mut core, &mut tx, 0.0, 50, 0.0);
         // Sensors stop: the tick that enters FailSafe carries the status.
-        let mut k = 0;
-        let t = loop {
-            k += 1;
-            let t = core.tick(0.049 + k as f64 * 1e-3);
-            if t.state == ControllerState::FailSafe {
-                break t;
-            }
-        };
+        // Bounded, so a supervisor that never fails safe fails the test
+        // rather than hanging it.
+        let t = (1..=100)
+            .map(|k| core.tick(0.049 + k as f64 * 1e-3))
+            .find(|t| t.state == ControllerState::FailSafe)
+            .expect("FailSafe within 100 ms of the last sensor frame");
         let s = decode_status(&t.status_frame.expect("status on the change"));
         assert_eq!(s.state, ControllerState::FailSafe);
         assert!(s.faults.contains(Faults::SENSOR_TIMEOUT));
