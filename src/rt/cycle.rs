@@ -147,12 +147,18 @@ mod tests {
         let mut t = Ticker::new(1_000_000, 0);
         let first = t.wait();
         let mut last = first;
+        // The deadlines skipped between `first` and `last`: those before
+        // each wake-up. (`Ticker::skipped` also counts the ones skipped
+        // after `last`, if its wake-up was late.)
+        let mut skipped = 0;
         for _ in 0..50 {
             last = t.wait();
+            skipped += last.skipped;
         }
         assert_eq!(
             last.deadline_ns - first.deadline_ns,
-            (50 + t.skipped() as i64) * 1_000_000
+            (50 + skipped as i64) * 1_000_000
         );
+        assert_eq!(skipped + t.skipped_pending, t.skipped());
     }
 }
