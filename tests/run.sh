@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The one test entry: formatting, lints, unit and integration tests, the
-# cantools cross-check of the protocol, the systemd unit checks, the HIL
+# cantools cross-check of the protocol, mutation testing of the safety layer
+# (cargo-mutants, tests/mutants.sh), the systemd unit checks, the HIL
 # runs over SocketCAN in a VM, and the installed units booted under systemd
 # as PID 1 in a VM.
 #
@@ -39,6 +40,7 @@ step "cargo fmt --check" cargo fmt --all -- --check
 step "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 step "cargo test --workspace" cargo test --workspace --release --quiet
 step "cantools cross-check" tests/cantools_crosscheck.sh
+step "mutation testing of the safety layer (cargo-mutants)" tests/mutants.sh
 if ! command -v systemd-analyze >/dev/null && [ "$(id -u)" -eq 0 ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq systemd >/dev/null
 fi
