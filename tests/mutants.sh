@@ -64,8 +64,9 @@ fi
 # optimisation would cost more than the tests gain.
 # -j 2: two build directories on the 2-core machine, so one mutant builds
 # while the other's tests run (the unit tests take 1.2 s, mostly waiting on
-# the clock in the rt tests). 128 mutants, each built and tested: 10 min
-# measured with two other engineers' builds on the 2 cores.
+# the clock in the rt tests). 128 mutants, each built and tested: 6.3 min
+# measured on the 2 cores mostly idle, 9.5-10 min with two other builds on
+# them.
 # --gitignore=true: do not copy target/ or out/ into the build directories.
 # The baseline runs (the default): the unmutated tests must pass in the
 # copied tree, and its test time sets the timeout.
