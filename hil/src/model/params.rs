@@ -467,19 +467,13 @@ impl FullCarParams {
 
     /// Check every value; the first offending key is reported.
     pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
-        let bad = |key: &str, value: f64, allowed: &str| ParamError::Invalid {
-            origin: origin.to_owned(),
-            key: format!("fullcar.{key}"),
-            value,
-            allowed: allowed.to_owned(),
+        let check = Check {
+            origin,
+            table: "fullcar.",
         };
-        let pos = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(key, v, "must be finite and > 0"))
-            }
-        };
+        let bad = |key: &str, value: f64, allowed: &str| check.bad(key, value, allowed);
+        let pos = |key: &str, v: f64| check.pos(key, v);
+        let nonneg = |key: &str, v: f64| check.nonneg(key, v);
         pos("m_s_kg", self.m_s_kg)?;
         pos("m_u_kg", self.m_u_kg)?;
         pos("a_m", self.a_m)?;
@@ -502,11 +496,46 @@ impl FullCarParams {
             ("k_bar_front_n_m", self.k_bar_front_n_m),
             ("k_bar_rear_n_m", self.k_bar_rear_n_m),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(key, v, "must be finite and >= 0"));
-            }
+            nonneg(key, v)?;
         }
         Ok(())
+    }
+}
+
+/// The range checks of a parameter table; errors name the key with its
+/// table (`table` is the prefix, e.g. `"fullcar."`, or `""` for keys that
+/// carry it).
+struct Check<'a> {
+    origin: &'a str,
+    table: &'a str,
+}
+
+impl Check<'_> {
+    fn bad(&self, key: &str, value: f64, allowed: &str) -> ParamError {
+        ParamError::Invalid {
+            origin: self.origin.to_owned(),
+            key: format!("{}{key}", self.table),
+            value,
+            allowed: allowed.to_owned(),
+        }
+    }
+
+    /// Finite and > 0.
+    fn pos(&self, key: &str, v: f64) -> Result<(), ParamError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.bad(key, v, "must be finite and > 0"))
+        }
+    }
+
+    /// Finite and >= 0.
+    fn nonneg(&self, key: &str, v: f64) -> Result<(), ParamError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.bad(key, v, "must be finite and >= 0"))
+        }
     }
 }
 
@@ -706,26 +735,10 @@ impl PlantParams {
 
     /// Check every value; the first offending key is reported.
     pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
-        let bad = |key: &str, value: f64, allowed: &str| ParamError::Invalid {
-            origin: origin.to_owned(),
-            key: key.to_owned(),
-            value,
-            allowed: allowed.to_owned(),
-        };
-        let pos = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(key, v, "must be finite and > 0"))
-            }
-        };
-        let nonneg = |key: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(bad(key, v, "must be finite and >= 0"))
-            }
-        };
+        let check = Check { origin, table: "" };
+        let bad = |key: &str, value: f64, allowed: &str| check.bad(key, value, allowed);
+        let pos = |key: &str, v: f64| check.pos(key, v);
+        let nonneg = |key: &str, v: f64| check.nonneg(key, v);
         let (v, t, c, st, o) = (
             &self.vehicle,
             &self.tyre,
