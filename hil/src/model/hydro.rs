@@ -764,11 +764,9 @@ impl<const B: usize, const C: usize> Sim<B, C> {
     /// Advance by `dt_s` with `inp` held (road ramped).
     #[inline]
     pub(crate) fn step(&mut self, dt_s: f64, inp: &VehicleIn<B, C>) {
-        if dt_s.is_nan() || dt_s <= 0.0 {
+        let Some((n, h)) = super::substeps(dt_s, self.max_substep_s) else {
             return;
-        }
-        let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
-        let h = dt_s / n as f64;
+        };
         let (mut y, mut hy) = (self.y, self.hyd);
         for k in 0..n {
             let tau = k as f64 * h;

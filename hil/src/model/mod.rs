@@ -85,6 +85,18 @@ pub struct StaticState {
     pub p_a_pa: f64,
 }
 
+/// The equal sub-steps a fixed-step integrator takes for one `step(dt_s)`:
+/// `(count, length)`, as few as keep each at most `max_substep_s` (a step
+/// that is a hair longer than a whole number of them takes no extra one).
+/// `None` for a step that is not a positive number: the plant stays.
+pub(crate) fn substeps(dt_s: f64, max_substep_s: f64) -> Option<(usize, f64)> {
+    if dt_s.is_nan() || dt_s <= 0.0 {
+        return None;
+    }
+    let n = (dt_s / max_substep_s - 1e-9).ceil().max(1.0) as usize;
+    Some((n, dt_s / n as f64))
+}
+
 /// A quarter-car plant: a pure step function over its own state.
 pub trait Plant {
     /// Advance the state by `dt_s` seconds with `inputs` held constant.

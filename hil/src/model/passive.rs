@@ -163,11 +163,9 @@ impl<const B: usize, const C: usize> PassiveSim<B, C> {
 
     #[inline]
     pub(crate) fn step(&mut self, dt_s: f64, inp: &VehicleIn<B, C>) {
-        if dt_s.is_nan() || dt_s <= 0.0 {
+        let Some((n, h)) = super::substeps(dt_s, self.max_substep_s) else {
             return;
-        }
-        let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
-        let h = dt_s / n as f64;
+        };
         let mut y = self.y;
         for k in 0..n {
             let t = k as f64 * h;
