@@ -9,7 +9,6 @@
 //! relative 1e-9 (in practice they are bit-identical).
 use hps::config::Config;
 use hps_hil::model::params::PlantParams;
-use hps_hil::road::Road;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
 use std::path::{Path, PathBuf};
@@ -23,14 +22,7 @@ fn figures(variant: Variant) -> [f64; 4] {
     let params = PlantParams::load(&repo().join("config/plant.toml")).unwrap();
     let cfg = Config::load(&repo().join("config/hpsd.toml")).unwrap();
     let scenario = Scenario::load(&repo().join("config/scenarios/paper.toml")).unwrap();
-    let road = Road::build(
-        &scenario.road,
-        scenario.speed_m_s,
-        scenario.duration_s,
-        params.tyre.radius_m,
-        &scenario.base_dir,
-    )
-    .unwrap();
+    let road = scenario.road(params.tyre.radius_m).unwrap();
     let m = sim::run(&scenario, &road, &params, &cfg, variant)
         .unwrap()
         .metrics;

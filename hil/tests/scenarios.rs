@@ -2,7 +2,7 @@
 //! hpsd's controller core in lockstep, against the numbers model.md predicts.
 use hps::config::Config;
 use hps_hil::model::params::PlantParams;
-use hps_hil::road::{Road, RoadSpec};
+use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim::{self, RunResult};
 use std::path::{Path, PathBuf};
@@ -14,14 +14,7 @@ fn repo() -> PathBuf {
 fn run(scenario: &Scenario, variant: Variant) -> RunResult {
     let params = PlantParams::load(&repo().join("config/plant.toml")).unwrap();
     let cfg = Config::load(&repo().join("config/hpsd.toml")).unwrap();
-    let road = Road::build(
-        &scenario.road,
-        scenario.speed_m_s,
-        scenario.duration_s,
-        params.tyre.radius_m,
-        &scenario.base_dir,
-    )
-    .unwrap();
+    let road = scenario.road(params.tyre.radius_m).unwrap();
     sim::run(scenario, &road, &params, &cfg, variant).unwrap()
 }
 
