@@ -95,14 +95,17 @@ fn thread_cpu_s() -> f64 {
 
 /// Wall-clock and thread-CPU seconds of one run of `make()` over `inp`
 /// (step + truth each call).
-fn run_once(make: &dyn Fn() -> Box<dyn Plant>, inp: &[Inputs]) -> (f64, f64) {
+fn run_once<P: ?Sized, I>(
+    make: &dyn Fn() -> Box<P>,
+    inp: &[I],
+    step: fn(&mut P, &I) -> f64,
+) -> (f64, f64) {
     let mut plant = make();
     let mut acc = 0.0;
     let cpu0 = thread_cpu_s();
     let start = Instant::now();
     for i in inp {
-        plant.step(DT, black_box(i));
-        acc += plant.truth().stroke_m;
+        acc += step(&mut plant, black_box(i));
     }
     let wall = start.elapsed().as_secs_f64();
     let cpu = thread_cpu_s() - cpu0;
@@ -115,44 +118,38 @@ fn selected(name: &str) -> bool {
     std::env::var("HPS_BENCH").map_or(true, |f| name.contains(&f))
 }
 
-fn bench(name: &str, make: &dyn Fn() -> Box<dyn Plant>) {
-    if !selected(name) {
-        return;
-    }
-    let n = (SIM_S / DT).round() as usize;
-    let inp = inputs(n);
-    // Warm-up (caches, branch predictors, CPU clock).
-    run_once(make, &inp[..n / 10]);
-    let (walls, cpus): (Vec<f64>, Vec<f64>) = (0..REPS).map(|_| run_once(make, &inp)).unzip();
-    report(name, n, walls, cpus);
+/// A warm-up (caches, branch predictors, CPU clock), then `REPS` timed runs
+/// over `inp`; `step` advances the plant one HIL step and reads its truth.
+fn bench_with<P: ?Sized, I>(
+    name: &str,
+    make: &dyn Fn() -> Box<P>,
+    inp: &[I],
+    step: fn(&mut P, &I) -> f64,
+) {
+    run_once(make, &inp[..inp.len() / 10], step);
+    let (walls, cpus): (Vec<f64>, Vec<f64>) = (0..REPS).map(|_| run_once(make, inp, step)).unzip();
+    report(name, inp.len(), walls, cpus);
 }
 
-/// As [`run_once`] for a full car.
-fn run_full_once(make: &dyn Fn() -> Box<dyn FullPlant>, inp: &[FullInputs]) -> (f64, f64) {
-    let mut plant = make();
-    let mut acc = 0.0;
-    let cpu0 = thread_cpu_s();
-    let start = Instant::now();
-    for i in inp {
-        plant.step(DT, black_box(i));
-        acc += plant.truth().corner[3].stroke_m;
+fn bench(name: &str, make: &dyn Fn() -> Box<dyn Plant>) {
+    if selected(name) {
+        let inp = inputs((SIM_S / DT).round() as usize);
+        bench_with(name, make, &inp, |p, i| {
+            p.step(DT, i);
+            p.truth().stroke_m
+        });
     }
-    let wall = start.elapsed().as_secs_f64();
-    let cpu = thread_cpu_s() - cpu0;
-    black_box(acc);
-    (wall, cpu)
 }
 
 /// As [`bench`] for a full car.
 fn bench_full(name: &str, make: &dyn Fn() -> Box<dyn FullPlant>) {
-    if !selected(name) {
-        return;
+    if selected(name) {
+        let inp = full_inputs((SIM_S / DT).round() as usize);
+        bench_with(name, make, &inp, |p, i| {
+            p.step(DT, i);
+            p.truth().corner[3].stroke_m
+        });
     }
-    let n = (SIM_S / DT).round() as usize;
-    let inp = full_inputs(n);
-    run_full_once(make, &inp[..n / 10]);
-    let (walls, cpus): (Vec<f64>, Vec<f64>) = (0..REPS).map(|_| run_full_once(make, &inp)).unzip();
-    report(name, n, walls, cpus);
 }
 
 /// Print the median, fastest and slowest of the repetitions.
