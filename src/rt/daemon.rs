@@ -7,8 +7,9 @@
 //! frame when due). Cycle statistics (wake-up lateness, sample age at use,
 //! compute and send time) go into fixed-size histograms and are logged every
 //! `summary_period_s`; nothing is logged per cycle above debug. On request
-//! (SIGUSR1 in hpsd) the cycle logs its counters since the start at once. When `stop` is
-//! set the core's stop tick (neutral) is sent and the loop returns.
+//! (SIGUSR1 in hpsd) the cycle logs its counters since the start at once.
+//! When `stop` is set the core's stop tick (neutral) is sent and the loop
+//! returns.
 //!
 //! A lost bus never ends the loop. When the interface goes down (ENETDOWN),
 //! disappears (ENODEV/ENXIO) or the controller goes bus-off, the socket is
@@ -372,8 +373,7 @@ pub fn run_cycle(
             total.log(what, &ticker, &core, &link, tick.state);
             return total;
         }
-        if dump.load(Ordering::Relaxed) {
-            dump.store(false, Ordering::Relaxed);
+        if dump.swap(false, Ordering::Relaxed) {
             total.log("counters", &ticker, &core, &link, tick.state);
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
