@@ -218,6 +218,12 @@ impl RxFrame {
     pub fn payload(&self) -> &[u8] {
         &self.data[..self.len]
     }
+
+    /// The kernel receive time on CLOCK_MONOTONIC, ns, given the offset
+    /// between the clocks (`clock::realtime_minus_monotonic_ns`).
+    pub fn rx_monotonic_ns(&self, realtime_minus_monotonic_ns: i64) -> i64 {
+        self.rx_realtime_ns - realtime_minus_monotonic_ns
+    }
 }
 
 /// A non-blocking CAN socket.

@@ -267,7 +267,7 @@ pub fn run_cycle(
             loop {
                 match bus.recv() {
                     Ok(Some(f)) => {
-                        let rx_mono = (f.rx_realtime_ns - real_minus_mono).min(mono);
+                        let rx_mono = f.rx_monotonic_ns(real_minus_mono).min(mono);
                         core.on_frame(to_s(rx_mono), f.id, f.payload());
                     }
                     Ok(None) => break,

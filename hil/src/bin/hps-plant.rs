@@ -109,8 +109,8 @@ fn run() -> Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut bus = CanBus::open(&args.interface)?;
     // The plant's valve driver listens to its valve command only.
-    let corner = pc.bench.corner as u32;
-    bus.accept_only(&[hps::protocol::ID_VALVE_COMMAND_BASE + corner])
+    let cmd_id = hps::protocol::ID_VALVE_COMMAND_BASE + pc.bench.corner as u32;
+    bus.accept_only(&[cmd_id])
         .context("setting the CAN receive filter")?;
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
@@ -142,7 +142,7 @@ fn run() -> Result<()> {
         align(
             &mut bus,
             &mut bench,
-            corner,
+            cmd_id,
             period_ns,
             args.align_timeout_s,
         )
@@ -193,7 +193,6 @@ fn run() -> Result<()> {
     // offline simulation (a command that arrives after the wake-up it was
     // meant for shows only here: on the bus it is still before the next
     // sample).
-    let cmd_id = hps::protocol::ID_VALVE_COMMAND_BASE + corner;
     let mut newest_cmd_ns: Option<i64> = None;
     let mut sample_sent_ns: Option<i64> = None;
     let mut stale_command_steps = 0u64;
@@ -201,7 +200,7 @@ fn run() -> Result<()> {
         let real_minus_mono = hps::rt::clock::realtime_minus_monotonic_ns();
         while let Some(f) = bus.recv().unwrap_or(None) {
             if f.id == cmd_id {
-                newest_cmd_ns = Some(f.rx_realtime_ns - real_minus_mono);
+                newest_cmd_ns = Some(f.rx_monotonic_ns(real_minus_mono));
             }
             bench.on_frame(f.id, f.payload());
         }
@@ -303,12 +302,11 @@ const ALIGN_COMMANDS: usize = 32;
 fn align(
     bus: &mut CanBus,
     bench: &mut Bench,
-    corner: u32,
+    cmd_id: u32,
     period_ns: i64,
     timeout_s: f64,
 ) -> Option<Alignment> {
     use hps::rt::clock;
-    let id = hps::protocol::ID_VALVE_COMMAND_BASE + corner;
     let end_ns = clock::monotonic_ns() + (timeout_s * 1e9) as i64;
     let mut times = Vec::with_capacity(ALIGN_COMMANDS);
     while times.len() < ALIGN_COMMANDS && clock::monotonic_ns() < end_ns {
@@ -316,8 +314,8 @@ fn align(
         match bus.recv() {
             Ok(Some(f)) => {
                 bench.on_frame(f.id, f.payload());
-                if f.id == id {
-                    times.push(f.rx_realtime_ns - real_minus_mono);
+                if f.id == cmd_id {
+                    times.push(f.rx_monotonic_ns(real_minus_mono));
                 }
             }
             _ => clock::sleep_until_ns(clock::monotonic_ns() + 100_000),
