@@ -23,6 +23,8 @@ import re
 import sys
 import tomllib
 
+from hpsd_log import closing_summary, fields
+
 ID_SENSORS, ID_VALVE, ID_STATUS, ID_FLOOD = 0x100, 0x0A0, 0x300, 0x555
 STATE = {0: "Init", 1: "Active", 2: "FailSafe", 3: "Stopping"}
 F_SENSOR_TIMEOUT, F_FOREIGN, F_BUS = 1 << 0, 1 << 4, 1 << 5
@@ -40,10 +42,6 @@ def parse(path):
         if m:
             frames.append((float(m.group(1)), int(m.group(2), 16), bytes.fromhex(m.group(3))))
     return frames
-
-
-def fields(line):
-    return {k: float(v) for k, v in re.findall(r"(\w+)=(-?[0-9.]+(?:e-?\d+)?)\b", line)}
 
 
 def crc8_j1850(data_id, payload):
@@ -109,8 +107,8 @@ def main():
     d = a.dir
     fr = parse(f"{d}/candump.log")
     hpsd_log = open(f"{d}/hpsd.log").read().splitlines()
-    closing = [l for l in hpsd_log if "neutral sent" in l]
-    c = {k: int(v) for k, v in fields(closing[-1]).items()} if closing else {}
+    closing = closing_summary(f"{d}/hpsd.log")
+    c = {k: int(v) for k, v in closing.items()} if closing else {}
     cfg_path = f"{d}/in/config/hpsd.toml"
     cfg = tomllib.load(open(cfg_path, "rb")) if os.path.exists(cfg_path) else {}
     max_jump = cfg.get("supervisor", {}).get("max_counter_jump", 2)

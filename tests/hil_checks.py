@@ -11,8 +11,11 @@ Each prints the measured figures and exits nonzero when one is out of bounds.
 """
 import argparse
 import json
-import re
+import os
 import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hil"))
+from hpsd_log import closing_summary  # noqa: E402
 
 failures = []
 
@@ -26,14 +29,6 @@ def check(ok, what):
 def load(path):
     with open(path) as f:
         return json.load(f)
-
-
-def hpsd_summary(path):
-    """The fields of hpsd's last summary line (`neutral sent`: the whole run)."""
-    lines = [l for l in open(path) if "neutral sent" in l]
-    if not lines:
-        return None
-    return {k: float(v) for k, v in re.findall(r"(\w+)=(-?[0-9.]+(?:e-?\d+)?)\b", lines[-1])}
 
 
 def read_rc(path):
@@ -111,7 +106,7 @@ def cmd_run(a):
         check(mx is not None and mx < period_s,
               f"lockstep: newest sample's age at each command p50 {1e6 * (ls['sample_age_p50_s'] or float('nan')):.0f} us, "
               f"max {1e6 * (mx or float('nan')):.0f} us (< one period, {1e6 * period_s:.0f} us)")
-    h = hpsd_summary(f"{a.dir}/hpsd.log")
+    h = closing_summary(f"{a.dir}/hpsd.log")
     check(h is not None, "hpsd's closing summary in hpsd.log")
     if h:
         p50, fresh = h.get("age_p50_us", float("nan")), h.get("fresh_age_max_us", float("nan"))
