@@ -6,7 +6,7 @@
 //! under the given [`Inputs`] and touches no clock, socket or file. The real-time
 //! plant process and the offline simulator both drive the same plants.
 //!
-//! Coordinates (see `shared/design/model.md`): `z_s`, `z_u` up positive from
+//! Coordinates (see `docs/model.md`): `z_s`, `z_u` up positive from
 //! static equilibrium on a flat road; stroke `s = z_s - z_u`, positive in
 //! extension. SI units throughout; pressures absolute.
 use serde::Serialize;

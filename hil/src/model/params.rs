@@ -3,7 +3,7 @@
 //!
 //! Raw TOML (serde, unknown keys rejected) is parsed into [`PlantParams`], then
 //! validated: every error names the key (`section.key`) and what is allowed.
-//! Every default is the value in `shared/design/model.md`'s table; nothing here
+//! Every default is the value in the table of `docs/model.md`; nothing here
 //! is a constant in the physics code. SI units; pressures absolute; the unit is
 //! in every key name. This module does no physics and reads a file only in
 //! [`PlantParams::load`].
