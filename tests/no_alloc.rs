@@ -53,11 +53,11 @@ fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [
         if !gap {
             let stroke = 0.01 * (t * 3.0).sin();
             let f = protocol::encode(&sensors(stroke, (t * 7.0).cos()), tx[0].next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
         }
         if k % 10 == 0 {
             let f = protocol::encode(&pressures(), tx[1].next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
         }
         let tick = core.tick(t + 2e-4);
         std::hint::black_box(&tick);

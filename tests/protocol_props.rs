@@ -1,10 +1,11 @@
 //! Property tests of the codec: `decode` never panics on any input, and
 //! `encode` → `decode` round-trips any finite value within half an LSB (after
-//! saturation to the signal's wire range).
+//! saturation to the signal's wire range), classic and FD messages alike.
 
 use hps::protocol::{
-    decode, encode, ControllerState, ControllerStatus, Corner, CornerSensors, Faults, Message,
-    RideMode, RideRequest, StrutPressures, ValveCommand, ValveMode, PA_PER_BAR,
+    decode, encode, identify, message_spec, ControllerState, ControllerStatus, Corner,
+    CornerSample, CornerSensors, Faults, Frame, FrameFormat, Message, RideMode, RideRequest,
+    SensorGroup, StrutPressures, ValveCommand, ValveMode, VehicleDynamics, PA_PER_BAR,
 };
 use proptest::prelude::*;
 
@@ -73,6 +74,41 @@ fn message() -> impl Strategy<Value = Message> {
                 mode,
             })
         }),
+        proptest::array::uniform4((f(), f(), f(), f(), f(), any::<[bool; 4]>())).prop_map(|c| {
+            Message::FdSensors(SensorGroup::all(c.map(|(s, b, w, a, p, v)| CornerSample {
+                stroke_m: s / 1e6,
+                body_accel_m_s2: b / 1e4,
+                wheel_accel_m_s2: w / 1e3,
+                p_a_pa: a * 100.0,
+                p_b_pa: p * 100.0,
+                stroke_valid: v[0],
+                body_accel_valid: v[1],
+                wheel_accel_valid: v[2],
+                pressures_valid: v[3],
+            })))
+        }),
+        proptest::array::uniform4((-2.0f64..2.0, any::<bool>())).prop_map(|c| {
+            Message::ValveCommands(c.map(|(spool, active)| ValveCommand {
+                spool,
+                mode: if active {
+                    ValveMode::Active
+                } else {
+                    ValveMode::Neutral
+                },
+            }))
+        }),
+        (f(), f(), f(), f(), any::<[bool; 4]>()).prop_map(|(x, y, r, v, ok)| {
+            Message::VehicleDynamics(VehicleDynamics {
+                a_x_m_s2: x / 1e4,
+                a_y_m_s2: y / 1e4,
+                yaw_rate_rad_s: r / 1e5,
+                speed_m_s: v / 1e3,
+                a_x_valid: ok[0],
+                a_y_valid: ok[1],
+                yaw_rate_valid: ok[2],
+                speed_valid: ok[3],
+            })
+        }),
     ]
 }
 
@@ -131,6 +167,41 @@ fn round_trips(a: &Message, b: &Message) -> bool {
                 0.32767,
             ) && x.mode == y.mode
         }
+        (Message::FdSensors(x), Message::FdSensors(y)) => {
+            let (lsb, hi) = (0.01 * PA_PER_BAR, 655.35 * PA_PER_BAR);
+            (y.first, y.count) == (Corner::FrontLeft, 4)
+                && x.samples.iter().zip(&y.samples).all(|(a, b)| {
+                    near(a.stroke_m, b.stroke_m, 1e-5, -0.32768, 0.32767)
+                        && near(a.body_accel_m_s2, b.body_accel_m_s2, 1e-3, -32.768, 32.767)
+                        && near(
+                            a.wheel_accel_m_s2,
+                            b.wheel_accel_m_s2,
+                            1e-2,
+                            -327.68,
+                            327.67,
+                        )
+                        && near(a.p_a_pa, b.p_a_pa, lsb, 0.0, hi)
+                        && near(a.p_b_pa, b.p_b_pa, lsb, 0.0, hi)
+                        && a.stroke_valid == b.stroke_valid
+                        && a.body_accel_valid == b.body_accel_valid
+                        && a.wheel_accel_valid == b.wheel_accel_valid
+                        && a.pressures_valid == b.pressures_valid
+                })
+        }
+        (Message::ValveCommands(x), Message::ValveCommands(y)) => {
+            let lsb = 1.0 / 32767.0;
+            x.iter()
+                .zip(y)
+                .all(|(a, b)| near(a.spool, b.spool, lsb, -32768.0 * lsb, 1.0) && a.mode == b.mode)
+        }
+        (Message::VehicleDynamics(x), Message::VehicleDynamics(y)) => {
+            near(x.a_x_m_s2, y.a_x_m_s2, 1e-3, -32.768, 32.767)
+                && near(x.a_y_m_s2, y.a_y_m_s2, 1e-3, -32.768, 32.767)
+                && near(x.yaw_rate_rad_s, y.yaw_rate_rad_s, 1e-4, -3.2768, 3.2767)
+                && near(x.speed_m_s, y.speed_m_s, 1e-2, 0.0, 655.35)
+                && (x.a_x_valid, x.a_y_valid, x.yaw_rate_valid, x.speed_valid)
+                    == (y.a_x_valid, y.a_y_valid, y.yaw_rate_valid, y.speed_valid)
+        }
         _ => false,
     }
 }
@@ -141,25 +212,50 @@ proptest! {
     #[test]
     fn decode_never_panics(
         id in prop_oneof![0u32..0x400, any::<u32>()],
-        data in proptest::collection::vec(any::<u8>(), 0..=16),
+        fd in any::<bool>(),
+        data in proptest::collection::vec(any::<u8>(), 0..=64),
+        len in any::<u8>(),
     ) {
-        let _ = decode(id, &data);
+        let format = if fd { FrameFormat::Fd } else { FrameFormat::Classic };
+        if let Some(f) = Frame::new(id, format, &data) {
+            let _ = decode(&f);
+        }
+        // A hand-built frame whose length field lies.
+        let mut bytes = [0u8; 64];
+        bytes[..data.len()].copy_from_slice(&data);
+        let _ = decode(&Frame { id, format, len, data: bytes });
     }
 
     #[test]
     fn decode_never_panics_on_valid_crc(
-        id in prop_oneof![0x0A0u32..0x0A4, 0x100u32..0x104, 0x120u32..0x124, Just(0x200u32), Just(0x300u32)],
-        mut data in any::<[u8; 8]>(),
+        id in prop_oneof![
+            0x0A0u32..0x0A4,
+            0x100u32..0x104,
+            0x120u32..0x124,
+            Just(0x200u32),
+            Just(0x300u32),
+            Just(0x110u32),
+            Just(0x0B0u32),
+            Just(0x210u32),
+            Just(0x310u32),
+        ],
+        bytes in proptest::collection::vec(any::<u8>(), 64),
     ) {
-        // Fix the CRC so decoding gets past it to the signal values.
-        data[7] = hps::protocol::frame_crc(id, &data);
-        let _ = decode(id, &data);
+        // The message's own format and length, and the CRC fixed so decoding
+        // gets past it to the signal values.
+        let (kind, _) = identify(id).expect("a protocol id");
+        let spec = message_spec(kind);
+        let mut f = Frame::new(id, spec.format, &bytes[..usize::from(spec.dlc)]).expect("length");
+        let n = f.payload().len();
+        f.payload_mut()[n - 1] = hps::protocol::frame_crc(id, f.payload());
+        let _ = decode(&f);
     }
 
     #[test]
     fn encode_decode_round_trip(msg in message(), counter in 0u8..15) {
         let frame = encode(&msg, counter);
-        let d = decode(frame.id, &frame.data);
+        prop_assert_eq!(frame.format, message_spec(msg.kind()).format);
+        let d = decode(&frame);
         prop_assert!(d.is_ok(), "{:?}", d);
         let d = d.unwrap();
         prop_assert_eq!(d.counter, counter);

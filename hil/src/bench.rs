@@ -258,11 +258,11 @@ impl Bench {
     }
 
     /// A frame from the bus (valve commands for this corner are applied).
-    pub fn on_frame(&mut self, id: u32, data: &[u8]) {
-        if id != protocol::ID_VALVE_COMMAND_BASE + self.corner.index() as u32 {
+    pub fn on_frame(&mut self, frame: &Frame) {
+        if frame.id != protocol::ID_VALVE_COMMAND_BASE + self.corner.index() as u32 {
             return;
         }
-        let Ok(d) = protocol::decode(id, data) else {
+        let Ok(d) = protocol::decode(frame) else {
             self.stats.commands_rejected += 1;
             return;
         };

@@ -89,12 +89,12 @@ pub fn run(
         let out = bench.advance();
         if let Some(core) = core.as_mut() {
             let t = bench.time_s();
-            core.on_frame(t, out.sensors.id, &out.sensors.data);
+            core.on_frame(t, &out.sensors);
             if let Some(p) = out.pressures {
-                core.on_frame(t, p.id, &p.data);
+                core.on_frame(t, &p);
             }
             let tick = core.tick(t);
-            bench.on_frame(tick.valve_frame.id, &tick.valve_frame.data);
+            bench.on_frame(&tick.valve_frame);
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();

@@ -164,7 +164,7 @@ fn two_commands_in_one_period_count_one_superseded() {
                 &Message::ValveCommand(Corner::FrontLeft, cmd),
                 counter.next(),
             );
-            bench.on_frame(f.id, &f.data);
+            bench.on_frame(&f);
         }
     };
     // Queued before the first period: not a supersession.

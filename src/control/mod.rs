@@ -93,7 +93,8 @@ pub struct RxCounters {
     pub ok: u64,
     /// Frames with a wrong CRC.
     pub crc_errors: u64,
-    /// Frames of a known ID with the wrong length.
+    /// Frames of a known ID with the wrong length or format (an FD frame on
+    /// a classic ID, or a classic frame on an FD one).
     pub length_errors: u64,
     /// Frames whose counter repeated the previous one (stale data).
     pub counter_repeats: u64,
@@ -302,10 +303,11 @@ impl Core {
     }
 
     /// A frame arrived at `rx_time_s` (receive time on the core's clock).
-    pub fn on_frame(&mut self, rx_time_s: f64, id: u32, data: &[u8]) {
+    pub fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
         let corner = self.cfg.corner;
+        let id = frame.id;
         let sensor_id = protocol::ID_CORNER_SENSORS_BASE + corner.index() as u32;
-        let decoded = match protocol::decode(id, data) {
+        let decoded = match protocol::decode(frame) {
             Ok(d) => d,
             Err(e) => {
                 let why = match e {
@@ -313,7 +315,7 @@ impl Core {
                         self.counters.unrelated += 1;
                         return;
                     }
-                    DecodeError::Length { .. } => {
+                    DecodeError::Length { .. } | DecodeError::Format { .. } => {
                         self.counters.length_errors += 1;
                         Rejection::Length
                     }
@@ -568,7 +570,7 @@ enum Rx {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::{CornerSensors, ValveMode};
+    use crate::protocol::{CornerSensors, FrameFormat, ValveMode};
 
     fn sensors(stroke_m: f64) -> Message {
         Message::CornerSensors(
@@ -591,14 +593,14 @@ mod tests {
         for k in 0..n {
             let t = t0 + k as f64 * 1e-3;
             let f = protocol::encode(&sensors(stroke_m), tx.next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
             last = Some(core.tick(t + 2e-4));
         }
         last.unwrap()
     }
 
     fn decode_status(f: &Frame) -> ControllerStatus {
-        match protocol::decode(f.id, &f.data).unwrap().msg {
+        match protocol::decode(f).unwrap().msg {
             Message::ControllerStatus(s) => s,
             m => panic!("not a status frame: {m:?}"),
         }
@@ -617,7 +619,7 @@ mod tests {
             "{:?}",
             t.command
         );
-        let d = protocol::decode(t.valve_frame.id, &t.valve_frame.data).unwrap();
+        let d = protocol::decode(&t.valve_frame).unwrap();
         match d.msg {
             Message::ValveCommand(Corner::FrontLeft, v) => {
                 assert_eq!(v.mode, ValveMode::Active);
@@ -666,17 +668,23 @@ mod tests {
         run(&mut core, &mut tx, 0.0, 10, 0.0);
         // Bad CRC carrying a huge stroke: must not reach the PID.
         let mut f = protocol::encode(&sensors(0.2), tx.next());
-        f.data[7] ^= 0x01;
-        core.on_frame(0.0101, f.id, &f.data);
+        f.payload_mut()[7] ^= 0x01;
+        core.on_frame(0.0101, &f);
         // A repeat of the previous counter.
         let good = protocol::encode(&sensors(0.0), tx.next());
-        core.on_frame(0.0102, good.id, &good.data);
-        core.on_frame(0.0103, good.id, &good.data);
+        core.on_frame(0.0102, &good);
+        core.on_frame(0.0103, &good);
         // Wrong length.
-        core.on_frame(0.0104, good.id, &good.data[..7]);
+        let short = Frame::new(good.id, FrameFormat::Classic, &good.payload()[..7]).unwrap();
+        core.on_frame(0.0104, &short);
+        assert_eq!(core.counters().length_errors, 1);
+        // The same bytes as an FD frame: the wrong format, counted with the
+        // length errors.
+        let fd = Frame::new(good.id, FrameFormat::Fd, good.payload()).unwrap();
+        core.on_frame(0.0105, &fd);
         assert_eq!(core.counters().crc_errors, 1);
         assert_eq!(core.counters().counter_repeats, 1);
-        assert_eq!(core.counters().length_errors, 1);
+        assert_eq!(core.counters().length_errors, 2);
         assert_eq!(core.sample().stroke_m, 0.0);
     }
 
@@ -687,15 +695,15 @@ mod tests {
         run(&mut core, &mut tx, 0.0, 10, 0.0);
         // Beyond the stroke limit (0.15 m), with a valid CRC and counter.
         let f = protocol::encode(&sensors(0.2), tx.next());
-        core.on_frame(0.0101, f.id, &f.data);
+        core.on_frame(0.0101, &f);
         // 20 mm in 1 ms: 20 m/s, faster than the 5 m/s a strut can move.
         let f = protocol::encode(&sensors(0.02), tx.next());
-        core.on_frame(0.0102, f.id, &f.data);
+        core.on_frame(0.0102, &f);
         assert_eq!(core.counters().implausible, 2);
         assert_eq!(core.sample().stroke_m, 0.0);
         // 4 mm in 1 ms is possible (4 m/s): accepted.
         let f = protocol::encode(&sensors(0.004), tx.next());
-        core.on_frame(0.0111, f.id, &f.data);
+        core.on_frame(0.0111, &f);
         assert!((core.sample().stroke_m - 0.004).abs() < 1e-5);
         assert_eq!(core.counters().implausible, 2);
     }
@@ -710,19 +718,19 @@ mod tests {
         let late = 0.0150;
         // 3 mm in one sample period (3 m/s, a pothole): accepted.
         let f = protocol::encode(&sensors(0.003), tx.next());
-        core.on_frame(late, f.id, &f.data);
+        core.on_frame(late, &f);
         let f = protocol::encode(&sensors(0.006), tx.next());
-        core.on_frame(late + 2e-5, f.id, &f.data);
+        core.on_frame(late + 2e-5, &f);
         assert_eq!(core.counters().implausible, 0);
         assert!((core.sample().stroke_m - 0.006).abs() < 1e-5);
         // One frame lost (counter step 2): 8 mm over 2 ms is 4 m/s, accepted.
         tx.next();
         let f = protocol::encode(&sensors(0.014), tx.next());
-        core.on_frame(late + 4e-5, f.id, &f.data);
+        core.on_frame(late + 4e-5, &f);
         assert_eq!(core.counters().implausible, 0);
         // 6 mm in one sample period is 6 m/s, beyond 5 m/s: still rejected.
         let f = protocol::encode(&sensors(0.020), tx.next());
-        core.on_frame(late + 6e-5, f.id, &f.data);
+        core.on_frame(late + 6e-5, &f);
         assert_eq!(core.counters().implausible, 1);
         assert!((core.sample().stroke_m - 0.014).abs() < 1e-5);
     }
@@ -737,7 +745,7 @@ mod tests {
             mode: ValveMode::Active,
         };
         let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
-        core.on_frame(0.0105, f.id, &f.data);
+        core.on_frame(0.0105, &f);
         assert_eq!(core.counters().foreign_commands, 1);
         let t = core.tick(0.0106);
         assert!(t.faults.contains(Faults::FOREIGN_SENDER));
@@ -839,8 +847,8 @@ mod tests {
         // A bad CRC on the sensor ID.
         let good = protocol::encode(&sensors(0.0), tx.next());
         let mut bad = good;
-        bad.data[7] ^= 0xFF;
-        core.on_frame(0.0101, bad.id, &bad.data);
+        bad.payload_mut()[7] ^= 0xFF;
+        core.on_frame(0.0101, &bad);
         core.tick(0.0102);
         assert_eq!(
             core.fault_memory().record(Faults::E2E).map(|r| r.reason),
@@ -858,7 +866,7 @@ mod tests {
             mode: ValveMode::Active,
         };
         let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
-        core.on_frame(0.0103, f.id, &f.data);
+        core.on_frame(0.0103, &f);
         core.tick(0.0104);
         assert_eq!(
             core.fault_memory()
@@ -911,7 +919,7 @@ mod tests {
         for k in 0..1100 {
             let t = k as f64 * 1e-3;
             let f = protocol::encode(&sensors(0.0), tx.next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
             if core.tick(t).status_frame.is_some() {
                 at.push(k);
             }

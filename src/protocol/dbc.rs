@@ -119,6 +119,16 @@ impl Dbc {
     }
 }
 
+/// The DBC name of `msg`'s message: per-corner messages append the corner
+/// index (`CornerSensors2`), the others are their kind's name (`FdSensors`).
+pub fn message_name(msg: &super::Message) -> String {
+    let base = super::message_spec(msg.kind()).name;
+    match msg.corner() {
+        Some(c) => format!("{base}{}", c.index()),
+        None => base.to_owned(),
+    }
+}
+
 /// Sections that are valid DBC but carry nothing this parser keeps.
 const SKIPPED: &[&str] = &[
     "BS_",

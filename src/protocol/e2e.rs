@@ -1,11 +1,15 @@
 //! End-to-end protection: CRC-8 SAE J1850 and the 4-bit alive counter.
 //!
-//! Every frame of the protocol carries a CRC in byte 7 and an alive counter in
-//! bits 52..56 (AUTOSAR E2E Profile-1 style):
+//! Every frame of the protocol, classic or CAN FD, of `len` payload bytes
+//! carries a CRC in its last byte, `len - 1`, and an alive counter in the
+//! high nibble of byte `len - 2` (AUTOSAR E2E Profile-1 style). For the
+//! classic 8-byte frames that is byte 7 and bits 52..56; for the full car's
+//! 12-byte FD frames byte 11 and bits 84..88, for the 48-byte one byte 47 and
+//! bits 372..376.
 //!
 //! - [`crc8_j1850`]: polynomial 0x1D, init 0xFF, final XOR 0xFF, over the
 //!   2-byte data ID (the CAN identifier, **low byte first**) followed by the
-//!   payload bytes 0..=6, i.e. everything except the CRC byte itself.
+//!   payload bytes `0..len-1`, i.e. everything except the CRC byte itself.
 //! - [`AliveCounter`]: the sender side; yields 0, 1, …, 14, 0, … (15 is never
 //!   sent).
 //! - [`E2eRx`]: the receiver side; classifies each received counter as fresh,
@@ -68,8 +72,8 @@ fn crc8_update(mut crc: u8, bytes: &[u8]) -> u8 {
 /// CRC-8 SAE J1850 of a frame: over the data ID (`data_id` low byte, then
 /// high byte) followed by all of `payload`.
 ///
-/// `payload` is the frame's data **without** the CRC byte: for the 8-byte
-/// frames of this protocol pass `&data[..7]`.
+/// `payload` is the frame's data **without** the CRC byte: for a frame of
+/// `len` bytes pass `&data[..len - 1]` (`&data[..7]` for the classic ones).
 pub fn crc8_j1850(data_id: u16, payload: &[u8]) -> u8 {
     let crc = crc8_update(CRC8_J1850_INIT, &data_id.to_le_bytes());
     crc8_update(crc, payload) ^ CRC8_J1850_XOR_OUT

@@ -9,6 +9,16 @@
 //! `BASE + corner index` (see [`Corner`]); [`Message::id`] computes the
 //! identifier of a message value and [`identify`] maps an identifier back to
 //! its [`MessageKind`] and corner.
+//!
+//! # Classic and FD
+//! The one-corner setup uses the classic 8-byte messages (`CornerSensors`,
+//! `StrutPressures`, `ValveCommand`, `ControllerStatus`, `RideRequest`). The
+//! full car uses the CAN FD messages: [`SensorGroup`] (`FdSensors`, all
+//! corners with their pressures at the control rate), the four
+//! [`ValveCommand`]s in one `ValveCommands` frame, [`VehicleDynamics`] from
+//! the vehicle and [`FullCarStatus`]. `RideRequest` serves both. Which frame
+//! carries which corner is the protocol's business: the controller sees
+//! per-corner arrays.
 
 /// Base identifier of `CornerSensors0..3` (sensor ECU → daemon, 1 kHz).
 pub const ID_CORNER_SENSORS_BASE: u32 = 0x100;
@@ -20,12 +30,24 @@ pub const ID_VALVE_COMMAND_BASE: u32 = 0x0A0;
 pub const ID_CONTROLLER_STATUS: u32 = 0x300;
 /// Identifier of `RideRequest` (vehicle → daemon, 10 Hz, optional).
 pub const ID_RIDE_REQUEST: u32 = 0x200;
+/// Identifier of `FdSensors` (CAN FD; sensor ECU → daemon, 1 kHz): the
+/// sensors and pressures of all four corners.
+pub const ID_FD_SENSORS: u32 = 0x110;
+/// Identifier of `ValveCommands` (CAN FD; daemon → valve drivers, 1 kHz):
+/// the commands of all four corners.
+pub const ID_VALVE_COMMANDS: u32 = 0x0B0;
+/// Identifier of `VehicleDynamics` (CAN FD; vehicle → daemon, 100 Hz).
+pub const ID_VEHICLE_DYNAMICS: u32 = 0x210;
+/// Identifier of `FullCarStatus` (CAN FD; daemon → bus, 10 Hz and on
+/// change).
+pub const ID_FULL_CAR_STATUS: u32 = 0x310;
 
 /// A wheel corner. The discriminant is the offset added to a per-corner base
 /// identifier. A quarter car uses [`Corner::FrontLeft`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Corner {
     /// Corner 0.
+    #[default]
     FrontLeft = 0,
     /// Corner 1.
     FrontRight = 1,
@@ -275,6 +297,133 @@ pub struct RideRequest {
     pub mode: RideMode,
 }
 
+/// One corner's measurements in the full car's sensor frame, SI units.
+/// Ranges and resolutions as in [`CornerSensors`] and [`StrutPressures`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CornerSample {
+    /// Strut stroke from the nominal position, m, positive extension.
+    pub stroke_m: f64,
+    /// Body vertical acceleration above the strut, m/s², positive up.
+    pub body_accel_m_s2: f64,
+    /// Wheel vertical acceleration, m/s², positive up.
+    pub wheel_accel_m_s2: f64,
+    /// Chamber A pressure, Pa (absolute), 0..=655.35 bar at 0.01 bar.
+    pub p_a_pa: f64,
+    /// Chamber B pressure, Pa (absolute), same range.
+    pub p_b_pa: f64,
+    /// `stroke_m` is a valid measurement.
+    pub stroke_valid: bool,
+    /// `body_accel_m_s2` is a valid measurement.
+    pub body_accel_valid: bool,
+    /// `wheel_accel_m_s2` is a valid measurement.
+    pub wheel_accel_valid: bool,
+    /// `p_a_pa` and `p_b_pa` are valid measurements.
+    pub pressures_valid: bool,
+}
+
+/// The corners one sensor frame carries: `samples[i]` is corner
+/// `first + i` for `i < count`; entries from `count` on are unused.
+///
+/// The full car's layout (`FdSensors`) carries all four corners, so a
+/// decoded group is `first = FrontLeft, count = 4`. Encoding a smaller
+/// group sends the corners outside it as invalid (all valid bits clear).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorGroup {
+    /// The first corner carried.
+    pub first: Corner,
+    /// How many corners, from `first` on in index order, 0..=4.
+    pub count: u8,
+    /// The samples, `samples[i]` of corner `first.index() + i`.
+    pub samples: [CornerSample; 4],
+}
+
+impl SensorGroup {
+    /// All four corners, `samples[i]` of corner `i`.
+    pub const fn all(samples: [CornerSample; 4]) -> Self {
+        Self {
+            first: Corner::FrontLeft,
+            count: 4,
+            samples,
+        }
+    }
+
+    /// The sample of corner `c`, if the group carries it.
+    pub fn get(&self, c: Corner) -> Option<&CornerSample> {
+        let i = c.index().checked_sub(self.first.index())?;
+        (i < usize::from(self.count.min(4))).then(|| &self.samples[i])
+    }
+}
+
+/// Vehicle motion from the vehicle's bus, 100 Hz (ISO 8855 axes: x forward,
+/// y left, z up).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VehicleDynamics {
+    /// Longitudinal acceleration, m/s², positive forward (braking < 0).
+    /// Wire range ±32.767 at 0.001.
+    pub a_x_m_s2: f64,
+    /// Lateral acceleration, m/s², positive to the left (a left turn > 0).
+    /// Wire range ±32.767 at 0.001.
+    pub a_y_m_s2: f64,
+    /// Yaw rate about z, rad/s, positive turning left. Wire range ±3.2767 at
+    /// 1e-4.
+    pub yaw_rate_rad_s: f64,
+    /// Vehicle speed over ground, m/s, ≥ 0. Wire range 0..=655.35 at 0.01.
+    pub speed_m_s: f64,
+    /// `a_x_m_s2` is valid.
+    pub a_x_valid: bool,
+    /// `a_y_m_s2` is valid.
+    pub a_y_valid: bool,
+    /// `yaw_rate_rad_s` is valid.
+    pub yaw_rate_valid: bool,
+    /// `speed_m_s` is valid.
+    pub speed_valid: bool,
+}
+
+/// Set of one corner's fault bits in [`FullCarStatus`]: bit `j` of corner
+/// `c` travels in DBC bit `16 + 4c + j`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct CornerFaults(pub u8);
+
+impl CornerFaults {
+    /// This corner's sensor data was missing for longer than the timeout.
+    pub const SENSOR_TIMEOUT: CornerFaults = CornerFaults(1 << 0);
+    /// This corner's sensor data was invalid or implausible.
+    pub const SENSOR_INVALID: CornerFaults = CornerFaults(1 << 1);
+    /// This corner's pressures were missing, invalid or implausible.
+    pub const PRESSURE: CornerFaults = CornerFaults(1 << 2);
+    /// Each defined bit, in bit order.
+    pub const EACH: [CornerFaults; 3] = [
+        CornerFaults::SENSOR_TIMEOUT,
+        CornerFaults::SENSOR_INVALID,
+        CornerFaults::PRESSURE,
+    ];
+
+    /// True if every bit of `other` is set in `self`.
+    pub const fn contains(self, other: CornerFaults) -> bool {
+        self.0 & other.0 == other.0
+    }
+}
+
+/// Health report of the full car's controller, 10 Hz and on change.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FullCarStatus {
+    /// Supervisor state.
+    pub state: ControllerState,
+    /// Active faults, for the car as a whole (the seven bits of
+    /// [`ControllerStatus`]).
+    pub faults: Faults,
+    /// Which corner a sensor or pressure fault comes from, `[corner index]`.
+    pub corner_faults: [CornerFaults; 4],
+    /// The feed-forward from [`VehicleDynamics`] is off (that frame lost or
+    /// implausible); the car is controlled on the corners' feedback only.
+    pub feed_forward_off: bool,
+    /// Missed cycle deadlines (saturating at 65535 on the wire).
+    pub overruns: u16,
+    /// Worst lateness of a cycle start in the last window, s, ≥ 0.
+    /// Wire range 0..=0.065535 at 1e-6.
+    pub worst_period_error_s: f64,
+}
+
 /// The kinds of message in the protocol (one DBC message per kind and
 /// corner).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -289,16 +438,28 @@ pub enum MessageKind {
     ControllerStatus,
     /// [`RideRequest`], one for the vehicle.
     RideRequest,
+    /// [`SensorGroup`] of all four corners (CAN FD).
+    FdSensors,
+    /// Four [`ValveCommand`]s (CAN FD).
+    ValveCommands,
+    /// [`VehicleDynamics`] (CAN FD).
+    VehicleDynamics,
+    /// [`FullCarStatus`] (CAN FD).
+    FullCarStatus,
 }
 
 impl MessageKind {
     /// Every kind.
-    pub const ALL: [MessageKind; 5] = [
+    pub const ALL: [MessageKind; 9] = [
         MessageKind::CornerSensors,
         MessageKind::StrutPressures,
         MessageKind::ValveCommand,
         MessageKind::ControllerStatus,
         MessageKind::RideRequest,
+        MessageKind::FdSensors,
+        MessageKind::ValveCommands,
+        MessageKind::VehicleDynamics,
+        MessageKind::FullCarStatus,
     ];
 
     /// Identifier of the kind (of corner 0 for per-corner kinds).
@@ -309,6 +470,10 @@ impl MessageKind {
             MessageKind::ValveCommand => ID_VALVE_COMMAND_BASE,
             MessageKind::ControllerStatus => ID_CONTROLLER_STATUS,
             MessageKind::RideRequest => ID_RIDE_REQUEST,
+            MessageKind::FdSensors => ID_FD_SENSORS,
+            MessageKind::ValveCommands => ID_VALVE_COMMANDS,
+            MessageKind::VehicleDynamics => ID_VEHICLE_DYNAMICS,
+            MessageKind::FullCarStatus => ID_FULL_CAR_STATUS,
         }
     }
 
@@ -334,6 +499,14 @@ pub enum Message {
     ControllerStatus(ControllerStatus),
     /// Vehicle → daemon.
     RideRequest(RideRequest),
+    /// Sensor ECU → daemon (CAN FD): the corners' sensors and pressures.
+    FdSensors(SensorGroup),
+    /// Daemon → valve drivers (CAN FD): `[corner index]`.
+    ValveCommands([ValveCommand; 4]),
+    /// Vehicle → daemon (CAN FD).
+    VehicleDynamics(VehicleDynamics),
+    /// Daemon → bus (CAN FD).
+    FullCarStatus(FullCarStatus),
 }
 
 impl Message {
@@ -345,6 +518,10 @@ impl Message {
             Message::ValveCommand(..) => MessageKind::ValveCommand,
             Message::ControllerStatus(_) => MessageKind::ControllerStatus,
             Message::RideRequest(_) => MessageKind::RideRequest,
+            Message::FdSensors(_) => MessageKind::FdSensors,
+            Message::ValveCommands(_) => MessageKind::ValveCommands,
+            Message::VehicleDynamics(_) => MessageKind::VehicleDynamics,
+            Message::FullCarStatus(_) => MessageKind::FullCarStatus,
         }
     }
 
@@ -354,7 +531,12 @@ impl Message {
             Message::CornerSensors(c, _)
             | Message::StrutPressures(c, _)
             | Message::ValveCommand(c, _) => Some(*c),
-            Message::ControllerStatus(_) | Message::RideRequest(_) => None,
+            Message::ControllerStatus(_)
+            | Message::RideRequest(_)
+            | Message::FdSensors(_)
+            | Message::ValveCommands(_)
+            | Message::VehicleDynamics(_)
+            | Message::FullCarStatus(_) => None,
         }
     }
 
@@ -429,6 +611,30 @@ mod tests {
     }
 
     #[test]
+    fn sensor_group_gives_the_corners_it_carries() {
+        let mut samples = [CornerSample::default(); 4];
+        for (i, s) in samples.iter_mut().enumerate() {
+            s.stroke_m = i as f64;
+        }
+        let all = SensorGroup::all(samples);
+        for c in Corner::ALL {
+            assert_eq!(all.get(c).map(|s| s.stroke_m), Some(c.index() as f64));
+        }
+        let rear = SensorGroup {
+            first: Corner::RearLeft,
+            count: 2,
+            samples,
+        };
+        assert_eq!(rear.get(Corner::FrontRight), None);
+        assert_eq!(rear.get(Corner::RearLeft).map(|s| s.stroke_m), Some(0.0));
+        assert_eq!(rear.get(Corner::RearRight).map(|s| s.stroke_m), Some(1.0));
+        let none = SensorGroup { count: 0, ..all };
+        assert_eq!(none.get(Corner::FrontLeft), None);
+        assert!(CornerFaults(7).contains(CornerFaults::PRESSURE));
+        assert!(!CornerFaults::SENSOR_TIMEOUT.contains(CornerFaults::SENSOR_INVALID));
+    }
+
+    #[test]
     fn ids_and_identify_agree() {
         let cs = CornerSensors {
             body_accel_m_s2: 0.0,
@@ -451,6 +657,18 @@ mod tests {
                 assert_eq!(identify(kind.base_id() + 1), None);
             }
         }
+        assert_eq!(identify(0x110), Some((MessageKind::FdSensors, None)));
+        assert_eq!(identify(0x0B0), Some((MessageKind::ValveCommands, None)));
+        let mut ids: Vec<u32> = MessageKind::ALL
+            .iter()
+            .flat_map(|k| {
+                let n = if k.per_corner() { 4 } else { 1 };
+                (0..n).map(move |c| k.base_id() + c)
+            })
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), 4 * 3 + 6, "no identifier is used twice");
         assert_eq!(identify(0), None);
         assert_eq!(identify(u32::MAX), None);
     }

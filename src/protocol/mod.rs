@@ -11,15 +11,20 @@
 //! # Using it
 //! - Sending: `encode(&msg, counter.next())` with one
 //!   [`AliveCounter`] per message identifier, then put [`Frame`] on the bus.
-//! - Receiving: [`decode`] checks identifier, length and CRC; then feed
+//! - Receiving: [`decode`] checks identifier, format, length and CRC; then feed
 //!   [`Decoded::counter`] to the [`E2eRx`] of that identifier, and use the
 //!   message only if both succeed.
 //! - Identifiers: the `ID_*` constants (per-corner kinds add
 //!   [`Corner::index`]), [`Message::id`], and [`identify`] for the reverse.
 //!
-//! Every frame is classic CAN, 8 bytes, little-endian signals; byte 7 is a
-//! CRC-8 SAE J1850 over the identifier and bytes 0..=6, bits 52..56 an alive
-//! counter 0..=14 (see [`e2e`]).
+//! The one-corner frames are classic CAN, 8 bytes; the full car's are CAN FD
+//! ([`FrameFormat::Fd`], 12 or 48 bytes), marked in the DBC with the
+//! `VFrameFormat` attribute. All signals are little-endian. The last byte
+//! of every frame is a CRC-8 SAE J1850 over the identifier and all bytes
+//! before it, the high nibble of the byte before it an alive counter 0..=14
+//! (for 8 bytes: byte 7, bits 52..56; see [`e2e`]). A frame of the wrong
+//! format or length for its identifier is rejected ([`DecodeError::Format`],
+//! [`DecodeError::Length`]).
 //!
 //! Must not: allocate or panic in [`encode`]/[`decode`] (they run in the
 //! 1 kHz cycle), read clocks, or do I/O. Offline tooling ([`dbc`],
@@ -30,11 +35,13 @@ pub mod candump;
 pub mod codec;
 pub mod dbc;
 pub mod e2e;
+pub mod frame;
 pub mod layout;
 pub mod messages;
 
-pub use codec::{decode, encode, frame_crc, DecodeError, Decoded, Frame, PA_PER_BAR};
+pub use codec::{decode, encode, frame_crc, DecodeError, Decoded, PA_PER_BAR};
 pub use e2e::{crc8_j1850, crc8_j1850_bytes, AliveCounter, E2eError, E2eRx};
+pub use frame::{Frame, FrameFormat};
 pub use layout::{message_spec, signals, MessageSpec, SignalSpec};
 pub use messages::*;
 

@@ -11,7 +11,7 @@
 //! path never allocates for them) that says whether the socket must be
 //! reopened ([`LinkFault::needs_reopen`]). [`Reopen`] is the pure rule for how
 //! often the cycle may try. Nothing here logs or retries by itself.
-use crate::protocol::Frame;
+use crate::protocol::{Frame, FrameFormat};
 use socketcan::{
     CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId,
 };
@@ -203,22 +203,13 @@ fn kernel_has_can() -> io::Result<()> {
 /// A received data frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RxFrame {
-    /// CAN identifier (11 or 29 bit).
-    pub id: u32,
-    /// Payload length, bytes.
-    pub len: usize,
-    /// Payload (first `len` bytes meaningful).
-    pub data: [u8; 8],
+    /// The frame (identifier 11 or 29 bit, format, payload).
+    pub frame: Frame,
     /// Kernel receive time (SO_TIMESTAMPNS, CLOCK_REALTIME), ns since the epoch.
     pub rx_realtime_ns: i64,
 }
 
 impl RxFrame {
-    /// The payload.
-    pub fn payload(&self) -> &[u8] {
-        &self.data[..self.len]
-    }
-
     /// The kernel receive time on CLOCK_MONOTONIC, ns, given the offset
     /// between the clocks (`clock::realtime_minus_monotonic_ns`).
     pub fn rx_monotonic_ns(&self, realtime_minus_monotonic_ns: i64) -> i64 {
@@ -326,14 +317,12 @@ impl CanBus {
                 .map_or_else(super::clock::realtime_ns, |d| d.as_nanos() as i64);
             match frame {
                 CanFrame::Data(d) => {
-                    let payload = d.data();
-                    let mut data = [0u8; 8];
-                    let len = payload.len().min(8);
-                    data[..len].copy_from_slice(&payload[..len]);
+                    // A classic socket delivers at most 8 bytes.
+                    let Some(frame) = Frame::new(d.raw_id(), FrameFormat::Classic, d.data()) else {
+                        continue;
+                    };
                     return Ok(Some(RxFrame {
-                        id: d.raw_id(),
-                        len,
-                        data,
+                        frame,
                         rx_realtime_ns,
                     }));
                 }
@@ -352,7 +341,7 @@ impl CanBus {
     /// Send one frame (standard 11-bit ID).
     pub fn send(&self, frame: &Frame) -> Result<(), LinkFault> {
         let id = StandardId::new(frame.id as u16).ok_or(LinkFault::Os(libc::EINVAL))?;
-        let f = CanFrame::new(id, &frame.data).ok_or(LinkFault::Os(libc::EINVAL))?;
+        let f = CanFrame::new(id, frame.payload()).ok_or(LinkFault::Os(libc::EINVAL))?;
         self.sock
             .write_frame(&f)
             .map_err(|e| LinkFault::from_io(&e))

@@ -268,7 +268,7 @@ pub fn run_cycle(
                 match bus.recv() {
                     Ok(Some(f)) => {
                         let rx_mono = f.rx_monotonic_ns(real_minus_mono).min(mono);
-                        core.on_frame(to_s(rx_mono), f.id, f.payload());
+                        core.on_frame(to_s(rx_mono), &f.frame);
                     }
                     Ok(None) => break,
                     Err(e) if e.needs_reopen() => {

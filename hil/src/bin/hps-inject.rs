@@ -22,8 +22,8 @@
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use hps::protocol::{
-    self, e2e::COUNTER_MODULUS, Corner, CornerSensors, Message, ValveCommand, ValveMode,
-    ID_CORNER_SENSORS_BASE,
+    self, e2e::COUNTER_MODULUS, Corner, CornerSensors, Frame, FrameFormat, Message, ValveCommand,
+    ValveMode, ID_CORNER_SENSORS_BASE,
 };
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
 use std::time::{Duration, Instant};
@@ -116,8 +116,8 @@ fn send(sock: &CanSocket, id: u32, data: &[u8]) -> Result<()> {
 fn next_sensor_counter(sock: &CanSocket) -> Result<u8> {
     let sensor_counter = |f: &CanFrame| match f {
         CanFrame::Data(d) if d.raw_id() == ID_CORNER_SENSORS_BASE => {
-            protocol::decode(d.raw_id(), d.data())
-                .ok()
+            Frame::new(d.raw_id(), FrameFormat::Classic, d.data())
+                .and_then(|f| protocol::decode(&f).ok())
                 .map(|d| d.counter)
         }
         _ => None,
@@ -183,7 +183,7 @@ fn main() -> Result<()> {
                     mode: ValveMode::Active,
                 };
                 let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
-                send(&sock, f.id, &f.data)?;
+                send(&sock, f.id, f.payload())?;
             }
             case => {
                 let c = next_sensor_counter(&sock)?;
@@ -197,9 +197,9 @@ fn main() -> Result<()> {
                 };
                 let mut f = protocol::encode(&bogus, counter);
                 if flip_crc {
-                    f.data[7] ^= 0x5A;
+                    f.payload_mut()[7] ^= 0x5A;
                 }
-                send(&sock, f.id, &f.data[..len])?;
+                send(&sock, f.id, &f.payload()[..len])?;
             }
         }
         std::thread::sleep(Duration::from_millis(args.interval_ms));

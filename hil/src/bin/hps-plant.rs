@@ -199,10 +199,10 @@ fn run() -> Result<()> {
     loop {
         let real_minus_mono = hps::rt::clock::realtime_minus_monotonic_ns();
         while let Some(f) = bus.recv().unwrap_or(None) {
-            if f.id == cmd_id {
+            if f.frame.id == cmd_id {
                 newest_cmd_ns = Some(f.rx_monotonic_ns(real_minus_mono));
             }
-            bench.on_frame(f.id, f.payload());
+            bench.on_frame(&f.frame);
         }
         if let (Some(sent), Some(cmd)) = (sample_sent_ns, newest_cmd_ns) {
             if cmd < sent {
@@ -313,8 +313,8 @@ fn align(
         let real_minus_mono = clock::realtime_minus_monotonic_ns();
         match bus.recv() {
             Ok(Some(f)) => {
-                bench.on_frame(f.id, f.payload());
-                if f.id == cmd_id {
+                bench.on_frame(&f.frame);
+                if f.frame.id == cmd_id {
                     times.push(f.rx_monotonic_ns(real_minus_mono));
                 }
             }

@@ -87,16 +87,6 @@ fn bus_stalls(all_s: &[f64]) -> (usize, f64, f64) {
         })
 }
 
-fn name_of(msg: &Message) -> String {
-    match msg {
-        Message::CornerSensors(c, _) => format!("CornerSensors{}", c.index()),
-        Message::StrutPressures(c, _) => format!("StrutPressures{}", c.index()),
-        Message::ValveCommand(c, _) => format!("ValveCommand{}", c.index()),
-        Message::ControllerStatus(_) => "ControllerStatus".into(),
-        Message::RideRequest(_) => "RideRequest".into(),
-    }
-}
-
 fn main() -> Result<()> {
     let args = Args::parse();
     let log_path = args.dir.join("candump.log");
@@ -128,9 +118,15 @@ fn main() -> Result<()> {
         }
         let t = l.time_s - t_first;
         all_s.push(t);
-        match protocol::decode(l.id, &l.data) {
+        let l = l.frame;
+        // Remote, error and extended-id frames are none of the protocol's.
+        let Some(frame) = l.to_frame() else {
+            unknown += 1;
+            continue;
+        };
+        match protocol::decode(&frame) {
             Ok(d) => {
-                let name = name_of(&d.msg);
+                let name = protocol::dbc::message_name(&d.msg);
                 let s = stats.entry(name).or_insert_with(|| MsgStats {
                     id: l.id,
                     first_s: t,
@@ -423,7 +419,7 @@ fn valve_rate(text: &str) -> (u64, f64, f64) {
     let times: Vec<f64> = text
         .lines()
         .filter_map(|l| candump::parse_line(l).ok())
-        .filter(|l| l.id == protocol::ID_VALVE_COMMAND_BASE)
+        .filter(|l| l.frame.id == protocol::ID_VALVE_COMMAND_BASE)
         .map(|l| l.time_s)
         .collect();
     let n = times.len() as u64;
