@@ -9,7 +9,7 @@ use crate::control::pid::PidGains;
 use crate::control::strategy::{SkyhookParams, Strategy};
 use crate::control::supervisor::SupervisorConfig;
 use crate::control::CoreConfig;
-use crate::protocol::budget::{Budget, BudgetInput};
+use crate::protocol::budget::{Budget, BudgetInput, FdBudget, FdBudgetInput, FdRates};
 use crate::protocol::Corner;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -51,14 +51,27 @@ pub enum ConfigError {
     },
 }
 
+/// The CAN FD data-phase bitrate when `can.fd` is set and
+/// `can.data_bitrate_bps` is not, bit/s: the full car's default (see
+/// `protocol::budget`).
+pub const DEFAULT_DATA_BITRATE_BPS: u32 = 5_000_000;
+
 /// `[can]`: the bus.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawCan {
     /// SocketCAN interface name (`vcan0`, `can0`).
     pub interface: String,
-    /// Nominal bitrate of the bus, bit/s (for the bus budget).
+    /// Nominal bitrate of the bus, bit/s (for the bus budget); with `fd`
+    /// the arbitration-phase bitrate.
     pub bitrate_bps: u32,
+    /// The full car's bus: CAN FD frames (the FD messages, four corners) on
+    /// an FD-capable socket; `false` is the one-corner classic setup.
+    pub fd: bool,
+    /// CAN FD data-phase bitrate, bit/s (for the bus budget; only with
+    /// `fd = true`, default 5 Mbit/s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data_bitrate_bps: Option<u32>,
     /// Corner served: 0 front-left, 1 front-right, 2 rear-left, 3 rear-right.
     pub corner: u8,
     /// Worst-case bus load above which `--check-config` warns, fraction of
@@ -71,6 +84,8 @@ impl Default for RawCan {
         Self {
             interface: "vcan0".into(),
             bitrate_bps: 500_000,
+            fd: false,
+            data_bitrate_bps: None,
             corner: 0,
             bus_load_warn: 0.6,
         }
@@ -254,8 +269,11 @@ pub struct RawConfig {
 pub struct Config {
     /// SocketCAN interface.
     pub interface: String,
-    /// Bus bitrate, bit/s.
+    /// Bus bitrate, bit/s (with CAN FD: of the arbitration phase).
     pub bitrate_bps: u32,
+    /// CAN FD data-phase bitrate, bit/s: `Some` exactly when `can.fd` is
+    /// set (the full car on CAN FD).
+    pub data_bitrate_bps: Option<u32>,
     /// Worst-case bus load above which to warn, fraction of the bitrate.
     pub bus_load_warn: f64,
     /// Control rate, Hz.
@@ -321,6 +339,22 @@ impl Config {
         })
     }
 
+    /// The full car's bus budget on CAN FD (`can.fd = true`): every frame
+    /// layout considered at 2 and 5 Mbit/s and the configured data rate, the
+    /// protocol's layout at the configured rates. `None` for classic CAN.
+    pub fn full_car_budget(&self) -> Option<FdBudget> {
+        let data_bps = self.data_bitrate_bps?;
+        Some(FdBudget::compute(&FdBudgetInput {
+            control_rate_hz: self.rate_hz,
+            status_rate_hz: 1.0 / self.core.status_period_s,
+            rates: FdRates {
+                nominal_bps: self.bitrate_bps,
+                data_bps,
+            },
+            warn_fraction: self.bus_load_warn,
+        }))
+    }
+
     /// Read and validate a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
@@ -383,8 +417,33 @@ impl Config {
             "can.bitrate_bps",
             b,
             (10_000.0..=1_000_000.0).contains(&b),
-            "10000 to 1000000 bit/s (classic CAN)",
+            "10000 to 1000000 bit/s (classic CAN, or the CAN FD arbitration phase)",
         )?;
+        let data_bitrate_bps = match (raw.can.fd, raw.can.data_bitrate_bps) {
+            (false, None) => None,
+            (false, Some(d)) => {
+                return Err(ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "can.data_bitrate_bps",
+                    value: d.to_string(),
+                    allowed: "only with can.fd = true (the CAN FD data phase)".into(),
+                })
+            }
+            (true, d) => {
+                let d = d.unwrap_or(DEFAULT_DATA_BITRATE_BPS);
+                check(
+                    o,
+                    "can.data_bitrate_bps",
+                    f64::from(d),
+                    d >= raw.can.bitrate_bps && d <= 8_000_000,
+                    &format!(
+                        "can.bitrate_bps ({}) to 8000000 bit/s (the CAN FD data phase)",
+                        raw.can.bitrate_bps
+                    ),
+                )?;
+                Some(d)
+            }
+        };
         let w = raw.can.bus_load_warn;
         check(
             o,
@@ -717,6 +776,7 @@ impl Config {
         Ok(Config {
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
+            data_bitrate_bps,
             bus_load_warn: w,
             rate_hz: rate,
             max_catch_up: raw.cycle.max_catch_up as u64,
@@ -856,6 +916,48 @@ mod tests {
             e,
             "t.toml: can.bus_load_warn = 0 is not allowed: greater than 0, at most 1 (fraction of can.bitrate_bps)"
         );
+    }
+
+    #[test]
+    fn fd_keys_are_read_and_checked() {
+        let c = Config::from_toml_str("[can]\nfd = true\n", "t.toml").unwrap();
+        assert_eq!(c.data_bitrate_bps, Some(5_000_000));
+        let b = c.full_car_budget().expect("an FD budget");
+        assert!((b.load.worst - 0.28).abs() < 0.001, "{b}");
+        assert!(!b.over_limit());
+        let c = Config::from_toml_str("[can]\nfd = true\ndata_bitrate_bps = 2000000\n", "t.toml")
+            .unwrap();
+        assert_eq!(c.full_car_budget().unwrap().load.rates.data_bps, 2_000_000);
+        assert_eq!(
+            Config::from_toml_str("", "t.toml")
+                .unwrap()
+                .full_car_budget(),
+            None
+        );
+        let bad = [
+            (
+                "data_bitrate_bps = 2000000",
+                "t.toml: can.data_bitrate_bps = 2000000 is not allowed: only with can.fd = true (the CAN FD data phase)",
+            ),
+            (
+                "fd = true\ndata_bitrate_bps = 250000",
+                "t.toml: can.data_bitrate_bps = 250000 is not allowed: can.bitrate_bps (500000) to 8000000 bit/s (the CAN FD data phase)",
+            ),
+            (
+                "fd = true\ndata_bitrate_bps = 10000000",
+                "t.toml: can.data_bitrate_bps = 10000000 is not allowed: can.bitrate_bps (500000) to 8000000 bit/s (the CAN FD data phase)",
+            ),
+        ];
+        for (lines, want) in bad {
+            let e = Config::from_toml_str(&format!("[can]\n{lines}\n"), "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, want);
+        }
+        let e = Config::from_toml_str("[can]\nfd = 1\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t.toml:2:") && e.contains("[can]"), "{e}");
     }
 
     #[test]

@@ -59,7 +59,10 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = Config::load(path)?;
         println!("# {}: valid; resolved configuration:", path.display());
         print!("{}", toml::to_string_pretty(&cfg.raw)?);
-        print!("{}", cfg.bus_budget());
+        match cfg.full_car_budget() {
+            Some(fd) => print!("{fd}"),
+            None => print!("{}", cfg.bus_budget()),
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = load(&args)?;

@@ -138,3 +138,55 @@ fn check_config_prints_the_bus_budget_and_warns_over_the_limit() {
         "{text}"
     );
 }
+
+#[test]
+fn check_config_of_the_full_car_reports_every_fd_layout() {
+    let run = |text: &str| {
+        let f = config_file(text);
+        let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+            .args(["--check-config", f.path()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let text = run("[can]\nfd = true\nbus_load_warn = 0.5\n");
+    assert!(
+        text.contains("CAN FD 500000 / 5000000 bit/s, layout d: one frame, 4 corners"),
+        "{text}"
+    );
+    for layout in [
+        "a: frame per corner",
+        "b: per corner, p slow",
+        "c: frame per axle",
+    ] {
+        assert_eq!(
+            text.matches(layout).count(),
+            2,
+            "{layout} at 2 and 5 Mbit/s: {text}"
+        );
+    }
+    assert!(text.contains("500k/2M:  48.7 %"), "{text}");
+    assert!(
+        text.contains("# bus load: 28.0 % worst case (24.1 % nominal), limit 50.0 %"),
+        "{text}"
+    );
+    assert!(!text.contains("warning"), "{text}");
+    assert!(text.contains("fd = true"), "{text}");
+    toml::from_str::<toml::Table>(&text).expect("--check-config output parses as TOML");
+    let text = run("[can]\nfd = true\ndata_bitrate_bps = 2000000\nbus_load_warn = 0.4\n");
+    assert!(
+        text.contains("# warning: bus load 48.7 % is over can.bus_load_warn = 40.0 %"),
+        "{text}"
+    );
+    let (code, err) = hpsd(&[
+        "--check-config",
+        config_file("[can]\ndata_bitrate_bps = 2000000\n").path(),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(
+        err.contains("can.data_bitrate_bps = 2000000 is not allowed: only with can.fd = true"),
+        "{err}"
+    );
+}
