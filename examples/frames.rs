@@ -286,7 +286,7 @@ fn fd_samples() -> Vec<Message> {
         let x = [(-1.0, 0.0), (1.0, 655.35), (0.3, 180.5), (-0.05, 42.17)][(i + k) % 4];
         CornerSample {
             stroke_m: 0.32767 * x.0 * 0.9 + 1e-5 * k as f64,
-            body_accel_m_s2: -32.768 * x.0,
+            body_accel_m_s2: -32.767 * x.0,
             wheel_accel_m_s2: 300.0 * x.0,
             p_a_pa: x.1 * PA_PER_BAR,
             p_b_pa: (655.35 - x.1) * PA_PER_BAR,

@@ -1,12 +1,13 @@
 //! Checks that the code's signal tables are exactly `config/hps.dbc`.
 //!
-//! For every message kind and corner: identifier, DLC, sender and cycle time;
+//! For every message kind and corner, classic and CAN FD: identifier, frame
+//! format (`VFrameFormat`), DLC (the length in bytes), sender and cycle time;
 //! for every signal: start bit, length, byte order, signedness, factor
 //! (relative tolerance 1e-9) and offset. A signal present on one side only is
 //! a failure, in either direction, and so is a DBC message the code lacks.
 
 use hps::protocol::dbc::{self, ByteOrder, Dbc};
-use hps::protocol::{identify, message_spec, Corner, MessageKind, HPS_DBC};
+use hps::protocol::{identify, message_spec, Corner, FrameFormat, MessageKind, HPS_DBC};
 
 fn load() -> Dbc {
     dbc::parse(HPS_DBC).expect("config/hps.dbc parses")
@@ -54,6 +55,14 @@ fn every_code_message_matches_the_dbc() {
         }
         if m.extended {
             problems.push(format!("{name}: extended id in DBC"));
+        }
+        let dbc_format = if m.fd {
+            FrameFormat::Fd
+        } else {
+            FrameFormat::Classic
+        };
+        if dbc_format != spec.format {
+            problems.push(format!("{name}: DBC {dbc_format} != code {}", spec.format));
         }
         if m.dlc != spec.dlc {
             problems.push(format!("{name}: DLC {} != code {}", m.dlc, spec.dlc));
@@ -141,8 +150,18 @@ type ValueTable = (&'static str, &'static str, &'static [(i64, &'static str)]);
 #[test]
 fn enums_have_value_tables() {
     let dbc = load();
-    let want: [ValueTable; 3] = [
-        ("ValveCommand0", "Mode", &[(0, "Neutral"), (1, "Active")]),
+    let mode: &[(i64, &str)] = &[(0, "Neutral"), (1, "Active")];
+    let want: [ValueTable; 8] = [
+        ("ValveCommand0", "Mode", mode),
+        ("ValveCommands", "Mode0", mode),
+        ("ValveCommands", "Mode1", mode),
+        ("ValveCommands", "Mode2", mode),
+        ("ValveCommands", "Mode3", mode),
+        (
+            "FullCarStatus",
+            "State",
+            &[(0, "Init"), (1, "Active"), (2, "FailSafe"), (3, "Stopping")],
+        ),
         (
             "ControllerStatus",
             "State",
@@ -158,6 +177,49 @@ fn enums_have_value_tables() {
         let s = dbc.message(msg).and_then(|m| m.signal(sig)).expect(sig);
         let got: Vec<(i64, &str)> = s.values.iter().map(|(v, t)| (*v, t.as_str())).collect();
         assert_eq!(got, values, "{msg}.{sig}");
+    }
+}
+
+#[test]
+fn the_fd_messages_are_the_full_cars_and_only_they_are_fd() {
+    let dbc = load();
+    let fd: Vec<&str> = dbc
+        .messages
+        .iter()
+        .filter(|m| m.fd)
+        .map(|m| m.name.as_str())
+        .collect();
+    assert_eq!(
+        fd,
+        [
+            "FdSensors",
+            "ValveCommands",
+            "VehicleDynamics",
+            "FullCarStatus"
+        ]
+    );
+    let lens: Vec<u8> = dbc
+        .messages
+        .iter()
+        .filter(|m| m.fd)
+        .map(|m| m.dlc)
+        .collect();
+    assert_eq!(lens, [48, 12, 12, 12]);
+    for m in dbc.messages.iter().filter(|m| !m.fd) {
+        assert_eq!(m.dlc, 8, "{}", m.name);
+    }
+    // The E2E signals sit at the end of every frame, whatever its length.
+    for m in &dbc.messages {
+        let n = u16::from(m.dlc);
+        let counter = m.signal("Counter").expect("Counter");
+        let crc = m.signal("Crc").expect("Crc");
+        assert_eq!(
+            (counter.start_bit, counter.length),
+            (8 * (n - 2) + 4, 4),
+            "{}",
+            m.name
+        );
+        assert_eq!((crc.start_bit, crc.length), (8 * (n - 1), 8), "{}", m.name);
     }
 }
 

@@ -4,13 +4,21 @@
 //! Understood: `VERSION`, `BU_`, `BO_`, `SG_` (both byte orders, signedness,
 //! `(factor,offset)`, `[min|max]`, unit, receivers, multiplexer markers kept
 //! as text), `VAL_`, `CM_` (global, node, message and signal comments, also
-//! spanning lines) and `BA_ "GenMsgCycleTime"`. Other standard sections
-//! (`NS_`, `BS_`, `BA_DEF_`, …) are skipped. Anything else is an error that
-//! names the line.
+//! spanning lines), `BA_ "GenMsgCycleTime"`, and the frame format: the
+//! `VFrameFormat` attribute (Vector's convention, as cantools reads it: an
+//! ENUM whose choices 14 and 15 are `StandardCAN_FD` and `ExtendedCAN_FD`,
+//! or an INT indexing those standard choices; its `BA_DEF_DEF_` default, or
+//! classic without one) on `BA_DEF_`, `BA_DEF_DEF_` and `BA_ … BO_`. A
+//! message's DLC is its length in bytes: at most 8 for a classic message, an
+//! FD length (0..=8, 12, 16, 20, 24, 32, 48, 64) for an FD one. Other
+//! standard sections (`NS_`, `BS_`, other attributes, …) are skipped.
+//! Anything else is an error that names the line.
 //!
 //! Offline tooling: this allocates freely and is not for the control cycle.
 
 use thiserror::Error;
+
+use super::frame::{FrameFormat, MAX_PAYLOAD};
 
 /// A parse error, with the 1-based line where the statement starts.
 #[derive(Clone, Debug, PartialEq, Eq, Error)]
@@ -73,8 +81,12 @@ pub struct DbcMessage {
     pub extended: bool,
     /// Message name.
     pub name: String,
-    /// Payload length.
+    /// Payload length, bytes (for FD messages too).
     pub dlc: u8,
+    /// Its `VFrameFormat` is `StandardCAN_FD` or `ExtendedCAN_FD`.
+    pub fd: bool,
+    /// 1-based line of the `BO_`.
+    pub line: usize,
     /// Sending node.
     pub sender: String,
     /// Signals in file order.
@@ -132,8 +144,6 @@ pub fn message_name(msg: &super::Message) -> String {
 /// Sections that are valid DBC but carry nothing this parser keeps.
 const SKIPPED: &[&str] = &[
     "BS_",
-    "BA_DEF_",
-    "BA_DEF_DEF_",
     "BA_DEF_REL_",
     "BA_DEF_DEF_REL_",
     "BA_REL_",
@@ -162,6 +172,7 @@ const EXTENDED_FLAG: u32 = 0x8000_0000;
 /// Parses DBC text.
 pub fn parse(text: &str) -> Result<Dbc, DbcError> {
     let mut dbc = Dbc::default();
+    let mut formats = FrameFormats::default();
     let lines: Vec<&str> = text.lines().collect();
     let mut in_ns = false;
     let mut i = 0;
@@ -193,7 +204,9 @@ pub fn parse(text: &str) -> Result<Dbc, DbcError> {
                 c.expect(':').map_err(err)?;
                 dbc.nodes = c.rest().split_whitespace().map(str::to_owned).collect();
             }
-            "BO_" => dbc.messages.push(parse_message(&mut c).map_err(err)?),
+            "BO_" => dbc
+                .messages
+                .push(parse_message(&mut c, line_no).map_err(err)?),
             "SG_" => {
                 let signal = parse_signal(&mut c).map_err(err)?;
                 let Some(msg) = dbc.messages.last_mut() else {
@@ -221,11 +234,14 @@ pub fn parse(text: &str) -> Result<Dbc, DbcError> {
                 parse_comment(&mut dbc, &statement).map_err(err)?;
             }
             "VAL_" => parse_values(&mut dbc, &mut c).map_err(err)?,
-            "BA_" => parse_attribute(&mut dbc, &mut c).map_err(err)?,
+            "BA_" => parse_attribute(&mut dbc, &mut formats, &mut c, line_no).map_err(err)?,
+            "BA_DEF_" => formats.definition(&mut c, line_no).map_err(err)?,
+            "BA_DEF_DEF_" => formats.default_value(&mut c).map_err(err)?,
             k if SKIPPED.contains(&k) => {}
             k => return Err(err(format!("unexpected {k:?}"))),
         }
     }
+    formats.apply(&mut dbc)?;
     let mut ids: Vec<(u32, bool)> = dbc.messages.iter().map(|m| (m.id, m.extended)).collect();
     ids.sort_unstable();
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
@@ -237,13 +253,16 @@ pub fn parse(text: &str) -> Result<Dbc, DbcError> {
     Ok(dbc)
 }
 
-fn parse_message(c: &mut Cursor) -> Result<DbcMessage, String> {
+fn parse_message(c: &mut Cursor, line: usize) -> Result<DbcMessage, String> {
     let raw_id = c.uint("message id")?;
     let raw_id = u32::try_from(raw_id).map_err(|_| format!("message id {raw_id} too large"))?;
     let name = c.ident("message name")?;
     c.expect(':')?;
     let dlc = c.uint("DLC")?;
-    let dlc = u8::try_from(dlc).map_err(|_| format!("DLC {dlc} too large"))?;
+    let dlc = u8::try_from(dlc)
+        .ok()
+        .filter(|&d| usize::from(d) <= MAX_PAYLOAD)
+        .ok_or_else(|| format!("DLC {dlc} over {MAX_PAYLOAD} bytes"))?;
     let sender = c.ident("sender")?;
     c.end()?;
     Ok(DbcMessage {
@@ -251,6 +270,8 @@ fn parse_message(c: &mut Cursor) -> Result<DbcMessage, String> {
         extended: raw_id & EXTENDED_FLAG != 0,
         name,
         dlc,
+        fd: false,
+        line,
         sender,
         signals: Vec::new(),
         comment: None,
@@ -411,8 +432,25 @@ fn parse_values(dbc: &mut Dbc, c: &mut Cursor) -> Result<(), String> {
     Ok(())
 }
 
-fn parse_attribute(dbc: &mut Dbc, c: &mut Cursor) -> Result<(), String> {
+fn parse_attribute(
+    dbc: &mut Dbc,
+    formats: &mut FrameFormats,
+    c: &mut Cursor,
+    line: usize,
+) -> Result<(), String> {
     let attr = c.quoted()?;
+    if attr == VFRAMEFORMAT {
+        if c.word() != "BO_" {
+            return Err("VFrameFormat must be a BO_ attribute".into());
+        }
+        let id = c.uint("message id")?;
+        let value = c.uint("VFrameFormat value")?;
+        c.expect(';')?;
+        c.end()?;
+        find_message(dbc, id)?;
+        formats.values.push((id, value, line));
+        return Ok(());
+    }
     if attr != "GenMsgCycleTime" {
         return Ok(());
     }
@@ -426,6 +464,136 @@ fn parse_attribute(dbc: &mut Dbc, c: &mut Cursor) -> Result<(), String> {
     c.end()?;
     find_message(dbc, id)?.cycle_time_ms = Some(ms);
     Ok(())
+}
+
+/// The frame-format attribute.
+const VFRAMEFORMAT: &str = "VFrameFormat";
+
+/// The standard `VFrameFormat` choices (an INT definition indexes these).
+const VFRAMEFORMAT_CHOICES: [&str; 16] = [
+    "StandardCAN",
+    "ExtendedCAN",
+    "reserved",
+    "J1939PG",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "StandardCAN_FD",
+    "ExtendedCAN_FD",
+];
+
+/// What the file says about `VFrameFormat`, applied once it is all read.
+#[derive(Default)]
+struct FrameFormats {
+    /// The choices of its `BA_DEF_` (the standard ones for an INT), and the
+    /// line of that definition.
+    choices: Option<(Vec<String>, usize)>,
+    /// Its `BA_DEF_DEF_` value, as written (a choice, or an index for INT).
+    default: Option<String>,
+    /// `BA_` values: (raw message id, value, line).
+    values: Vec<(u64, u64, usize)>,
+}
+
+impl FrameFormats {
+    /// `BA_DEF_ [object] "name" type …;`: keeps VFrameFormat's choices.
+    fn definition(&mut self, c: &mut Cursor, line: usize) -> Result<(), String> {
+        c.skip_ws();
+        if c.peek() != Some('"') {
+            c.word(); // the object type: BO_, SG_, BU_, EV_ or none
+        }
+        if c.quoted()? != VFRAMEFORMAT {
+            return Ok(());
+        }
+        let choices = match c.word() {
+            "ENUM" => {
+                let mut v = vec![c.quoted()?];
+                loop {
+                    c.skip_ws();
+                    match c.peek() {
+                        Some(',') => {
+                            c.expect(',')?;
+                            v.push(c.quoted()?);
+                        }
+                        _ => break,
+                    }
+                }
+                v
+            }
+            "INT" => VFRAMEFORMAT_CHOICES.map(str::to_owned).to_vec(),
+            other => return Err(format!("VFrameFormat must be ENUM or INT, found {other:?}")),
+        };
+        self.choices = Some((choices, line));
+        Ok(())
+    }
+
+    /// `BA_DEF_DEF_ "name" value;`: keeps VFrameFormat's default.
+    fn default_value(&mut self, c: &mut Cursor) -> Result<(), String> {
+        if c.quoted()? != VFRAMEFORMAT {
+            return Ok(());
+        }
+        c.skip_ws();
+        self.default = Some(if c.peek() == Some('"') {
+            c.quoted()?
+        } else {
+            c.uint("VFrameFormat default")?.to_string()
+        });
+        Ok(())
+    }
+
+    /// Sets every message's `fd` and checks its DLC against its format.
+    fn apply(&self, dbc: &mut Dbc) -> Result<(), DbcError> {
+        let choices = self.choices.as_ref();
+        let name = |index: u64, line: usize| -> Result<&str, DbcError> {
+            let (choices, _) = choices.ok_or_else(|| DbcError {
+                line,
+                message: "VFrameFormat used without its BA_DEF_".into(),
+            })?;
+            choices
+                .get(usize::try_from(index).unwrap_or(usize::MAX))
+                .map(String::as_str)
+                .ok_or_else(|| DbcError {
+                    line,
+                    message: format!("VFrameFormat {index} is not one of its choices"),
+                })
+        };
+        let default_fd = match (&self.default, choices) {
+            (Some(d), Some((choices, line))) => match d.parse::<u64>() {
+                Ok(i) => name(i, *line)?.ends_with("CAN_FD"),
+                Err(_) => d.ends_with("CAN_FD") && choices.contains(d),
+            },
+            _ => false,
+        };
+        for m in &mut dbc.messages {
+            m.fd = default_fd;
+        }
+        for &(raw_id, value, line) in &self.values {
+            let fd = name(value, line)?.ends_with("CAN_FD");
+            let err = |message| DbcError { line, message };
+            let m = find_message(dbc, raw_id).map_err(err)?;
+            m.fd = fd;
+        }
+        for m in &dbc.messages {
+            let format = if m.fd {
+                FrameFormat::Fd
+            } else {
+                FrameFormat::Classic
+            };
+            if !format.valid_len(usize::from(m.dlc)) {
+                return Err(DbcError {
+                    line: m.line,
+                    message: format!("{}: DLC {} is no {format} length", m.name, m.dlc),
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A character cursor over one statement.
@@ -621,6 +789,80 @@ VAL_ 2147484000 Mux 0 "zero" 1 "one \"q\"" ;
             4
         );
         assert!(parse("BO_ 1 M: 8 A\nBO_ 1 N: 8 A\n").is_err());
+    }
+
+    const FD: &str = r#"BU_: A
+BO_ 272 Fd: 48 A
+ SG_ S : 0|8@1+ (1,0) [0|1] "" A
+BO_ 16 Classic: 8 A
+ SG_ S : 0|8@1+ (1,0) [0|1] "" A
+BA_DEF_ BO_ "GenMsgCycleTime" INT 0 10000;
+BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","J1939PG","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","StandardCAN_FD","ExtendedCAN_FD";
+BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
+BA_ "VFrameFormat" BO_ 272 14;
+"#;
+
+    #[test]
+    fn reads_the_frame_format_and_fd_lengths() {
+        let dbc = parse(FD).expect("parses");
+        let fd = dbc.message("Fd").unwrap();
+        assert_eq!((fd.fd, fd.dlc, fd.line), (true, 48, 2));
+        assert!(!dbc.message("Classic").unwrap().fd);
+        // The default applies to messages without a value; an INT
+        // definition indexes the standard choices.
+        let all_fd = FD.replace(
+            r#"BA_DEF_DEF_ "VFrameFormat" "StandardCAN";"#,
+            r#"BA_DEF_DEF_ "VFrameFormat" "StandardCAN_FD";"#,
+        );
+        let classic_dlc_12 = all_fd.replace("BO_ 16 Classic: 8", "BO_ 16 Classic: 12");
+        assert!(
+            parse(&classic_dlc_12)
+                .unwrap()
+                .message("Classic")
+                .unwrap()
+                .fd
+        );
+        let int = FD
+            .lines()
+            .map(|l| {
+                if l.starts_with(r#"BA_DEF_ BO_ "VFrameFormat""#) {
+                    r#"BA_DEF_ BO_ "VFrameFormat" INT 0 15;"#
+                } else if l.starts_with("BA_DEF_DEF_") {
+                    r#"BA_DEF_DEF_ "VFrameFormat" 0;"#
+                } else {
+                    l
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let dbc = parse(&int).expect("INT definition");
+        assert!(dbc.message("Fd").unwrap().fd && !dbc.message("Classic").unwrap().fd);
+    }
+
+    #[test]
+    fn frame_format_errors_name_the_line() {
+        // An FD length on a classic message, a non-FD length on an FD one.
+        assert_eq!(
+            error_line(&FD.replace("BO_ 16 Classic: 8", "BO_ 16 Classic: 12")),
+            4
+        );
+        assert_eq!(
+            error_line(&FD.replace("BO_ 272 Fd: 48", "BO_ 272 Fd: 47")),
+            2
+        );
+        assert_eq!(
+            error_line(&FD.replace("BO_ 272 Fd: 48", "BO_ 272 Fd: 65")),
+            2
+        );
+        // A value without a choice, on an unknown message, without BA_DEF_.
+        assert_eq!(error_line(&FD.replace("BO_ 272 14;", "BO_ 272 16;")), 9);
+        assert_eq!(error_line(&FD.replace("BO_ 272 14;", "BO_ 999 14;")), 9);
+        let no_def: String = FD
+            .lines()
+            .filter(|l| !l.starts_with(r#"BA_DEF_ BO_ "VFrameFormat""#))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(error_line(&no_def), 8);
     }
 
     #[test]
