@@ -80,7 +80,9 @@ host_has_vcan() {
     [ "$(id -u)" -eq 0 ] || return 1
     command -v ip >/dev/null 2>&1 || return 1
     modprobe vcan 2>/dev/null || true
-    ip link add dev vcan0 type vcan 2>/dev/null
+    ip link add dev vcan0 type vcan 2>/dev/null || return 1
+    # MTU 72 (CAN FD frames too) while it is still down.
+    ip link set dev vcan0 mtu 72 || echo "hil/run.sh: warning: vcan0 mtu 72 failed (classic frames only)" >&2
 }
 
 if [ "$mode" = auto ]; then
@@ -114,7 +116,7 @@ case $mode in
         need_tools candump ip
         if ! ip link show vcan0 >/dev/null 2>&1; then
             host_has_vcan || {
-                echo "hil/run.sh: vcan0 missing and cannot be created here; as root: modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 up (or use --vm)" >&2
+                echo "hil/run.sh: vcan0 missing and cannot be created here; as root: modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set vcan0 up (or use --vm)" >&2
                 exit 1
             }
         fi

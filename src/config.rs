@@ -339,6 +339,11 @@ impl Config {
         })
     }
 
+    /// The bus is CAN FD (`can.fd = true`): the daemon opens an FD socket.
+    pub fn fd(&self) -> bool {
+        self.data_bitrate_bps.is_some()
+    }
+
     /// The full car's bus budget on CAN FD (`can.fd = true`): every frame
     /// layout considered at 2 and 5 Mbit/s and the configured data rate, the
     /// protocol's layout at the configured rates. `None` for classic CAN.

@@ -67,7 +67,7 @@ fn run(args: Args) -> Result<ExitCode> {
     }
     let mut cfg = load(&args)?;
     let _log_flush = init_tracing(&cfg.log_level);
-    let bus = CanBus::open(&cfg.interface)?;
+    let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     tracing::info!(
         interface = %cfg.interface,
         rate_hz = cfg.rate_hz,

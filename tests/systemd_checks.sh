@@ -63,6 +63,7 @@ check "plant scenario path follows PREFIX" \
     grep -q "^ExecStart=$prefix/bin/hps-plant .* $prefix/share/hps/scenarios/paper.toml\$" "$dest/etc/systemd/system/hps-plant.service"
 check "no /usr/local left in installed units" bash -c '! grep -v "^#" "$@" | grep /usr/local' _ "${units[@]}"
 check "vcan0 netdev" grep -qx "Kind=vcan" "$dest/etc/systemd/network/80-vcan0.netdev"
+check "vcan0 netdev carries CAN FD (MTU 72)" grep -qx "MTUBytes=72" "$dest/etc/systemd/network/80-vcan0.netdev"
 check "vcan0 network matches vcan0" grep -qx "Name=vcan0" "$dest/etc/systemd/network/80-vcan0.network"
 
 # 2. verify: clean, i.e. nothing printed at all. The root is a copy of the

@@ -128,6 +128,7 @@ def main():
     kind = link.get("linkinfo", {}).get("info_kind")
     check(kind == "vcan", f"vcan0 exists, kind {kind}")
     check("UP" in link.get("flags", []), f"vcan0 is up (flags {link.get('flags')})")
+    check(link.get("mtu") == 72, f"vcan0 has the CAN FD MTU 72 from the netdev (mtu {link.get('mtu')})")
     # networkctl (systemd 252) names the .network but not the .netdev; the
     # netdev's creation is in networkd's log. Nothing else in the image
     # creates vcan0.

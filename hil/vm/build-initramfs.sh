@@ -130,6 +130,8 @@ done </etc/hps-vm/modules
 # so iproute2's ip is called by path (busybox ip has no txqueuelen, no -d).
 IP=/usr/sbin/ip
 if $IP link add dev vcan0 type vcan; then
+    # MTU 72: CAN FD frames too (set while down; vcan refuses it when up).
+    $IP link set dev vcan0 mtu 72 || log "vcan0 mtu 72 failed"
     $IP link set dev vcan0 txqueuelen 1000 || log "vcan0 txqueuelen failed"
     $IP link set dev vcan0 up || log "vcan0 up failed"
 else

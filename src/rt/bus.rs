@@ -1,7 +1,11 @@
 //! A SocketCAN socket for the cycle: non-blocking, kernel receive timestamps,
 //! and errors that say what to do.
 //!
-//! Thin over the `socketcan` crate's blocking `CanSocket`. Receiving never
+//! Thin over the `socketcan` crate's blocking `CanSocket` (classic frames,
+//! the one-corner setup: [`CanBus::open`]) or `CanFdSocket` (classic and
+//! CAN FD frames, the full car: [`CanBus::open_fd`], which needs an
+//! interface with the CAN FD MTU of 72 bytes, e.g. `ip link set vcan0 mtu
+//! 72`). Frames come and go as [`Frame`]s with their format. Receiving never
 //! blocks the cycle: [`CanBus::recv`] returns `Ok(None)` when nothing is queued.
 //!
 //! The socket subscribes to every CAN error frame. They are counted by class
@@ -13,7 +17,8 @@
 //! often the cycle may try. Nothing here logs or retries by itself.
 use crate::protocol::{Frame, FrameFormat};
 use socketcan::{
-    CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId,
+    id::FdFlags, CanAnyFrame, CanFdFrame, CanFdSocket, CanFrame, CanSocket, EmbeddedFrame,
+    Frame as _, Socket, SocketOptions, StandardId,
 };
 use std::io;
 use std::time::UNIX_EPOCH;
@@ -38,6 +43,18 @@ pub enum BusError {
         iface: String,
         /// The OS error (in the message, not chained).
         error: io::Error,
+    },
+    /// CAN FD was asked for, but the interface cannot carry FD frames.
+    #[error(
+        "CAN interface `{iface}` has MTU {mtu} and cannot carry CAN FD frames (can.fd = true needs MTU 72): \
+         sudo ip link set {iface} down && sudo ip link set {iface} mtu 72 && sudo ip link set {iface} up \
+         (for real hardware: sudo ip link set {iface} up type can bitrate 500000 dbitrate 5000000 fd on)"
+    )]
+    NotFd {
+        /// Interface name.
+        iface: String,
+        /// The interface's MTU, bytes (16 for classic CAN only).
+        mtu: i32,
     },
     /// Any other failure to open or configure the socket.
     #[error("cannot open CAN interface `{iface}`: {error}")]
@@ -217,19 +234,57 @@ impl RxFrame {
     }
 }
 
+/// The MTU of an interface that carries CAN FD frames (`sizeof(struct
+/// canfd_frame)`).
+pub const CANFD_MTU: i32 = 72;
+
+/// The socket: classic frames only, or classic and FD.
+#[derive(Debug)]
+enum Sock {
+    Classic(CanSocket),
+    Fd(CanFdSocket),
+}
+
+/// Applies `$body` to the socket, whichever kind it is.
+macro_rules! with_sock {
+    ($sock:expr, $s:ident => $body:expr) => {
+        match $sock {
+            Sock::Classic($s) => $body,
+            Sock::Fd($s) => $body,
+        }
+    };
+}
+
 /// A non-blocking CAN socket.
 #[derive(Debug)]
 pub struct CanBus {
-    sock: CanSocket,
+    sock: Sock,
     iface: String,
     /// Error frames seen on this socket, by class.
     pub error_frames: ErrorFrameCounts,
 }
 
 impl CanBus {
-    /// Open `iface` non-blocking with kernel receive timestamps.
+    /// Open `iface` for classic frames, non-blocking with kernel receive
+    /// timestamps.
     pub fn open(iface: &str) -> Result<Self, BusError> {
-        let sock = CanSocket::open(iface).map_err(|error| {
+        Self::open_with(iface, false)
+    }
+
+    /// Open `iface` for classic and CAN FD frames (the interface must have
+    /// MTU 72, [`BusError::NotFd`] otherwise), like [`open`](Self::open).
+    pub fn open_fd(iface: &str) -> Result<Self, BusError> {
+        Self::open_with(iface, true)
+    }
+
+    /// [`open_fd`](Self::open_fd) if `fd`, else [`open`](Self::open).
+    pub fn open_with(iface: &str, fd: bool) -> Result<Self, BusError> {
+        let opened = if fd {
+            CanFdSocket::open(iface).map(Sock::Fd)
+        } else {
+            CanSocket::open(iface).map(Sock::Classic)
+        };
+        let sock = opened.map_err(|error| {
             let iface = iface.to_string();
             match error.raw_os_error() {
                 Some(libc::ENODEV) => match kernel_has_can() {
@@ -243,20 +298,73 @@ impl CanBus {
             }
         })?;
         let setup = || -> io::Result<()> {
-            sock.set_nonblocking(true)?;
-            sock.set_recv_timestamp(true)?;
-            sock.set_error_filter_accept_all()?;
+            with_sock!(&sock, s => {
+                s.set_nonblocking(true)?;
+                s.set_recv_timestamp(true)?;
+                s.set_error_filter_accept_all()?;
+            });
             Ok(())
         };
         setup().map_err(|error| BusError::Open {
             iface: iface.to_string(),
             error,
         })?;
-        Ok(Self {
+        let bus = Self {
             sock,
             iface: iface.to_string(),
             error_frames: ErrorFrameCounts::default(),
-        })
+        };
+        if fd {
+            let mtu = bus.mtu().map_err(|error| BusError::Open {
+                iface: iface.to_string(),
+                error,
+            })?;
+            if mtu < CANFD_MTU {
+                return Err(BusError::NotFd {
+                    iface: iface.to_string(),
+                    mtu,
+                });
+            }
+        }
+        Ok(bus)
+    }
+
+    /// Whether the socket carries CAN FD frames ([`open_fd`](Self::open_fd)).
+    pub fn is_fd(&self) -> bool {
+        matches!(self.sock, Sock::Fd(_))
+    }
+
+    fn raw_fd(&self) -> std::os::fd::RawFd {
+        use std::os::fd::AsRawFd;
+        with_sock!(&self.sock, s => s.as_raw_fd())
+    }
+
+    /// An `ifreq` naming this interface, for the SIOCGIF* requests.
+    fn ifreq(&self) -> io::Result<libc::ifreq> {
+        // SAFETY: ifreq is plain data; all zeroes is a valid value.
+        let mut req: libc::ifreq = unsafe { std::mem::zeroed() };
+        let name = self.iface.as_bytes();
+        if name.len() >= req.ifr_name.len() {
+            return Err(io::Error::from_raw_os_error(libc::ENAMETOOLONG));
+        }
+        for (d, &s) in req.ifr_name.iter_mut().zip(name) {
+            *d = s as libc::c_char;
+        }
+        Ok(req)
+    }
+
+    /// The interface's MTU, bytes (16: classic CAN only; 72: CAN FD), by
+    /// SIOCGIFMTU on this socket.
+    pub fn mtu(&self) -> io::Result<i32> {
+        let mut req = self.ifreq()?;
+        // SAFETY: the descriptor is open for the life of `self`; `req` is a
+        // valid ifreq with a NUL-terminated name, which SIOCGIFMTU fills.
+        let rc = unsafe { libc::ioctl(self.raw_fd(), libc::SIOCGIFMTU, &mut req) };
+        if rc < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        // SAFETY: SIOCGIFMTU wrote the mtu member of the union.
+        Ok(unsafe { req.ifr_ifru.ifru_mtu })
     }
 
     /// Let the kernel deliver only data frames with these standard IDs to
@@ -269,25 +377,16 @@ impl CanBus {
             .iter()
             .map(|&id| socketcan::CanFilter::new(id, mask))
             .collect();
-        self.sock.set_filters(&filters)
+        with_sock!(&self.sock, s => s.set_filters(&filters))
     }
 
     /// Whether the interface is up and running (has its carrier: a CAN
     /// controller that is bus-off has none), by SIOCGIFFLAGS on this socket.
     pub fn link_up(&self) -> io::Result<bool> {
-        use std::os::fd::AsRawFd;
-        // SAFETY: ifreq is plain data; all zeroes is a valid value.
-        let mut req: libc::ifreq = unsafe { std::mem::zeroed() };
-        let name = self.iface.as_bytes();
-        if name.len() >= req.ifr_name.len() {
-            return Err(io::Error::from_raw_os_error(libc::ENAMETOOLONG));
-        }
-        for (d, &s) in req.ifr_name.iter_mut().zip(name) {
-            *d = s as libc::c_char;
-        }
+        let mut req = self.ifreq()?;
         // SAFETY: the descriptor is open for the life of `self`; `req` is a
         // valid ifreq with a NUL-terminated name, which SIOCGIFFLAGS fills.
-        let rc = unsafe { libc::ioctl(self.sock.as_raw_fd(), libc::SIOCGIFFLAGS, &mut req) };
+        let rc = unsafe { libc::ioctl(self.raw_fd(), libc::SIOCGIFFLAGS, &mut req) };
         if rc < 0 {
             return Err(io::Error::last_os_error());
         }
@@ -301,11 +400,18 @@ impl CanBus {
         &self.iface
     }
 
-    /// The next queued data frame, or `None` when the queue is empty. Error
-    /// frames are counted; a bus-off one is returned as [`LinkFault::BusOff`].
+    /// The next queued data frame, classic or (on an FD socket) FD, or
+    /// `None` when the queue is empty. Error frames are counted; a bus-off
+    /// one is returned as [`LinkFault::BusOff`].
     pub fn recv(&mut self) -> Result<Option<RxFrame>, LinkFault> {
         loop {
-            let (frame, ts) = match self.sock.read_frame_with_timestamps() {
+            let read = match &self.sock {
+                Sock::Classic(s) => s
+                    .read_frame_with_timestamps()
+                    .map(|(f, ts)| (CanAnyFrame::from(f), ts)),
+                Sock::Fd(s) => s.read_frame_with_timestamps(),
+            };
+            let (frame, ts) = match read {
                 Ok(x) => x,
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
@@ -315,36 +421,47 @@ impl CanBus {
                 .socket
                 .and_then(|t| t.duration_since(UNIX_EPOCH).ok())
                 .map_or_else(super::clock::realtime_ns, |d| d.as_nanos() as i64);
-            match frame {
-                CanFrame::Data(d) => {
-                    // A classic socket delivers at most 8 bytes.
-                    let Some(frame) = Frame::new(d.raw_id(), FrameFormat::Classic, d.data()) else {
-                        continue;
-                    };
-                    return Ok(Some(RxFrame {
-                        frame,
-                        rx_realtime_ns,
-                    }));
-                }
-                CanFrame::Error(e) => {
+            let frame = match frame {
+                CanAnyFrame::Normal(d) => Frame::new(d.raw_id(), FrameFormat::Classic, d.data()),
+                CanAnyFrame::Fd(d) => Frame::new(d.raw_id(), FrameFormat::Fd, d.data()),
+                CanAnyFrame::Error(e) => {
                     let class = ErrorClass::of(e.error_bits());
                     self.error_frames.record(class);
                     if class == ErrorClass::BusOff {
                         return Err(LinkFault::BusOff);
                     }
+                    None
                 }
-                CanFrame::Remote(_) => {}
+                CanAnyFrame::Remote(_) => None,
+            };
+            // The kernel delivers only lengths the format has.
+            if let Some(frame) = frame {
+                return Ok(Some(RxFrame {
+                    frame,
+                    rx_realtime_ns,
+                }));
             }
         }
     }
 
-    /// Send one frame (standard 11-bit ID).
+    /// Send one frame (standard 11-bit ID): classic, or FD with bit-rate
+    /// switch. An FD frame on a classic socket fails with EINVAL, as the
+    /// kernel would answer.
     pub fn send(&self, frame: &Frame) -> Result<(), LinkFault> {
-        let id = StandardId::new(frame.id as u16).ok_or(LinkFault::Os(libc::EINVAL))?;
-        let f = CanFrame::new(id, frame.payload()).ok_or(LinkFault::Os(libc::EINVAL))?;
-        self.sock
-            .write_frame(&f)
-            .map_err(|e| LinkFault::from_io(&e))
+        let einval = LinkFault::Os(libc::EINVAL);
+        let id = StandardId::new(frame.id as u16).ok_or(einval)?;
+        let written = match (frame.format, &self.sock) {
+            (FrameFormat::Classic, sock) => {
+                let f = CanFrame::new(id, frame.payload()).ok_or(einval)?;
+                with_sock!(sock, s => s.write_frame(&f))
+            }
+            (FrameFormat::Fd, Sock::Fd(s)) => {
+                let f = CanFdFrame::with_flags(id, frame.payload(), FdFlags::BRS).ok_or(einval)?;
+                s.write_frame(&f)
+            }
+            (FrameFormat::Fd, Sock::Classic(_)) => return Err(einval),
+        };
+        written.map_err(|e| LinkFault::from_io(&e))
     }
 }
 

@@ -65,6 +65,8 @@ fn filter(bus: &CanBus, corner: crate::protocol::Corner) {
 struct Link {
     corner: crate::protocol::Corner,
     iface: String,
+    /// The socket carries CAN FD frames (reopened the same way).
+    fd: bool,
     bus: Option<CanBus>,
     reopen: Reopen,
     lost_at_ns: i64,
@@ -82,6 +84,7 @@ impl Link {
         Self {
             corner,
             iface: bus.iface().to_string(),
+            fd: bus.is_fd(),
             bus: Some(bus),
             reopen: Reopen::new(REOPEN_INTERVAL_NS),
             lost_at_ns: 0,
@@ -124,7 +127,7 @@ impl Link {
         if self.bus.is_some() || !self.reopen.try_now(now_ns) {
             return false;
         }
-        let Ok(bus) = CanBus::open(&self.iface) else {
+        let Ok(bus) = CanBus::open_with(&self.iface, self.fd) else {
             return false;
         };
         filter(&bus, self.corner);
@@ -461,6 +464,7 @@ impl Reload {
         };
         fixed("interface", running.interface != new.interface);
         fixed("bitrate", running.bitrate_bps != new.bitrate_bps);
+        fixed("CAN FD", running.data_bitrate_bps != new.data_bitrate_bps);
         fixed("rate", running.rate_hz != new.rate_hz);
         fixed("max_catch_up", running.max_catch_up != new.max_catch_up);
         fixed("real-time settings", running.realtime != new.realtime);
@@ -509,6 +513,10 @@ mod tests {
         // The restart-only parts of the core stay as running.
         assert_eq!(r.core.period_s, running.core.period_s);
         assert_eq!(r.core.supervisor.period_s, running.core.supervisor.period_s);
+        // Switching to CAN FD (or its data rate) needs another socket.
+        let mut fd = running.clone();
+        fd.data_bitrate_bps = Some(5_000_000);
+        assert_eq!(Reload::plan(&running, &fd).needs_restart, ["CAN FD"]);
         // Nothing changed: nothing to do.
         let same = Reload::plan(&running, &running.clone());
         assert!(same.changed.is_empty() && same.needs_restart.is_empty());
