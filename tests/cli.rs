@@ -99,29 +99,25 @@ fn missing_interface_is_one_line_naming_it() {
 
 #[test]
 fn check_config_prints_the_resolved_config() {
-    let f = config_file("[cycle]\nrate_hz = 500.0\n");
-    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
-        .args(["--check-config", f.path()])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = check_config("[cycle]\nrate_hz = 500.0\n");
     assert!(text.contains("rate_hz = 500.0"), "{text}");
     assert!(text.contains("kp = 4.6"), "{text}");
 }
 
+/// `hpsd --check-config` of a file with `text`: it succeeds; its stdout.
+fn check_config(text: &str) -> String {
+    let f = config_file(text);
+    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+        .args(["--check-config", f.path()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
 #[test]
 fn check_config_prints_the_bus_budget_and_warns_over_the_limit() {
-    let run = |text: &str| {
-        let f = config_file(text);
-        let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
-            .args(["--check-config", f.path()])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{out:?}");
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let text = run("");
+    let text = check_config("");
     assert!(
         text.contains(
             "# bus load: 57.2 % of 500000 bit/s worst case (47.1 % nominal), limit 60.0 %"
@@ -132,7 +128,7 @@ fn check_config_prints_the_bus_budget_and_warns_over_the_limit() {
     assert!(!text.contains("warning"), "{text}");
     // The output is still TOML: the budget lines are comments.
     toml::from_str::<toml::Table>(&text).expect("--check-config output parses as TOML");
-    let text = run("[can]\nbus_load_warn = 0.5\n");
+    let text = check_config("[can]\nbus_load_warn = 0.5\n");
     assert!(
         text.contains("# warning: bus load 57.2 % is over can.bus_load_warn = 50.0 %"),
         "{text}"
@@ -141,16 +137,7 @@ fn check_config_prints_the_bus_budget_and_warns_over_the_limit() {
 
 #[test]
 fn check_config_of_the_full_car_reports_every_fd_layout() {
-    let run = |text: &str| {
-        let f = config_file(text);
-        let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
-            .args(["--check-config", f.path()])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{out:?}");
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let text = run("[can]\nfd = true\nbus_load_warn = 0.5\n");
+    let text = check_config("[can]\nfd = true\nbus_load_warn = 0.5\n");
     assert!(
         text.contains("CAN FD 500000 / 5000000 bit/s, layout d: one frame, 4 corners"),
         "{text}"
@@ -174,7 +161,7 @@ fn check_config_of_the_full_car_reports_every_fd_layout() {
     assert!(!text.contains("warning"), "{text}");
     assert!(text.contains("fd = true"), "{text}");
     toml::from_str::<toml::Table>(&text).expect("--check-config output parses as TOML");
-    let text = run("[can]\nfd = true\ndata_bitrate_bps = 2000000\nbus_load_warn = 0.4\n");
+    let text = check_config("[can]\nfd = true\ndata_bitrate_bps = 2000000\nbus_load_warn = 0.4\n");
     assert!(
         text.contains("# warning: bus load 48.7 % is over can.bus_load_warn = 40.0 %"),
         "{text}"

@@ -775,6 +775,8 @@ mod tests {
             data_bps: 2_000_000,
         };
         assert!((FdBits::worst(12).time_s(r) - 143e-6).abs() < 1e-12);
+        // A 500k/2M packed frame: 66 us at the nominal rate, 259.5 us of data.
+        assert!((FdBits::worst(48).time_s(r) - 325.5e-6).abs() < 1e-12);
     }
 
     #[test]
@@ -843,12 +845,6 @@ mod tests {
         assert_eq!(under_half_at_2m, [FdLayout::CHOSEN]);
         assert_eq!(b.load.layout, FdLayout::CHOSEN);
         assert!((100.0 * b.load.worst - 28.0).abs() < 0.05);
-        // A 500k/2M packed frame: 66 us at the nominal rate, 259.5 us of data.
-        let r = FdRates {
-            nominal_bps: 500_000,
-            data_bps: 2_000_000,
-        };
-        assert!((FdBits::worst(48).time_s(r) - 325.5e-6).abs() < 1e-12);
     }
 
     #[test]

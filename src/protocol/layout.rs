@@ -152,17 +152,27 @@ pub static VALVE_COMMAND: [SignalSpec; 4] = [
     CRC,
 ];
 
+/// A status table: the state and the seven fault bits at DBC bits
+/// `8 + k` (entries 0..=7, the same in both status messages), then `$rest`.
+macro_rules! status_signals {
+    ($($rest:expr),* $(,)?) => {
+        [
+            sig("State", 0, 3, false, 1.0),
+            flag("FaultSensorTimeout", 8),
+            flag("FaultSensorInvalid", 9),
+            flag("FaultPressureTimeout", 10),
+            flag("FaultOverrun", 11),
+            flag("FaultForeignSender", 12),
+            flag("FaultBusError", 13),
+            flag("FaultE2E", 14),
+            $($rest),*
+        ]
+    };
+}
+
 /// Layout of `ControllerStatus`. Fault bit `k` of
 /// [`Faults`](super::Faults) is entry `1 + k`.
-pub static CONTROLLER_STATUS: [SignalSpec; 12] = [
-    sig("State", 0, 3, false, 1.0),
-    flag("FaultSensorTimeout", 8),
-    flag("FaultSensorInvalid", 9),
-    flag("FaultPressureTimeout", 10),
-    flag("FaultOverrun", 11),
-    flag("FaultForeignSender", 12),
-    flag("FaultBusError", 13),
-    flag("FaultE2E", 14),
+pub static CONTROLLER_STATUS: [SignalSpec; 12] = status_signals![
     sig("Overruns", 16, 16, false, 1.0),
     sig("WorstPeriodError", 32, 16, false, 1e-6),
     COUNTER,
@@ -236,15 +246,7 @@ pub static VEHICLE_DYNAMICS: [SignalSpec; 10] = [
 
 macro_rules! full_car_status_signals {
     ($($k:literal)*) => {
-        [
-            sig("State", 0, 3, false, 1.0),
-            flag("FaultSensorTimeout", 8),
-            flag("FaultSensorInvalid", 9),
-            flag("FaultPressureTimeout", 10),
-            flag("FaultOverrun", 11),
-            flag("FaultForeignSender", 12),
-            flag("FaultBusError", 13),
-            flag("FaultE2E", 14),
+        status_signals![
             flag("FeedForwardOff", 3),
             $(
                 flag(concat!("FaultSensorTimeout", $k), 16 + 4 * $k),
