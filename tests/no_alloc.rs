@@ -1,13 +1,15 @@
 //! The steady-state cycle allocates nothing: a counting global allocator
 //! (counting only on the thread that asks, so the test harness's own threads
 //! do not disturb it) around `Core::on_frame` + `Core::tick` for 10 000
-//! cycles, `Histogram::record` and `Ticker::wait`.
+//! cycles, the full car's CAN FD frames through `encode` and `decode`,
+//! `Histogram::record` and `Ticker::wait`.
 //!
 //! Its own integration-test binary, because the allocator is global.
 use hps::control::strategy::{SkyhookParams, Strategy};
 use hps::control::{Core, CoreConfig};
 use hps::protocol::{
-    self, AliveCounter, ControllerState, Corner, CornerSensors, Message, StrutPressures,
+    self, AliveCounter, ControllerState, Corner, CornerFaults, CornerSample, CornerSensors, Faults,
+    FullCarStatus, Message, SensorGroup, StrutPressures, ValveCommand, ValveMode, VehicleDynamics,
 };
 use hps::rt::cycle::Ticker;
 use hps::rt::stats::Histogram;
@@ -99,6 +101,59 @@ fn core_on_frame_and_tick_do_not_allocate_levelling() {
 #[test]
 fn core_on_frame_and_tick_do_not_allocate_skyhook() {
     core_does_not_allocate(Strategy::Skyhook(SkyhookParams::default()));
+}
+
+#[test]
+fn fd_encode_and_decode_do_not_allocate() {
+    let sample = |k: usize| CornerSample {
+        stroke_m: 0.01 * k as f64,
+        body_accel_m_s2: 1.0,
+        wheel_accel_m_s2: -3.0,
+        p_a_pa: 40e5,
+        p_b_pa: 60e5,
+        stroke_valid: true,
+        body_accel_valid: true,
+        wheel_accel_valid: true,
+        pressures_valid: true,
+    };
+    let msgs = [
+        Message::FdSensors(SensorGroup::all([0, 1, 2, 3].map(sample))),
+        Message::ValveCommands(
+            [ValveCommand {
+                spool: 0.25,
+                mode: ValveMode::Active,
+            }; 4],
+        ),
+        Message::VehicleDynamics(VehicleDynamics {
+            a_x_m_s2: -2.0,
+            a_y_m_s2: 3.0,
+            yaw_rate_rad_s: 0.1,
+            speed_m_s: 20.0,
+            a_x_valid: true,
+            a_y_valid: true,
+            yaw_rate_valid: true,
+            speed_valid: true,
+        }),
+        Message::FullCarStatus(FullCarStatus {
+            state: ControllerState::Active,
+            faults: Faults::SENSOR_INVALID,
+            corner_faults: [CornerFaults::SENSOR_INVALID; 4],
+            feed_forward_off: true,
+            overruns: 3,
+            worst_period_error_s: 1e-5,
+        }),
+    ];
+    let mut tx = AliveCounter::default();
+    let (n, decoded) = allocations(|| {
+        let mut ok = 0;
+        for k in 0..10_000 {
+            let f = protocol::encode(&msgs[k % msgs.len()], tx.next());
+            ok += usize::from(protocol::decode(std::hint::black_box(&f)).is_ok());
+        }
+        ok
+    });
+    assert_eq!(decoded, 10_000);
+    assert_eq!(n, 0, "{n} allocations in 10 000 FD encode/decode pairs");
 }
 
 #[test]
