@@ -70,6 +70,7 @@ fn run(args: Args) -> Result<ExitCode> {
     let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     tracing::info!(
         interface = %cfg.interface,
+        can_fd = cfg.fd(),
         rate_hz = cfg.rate_hz,
         corner = cfg.core.corner.index(),
         kp = cfg.core.pid.kp,

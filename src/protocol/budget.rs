@@ -418,7 +418,7 @@ impl FdLayout {
                 Some(stream("sensors x2", 2.0 * control_rate_hz, PER_AXLE)),
                 None,
             ],
-            FdLayout::Packed => [Some(stream("sensors", control_rate_hz, PACKED)), None],
+            FdLayout::Packed => [Some(stream("FdSensors", control_rate_hz, PACKED)), None],
         }
     }
 }
