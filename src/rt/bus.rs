@@ -29,7 +29,7 @@ pub enum BusError {
     /// The interface does not exist (ENODEV).
     #[error(
         "CAN interface `{iface}` does not exist (No such device); create it with: \
-         sudo modprobe vcan && sudo ip link add dev {iface} type vcan && sudo ip link set {iface} up \
+         sudo modprobe vcan && sudo ip link add dev {iface} type vcan && sudo ip link set {iface} mtu 72 && sudo ip link set {iface} up \
          (for real hardware: sudo ip link set {iface} up type can bitrate 500000 restart-ms 100)"
     )]
     NoSuchInterface {
