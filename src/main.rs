@@ -59,14 +59,18 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = Config::load(path)?;
         println!("# {}: valid; resolved configuration:", path.display());
         print!("{}", toml::to_string_pretty(&cfg.raw)?);
-        print!("{}", cfg.bus_budget());
+        match cfg.full_car_budget() {
+            Some(fd) => print!("{fd}"),
+            None => print!("{}", cfg.bus_budget()),
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = load(&args)?;
     let _log_flush = init_tracing(&cfg.log_level);
-    let bus = CanBus::open(&cfg.interface)?;
+    let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     tracing::info!(
         interface = %cfg.interface,
+        can_fd = cfg.fd(),
         rate_hz = cfg.rate_hz,
         corner = cfg.core.corner.index(),
         kp = cfg.core.pid.kp,
