@@ -157,6 +157,9 @@ pub struct RawSupervisor {
     pub max_stroke_rate_m_s: f64,
     /// A latched fault clears after its condition has been absent this long, s.
     pub fault_clear_s: f64,
+    /// Start-up grace from the first cycle, s: until then missing sensor and
+    /// pressure frames are no fault and the state stays `Init`.
+    pub startup_grace_s: f64,
 }
 
 impl Default for RawSupervisor {
@@ -174,6 +177,7 @@ impl Default for RawSupervisor {
             stroke_limit_m: c.stroke_limit_m,
             max_stroke_rate_m_s: c.max_stroke_rate_m_s,
             fault_clear_s: c.fault_clear_s,
+            startup_grace_s: s.startup_grace_s,
         }
     }
 }
@@ -628,6 +632,13 @@ impl Config {
             s.pressure_timeout_s > 0.0 && s.pressure_timeout_s <= 10.0,
             "greater than 0, at most 10 s",
         )?;
+        check(
+            o,
+            "supervisor.startup_grace_s",
+            s.startup_grace_s,
+            (0.0..=60.0).contains(&s.startup_grace_s),
+            "0 (a missing frame is a fault from the first cycle) to 60 s",
+        )?;
         let rl = s.spool_rate_limit_per_s;
         check(
             o,
@@ -704,6 +715,7 @@ impl Config {
                 resume_valid_frames: s.resume_valid_frames,
                 spool_limit: s.spool_limit,
                 spool_rate_limit_per_s: s.spool_rate_limit_per_s,
+                startup_grace_s: s.startup_grace_s,
             },
             status_period_s: 1.0 / st,
             pressure_timeout_s: s.pressure_timeout_s,
@@ -856,6 +868,27 @@ mod tests {
             e,
             "t.toml: can.bus_load_warn = 0 is not allowed: greater than 0, at most 1 (fraction of can.bitrate_bps)"
         );
+    }
+
+    #[test]
+    fn startup_grace_is_read_and_range_checked() {
+        let c = Config::from_toml_str("", "t.toml").unwrap();
+        assert_eq!(c.core.supervisor.startup_grace_s, 1.0);
+        let c = Config::from_toml_str("[supervisor]\nstartup_grace_s = 2.5\n", "t.toml").unwrap();
+        assert_eq!(c.core.supervisor.startup_grace_s, 2.5);
+        for bad in ["-0.1", "61.0", "nan"] {
+            let e = Config::from_toml_str(
+                &format!("[supervisor]\nstartup_grace_s = {bad}\n"),
+                "t.toml",
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.starts_with("t.toml: supervisor.startup_grace_s = ")
+                    && e.ends_with("is not allowed: 0 (a missing frame is a fault from the first cycle) to 60 s"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

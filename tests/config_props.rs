@@ -16,6 +16,7 @@ const KEYS: &[(&str, &str)] = &[
     ("control.pid", "output_limit"),
     ("supervisor", "sensor_timeout_s"),
     ("supervisor", "wake_margin_s"),
+    ("supervisor", "startup_grace_s"),
     ("status", "rate_hz"),
     ("bogus", "key"),
 ];

@@ -116,6 +116,17 @@ def cmd_run(a):
     ctl = r["controller"]
     states = [s["state"] for s in ctl["state_changes"]]
     check("Active" in states, f"controller states {states} include Active")
+    # Start-up: Init until the first valid sensor frames, no fail-safe blip.
+    # A FailSafe before the first Active is right only when the plant's
+    # frames were still missing at the end of hpsd's start-up grace
+    # ([supervisor] startup_grace_s, 1 s), i.e. at least that long after
+    # hpsd's first status frame (Init).
+    sc = ctl["state_changes"]
+    if sc and sc[0]["state"] == "Init" and "Active" in states:
+        before = sc[1:states.index("Active")]
+        early = [s for s in before if s["t_s"] - sc[0]["t_s"] < 1.0]
+        check(not early, f"start-up: no FailSafe within the 1 s grace before the first Active "
+              f"({' -> '.join(s['state'] for s in sc[:states.index('Active') + 1])})")
     check(ctl["active_valve_commands"] > 0, f"{ctl['active_valve_commands']} active non-zero valve commands (loop closed)")
     if a.final_stroke_mm is not None and plant:
         s_ref = plant.get("setpoint", {}).get("s_ref_m", 0.0)

@@ -430,14 +430,21 @@ impl Core {
 
     /// The fault conditions present at `now_s`, into the fault memory; returns
     /// the latched set. Live conditions: sensor timeout and invalid (the
-    /// supervisor's), pressure timeout, bus error. Event conditions, present
+    /// supervisor's, which has no timeout before the first frame within the
+    /// start-up grace), pressure timeout (likewise none for pressures never
+    /// received within the grace), bus error. Event conditions, present
     /// when their counter moved since the last update: E2E errors, foreign
     /// valve commands, cycle overruns.
     fn update_faults(&mut self, now_s: f64) -> Faults {
         let mut f = self.supervisor.faults();
         let age = |t: Option<f64>| t.map(|t| now_s - t);
         let pressure_age = age(self.last_pressure_s);
-        if pressure_age.is_none_or(|a| a > self.cfg.pressure_timeout_s) {
+        // Never received: a fault once the start-up grace is over.
+        let pressure_missing = match pressure_age {
+            Some(a) => a > self.cfg.pressure_timeout_s,
+            None => !self.supervisor.within_startup_grace(now_s),
+        };
+        if pressure_missing {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
         let e2e = self.e2e_error_total();
@@ -569,6 +576,18 @@ enum Rx {
 mod tests {
     use super::*;
     use crate::protocol::{CornerSensors, ValveMode};
+
+    fn pressures() -> Message {
+        Message::StrutPressures(
+            Corner::FrontLeft,
+            crate::protocol::StrutPressures {
+                p_b_pa: 68e5,
+                p_a_pa: 15e5,
+                p_b_valid: true,
+                p_a_valid: true,
+            },
+        )
+    }
 
     fn sensors(stroke_m: f64) -> Message {
         Message::CornerSensors(
@@ -866,13 +885,8 @@ mod tests {
                 .map(|r| r.reason),
             Some(Reason::ForeignCommand(f.id))
         );
-        // No pressure frames at all: latched as never received.
-        assert_eq!(
-            core.fault_memory()
-                .record(Faults::PRESSURE_TIMEOUT)
-                .map(|r| r.reason),
-            Some(Reason::PressureAge(None))
-        );
+        // No pressure frames yet, within the start-up grace: no fault.
+        assert_eq!(core.fault_memory().record(Faults::PRESSURE_TIMEOUT), None);
         // Overruns from the shell latch with their count.
         core.set_cycle_stats(3, 0.002);
         core.tick(0.0105);
@@ -898,6 +912,14 @@ mod tests {
         }
         let latched = core.fault_memory().latched();
         assert!(latched.contains(Faults::SENSOR_TIMEOUT));
+        // No pressure frames at all, and the grace (1 s from the first tick
+        // at 0.2 ms) is over: latched as never received, at its end.
+        let p = core
+            .fault_memory()
+            .record(Faults::PRESSURE_TIMEOUT)
+            .unwrap();
+        assert_eq!(p.reason, Reason::PressureAge(None));
+        assert!((p.first_s - 1.0002).abs() < 1.1e-3, "{}", p.first_s);
         for gone in [Faults::E2E, Faults::FOREIGN_SENDER, Faults::OVERRUN] {
             assert!(!latched.contains(gone), "{} still latched", gone.name());
         }
@@ -920,6 +942,64 @@ mod tests {
         // valid frame), then every 100 ms from there.
         assert_eq!(&at[..3], &[0, 2, 102], "{at:?}");
         assert_eq!(at.iter().filter(|&&k| (100..1100).contains(&k)).count(), 10);
+    }
+
+    #[test]
+    fn a_normal_start_is_init_then_active_with_nothing_latched() {
+        // Regression: every start latched FaultSensorTimeout (and
+        // FaultPressureTimeout) and showed Init → FailSafe → Active.
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        let mut ptx = AliveCounter::default();
+        let mut states = Vec::new();
+        // The cycle runs 300 ms before the plant's first frame.
+        for k in 0..300 {
+            let t = core.tick(k as f64 * 1e-3);
+            assert_eq!(
+                (t.state, t.command.mode),
+                (ControllerState::Init, ValveMode::Neutral)
+            );
+        }
+        for k in 300..1500 {
+            let now = k as f64 * 1e-3;
+            let f = protocol::encode(&sensors(0.0), tx.next());
+            core.on_frame(now, f.id, &f.data);
+            if k % 10 == 0 {
+                let p = protocol::encode(&pressures(), ptx.next());
+                core.on_frame(now, p.id, &p.data);
+            }
+            let t = core.tick(now + 2e-4);
+            if states.last() != Some(&t.state) {
+                states.push(t.state);
+            }
+            assert_eq!(t.faults, Faults::empty(), "at {now} s");
+        }
+        assert_eq!(states, [ControllerState::Init, ControllerState::Active]);
+        assert_eq!(core.pop_fault_event(), None, "nothing latched");
+    }
+
+    #[test]
+    fn frames_still_missing_after_the_startup_grace_are_a_fault() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut first_failsafe = None;
+        for k in 0..1100 {
+            let now = k as f64 * 1e-3;
+            let t = core.tick(now);
+            if t.state == ControllerState::FailSafe && first_failsafe.is_none() {
+                first_failsafe = Some(now);
+                assert!(t.faults.contains(Faults::SENSOR_TIMEOUT));
+                assert!(t.faults.contains(Faults::PRESSURE_TIMEOUT));
+                assert!(t.status_frame.is_some(), "the change is on the bus at once");
+            }
+        }
+        let at = first_failsafe.expect("FailSafe after the grace");
+        assert!((at - 1.0).abs() < 1.5e-3, "FailSafe at {at} s");
+        assert_eq!(
+            core.fault_memory()
+                .record(Faults::SENSOR_TIMEOUT)
+                .map(|r| r.reason),
+            Some(Reason::SensorAge(None))
+        );
     }
 
     #[test]

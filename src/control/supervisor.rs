@@ -1,8 +1,18 @@
 //! The supervisor: owns the fail-safe. Pure state machine, time passed in.
 //!
-//! States: `Init` (no valid sensor data yet) → `Active` → `FailSafe` (sensor
-//! data stale or invalid) → `Active` again once valid frames resume, and
-//! `Stopping` at shutdown. Every valve command passes through
+//! States: `Init` (start-up: no valid sensor data yet, or fewer than
+//! `resume_valid_frames` fresh ones) → `Active` → `FailSafe` (sensor data
+//! stale or invalid) → `Active` again once valid frames resume, and
+//! `Stopping` at shutdown.
+//!
+//! Start-up: the first update starts a grace of `startup_grace_s`. Until the
+//! first valid frame has arrived within it, the state is `Init` and the
+//! missing data is no fault (the sensors and the bus start at their own pace);
+//! while fresh valid frames count up to `resume_valid_frames` the state stays
+//! `Init` too, so a normal start is `Init → Active` with no fail-safe and no
+//! timeout on record. Nothing at all after the grace, or data that stops
+//! again before `Active`, is `FailSafe` with the timeout as at any other
+//! time. The valve is neutral throughout `Init`. Every valve command passes through
 //! [`Supervisor::gate`]: outside `Active` it is the neutral spool with mode
 //! `Neutral`, inside it is clamped to the configured limit.
 //!
@@ -32,6 +42,9 @@ pub struct SupervisorConfig {
     /// Largest rate of change of an active spool command, 1/s (0 = none).
     /// Going to neutral is never rate limited.
     pub spool_rate_limit_per_s: f64,
+    /// Time from the first update during which missing sensor data is not
+    /// yet a fault (the state stays `Init`), s, ≥ 0.
+    pub startup_grace_s: f64,
 }
 
 impl Default for SupervisorConfig {
@@ -43,6 +56,7 @@ impl Default for SupervisorConfig {
             resume_valid_frames: 3,
             spool_limit: 1.0,
             spool_rate_limit_per_s: 200.0,
+            startup_grace_s: 1.0,
         }
     }
 }
@@ -65,6 +79,8 @@ pub struct Supervisor {
     state: ControllerState,
     faults: Faults,
     last_spool: f64,
+    /// Time of the first update, s: the start of the start-up grace.
+    start_s: Option<f64>,
 }
 
 impl Supervisor {
@@ -75,6 +91,7 @@ impl Supervisor {
             state: ControllerState::Init,
             faults: Faults::default(),
             last_spool: 0.0,
+            start_s: None,
         }
     }
 
@@ -103,14 +120,28 @@ impl Supervisor {
         }
     }
 
+    /// Whether `now_s` is within the start-up grace (counted from the first
+    /// update; before any update, every instant is).
+    pub fn within_startup_grace(&self, now_s: f64) -> bool {
+        self.start_s
+            .is_none_or(|t0| now_s - t0 < self.cfg.startup_grace_s)
+    }
+
     /// Re-evaluate the state at `now_s`. Returns the new state.
     pub fn update(&mut self, now_s: f64, h: &SensorHealth) -> ControllerState {
         if self.state == ControllerState::Stopping {
             return self.state;
         }
+        if self.start_s.is_none() {
+            self.start_s = Some(now_s);
+        }
         let fresh = self.is_fresh(now_s, h.last_valid_s);
+        // Start-up: nothing received yet, within the grace: not a timeout.
+        let waiting = self.state == ControllerState::Init
+            && h.last_valid_s.is_none()
+            && self.within_startup_grace(now_s);
         let mut faults = Faults::default();
-        if !fresh {
+        if !fresh && !waiting {
             faults.insert(Faults::SENSOR_TIMEOUT);
         }
         if h.last_invalid {
@@ -121,7 +152,7 @@ impl Supervisor {
             ControllerState::Init | ControllerState::FailSafe => {
                 if fresh && h.consecutive_valid >= self.cfg.resume_valid_frames {
                     ControllerState::Active
-                } else if self.state == ControllerState::Init && h.last_valid_s.is_none() {
+                } else if self.state == ControllerState::Init && (waiting || fresh) {
                     ControllerState::Init
                 } else {
                     ControllerState::FailSafe
@@ -286,20 +317,84 @@ mod tests {
     }
 
     #[test]
-    fn init_stays_init_until_the_first_valid_frame() {
+    fn init_stays_init_without_a_timeout_within_the_startup_grace() {
         let mut s = Supervisor::new(SupervisorConfig::default());
         let none = SensorHealth {
             last_invalid: true,
             ..SensorHealth::default()
         };
+        // First update at 0.5 s: the grace (1 s) runs from here.
         assert_eq!(s.update(0.5, &none), ControllerState::Init);
+        // A rejected frame is reported; the missing data is not a timeout yet.
+        assert_eq!(s.faults(), Faults::SENSOR_INVALID);
         assert_eq!(
-            s.faults(),
-            Faults(Faults::SENSOR_TIMEOUT.0 | Faults::SENSOR_INVALID.0)
+            s.update(1.499, &SensorHealth::default()),
+            ControllerState::Init
         );
+        assert_eq!(s.faults(), Faults::empty());
+        assert!(s.within_startup_grace(1.499));
+        // Still nothing when the grace is over: a fault as at any time.
+        assert!(!s.within_startup_grace(1.5));
+        assert_eq!(
+            s.update(1.5, &SensorHealth::default()),
+            ControllerState::FailSafe
+        );
+        assert_eq!(s.faults(), Faults::SENSOR_TIMEOUT);
         // Once in FailSafe it never returns to Init.
-        s.update(1.0, &healthy(0.0));
-        assert_eq!(s.update(1.001, &none), ControllerState::FailSafe);
+        assert_eq!(s.update(1.501, &none), ControllerState::FailSafe);
+    }
+
+    #[test]
+    fn a_normal_start_goes_from_init_to_active_with_no_fault() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        assert_eq!(
+            s.update(0.0, &SensorHealth::default()),
+            ControllerState::Init
+        );
+        // Frames 1 and 2 of the 3 needed: still Init, neutral, no fault.
+        for n in 1..=2 {
+            let t = 0.1 + n as f64 * 1e-3;
+            let h = SensorHealth {
+                consecutive_valid: n,
+                ..healthy(t)
+            };
+            assert_eq!(s.update(t + 2e-4, &h), ControllerState::Init);
+            assert_eq!(s.faults(), Faults::empty());
+            assert_eq!(s.gate(0.5, 1e-3).mode, ValveMode::Neutral);
+        }
+        let h = SensorHealth {
+            consecutive_valid: 3,
+            ..healthy(0.103)
+        };
+        assert_eq!(s.update(0.1032, &h), ControllerState::Active);
+    }
+
+    #[test]
+    fn frames_that_stop_before_active_are_a_timeout_even_within_the_grace() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &SensorHealth::default());
+        let one = SensorHealth {
+            consecutive_valid: 1,
+            ..healthy(0.1)
+        };
+        assert_eq!(s.update(0.1002, &one), ControllerState::Init);
+        // 30 ms later, nothing more: stale, well inside the 1 s grace.
+        assert_eq!(s.update(0.130, &one), ControllerState::FailSafe);
+        assert!(s.faults().contains(Faults::SENSOR_TIMEOUT));
+    }
+
+    #[test]
+    fn a_zero_grace_is_the_old_rule() {
+        let cfg = SupervisorConfig {
+            startup_grace_s: 0.0,
+            ..Default::default()
+        };
+        let mut s = Supervisor::new(cfg);
+        assert_eq!(
+            s.update(0.0, &SensorHealth::default()),
+            ControllerState::FailSafe
+        );
+        assert_eq!(s.faults(), Faults::SENSOR_TIMEOUT);
     }
 
     #[test]
