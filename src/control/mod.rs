@@ -7,7 +7,10 @@
 //! at the status rate, the status frame) to send. The daemon wraps it in a
 //! real-time cycle on SocketCAN; the offline simulator calls the same code with
 //! simulated time. Nothing here reads a clock, touches a socket or allocates.
+pub mod carctl;
 pub mod faults;
+pub mod feedforward;
+pub mod modal;
 pub mod pid;
 pub mod strategy;
 pub mod supervisor;

@@ -1,0 +1,568 @@
+//! The four-corner controller: modal levelling of heave, pitch and roll,
+//! warp held at its neutral share, feed-forward of the load transfer from
+//! a_y and a_x, and the comfort strategy per mode. One pure step for the
+//! whole car: typed corner samples in, four spool requests out (for the
+//! supervisor to gate). No clock, no I/O, no allocation.
+//!
+//! # Why modes
+//! Four corners under one rigid body are a four-legged table: four stroke
+//! loops with integrators each drive their own corner's height, and any
+//! disagreement (a sensor offset, unequal valves, a payload) winds their
+//! integrators against each other through the tyres: the body cannot warp,
+//! so the oil goes into diagonal load (one diagonal's struts pushing, the
+//! other's pulling) while every stroke error stays. Here the strokes are
+//! transformed to heave, roll, pitch and warp ([`super::modal`]) and only the
+//! three rigid-body modes are levelled, each by its own [`Pid`] (gains in
+//! spool per corner metre, the paper's kind). Their commands go back to the
+//! corners along the same modes, so levelling moves no oil into warp.
+//!
+//! # Warp: held at its neutral share by force, not by stroke
+//! The warp stroke is left alone (it is not a height any corner must
+//! reach; integrating it is what makes the legs fight). What warp *does*
+//! set is how the load is shared between the two diagonals, and that is
+//! measured: the strut forces follow from the pressures (`F = p_B·A_B −
+//! p_A·A_A`), their warp force `W_F = F_FL − F_FR − F_RL + F_RR` ([`super::modal`])
+//! is low-passed and driven towards its neutral value (that of the static
+//! corner loads: 0 for a car symmetric left to right) by a slow
+//! proportional loop along the warp mode. The valve is a flow source into a
+//! gas spring, so `W_F` integrates the command: `dW_F/dt ≈ G·u_w` with `G`
+//! the force rate per unit spool ([`StrutModel::force_rate_per_spool`]), and
+//! `u_w = (W_F* − W_F)/(G·τ_w)` closes a first-order loop of time constant
+//! `τ_w`, the gain derived from the strut at its static point. A payload or
+//! a sensor offset then never builds diagonal load, and the loop stays far
+//! below the levelling bandwidth (damper and friction pressure ripple is
+//! filtered out). Without valid pressures the warp command is 0 (warp
+//! uncommanded, which is safe: the modal levelling cannot wind it).
+//!
+//! # Feed-forward
+//! [`super::feedforward`]: the rate of the load transfer, divided by the
+//! corner's force rate per spool at its measured pressures, is added to each
+//! corner's spool; the stroke each corner must take for the body to stay
+//! level with the *ground* (the tyres deflect under the same load transfer)
+//! is added to the roll and pitch setpoints. Both are weighted by the
+//! feed-forward's weight, which ramps out when the vehicle-dynamics input is
+//! lost or implausible; levelling goes on.
+//!
+//! # Comfort per mode
+//! [`CarStrategy::Skyhook`] runs [`super::strategy`]'s skyhook on each of
+//! heave, roll and pitch: the modal body acceleration (from the four body
+//! accelerometers, same transform) gives the skyhook term, and that mode's
+//! levelling PID acts on its low-passed modal stroke.
+//!
+//! Must not: read clocks, allocate, log, or know about frames (that is the
+//! frame core's business).
+use super::feedforward::{
+    BodyParams, FeedForward, FeedForwardParams, FfOutput, LoadTransfer, StrutModel, VehicleSample,
+};
+use super::modal::{CarGeometry, ModalError, ModalTransform, Modes, CORNERS};
+use super::pid::{Pid, PidGains};
+use super::strategy::{SkyhookParams, SkyhookState};
+
+/// One corner's latest measurements.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CornerSample {
+    /// Strut stroke, m, extension +.
+    pub stroke_m: f64,
+    /// Body vertical acceleration over the corner, gravity removed, m/s².
+    pub body_accel_m_s2: f64,
+    /// Wheel vertical acceleration, m/s².
+    pub wheel_accel_m_s2: f64,
+    /// Chamber B pressure, Pa absolute.
+    pub p_b_pa: f64,
+    /// Chamber A pressure, Pa absolute.
+    pub p_a_pa: f64,
+    /// Whether the pressures are valid and fresh.
+    pub pressures_valid: bool,
+}
+
+/// What the controller sees at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CarInputs {
+    /// Corner 0 FL, 1 FR, 2 RL, 3 RR.
+    pub corners: [CornerSample; CORNERS],
+    /// The latest vehicle-dynamics sample, if any was ever received.
+    pub vehicle: Option<VehicleSample>,
+}
+
+/// Per-mode skyhook tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModalSkyhook {
+    /// Heave.
+    pub heave: SkyhookParams,
+    /// Roll (velocity and acceleration in corner metres).
+    pub roll: SkyhookParams,
+    /// Pitch (likewise).
+    pub pitch: SkyhookParams,
+}
+
+impl Default for ModalSkyhook {
+    fn default() -> Self {
+        let p = SkyhookParams::default();
+        Self {
+            heave: p,
+            roll: p,
+            pitch: p,
+        }
+    }
+}
+
+/// What the command is made of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CarStrategy {
+    /// Modal levelling (plus feed-forward and warp).
+    Levelling,
+    /// Skyhook per mode, levelling on the low-passed modal strokes.
+    Skyhook(ModalSkyhook),
+}
+
+/// The warp loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WarpParams {
+    /// Closed-loop time constant of the warp force, s (0: warp uncommanded).
+    pub time_constant_s: f64,
+    /// Low-pass on the measured warp force, s.
+    pub filter_s: f64,
+    /// Largest warp command per corner, spool fraction.
+    pub spool_limit: f64,
+}
+
+impl Default for WarpParams {
+    fn default() -> Self {
+        Self {
+            time_constant_s: 1.0,
+            filter_s: 0.2,
+            spool_limit: 0.2,
+        }
+    }
+}
+
+/// Everything the four-corner controller needs, validated by `config`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarControlConfig {
+    /// Corner positions.
+    pub geometry: CarGeometry,
+    /// Body mass, heights, tyre and bar rates.
+    pub body: BodyParams,
+    /// The strut and valve.
+    pub strut: StrutModel,
+    /// Ride-height (heave) setpoint, m, extension +.
+    pub setpoint_m: f64,
+    /// Levelling PID of heave (spool per m).
+    pub heave: PidGains,
+    /// Levelling PID of roll (spool per corner metre).
+    pub roll: PidGains,
+    /// Levelling PID of pitch (spool per corner metre).
+    pub pitch: PidGains,
+    /// Warp loop.
+    pub warp: WarpParams,
+    /// Feed-forward input handling.
+    pub feedforward: FeedForwardParams,
+    /// Scale on the rate feed-forward (1 = the derived law).
+    pub ff_rate_gain: f64,
+    /// Comfort or levelling.
+    pub strategy: CarStrategy,
+}
+
+impl Default for CarControlConfig {
+    fn default() -> Self {
+        let level = PidGains {
+            kp: 4.6,
+            ki: 2.0,
+            ..PidGains::default()
+        };
+        Self {
+            geometry: CarGeometry::default(),
+            body: BodyParams::default(),
+            strut: StrutModel::default(),
+            setpoint_m: 0.0,
+            heave: level,
+            roll: PidGains {
+                kp: 20.0,
+                ki: 20.0,
+                ..PidGains::default()
+            },
+            pitch: PidGains {
+                kp: 20.0,
+                ki: 20.0,
+                ..PidGains::default()
+            },
+            warp: WarpParams::default(),
+            feedforward: FeedForwardParams::default(),
+            ff_rate_gain: 1.0,
+            strategy: CarStrategy::Levelling,
+        }
+    }
+}
+
+/// What one step produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarOutput {
+    /// Spool request per corner (before the supervisor), [−1, 1].
+    pub spool: [f64; CORNERS],
+    /// The feed-forward's share of it.
+    pub spool_ff: [f64; CORNERS],
+    /// Measured modes (strokes).
+    pub modes: Modes,
+    /// The levelling setpoints of the modes (warp: not levelled, 0).
+    pub setpoints: Modes,
+    /// The modal command (spool per mode, warp included).
+    pub command: Modes,
+    /// Filtered warp force, N (NaN before valid pressures).
+    pub warp_force_n: f64,
+    /// The feed-forward input's state and weight.
+    pub ff: FfOutput,
+}
+
+/// The four-corner controller. See the module doc.
+#[derive(Debug, Clone)]
+pub struct CarController {
+    cfg: CarControlConfig,
+    t: ModalTransform,
+    lt: LoadTransfer,
+    pids: [Pid; 3],
+    sky: [SkyhookState; 3],
+    ff: FeedForward,
+    warp_force_n: Option<f64>,
+    warp_target_n: f64,
+    warp_gain_per_n: f64,
+    static_p: [(f64, f64); CORNERS],
+}
+
+impl CarController {
+    /// A controller at rest. Fails on a geometry the modes cannot be built from.
+    pub fn new(cfg: CarControlConfig) -> Result<Self, ModalError> {
+        let t = ModalTransform::new(&cfg.geometry)?;
+        let lt = LoadTransfer::new(&cfg.body, &t);
+        let loads = lt.static_loads_n();
+        let static_p =
+            std::array::from_fn(|i| (cfg.strut.p_b_static_pa(loads[i]), cfg.strut.p_a_static_pa));
+        let warp_target_n = t.forces_to_modes(&loads).warp_n;
+        let mut c = Self {
+            pids: [Pid::new(cfg.heave), Pid::new(cfg.roll), Pid::new(cfg.pitch)],
+            sky: [SkyhookState::default(); 3],
+            ff: FeedForward::new(cfg.feedforward),
+            warp_force_n: None,
+            warp_target_n,
+            warp_gain_per_n: 0.0,
+            static_p,
+            cfg,
+            t,
+            lt,
+        };
+        c.warp_gain_per_n = c.derive_warp_gain();
+        Ok(c)
+    }
+
+    /// `1/(G·τ_w)`: G the mean of the raising and lowering force rate per
+    /// unit spool of the corners at their static points.
+    fn derive_warp_gain(&self) -> f64 {
+        let tau = self.cfg.warp.time_constant_s;
+        if tau <= 0.0 {
+            return 0.0;
+        }
+        let loads = self.lt.static_loads_n();
+        let g: f64 = (0..CORNERS)
+            .map(|i| {
+                let (pb, pa) = self.static_p[i];
+                0.5 * (self.cfg.strut.force_rate_per_spool(pb, pa, loads[i], true)
+                    + self.cfg.strut.force_rate_per_spool(pb, pa, loads[i], false))
+            })
+            .sum::<f64>()
+            / CORNERS as f64;
+        1.0 / (g * tau)
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &CarControlConfig {
+        &self.cfg
+    }
+
+    /// The modal transform.
+    pub fn transform(&self) -> &ModalTransform {
+        &self.t
+    }
+
+    /// The load transfer per unit a_y, a_x.
+    pub fn load_transfer(&self) -> &LoadTransfer {
+        &self.lt
+    }
+
+    /// The warp loop's gain, spool per N of warp force (derived).
+    pub fn warp_gain_per_n(&self) -> f64 {
+        self.warp_gain_per_n
+    }
+
+    /// The levelling PIDs: heave, roll, pitch.
+    pub fn pids(&self) -> &[Pid; 3] {
+        &self.pids
+    }
+
+    /// New tunables, bumpless (the PIDs through [`Pid::set_gains`]); the
+    /// geometry, body and strut are kept (they need a restart).
+    pub fn reconfigure(&mut self, cfg: &CarControlConfig) {
+        let mut new = *cfg;
+        new.geometry = self.cfg.geometry;
+        new.body = self.cfg.body;
+        new.strut = self.cfg.strut;
+        self.pids[0].set_gains(new.heave);
+        self.pids[1].set_gains(new.roll);
+        self.pids[2].set_gains(new.pitch);
+        self.ff.set_params(new.feedforward);
+        if new.strategy != self.cfg.strategy {
+            self.sky = [SkyhookState::default(); 3];
+        }
+        self.cfg = new;
+        self.warp_gain_per_n = self.derive_warp_gain();
+    }
+
+    /// Forget the loops' history (on entering `Active` again).
+    pub fn reset(&mut self) {
+        for p in &mut self.pids {
+            p.reset();
+        }
+        self.sky = [SkyhookState::default(); 3];
+        self.warp_force_n = None;
+    }
+
+    /// One control instant at `now_s`, `dt_s` after the previous.
+    pub fn step(&mut self, now_s: f64, dt_s: f64, inp: &CarInputs) -> CarOutput {
+        let ff = self.ff.step(now_s, dt_s, inp.vehicle.as_ref());
+        let strokes: [f64; CORNERS] = std::array::from_fn(|i| inp.corners[i].stroke_m);
+        let modes = self.t.to_modes(&strokes);
+        let w = ff.weight;
+
+        // Setpoints: the ride height, and the strokes that keep the body
+        // level with the ground while the tyres deflect.
+        let tyre = self.lt.tyre_strokes_m(w * ff.a_y_m_s2, w * ff.a_x_m_s2);
+        let tm = self.t.to_modes(&tyre);
+        let setpoints = Modes {
+            heave: self.cfg.setpoint_m + tm.heave,
+            roll: tm.roll,
+            pitch: tm.pitch,
+            warp: 0.0,
+        };
+
+        // Levelling (and comfort) per mode.
+        let sp = [setpoints.heave, setpoints.roll, setpoints.pitch];
+        let ms = [modes.heave, modes.roll, modes.pitch];
+        let mut cmd = [0.0; 3];
+        match self.cfg.strategy {
+            CarStrategy::Levelling => {
+                for k in 0..3 {
+                    cmd[k] = self.pids[k].step(sp[k], ms[k], dt_s);
+                }
+            }
+            CarStrategy::Skyhook(p) => {
+                let acc: [f64; CORNERS] = std::array::from_fn(|i| inp.corners[i].body_accel_m_s2);
+                let am = self.t.to_modes(&acc);
+                let am = [am.heave, am.roll, am.pitch];
+                let params = [p.heave, p.roll, p.pitch];
+                for k in 0..3 {
+                    let (lp, sky) = self.sky[k].update(&params[k], ms[k], am[k], dt_s);
+                    cmd[k] = self.pids[k].step(sp[k], lp, dt_s) + sky;
+                }
+            }
+        }
+
+        // Warp force from the pressures, towards its neutral value.
+        let pressures_ok = inp
+            .corners
+            .iter()
+            .all(|c| c.pressures_valid && c.p_b_pa.is_finite() && c.p_a_pa.is_finite());
+        let mut u_w = 0.0;
+        if pressures_ok {
+            let f: [f64; CORNERS] = std::array::from_fn(|i| {
+                self.cfg
+                    .strut
+                    .force_n(inp.corners[i].p_b_pa, inp.corners[i].p_a_pa)
+            });
+            let wf = self.t.forces_to_modes(&f).warp_n;
+            let a = dt_s / (self.cfg.warp.filter_s + dt_s).max(1e-12);
+            let filt = match self.warp_force_n {
+                Some(prev) => prev + a * (wf - prev),
+                None => wf,
+            };
+            self.warp_force_n = Some(filt);
+            // The warp command goes to each corner as ±¼ of it.
+            let l = 4.0 * self.cfg.warp.spool_limit;
+            u_w = (self.warp_gain_per_n * (self.warp_target_n - filt)).clamp(-l, l);
+        } else {
+            self.warp_force_n = None;
+        }
+
+        let command = Modes {
+            heave: cmd[0],
+            roll: cmd[1],
+            pitch: cmd[2],
+            warp: u_w,
+        };
+        let level = self.t.to_corners(&command);
+
+        // Rate feed-forward: the load transfer's rate over the force rate
+        // per spool at the corner's pressures.
+        let rate = self.lt.strut_n(ff.a_y_rate_m_s3, ff.a_x_rate_m_s3);
+        let loads = self.lt.static_loads_n();
+        let spool_ff: [f64; CORNERS] = std::array::from_fn(|i| {
+            let c = &inp.corners[i];
+            let (pb, pa) = if pressures_ok {
+                (c.p_b_pa, c.p_a_pa)
+            } else {
+                self.static_p[i]
+            };
+            let dfdt = w * self.cfg.ff_rate_gain * rate[i];
+            let g = self
+                .cfg
+                .strut
+                .force_rate_per_spool(pb, pa, loads[i], dfdt >= 0.0);
+            if g > 0.0 {
+                (dfdt / g).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        });
+        let spool = std::array::from_fn(|i| (level[i] + spool_ff[i]).clamp(-1.0, 1.0));
+        CarOutput {
+            spool,
+            spool_ff,
+            modes,
+            setpoints,
+            command,
+            warp_force_n: self.warp_force_n.unwrap_or(f64::NAN),
+            ff,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::feedforward::{FfStatus, VehicleDynamics};
+
+    fn level_inputs(strokes: [f64; 4]) -> CarInputs {
+        let s = StrutModel::default();
+        let load = 1200.0 * 9.81 / 4.0;
+        CarInputs {
+            corners: std::array::from_fn(|i| CornerSample {
+                stroke_m: strokes[i],
+                p_b_pa: s.p_b_static_pa(load),
+                p_a_pa: s.p_a_static_pa,
+                pressures_valid: true,
+                ..Default::default()
+            }),
+            vehicle: None,
+        }
+    }
+
+    #[test]
+    fn a_heave_error_commands_all_corners_alike_and_no_warp() {
+        let mut c = CarController::new(CarControlConfig::default()).unwrap();
+        let out = c.step(0.0, 1e-3, &level_inputs([0.01; 4]));
+        assert!((out.modes.heave - 0.01).abs() < 1e-15);
+        // P alone: −4.6 per m · 10 mm, plus one step of integral.
+        for u in out.spool {
+            assert!(
+                (u - out.spool[0]).abs() < 1e-15 && u < -0.046 && u > -0.0461,
+                "{u}"
+            );
+        }
+        assert_eq!(out.command.warp, 0.0);
+    }
+
+    #[test]
+    fn a_warp_of_the_strokes_is_not_levelled() {
+        // Four-legged table: one corner reads 4 mm high against the other
+        // three. Four stroke integrators would wind against each other; the
+        // modal levelling sees heave, roll and pitch of 1 mm each and no
+        // command that would load the diagonal.
+        let mut c = CarController::new(CarControlConfig::default()).unwrap();
+        let inp = level_inputs([0.004, 0.0, 0.0, 0.0]);
+        let mut out = None;
+        for k in 0..5000 {
+            out = Some(c.step(k as f64 * 1e-3, 1e-3, &inp));
+        }
+        let out = out.unwrap();
+        let m = out.modes;
+        assert!(
+            (m.heave - 0.001).abs() < 1e-15 && (m.warp - 0.004).abs() < 1e-15,
+            "{m:?}"
+        );
+        // The pressures show no warp force: the warp command stays 0, and
+        // the spool pattern has no diagonal component.
+        let u = out.spool;
+        assert!((u[0] - u[1] - u[2] + u[3]).abs() < 1e-12, "{u:?}");
+        assert_eq!(out.command.warp, 0.0);
+    }
+
+    #[test]
+    fn a_warp_force_is_driven_back_along_the_diagonal() {
+        let mut c = CarController::new(CarControlConfig::default()).unwrap();
+        let mut inp = level_inputs([0.0; 4]);
+        // 400 N of diagonal load: FL and RR +100 N, FR and RL −100 N.
+        for (i, sign) in [1.0, -1.0, -1.0, 1.0].iter().enumerate() {
+            inp.corners[i].p_b_pa += sign * 100.0 / 5e-4;
+        }
+        let out = c.step(0.0, 1e-3, &inp);
+        assert!(
+            (out.warp_force_n - 400.0).abs() < 1e-6,
+            "{}",
+            out.warp_force_n
+        );
+        // u_w = −W/(G·τ): lowers FL and RR, raises FR and RL, ±¼ each.
+        let u = out.spool;
+        assert!(
+            u[0] < 0.0 && u[3] < 0.0 && u[1] > 0.0 && u[2] > 0.0,
+            "{u:?}"
+        );
+        let expect = -400.0 * c.warp_gain_per_n() / 4.0;
+        assert!((u[0] - expect).abs() < 1e-12, "{u:?} vs {expect}");
+        // G at the static point ≈ 7.9 kN/s, τ_w 1 s.
+        assert!(
+            (c.warp_gain_per_n() * 7.9e3 - 1.0).abs() < 0.05,
+            "{}",
+            c.warp_gain_per_n()
+        );
+        // Without valid pressures: warp uncommanded.
+        inp.corners[2].pressures_valid = false;
+        let out = c.step(1e-3, 1e-3, &inp);
+        assert_eq!(out.command.warp, 0.0);
+        assert!(out.warp_force_n.is_nan());
+    }
+
+    #[test]
+    fn a_left_turn_feeds_oil_to_the_right_and_sets_the_tyre_lean() {
+        let mut c = CarController::new(CarControlConfig::default()).unwrap();
+        let mut inp = level_inputs([0.0; 4]);
+        let mut out = None;
+        // a_y ramps at 20 m/s³ from 0.6 s (the weight has ramped in by
+        // then), 100 Hz samples.
+        for k in 0..800 {
+            let t = k as f64 * 1e-3;
+            if k % 10 == 0 {
+                let a_y = 20.0 * (t - 0.6).max(0.0);
+                inp.vehicle = Some(VehicleSample {
+                    rx_s: t,
+                    dynamics: VehicleDynamics {
+                        a_y_m_s2: a_y,
+                        yaw_rate_rad_s: a_y / 22.0,
+                        speed_m_s: 22.0,
+                        ..Default::default()
+                    },
+                });
+            }
+            out = Some(c.step(t + 2e-4, 1e-3, &inp));
+        }
+        let out = out.unwrap();
+        assert_eq!(out.ff.status, FfStatus::Active);
+        let u = out.spool_ff;
+        // Right side (1, 3) raised, left lowered, by the derived law:
+        // dF/dt = 20 m/s³ · M·(h − h_rc)/(2t) ≈ 3.5 kN/s at ≈ 7.6 kN/s per spool.
+        assert!(
+            u[1] > 0.0 && u[3] > 0.0 && u[0] < 0.0 && u[2] < 0.0,
+            "{u:?}"
+        );
+        assert!(u[1] > 0.35 && u[1] < 0.6, "{u:?}");
+        // The roll setpoint leans the suspension into the turn (right
+        // side extends: roll negative) by the tyres' deflection.
+        assert!(out.setpoints.roll < 0.0, "{:?}", out.setpoints);
+    }
+}
