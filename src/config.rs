@@ -5,6 +5,9 @@
 //! allowed: [`RawConfig`] mirrors the file one to one, [`Config::from_toml_str`]
 //! parses it and checks every value against its range. A [`ConfigError`]
 //! prints as one line, suitable for a terminal or the journal.
+use crate::control::carctl::{CarControlConfig, CarStrategy, ModalSkyhook, WarpParams};
+use crate::control::feedforward::{BodyParams, FeedForwardParams, StrutModel};
+use crate::control::modal::CarGeometry;
 use crate::control::pid::PidGains;
 use crate::control::strategy::{SkyhookParams, Strategy};
 use crate::control::supervisor::SupervisorConfig;
@@ -43,7 +46,7 @@ pub enum ConfigError {
         /// The file (or other origin).
         origin: String,
         /// Dotted key, e.g. `cycle.rate_hz`.
-        key: &'static str,
+        key: String,
         /// The value found.
         value: String,
         /// What is allowed.
@@ -216,6 +219,96 @@ impl Default for RawStatus {
     }
 }
 
+/// `[vehicle]`: the car the four-corner controller levels (its geometry,
+/// body and tyres; the plant's `[fullcar]` and `[tyre]` values).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawVehicle {
+    /// Centre of gravity behind the front axle, m.
+    pub a_m: f64,
+    /// Centre of gravity ahead of the rear axle, m.
+    pub b_m: f64,
+    /// Front track, m.
+    pub track_front_m: f64,
+    /// Rear track, m.
+    pub track_rear_m: f64,
+    /// Sprung mass, kg.
+    pub m_s_kg: f64,
+    /// Centre-of-gravity height, m.
+    pub h_cg_m: f64,
+    /// Roll-centre height, m.
+    pub h_rc_m: f64,
+    /// Pitch-centre height, m.
+    pub h_pc_m: f64,
+    /// Vertical tyre rate, N/m.
+    pub k_tyre_n_m: f64,
+    /// Front anti-roll bar rate at the wheel, N/m.
+    pub k_bar_front_n_m: f64,
+    /// Rear anti-roll bar rate at the wheel, N/m.
+    pub k_bar_rear_n_m: f64,
+    /// Gravity, m/s².
+    pub g_m_s2: f64,
+}
+
+impl Default for RawVehicle {
+    fn default() -> Self {
+        let g = CarGeometry::default();
+        let b = BodyParams::default();
+        Self {
+            a_m: g.a_m,
+            b_m: g.b_m,
+            track_front_m: g.track_front_m,
+            track_rear_m: g.track_rear_m,
+            m_s_kg: b.m_s_kg,
+            h_cg_m: b.h_cg_m,
+            h_rc_m: b.h_rc_m,
+            h_pc_m: b.h_pc_m,
+            k_tyre_n_m: b.k_tyre_n_m,
+            k_bar_front_n_m: b.k_bar_front_n_m,
+            k_bar_rear_n_m: b.k_bar_rear_n_m,
+            g_m_s2: b.g_m_s2,
+        }
+    }
+}
+
+/// `[car]`: the four-corner controller (modal levelling, warp, feed-forward).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawCar {
+    /// `levelling` (modal levelling) or `skyhook` (skyhook per mode).
+    pub strategy: String,
+    /// Scale on the derived rate feed-forward (1 = the law as derived).
+    pub ff_rate_gain: f64,
+    /// Heave levelling PID, spool per m.
+    pub heave: PidGains,
+    /// Roll levelling PID, spool per corner metre.
+    pub roll: PidGains,
+    /// Pitch levelling PID, spool per corner metre.
+    pub pitch: PidGains,
+    /// The warp loop.
+    pub warp: WarpParams,
+    /// The vehicle-dynamics input of the feed-forward.
+    pub feedforward: FeedForwardParams,
+    /// Skyhook per mode (used by `strategy = "skyhook"`).
+    pub skyhook: ModalSkyhook,
+}
+
+impl Default for RawCar {
+    fn default() -> Self {
+        let c = CarControlConfig::default();
+        Self {
+            strategy: "levelling".into(),
+            ff_rate_gain: c.ff_rate_gain,
+            heave: c.heave,
+            roll: c.roll,
+            pitch: c.pitch,
+            warp: c.warp,
+            feedforward: c.feedforward,
+            skyhook: ModalSkyhook::default(),
+        }
+    }
+}
+
 /// `[log]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -249,6 +342,12 @@ pub struct RawConfig {
     pub ride_request: RawRideRequest,
     /// `[status]`
     pub status: RawStatus,
+    /// `[vehicle]`
+    pub vehicle: RawVehicle,
+    /// `[strut]`
+    pub strut: StrutModel,
+    /// `[car]`
+    pub car: RawCar,
     /// `[log]`
     pub log: RawLog,
 }
@@ -270,6 +369,8 @@ pub struct Config {
     pub realtime: crate::rt::realtime::RtSettings,
     /// Everything the controller core needs.
     pub core: CoreConfig,
+    /// Everything the four-corner controller needs.
+    pub car: CarControlConfig,
     /// Log level.
     pub log_level: String,
     /// The raw form it came from (printed by `--check-config`).
@@ -293,23 +394,519 @@ fn table_at(text: &str, offset: usize) -> Option<String> {
         .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
 }
 
-fn check(
-    origin: &str,
-    key: &'static str,
-    value: f64,
-    ok: bool,
-    allowed: &str,
-) -> Result<(), ConfigError> {
+fn check(origin: &str, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ConfigError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
         Err(ConfigError::Invalid {
             origin: origin.to_string(),
-            key,
+            key: key.to_string(),
             value: value.to_string(),
             allowed: allowed.to_string(),
         })
     }
+}
+
+/// The range checks of a skyhook table at `prefix` (e.g. `control.skyhook`).
+fn check_skyhook(o: &str, prefix: &str, k: &SkyhookParams) -> Result<(), ConfigError> {
+    check(
+        o,
+        &format!("{prefix}.velocity_gain_s_m"),
+        k.velocity_gain_s_m,
+        (0.0..=100.0).contains(&k.velocity_gain_s_m),
+        "0 to 100 s/m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.accel_gain_s2_m"),
+        k.accel_gain_s2_m,
+        (0.0..=10.0).contains(&k.accel_gain_s2_m),
+        "0 to 10 s²/m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.velocity_highpass_s"),
+        k.velocity_highpass_s,
+        k.velocity_highpass_s >= 0.05 && k.velocity_highpass_s <= 100.0,
+        "0.05 to 100 s",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.accel_lowpass_s"),
+        k.accel_lowpass_s,
+        (0.0..=1.0).contains(&k.accel_lowpass_s),
+        "0 to 1 s",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.stroke_lowpass_s"),
+        k.stroke_lowpass_s,
+        (0.0..=100.0).contains(&k.stroke_lowpass_s),
+        "0 to 100 s",
+    )?;
+    Ok(())
+}
+
+/// The range checks of a PID table at `prefix` (e.g. `control.pid`).
+fn check_pid(o: &str, prefix: &str, p: &PidGains) -> Result<(), ConfigError> {
+    check(
+        o,
+        &format!("{prefix}.kp"),
+        p.kp,
+        (0.0..=1e4).contains(&p.kp),
+        "0 to 10000 per m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.ki"),
+        p.ki,
+        (0.0..=1e4).contains(&p.ki),
+        "0 to 10000 per m·s",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.kd"),
+        p.kd,
+        (0.0..=1e3).contains(&p.kd),
+        "0 to 1000 s/m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.derivative_filter_s"),
+        p.derivative_filter_s,
+        (0.0..=1.0).contains(&p.derivative_filter_s),
+        "0 to 1 s",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.output_limit"),
+        p.output_limit,
+        p.output_limit > 0.0 && p.output_limit <= 1.0,
+        "greater than 0, at most 1 (full spool)",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.integrator_limit"),
+        p.integrator_limit,
+        (0.0..=1.0).contains(&p.integrator_limit),
+        "0 to 1 (spool fraction)",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.deadband_m"),
+        p.deadband_m,
+        (0.0..=0.01).contains(&p.deadband_m),
+        "0 to 0.01 m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.max_error_m"),
+        p.max_error_m,
+        (0.0..=0.5).contains(&p.max_error_m),
+        "0 (no limit) to 0.5 m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.max_error_i_m"),
+        p.max_error_i_m,
+        (0.0..=0.5).contains(&p.max_error_i_m),
+        "0 (no limit) to 0.5 m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.max_error_d_m_s"),
+        p.max_error_d_m_s,
+        (0.0..=100.0).contains(&p.max_error_d_m_s),
+        "0 (no limit) to 100 m/s",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.ff0"),
+        p.ff0,
+        p.ff0.abs() <= 1e4,
+        "-10000 to 10000 per m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.ff1"),
+        p.ff1,
+        p.ff1.abs() <= 1e3,
+        "-1000 to 1000 s/m",
+    )?;
+    check(
+        o,
+        &format!("{prefix}.bias"),
+        p.bias,
+        p.bias.abs() <= 1.0,
+        "-1 to 1 (spool fraction)",
+    )?;
+    Ok(())
+}
+
+fn range(
+    o: &str,
+    key: &str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    lo_open: bool,
+    unit: &str,
+) -> Result<(), ConfigError> {
+    let ok = if lo_open { v > lo } else { v >= lo } && v <= hi;
+    let allowed = if lo_open {
+        format!("greater than {lo}, at most {hi} {unit}")
+    } else {
+        format!("{lo} to {hi} {unit}")
+    };
+    check(o, key, v, ok, allowed.trim_end())
+}
+
+/// `[vehicle]`, `[strut]` and `[car]` into the four-corner controller's
+/// configuration.
+fn validate_car(
+    raw: &RawConfig,
+    o: &str,
+    setpoint_m: f64,
+) -> Result<CarControlConfig, ConfigError> {
+    let v = &raw.vehicle;
+    for (k, x, lo, hi) in [
+        ("vehicle.a_m", v.a_m, 0.1, 5.0),
+        ("vehicle.b_m", v.b_m, 0.1, 5.0),
+        ("vehicle.track_front_m", v.track_front_m, 0.5, 3.0),
+        ("vehicle.track_rear_m", v.track_rear_m, 0.5, 3.0),
+        ("vehicle.m_s_kg", v.m_s_kg, 50.0, 20_000.0),
+        ("vehicle.h_cg_m", v.h_cg_m, 0.05, 3.0),
+        ("vehicle.k_tyre_n_m", v.k_tyre_n_m, 1e4, 1e7),
+        ("vehicle.g_m_s2", v.g_m_s2, 9.0, 10.5),
+    ] {
+        let unit = match k {
+            "vehicle.m_s_kg" => "kg",
+            "vehicle.k_tyre_n_m" => "N/m",
+            "vehicle.g_m_s2" => "m/s²",
+            _ => "m",
+        };
+        range(o, k, x, lo, hi, false, unit)?;
+    }
+    range(
+        o,
+        "vehicle.h_rc_m",
+        v.h_rc_m,
+        0.0,
+        v.h_cg_m,
+        false,
+        "m (below the centre of gravity)",
+    )?;
+    range(
+        o,
+        "vehicle.h_pc_m",
+        v.h_pc_m,
+        0.0,
+        v.h_cg_m,
+        false,
+        "m (below the centre of gravity)",
+    )?;
+    range(
+        o,
+        "vehicle.k_bar_front_n_m",
+        v.k_bar_front_n_m,
+        0.0,
+        1e6,
+        false,
+        "N/m",
+    )?;
+    range(
+        o,
+        "vehicle.k_bar_rear_n_m",
+        v.k_bar_rear_n_m,
+        0.0,
+        1e6,
+        false,
+        "N/m",
+    )?;
+    let st = &raw.strut;
+    range(o, "strut.area_b_m2", st.area_b_m2, 0.0, 0.05, true, "m²")?;
+    range(
+        o,
+        "strut.area_a_m2",
+        st.area_a_m2,
+        0.0,
+        st.area_b_m2,
+        true,
+        "m² (at most strut.area_b_m2)",
+    )?;
+    range(
+        o,
+        "strut.acc_b_volume_m3",
+        st.acc_b_volume_m3,
+        0.0,
+        0.01,
+        true,
+        "m³",
+    )?;
+    range(
+        o,
+        "strut.acc_a_volume_m3",
+        st.acc_a_volume_m3,
+        0.0,
+        0.01,
+        true,
+        "m³",
+    )?;
+    range(
+        o,
+        "strut.acc_b_precharge_pa",
+        st.acc_b_precharge_pa,
+        1e5,
+        5e7,
+        false,
+        "Pa",
+    )?;
+    range(
+        o,
+        "strut.acc_a_precharge_pa",
+        st.acc_a_precharge_pa,
+        1e5,
+        5e7,
+        false,
+        "Pa",
+    )?;
+    range(
+        o,
+        "strut.polytropic_n",
+        st.polytropic_n,
+        1.0,
+        1.67,
+        false,
+        "",
+    )?;
+    range(
+        o,
+        "strut.p_a_static_pa",
+        st.p_a_static_pa,
+        st.acc_a_precharge_pa,
+        5e7,
+        true,
+        "Pa (above strut.acc_a_precharge_pa)",
+    )?;
+    range(
+        o,
+        "strut.reservoir_pa",
+        st.reservoir_pa,
+        0.0,
+        1e6,
+        false,
+        "Pa",
+    )?;
+    range(
+        o,
+        "strut.supply_pa",
+        st.supply_pa,
+        st.reservoir_pa,
+        7e7,
+        true,
+        "Pa (above strut.reservoir_pa)",
+    )?;
+    range(
+        o,
+        "strut.q_nominal_m3_s",
+        st.q_nominal_m3_s,
+        0.0,
+        0.01,
+        true,
+        "m³/s",
+    )?;
+    range(
+        o,
+        "strut.dp_nominal_pa",
+        st.dp_nominal_pa,
+        0.0,
+        5e7,
+        true,
+        "Pa",
+    )?;
+    let geometry = CarGeometry {
+        a_m: v.a_m,
+        b_m: v.b_m,
+        track_front_m: v.track_front_m,
+        track_rear_m: v.track_rear_m,
+    };
+    let body = BodyParams {
+        m_s_kg: v.m_s_kg,
+        h_cg_m: v.h_cg_m,
+        h_rc_m: v.h_rc_m,
+        h_pc_m: v.h_pc_m,
+        k_tyre_n_m: v.k_tyre_n_m,
+        k_bar_front_n_m: v.k_bar_front_n_m,
+        k_bar_rear_n_m: v.k_bar_rear_n_m,
+        g_m_s2: v.g_m_s2,
+    };
+    // The static chamber B pressure of the most loaded corner must lie
+    // between the precharge and the supply, or the strut cannot carry it.
+    let l = geometry.wheelbase_m();
+    let load = 0.5 * body.m_s_kg * body.g_m_s2 * geometry.a_m.max(geometry.b_m) / l;
+    let p_b = st.p_b_static_pa(load);
+    check(
+        o,
+        "strut.acc_b_precharge_pa",
+        st.acc_b_precharge_pa,
+        st.acc_b_precharge_pa < p_b && p_b < st.supply_pa,
+        &format!(
+            "below the static chamber B pressure ({p_b:.0} Pa for the heaviest corner of [vehicle]), which must be below strut.supply_pa"
+        ),
+    )?;
+    let c = &raw.car;
+    let strategy = match c.strategy.as_str() {
+        "levelling" => CarStrategy::Levelling,
+        "skyhook" => CarStrategy::Skyhook(c.skyhook),
+        _ => {
+            return Err(ConfigError::Invalid {
+                origin: o.into(),
+                key: "car.strategy".into(),
+                value: format!("{:?}", c.strategy),
+                allowed: "\"levelling\" (modal levelling) or \"skyhook\" (skyhook per mode)".into(),
+            })
+        }
+    };
+    range(
+        o,
+        "car.ff_rate_gain",
+        c.ff_rate_gain,
+        0.0,
+        3.0,
+        false,
+        "(1 = the derived law)",
+    )?;
+    check_pid(o, "car.heave", &c.heave)?;
+    check_pid(o, "car.roll", &c.roll)?;
+    check_pid(o, "car.pitch", &c.pitch)?;
+    check_skyhook(o, "car.skyhook.heave", &c.skyhook.heave)?;
+    check_skyhook(o, "car.skyhook.roll", &c.skyhook.roll)?;
+    check_skyhook(o, "car.skyhook.pitch", &c.skyhook.pitch)?;
+    let w = &c.warp;
+    range(
+        o,
+        "car.warp.time_constant_s",
+        w.time_constant_s,
+        0.0,
+        100.0,
+        false,
+        "s (0: warp uncommanded)",
+    )?;
+    range(o, "car.warp.filter_s", w.filter_s, 0.0, 10.0, false, "s")?;
+    range(
+        o,
+        "car.warp.spool_limit",
+        w.spool_limit,
+        0.0,
+        1.0,
+        false,
+        "(spool fraction)",
+    )?;
+    let f = &c.feedforward;
+    range(
+        o,
+        "car.feedforward.timeout_s",
+        f.timeout_s,
+        0.0,
+        1.0,
+        true,
+        "s",
+    )?;
+    range(
+        o,
+        "car.feedforward.a_y_max_m_s2",
+        f.a_y_max_m_s2,
+        0.0,
+        30.0,
+        true,
+        "m/s²",
+    )?;
+    range(
+        o,
+        "car.feedforward.a_x_max_m_s2",
+        f.a_x_max_m_s2,
+        0.0,
+        30.0,
+        true,
+        "m/s²",
+    )?;
+    range(
+        o,
+        "car.feedforward.speed_max_m_s",
+        f.speed_max_m_s,
+        0.0,
+        150.0,
+        true,
+        "m/s",
+    )?;
+    range(
+        o,
+        "car.feedforward.consistency_tol_m_s2",
+        f.consistency_tol_m_s2,
+        0.0,
+        30.0,
+        true,
+        "m/s²",
+    )?;
+    range(
+        o,
+        "car.feedforward.consistency_tol_rel",
+        f.consistency_tol_rel,
+        0.0,
+        1.0,
+        false,
+        "",
+    )?;
+    range(
+        o,
+        "car.feedforward.consistency_min_speed_m_s",
+        f.consistency_min_speed_m_s,
+        0.0,
+        150.0,
+        false,
+        "m/s",
+    )?;
+    range(
+        o,
+        "car.feedforward.jerk_max_m_s3",
+        f.jerk_max_m_s3,
+        0.0,
+        10_000.0,
+        true,
+        "m/s³",
+    )?;
+    range(o, "car.feedforward.ramp_s", f.ramp_s, 0.0, 10.0, false, "s")?;
+    range(
+        o,
+        "car.feedforward.resume_samples",
+        f64::from(f.resume_samples),
+        1.0,
+        1000.0,
+        false,
+        "samples",
+    )?;
+    range(
+        o,
+        "car.feedforward.rate_filter_s",
+        f.rate_filter_s,
+        0.0,
+        1.0,
+        false,
+        "s",
+    )?;
+    Ok(CarControlConfig {
+        geometry,
+        body,
+        strut: *st,
+        setpoint_m,
+        heave: c.heave,
+        roll: c.roll,
+        pitch: c.pitch,
+        warp: *w,
+        feedforward: *f,
+        ff_rate_gain: c.ff_rate_gain,
+        strategy,
+    })
 }
 
 impl Config {
@@ -374,7 +971,7 @@ impl Config {
         if iface.is_empty() || iface.len() > 15 || iface.contains(['/', ' ']) {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
-                key: "can.interface",
+                key: "can.interface".into(),
                 value: format!("{iface:?}"),
                 allowed:
                     "a network interface name of 1 to 15 characters, e.g. \"vcan0\" or \"can0\""
@@ -400,7 +997,7 @@ impl Config {
         let corner =
             Corner::from_index(raw.can.corner as usize).ok_or_else(|| ConfigError::Invalid {
                 origin: o.into(),
-                key: "can.corner",
+                key: "can.corner".into(),
                 value: raw.can.corner.to_string(),
                 allowed: "0 (front-left), 1 (front-right), 2 (rear-left) or 3 (rear-right)".into(),
             })?;
@@ -449,7 +1046,7 @@ impl Config {
             _ => {
                 return Err(ConfigError::Invalid {
                     origin: o.into(),
-                    key: "control.strategy",
+                    key: "control.strategy".into(),
                     value: format!("{:?}", c.strategy),
                     allowed:
                         "\"levelling\" (the paper's PID on the stroke) or \"skyhook\" (comfort)"
@@ -457,134 +1054,8 @@ impl Config {
                 })
             }
         };
-        let k = &c.skyhook;
-        check(
-            o,
-            "control.skyhook.velocity_gain_s_m",
-            k.velocity_gain_s_m,
-            (0.0..=100.0).contains(&k.velocity_gain_s_m),
-            "0 to 100 s/m",
-        )?;
-        check(
-            o,
-            "control.skyhook.accel_gain_s2_m",
-            k.accel_gain_s2_m,
-            (0.0..=10.0).contains(&k.accel_gain_s2_m),
-            "0 to 10 s²/m",
-        )?;
-        check(
-            o,
-            "control.skyhook.velocity_highpass_s",
-            k.velocity_highpass_s,
-            k.velocity_highpass_s >= 0.05 && k.velocity_highpass_s <= 100.0,
-            "0.05 to 100 s",
-        )?;
-        check(
-            o,
-            "control.skyhook.accel_lowpass_s",
-            k.accel_lowpass_s,
-            (0.0..=1.0).contains(&k.accel_lowpass_s),
-            "0 to 1 s",
-        )?;
-        check(
-            o,
-            "control.skyhook.stroke_lowpass_s",
-            k.stroke_lowpass_s,
-            (0.0..=100.0).contains(&k.stroke_lowpass_s),
-            "0 to 100 s",
-        )?;
-        let p = &c.pid;
-        check(
-            o,
-            "control.pid.kp",
-            p.kp,
-            (0.0..=1e4).contains(&p.kp),
-            "0 to 10000 per m",
-        )?;
-        check(
-            o,
-            "control.pid.ki",
-            p.ki,
-            (0.0..=1e4).contains(&p.ki),
-            "0 to 10000 per m·s",
-        )?;
-        check(
-            o,
-            "control.pid.kd",
-            p.kd,
-            (0.0..=1e3).contains(&p.kd),
-            "0 to 1000 s/m",
-        )?;
-        check(
-            o,
-            "control.pid.derivative_filter_s",
-            p.derivative_filter_s,
-            (0.0..=1.0).contains(&p.derivative_filter_s),
-            "0 to 1 s",
-        )?;
-        check(
-            o,
-            "control.pid.output_limit",
-            p.output_limit,
-            p.output_limit > 0.0 && p.output_limit <= 1.0,
-            "greater than 0, at most 1 (full spool)",
-        )?;
-        check(
-            o,
-            "control.pid.integrator_limit",
-            p.integrator_limit,
-            (0.0..=1.0).contains(&p.integrator_limit),
-            "0 to 1 (spool fraction)",
-        )?;
-        check(
-            o,
-            "control.pid.deadband_m",
-            p.deadband_m,
-            (0.0..=0.01).contains(&p.deadband_m),
-            "0 to 0.01 m",
-        )?;
-        check(
-            o,
-            "control.pid.max_error_m",
-            p.max_error_m,
-            (0.0..=0.5).contains(&p.max_error_m),
-            "0 (no limit) to 0.5 m",
-        )?;
-        check(
-            o,
-            "control.pid.max_error_i_m",
-            p.max_error_i_m,
-            (0.0..=0.5).contains(&p.max_error_i_m),
-            "0 (no limit) to 0.5 m",
-        )?;
-        check(
-            o,
-            "control.pid.max_error_d_m_s",
-            p.max_error_d_m_s,
-            (0.0..=100.0).contains(&p.max_error_d_m_s),
-            "0 (no limit) to 100 m/s",
-        )?;
-        check(
-            o,
-            "control.pid.ff0",
-            p.ff0,
-            p.ff0.abs() <= 1e4,
-            "-10000 to 10000 per m",
-        )?;
-        check(
-            o,
-            "control.pid.ff1",
-            p.ff1,
-            p.ff1.abs() <= 1e3,
-            "-1000 to 1000 s/m",
-        )?;
-        check(
-            o,
-            "control.pid.bias",
-            p.bias,
-            p.bias.abs() <= 1.0,
-            "-1 to 1 (spool fraction)",
-        )?;
+        check_skyhook(o, "control.skyhook", &c.skyhook)?;
+        check_pid(o, "control.pid", &c.pid)?;
         let s = &raw.supervisor;
         let min_timeout = 2.0 * period_s;
         check(
@@ -697,7 +1168,7 @@ impl Config {
         if !["error", "warn", "info", "debug", "trace"].contains(&raw.log.level.as_str()) {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
-                key: "log.level",
+                key: "log.level".into(),
                 value: format!("{:?}", raw.log.level),
                 allowed: "\"error\", \"warn\", \"info\", \"debug\" or \"trace\"".into(),
             });
@@ -726,7 +1197,9 @@ impl Config {
             max_stroke_rate_m_s: s.max_stroke_rate_m_s,
             fault_clear_s: s.fault_clear_s,
         };
+        let car = validate_car(&raw, o, c.setpoint_m)?;
         Ok(Config {
+            car,
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
             bus_load_warn: w,
@@ -892,8 +1365,78 @@ mod tests {
     }
 
     #[test]
+    fn car_sections_are_read_and_range_checked() {
+        let c = Config::from_toml_str(
+            "[vehicle]\na_m = 1.2\nb_m = 1.5\n[car]\nstrategy = \"skyhook\"\n\
+             [car.roll]\nkp = 30.0\n[car.warp]\ntime_constant_s = 2.0\n",
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!((c.car.geometry.a_m, c.car.geometry.b_m), (1.2, 1.5));
+        assert_eq!(c.car.roll.kp, 30.0);
+        assert_eq!(c.car.warp.time_constant_s, 2.0);
+        assert!(matches!(c.car.strategy, CarStrategy::Skyhook(_)));
+        let bad = [
+            (
+                "[vehicle]\ntrack_rear_m = 0.0\n",
+                "t.toml: vehicle.track_rear_m = 0 is not allowed: 0.5 to 3 m",
+            ),
+            (
+                "[vehicle]\nh_rc_m = 0.7\n",
+                "t.toml: vehicle.h_rc_m = 0.7 is not allowed: 0 to 0.55 m (below the centre of gravity)",
+            ),
+            (
+                "[strut]\narea_a_m2 = 6e-4\n",
+                "t.toml: strut.area_a_m2 = 0.0006 is not allowed: greater than 0, at most 0.0005 m² (at most strut.area_b_m2)",
+            ),
+            (
+                "[car.roll]\nki = -1.0\n",
+                "t.toml: car.roll.ki = -1 is not allowed: 0 to 10000 per m·s",
+            ),
+            (
+                "[car.feedforward]\ntimeout_s = 0.0\n",
+                "t.toml: car.feedforward.timeout_s = 0 is not allowed: greater than 0, at most 1 s",
+            ),
+            (
+                "[car]\nstrategy = \"lqr\"\n",
+                "t.toml: car.strategy = \"lqr\" is not allowed: \"levelling\" (modal levelling) or \"skyhook\" (skyhook per mode)",
+            ),
+        ];
+        for (text, want) in bad {
+            let e = Config::from_toml_str(text, "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, want);
+        }
+        // A car too heavy for its spheres' precharge and the pump.
+        let e = Config::from_toml_str("[vehicle]\nm_s_kg = 9000.0\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(
+                "t.toml: strut.acc_b_precharge_pa = 3500000 is not allowed: below the static"
+            ),
+            "{e}"
+        );
+        let e = Config::from_toml_str("[car.warp]\nbogus = 1\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown key `car.warp.bogus`"), "{e}");
+    }
+
+    #[test]
     fn shipped_config_is_valid() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hpsd.toml");
-        Config::load(&path).unwrap();
+        let shipped = Config::load(&path).unwrap();
+        // The file writes the defaults out: the tuned four-corner gains in
+        // the file and in the code must not drift apart.
+        assert_eq!(
+            shipped.car,
+            Config::from_toml_str("", "t.toml").unwrap().car
+        );
+        assert_eq!(
+            shipped.core,
+            Config::from_toml_str("", "t.toml").unwrap().core
+        );
     }
 }

@@ -4,10 +4,11 @@
 //! ([`road`]), the ride metrics of ISO 2631-1 ([`metrics`]), the scenarios
 //! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
-//! offline). [`plots`] draws the figures of a scenario's runs as SVG; [`phase`]
+//! offline). [`manoeuvre`] gives the full car's a_y/a_x manoeuvres. [`plots`] draws the figures of a scenario's runs as SVG; [`phase`]
 //! puts the HIL plant's samples half a period before the controller's ticks.
 pub mod bench;
 pub mod cli;
+pub mod manoeuvre;
 pub mod metrics;
 pub mod model;
 pub mod output;

@@ -57,6 +57,7 @@ use super::feedforward::{
 use super::modal::{CarGeometry, ModalError, ModalTransform, Modes, CORNERS};
 use super::pid::{Pid, PidGains};
 use super::strategy::{SkyhookParams, SkyhookState};
+use serde::{Deserialize, Serialize};
 
 /// One corner's latest measurements.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -85,7 +86,8 @@ pub struct CarInputs {
 }
 
 /// Per-mode skyhook tuning.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ModalSkyhook {
     /// Heave.
     pub heave: SkyhookParams,
@@ -116,7 +118,8 @@ pub enum CarStrategy {
 }
 
 /// The warp loop.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct WarpParams {
     /// Closed-loop time constant of the warp force, s (0: warp uncommanded).
     pub time_constant_s: f64,
@@ -182,8 +185,8 @@ impl Default for CarControlConfig {
                 ..PidGains::default()
             },
             pitch: PidGains {
-                kp: 20.0,
-                ki: 20.0,
+                kp: 6.0,
+                ki: 2.0,
                 ..PidGains::default()
             },
             warp: WarpParams::default(),

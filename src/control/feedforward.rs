@@ -41,11 +41,23 @@
 //! lowering: a 0.4 g step steer in 0.15 s asks about 4.6 kN/s per corner,
 //! `u ≈ 0.6`. The rate `d a/dt` is the sample-to-sample difference of
 //! `a_y`, `a_x` (held between samples, 0 once they stop) through a
-//! first-order low-pass (`rate_filter_s`): a filter keeps the integral of the
-//! rate, so the oil delivered over a manoeuvre is the whole load transfer's,
-//! only late by the filter. Whatever the law misses (the spool's lag, the
-//! orifice, the gas law between samples) is a stroke error the levelling
-//! loops remove.
+//! first-order low-pass (`rate_filter_s`). A filter keeps the integral of the
+//! rate, so the oil delivered over a manoeuvre is the whole load transfer's;
+//! what it shapes is *when*. The shaping is physics, not smoothing: oil into
+//! chamber B reaches the gas through the damping orifice, so the chamber
+//! pressure, and the strut force, is `p_g + Q/g_o` (`g_o = dQ/dΔp` of the
+//! bleed orifice's linear regime, `C_d·A_0·√(2/ρ)/√Δp_tr`): with the stroke
+//! held, `F(s) = A_B·(K_B/s + 1/g_o)·Q(s)`, and the flow that makes a wanted
+//! force is the rate law above through a lag of `τ_o = 1/(K_B·g_o)`, the
+//! damper's `c/k` (≈ 0.096 s with the design note's orifice and sphere:
+//! `K_B ≈ 4.6e10 Pa/m³`, `g_o ≈ 2.3e-10 m³/(s·Pa)`). Without it the
+//! orifice's instant share overshoots the force (a fast filter, 10 ms, left
+//! 19 % of the passive step-steer roll). On the plant the best lag is about
+//! half of `τ_o` (0.04–0.06 s: 3.5 % step-steer roll, 3.9 % braking pitch;
+//! 0.1 s: 15 % and 10 %), since the stroke is not held exactly (the roll
+//! loop's P share and the spool's lag act as well): the default is 0.05 s,
+//! tuned in `hil/tests/fullcar_control.rs`. Whatever the law misses is a
+//! stroke error the levelling loops remove.
 //!
 //! The tyres deflect under the same load transfer, which a level suspension
 //! does not remove: [`LoadTransfer::tyre_strokes_m`] gives the stroke each
@@ -54,6 +66,7 @@
 //! the levelling setpoints.
 //!
 //! Must not: read clocks, allocate, know about frames.
+use serde::{Deserialize, Serialize};
 
 /// Vehicle dynamics as the vehicle's bus reports them (ISO 8855).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -79,7 +92,8 @@ pub struct VehicleSample {
 }
 
 /// Timeout, plausibility and filtering of the feed-forward.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct FeedForwardParams {
     /// Off (`false`): levelling only, the weight stays 0.
     pub enabled: bool,
@@ -121,7 +135,7 @@ impl Default for FeedForwardParams {
             jerk_max_m_s3: 100.0,
             ramp_s: 0.5,
             resume_samples: 3,
-            rate_filter_s: 0.010,
+            rate_filter_s: 0.05,
         }
     }
 }
@@ -340,7 +354,8 @@ impl FeedForward {
 /// The strut as the controller knows it (the plant's `[cylinder]`,
 /// `[accumulator_*]`, `[valve]` values), for forces from pressures and the
 /// force rate per unit spool. All SI, pressures absolute.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct StrutModel {
     /// Full-bore area, chamber B, m².
     pub area_b_m2: f64,
@@ -445,7 +460,8 @@ impl StrutModel {
 
 /// The body's mass and heights, and the tyre rate: what the load transfer
 /// follows from.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct BodyParams {
     /// Sprung mass, kg.
     pub m_s_kg: f64,

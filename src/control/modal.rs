@@ -25,6 +25,7 @@
 //! N, roll and pitch moments N·m, warp force N) come from `G⁻ᵀ`.
 //!
 //! Must not: read clocks, allocate, or know about frames.
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Number of corners.
@@ -46,7 +47,8 @@ pub enum ModalError {
 }
 
 /// Where the corners are, relative to the sprung centre of gravity.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct CarGeometry {
     /// Centre of gravity behind the front axle, m (> 0).
     pub a_m: f64,
