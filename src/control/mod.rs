@@ -12,17 +12,19 @@ pub mod faults;
 pub mod feedforward;
 pub mod modal;
 pub mod pid;
+mod rx;
 pub mod strategy;
 pub mod supervisor;
 
 use crate::protocol::{
-    self, e2e::COUNTER_MODULUS, AliveCounter, ControllerState, ControllerStatus, Corner,
-    DecodeError, E2eRx, Faults, Frame, Message, MessageKind, RideMode, ValveCommand,
+    self, AliveCounter, ControllerState, ControllerStatus, Corner, E2eRx, Faults, Frame, Message,
+    MessageKind, RideMode, ValveCommand,
 };
-use faults::{FaultEvent, FaultMemory, Reason, Rejection};
+use faults::{FaultEvent, FaultMemory, Reason};
 use pid::{Pid, PidGains};
+use rx::{CornerRx, RxBook, StrokeLimits};
 use strategy::{SkyhookState, Strategy};
-use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
+use supervisor::{Supervisor, SupervisorConfig};
 
 /// The sensor frame's cycle time, s (the protocol's `GenMsgCycleTime`).
 fn sensor_cycle_s() -> f64 {
@@ -99,6 +101,8 @@ pub struct RxCounters {
     /// Frames of a known ID with the wrong length or format (an FD frame on
     /// a classic ID, or a classic frame on an FD one).
     pub length_errors: u64,
+    /// Of `length_errors`, the frames of the wrong format.
+    pub format_errors: u64,
     /// Frames whose counter repeated the previous one (stale data).
     pub counter_repeats: u64,
     /// Frames whose counter jumped beyond the accepted step (frames lost), or
@@ -153,15 +157,11 @@ pub struct Core {
     ride_rx: E2eRx,
     valve_tx: AliveCounter,
     status_tx: AliveCounter,
-    counters: RxCounters,
-    health: SensorHealth,
-    sample: SensorSample,
-    /// Alive counter of the sensor frame `sample` came from.
-    sample_counter: Option<u8>,
+    book: RxBook,
+    sensor: CornerRx,
     last_pressure_s: Option<f64>,
     ride_offset_m: f64,
     last_ride_s: Option<f64>,
-    foreign_id: u32,
     prev_tick_s: Option<f64>,
     next_status_s: f64,
     overruns: u32,
@@ -173,8 +173,6 @@ pub struct Core {
     e2e_at_update: u64,
     foreign_at_update: u64,
     overruns_at_update: u32,
-    sensor_rejection: Rejection,
-    e2e_rejection: (u32, Rejection),
 }
 
 impl Core {
@@ -189,14 +187,11 @@ impl Core {
             ride_rx: E2eRx::new(cfg.max_counter_jump),
             valve_tx: AliveCounter::default(),
             status_tx: AliveCounter::default(),
-            counters: RxCounters::default(),
-            health: SensorHealth::default(),
-            sample_counter: None,
-            sample: SensorSample::default(),
+            book: RxBook::default(),
+            sensor: CornerRx::default(),
             last_pressure_s: None,
             ride_offset_m: 0.0,
             last_ride_s: None,
-            foreign_id: 0,
             prev_tick_s: None,
             next_status_s: 0.0,
             overruns: 0,
@@ -206,8 +201,6 @@ impl Core {
             e2e_at_update: 0,
             foreign_at_update: 0,
             overruns_at_update: 0,
-            sensor_rejection: Rejection::Crc,
-            e2e_rejection: (0, Rejection::Crc),
             cfg,
         }
     }
@@ -219,7 +212,7 @@ impl Core {
 
     /// Receive-path counters.
     pub fn counters(&self) -> &RxCounters {
-        &self.counters
+        &self.book.counters
     }
 
     /// Supervisor state.
@@ -229,12 +222,12 @@ impl Core {
 
     /// The last valid sensor sample.
     pub fn sample(&self) -> &SensorSample {
-        &self.sample
+        &self.sensor.sample
     }
 
     /// Receive time of the last valid sensor frame, s.
     pub fn last_sensor_rx_s(&self) -> Option<f64> {
-        self.health.last_valid_s
+        self.sensor.health.last_valid_s
     }
 
     /// The fault memory: latched faults with their reasons.
@@ -294,105 +287,77 @@ impl Core {
         self.cfg = new;
     }
 
-    fn e2e_error_total(&self) -> u64 {
-        let c = &self.counters;
-        c.crc_errors + c.length_errors + c.counter_repeats + c.counter_jumps
-    }
-
-    fn sensor_rejected(&mut self, why: Rejection) {
-        self.health.consecutive_valid = 0;
-        self.health.last_invalid = true;
-        self.sensor_rejection = why;
-    }
-
     /// A frame arrived at `rx_time_s` (receive time on the core's clock).
     pub fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
         let corner = self.cfg.corner;
         let id = frame.id;
         let sensor_id = protocol::ID_CORNER_SENSORS_BASE + corner.index() as u32;
-        let decoded = match protocol::decode(frame) {
+        let decoded = match self.book.decode(frame) {
             Ok(d) => d,
-            Err(e) => {
-                let why = match e {
-                    DecodeError::UnknownId(_) => {
-                        self.counters.unrelated += 1;
-                        return;
-                    }
-                    DecodeError::Length { .. } | DecodeError::Format { .. } => {
-                        self.counters.length_errors += 1;
-                        Rejection::Length
-                    }
-                    DecodeError::Crc { .. } => {
-                        self.counters.crc_errors += 1;
-                        Rejection::Crc
-                    }
-                    DecodeError::BadEnum { .. } => {
-                        self.counters.invalid_signals += 1;
-                        Rejection::InvalidSignal
-                    }
-                };
-                if matches!(why, Rejection::Length | Rejection::Crc) {
-                    self.e2e_rejection = (id, why);
-                }
-                if id == sensor_id {
-                    self.sensor_rejected(why);
+            Err(why) => {
+                if let (Some(why), true) = (why, id == sensor_id) {
+                    self.sensor.reject(why);
                 }
                 return;
             }
         };
         match decoded.msg {
             Message::CornerSensors(c, s) if c == corner => {
-                if let Err(why) = self.check_counter(Rx::Sensor, id, decoded.counter) {
-                    self.sensor_rejected(why);
+                if let Err(why) = self
+                    .book
+                    .check_counter(&mut self.sensor_rx, id, decoded.counter)
+                {
+                    self.sensor.reject(why);
                     return;
                 }
-                if !(s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid) {
-                    self.counters.invalid_signals += 1;
-                    self.sensor_rejected(Rejection::InvalidSignal);
-                    return;
-                }
-                let sampled_gap_s = self.sample_counter.map_or(0.0, |c| {
-                    let steps = (decoded.counter + COUNTER_MODULUS - c) % COUNTER_MODULUS;
-                    f64::from(steps) * sensor_cycle_s()
-                });
-                let jump_limit = self.health.last_valid_s.map(|t| {
-                    self.cfg.max_stroke_rate_m_s * (rx_time_s - t).max(sampled_gap_s) + 1e-5
-                });
-                let too_fast =
-                    jump_limit.is_some_and(|l| (s.stroke_m - self.sample.stroke_m).abs() > l);
-                if s.stroke_m.abs() > self.cfg.stroke_limit_m || too_fast {
-                    self.counters.implausible += 1;
-                    self.sensor_rejected(Rejection::Implausible);
-                    return;
-                }
-                self.counters.ok += 1;
-                self.sample = SensorSample {
+                let lim = StrokeLimits {
+                    stroke_limit_m: self.cfg.stroke_limit_m,
+                    max_stroke_rate_m_s: self.cfg.max_stroke_rate_m_s,
+                    cycle_s: sensor_cycle_s(),
+                };
+                let sample = SensorSample {
                     stroke_m: s.stroke_m,
                     body_accel_m_s2: s.body_accel_m_s2,
                     wheel_accel_m_s2: s.wheel_accel_m_s2,
                 };
-                self.sample_counter = Some(decoded.counter);
-                self.health.last_valid_s = Some(rx_time_s);
-                self.health.consecutive_valid = self.health.consecutive_valid.saturating_add(1);
-                self.health.last_invalid = false;
+                let valid = s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid;
+                if self
+                    .sensor
+                    .accept(
+                        &mut self.book,
+                        &lim,
+                        rx_time_s,
+                        decoded.counter,
+                        valid,
+                        sample,
+                    )
+                    .is_ok()
+                {
+                    self.book.counters.ok += 1;
+                }
             }
             Message::StrutPressures(c, p) if c == corner => {
                 if self
-                    .check_counter(Rx::Pressure, id, decoded.counter)
+                    .book
+                    .check_counter(&mut self.pressure_rx, id, decoded.counter)
                     .is_err()
                 {
                     return;
                 }
-                self.counters.ok += 1;
+                self.book.counters.ok += 1;
                 if p.p_a_valid && p.p_b_valid {
                     self.last_pressure_s = Some(rx_time_s);
                 }
             }
             Message::RideRequest(r) => {
-                if self.check_counter(Rx::Ride, id, decoded.counter).is_err() {
+                if self
+                    .book
+                    .check_counter(&mut self.ride_rx, id, decoded.counter)
+                    .is_err()
+                {
                     return;
                 }
-                self.counters.ok += 1;
+                self.book.counters.ok += 1;
                 let l = self.cfg.ride_offset_limit_m;
                 self.ride_offset_m = match r.mode {
                     RideMode::Default => 0.0,
@@ -403,34 +368,11 @@ impl Core {
             Message::ValveCommand(c, _) if c == corner => {
                 // Our own frames are not looped back to our socket: a valve
                 // command for our corner on the bus came from another sender.
-                self.counters.foreign_commands += 1;
-                self.foreign_id = id;
+                self.book.counters.foreign_commands += 1;
+                self.book.foreign_id = id;
             }
             _ => {}
         }
-    }
-
-    /// The alive-counter check of a frame of ours; a failure is counted and
-    /// remembered as the latest E2E reason.
-    fn check_counter(&mut self, rx: Rx, id: u32, counter: u8) -> Result<(), Rejection> {
-        let e2e = match rx {
-            Rx::Sensor => &mut self.sensor_rx,
-            Rx::Pressure => &mut self.pressure_rx,
-            Rx::Ride => &mut self.ride_rx,
-        };
-        let why = match e2e.check(counter) {
-            Ok(()) => return Ok(()),
-            Err(protocol::E2eError::Repeated(_)) => {
-                self.counters.counter_repeats += 1;
-                Rejection::CounterRepeat
-            }
-            Err(_) => {
-                self.counters.counter_jumps += 1;
-                Rejection::CounterJump
-            }
-        };
-        self.e2e_rejection = (id, why);
-        Err(why)
     }
 
     /// The fault conditions present at `now_s`, into the fault memory; returns
@@ -452,11 +394,11 @@ impl Core {
         if pressure_missing {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
-        let e2e = self.e2e_error_total();
+        let e2e = self.book.e2e_error_total();
         if e2e > self.e2e_at_update {
             f.insert(Faults::E2E);
         }
-        if self.counters.foreign_commands > self.foreign_at_update {
+        if self.book.counters.foreign_commands > self.foreign_at_update {
             f.insert(Faults::FOREIGN_SENDER);
         }
         if self.overruns > self.overruns_at_update {
@@ -466,11 +408,11 @@ impl Core {
             f.insert(Faults::BUS_ERROR);
         }
         self.e2e_at_update = e2e;
-        self.foreign_at_update = self.counters.foreign_commands;
+        self.foreign_at_update = self.book.counters.foreign_commands;
         self.overruns_at_update = self.overruns;
-        let sensor_age = age(self.health.last_valid_s);
-        let (sensor_rejection, e2e_rejection) = (self.sensor_rejection, self.e2e_rejection);
-        let (overruns, foreign_id) = (self.overruns, self.foreign_id);
+        let sensor_age = age(self.sensor.health.last_valid_s);
+        let (sensor_rejection, e2e_rejection) = (self.sensor.rejection, self.book.e2e_rejection);
+        let (overruns, foreign_id) = (self.overruns, self.book.foreign_id);
         self.memory.update(now_s, f, |bit| match bit {
             Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
             Faults::SENSOR_INVALID => Reason::SensorRejected(sensor_rejection),
@@ -487,7 +429,7 @@ impl Core {
     /// status frame when due.
     pub fn tick(&mut self, now_s: f64) -> Tick {
         let before = self.supervisor.state();
-        let state = self.supervisor.update(now_s, &self.health);
+        let state = self.supervisor.update(now_s, &self.sensor.health);
         let dt_s = match self.prev_tick_s {
             Some(p) => (now_s - p).clamp(1e-6, 0.1),
             None => self.cfg.period_s,
@@ -504,12 +446,12 @@ impl Core {
             let offset = if ride_fresh { self.ride_offset_m } else { 0.0 };
             let setpoint = self.cfg.setpoint_m + offset;
             match self.cfg.strategy {
-                Strategy::Levelling => self.pid.step(setpoint, self.sample.stroke_m, dt_s),
+                Strategy::Levelling => self.pid.step(setpoint, self.sensor.sample.stroke_m, dt_s),
                 Strategy::Skyhook(p) => {
                     let (stroke, sky) = self.skyhook.update(
                         &p,
-                        self.sample.stroke_m,
-                        self.sample.body_accel_m_s2,
+                        self.sensor.sample.stroke_m,
+                        self.sensor.sample.body_accel_m_s2,
                         dt_s,
                     );
                     self.pid.step(setpoint, stroke, dt_s) + sky
@@ -570,17 +512,11 @@ impl Core {
     }
 }
 
-#[derive(Clone, Copy)]
-enum Rx {
-    Sensor,
-    Pressure,
-    Ride,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::protocol::{CornerSensors, FrameFormat, ValveMode};
+    use faults::Rejection;
 
     fn pressures() -> Message {
         Message::StrutPressures(
@@ -707,6 +643,7 @@ mod tests {
         assert_eq!(core.counters().crc_errors, 1);
         assert_eq!(core.counters().counter_repeats, 1);
         assert_eq!(core.counters().length_errors, 2);
+        assert_eq!(core.counters().format_errors, 1);
         assert_eq!(core.sample().stroke_m, 0.0);
     }
 
