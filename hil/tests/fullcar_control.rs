@@ -162,6 +162,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
                     yaw_rate_rad_s: m.map_or(0.0, |m| m.yaw_rate_rad_s(t, SPEED_M_S)),
                     speed_m_s: SPEED_M_S,
                 },
+                valid: true,
             });
         }
         let requested: [f64; 4] = match &control {

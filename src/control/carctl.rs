@@ -83,6 +83,9 @@ pub struct CarInputs {
     pub corners: [CornerSample; CORNERS],
     /// The latest vehicle-dynamics sample, if any was ever received.
     pub vehicle: Option<VehicleSample>,
+    /// Ride-height offset requested by the vehicle, m, added to the heave
+    /// setpoint.
+    pub setpoint_offset_m: f64,
 }
 
 /// Per-mode skyhook tuning.
@@ -339,7 +342,7 @@ impl CarController {
         let tyre = self.lt.tyre_strokes_m(w * ff.a_y_m_s2, w * ff.a_x_m_s2);
         let tm = self.t.to_modes(&tyre);
         let setpoints = Modes {
-            heave: self.cfg.setpoint_m + tm.heave,
+            heave: self.cfg.setpoint_m + inp.setpoint_offset_m + tm.heave,
             roll: tm.roll,
             pitch: tm.pitch,
             warp: 0.0,
@@ -453,6 +456,7 @@ mod tests {
                 ..Default::default()
             }),
             vehicle: None,
+            setpoint_offset_m: 0.0,
         }
     }
 
@@ -550,6 +554,7 @@ mod tests {
                         speed_m_s: 22.0,
                         ..Default::default()
                     },
+                    valid: true,
                 });
             }
             out = Some(c.step(t + 2e-4, 1e-3, &inp));

@@ -89,6 +89,8 @@ pub struct VehicleSample {
     pub rx_s: f64,
     /// The values.
     pub dynamics: VehicleDynamics,
+    /// Every value's valid bit was set.
+    pub valid: bool,
 }
 
 /// Timeout, plausibility and filtering of the feed-forward.
@@ -160,7 +162,7 @@ pub enum FfStatus {
 /// Which plausibility check a sample failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Implausibility {
-    /// A value is not finite.
+    /// A value is not finite, or the sender marked it invalid.
     NotFinite,
     /// |a_y|, |a_x| or the speed beyond its limit.
     Range,
@@ -604,6 +606,7 @@ mod tests {
                 yaw_rate_rad_s: a_y / v,
                 speed_m_s: v,
             },
+            valid: true,
         }
     }
 
@@ -721,6 +724,7 @@ mod tests {
                 Some(&VehicleSample {
                     rx_s: 1.0,
                     dynamics: d,
+                    valid: true,
                 }),
             );
             assert_eq!(o.status, FfStatus::Implausible(why), "{d:?}");
@@ -737,6 +741,7 @@ mod tests {
                 speed_m_s: 1.0,
                 ..Default::default()
             },
+            valid: true,
         };
         assert_eq!(
             ff.step(0.1002, 1e-3, Some(&parked)).status,

@@ -7,6 +7,7 @@
 //! at the status rate, the status frame) to send. The daemon wraps it in a
 //! real-time cycle on SocketCAN; the offline simulator calls the same code with
 //! simulated time. Nothing here reads a clock, touches a socket or allocates.
+pub mod car;
 pub mod carctl;
 pub mod faults;
 pub mod feedforward;

@@ -180,21 +180,36 @@ impl Supervisor {
     /// limit and moved from the last command by at most
     /// `spool_rate_limit_per_s · dt_s`.
     pub fn gate(&mut self, requested_spool: f64, dt_s: f64) -> ValveCommand {
+        let mut last = self.last_spool;
+        let c = self.gate_valve(requested_spool, dt_s, &mut last);
+        self.last_spool = last;
+        c
+    }
+
+    /// [`Supervisor::gate`] for one of several valves under this
+    /// supervisor, whose last command is `last_spool` (updated): all of
+    /// them neutral together outside `Active`.
+    pub fn gate_valve(
+        &self,
+        requested_spool: f64,
+        dt_s: f64,
+        last_spool: &mut f64,
+    ) -> ValveCommand {
         if self.state == ControllerState::Active && requested_spool.is_finite() {
             let l = self.cfg.spool_limit;
             let mut spool = requested_spool.clamp(-l, l);
             let r = self.cfg.spool_rate_limit_per_s;
             if r > 0.0 {
                 let step = r * dt_s.max(0.0);
-                spool = spool.clamp(self.last_spool - step, self.last_spool + step);
+                spool = spool.clamp(*last_spool - step, *last_spool + step);
             }
-            self.last_spool = spool;
+            *last_spool = spool;
             ValveCommand {
                 spool,
                 mode: ValveMode::Active,
             }
         } else {
-            self.last_spool = 0.0;
+            *last_spool = 0.0;
             ValveCommand {
                 spool: 0.0,
                 mode: ValveMode::Neutral,

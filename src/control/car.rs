@@ -1,0 +1,723 @@
+//! The four-corner controller core: CAN FD frames in, frames out, time
+//! passed in. What [`super::Core`] is for one corner, [`CarCore`] is for the
+//! whole car in one real-time cycle.
+//!
+//! Receive ([`CarCore::on_frame`]): the FD sensor frame (`FdSensors`, all
+//! four corners with their pressures) through its E2E receiver (format,
+//! length, CRC, alive counter), then each corner on its own (valid bits,
+//! stroke plausibility, health: the per-corner code [`super::Core`] uses);
+//! the vehicle-dynamics frame through its own E2E receiver (its timeout and
+//! plausibility are the feed-forward's, [`super::feedforward`]); the ride
+//! request as in `Core`. Every rejection is counted ([`RxCounters`]), a
+//! classic frame on an FD ID among them (`format_errors`).
+//!
+//! Tick ([`CarCore::tick`]): one supervisor for the car, judging the *worst*
+//! corner: any corner's data stale or invalid makes the whole car `FailSafe`
+//! and all four valves neutral (a car half driven rolls unevenly), within
+//! the sensor timeout; it is `Active` again only when every corner has
+//! `resume_valid_frames` fresh valid frames. The start-up grace is the
+//! supervisor's (no fault before the first frame). The controller
+//! ([`super::carctl`]) runs only while `Active`, and every spool passes the
+//! supervisor's gate (limit, rate limit, neutral). Out: one FD valve-command
+//! frame for the four corners, and the `FullCarStatus` frame at the status
+//! rate and at once on a change of state, naming the corners at fault and
+//! whether the feed-forward is off.
+//!
+//! Must not: read clocks, touch sockets, allocate.
+use super::carctl::{CarControlConfig, CarController, CarInputs, CarOutput, CornerSample};
+use super::faults::{FaultEvent, FaultMemory, Reason, Rejection};
+use super::feedforward::VehicleSample;
+use super::modal::{ModalError, CORNERS};
+use super::rx::{CornerRx, RxBook, StrokeLimits};
+use super::supervisor::{SensorHealth, Supervisor};
+use super::{CoreConfig, RxCounters, SensorSample};
+use crate::protocol::{
+    self, AliveCounter, ControllerState, Corner, CornerFaults, E2eRx, Faults, Frame, FullCarStatus,
+    Message, MessageKind, RideMode, ValveCommand,
+};
+
+/// What one control instant of the car produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarTick {
+    /// The valve commands after the supervisor, `[corner index]`.
+    pub commands: [ValveCommand; CORNERS],
+    /// Their FD frame.
+    pub valve_frame: Frame,
+    /// The status frame, when one is due.
+    pub status_frame: Option<Frame>,
+    /// Supervisor state after this tick.
+    pub state: ControllerState,
+    /// Faults latched at this tick.
+    pub faults: Faults,
+    /// Per-corner faults present at this tick.
+    pub corner_faults: [CornerFaults; CORNERS],
+    /// The feed-forward's input is lost or implausible.
+    pub feed_forward_off: bool,
+}
+
+/// The four-corner core. See the module doc.
+#[derive(Debug, Clone)]
+pub struct CarCore {
+    cfg: CoreConfig,
+    ctl: CarController,
+    supervisor: Supervisor,
+    sensor_rx: E2eRx,
+    vehicle_rx: E2eRx,
+    ride_rx: E2eRx,
+    valve_tx: AliveCounter,
+    status_tx: AliveCounter,
+    book: RxBook,
+    corners: [CornerRx; CORNERS],
+    /// Latest pressures per corner, Pa (B, A), and when they were valid.
+    pressures: [(f64, f64); CORNERS],
+    last_pressure_s: [Option<f64>; CORNERS],
+    vehicle: Option<VehicleSample>,
+    ride_offset_m: f64,
+    last_ride_s: Option<f64>,
+    last_spool: [f64; CORNERS],
+    last_output: Option<CarOutput>,
+    prev_tick_s: Option<f64>,
+    next_status_s: f64,
+    overruns: u32,
+    worst_period_error_s: f64,
+    bus_fault: bool,
+    memory: FaultMemory,
+    e2e_at_update: u64,
+    foreign_at_update: u64,
+    overruns_at_update: u32,
+    prev_corner_faults: [CornerFaults; CORNERS],
+    prev_ff_off: bool,
+}
+
+/// The health of the worst corner: the oldest last valid frame (none if a
+/// corner never had one), the fewest valid frames in a row, any rejected.
+fn worst_health(c: &[CornerRx; CORNERS]) -> SensorHealth {
+    let mut h = SensorHealth {
+        last_valid_s: Some(f64::INFINITY),
+        consecutive_valid: u32::MAX,
+        last_invalid: false,
+    };
+    for r in c {
+        h.last_valid_s = match (h.last_valid_s, r.health.last_valid_s) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            _ => None,
+        };
+        h.consecutive_valid = h.consecutive_valid.min(r.health.consecutive_valid);
+        h.last_invalid |= r.health.last_invalid;
+    }
+    h
+}
+
+impl CarCore {
+    /// A core in `Init`, valves neutral. `core` gives the shared settings
+    /// (period, supervisor, status, plausibility, ride request, fault
+    /// healing; its `corner`, `pid` and `strategy` are not used), `car` the
+    /// four-corner controller.
+    pub fn new(core: CoreConfig, car: CarControlConfig) -> Result<Self, ModalError> {
+        let ctl = CarController::new(CarControlConfig {
+            setpoint_m: core.setpoint_m,
+            ..car
+        })?;
+        let loads = ctl.load_transfer().static_loads_n();
+        let s = car.strut;
+        Ok(Self {
+            ctl,
+            supervisor: Supervisor::new(core.supervisor),
+            sensor_rx: E2eRx::new(core.max_counter_jump),
+            vehicle_rx: E2eRx::new(core.max_counter_jump),
+            ride_rx: E2eRx::new(core.max_counter_jump),
+            valve_tx: AliveCounter::default(),
+            status_tx: AliveCounter::default(),
+            book: RxBook::default(),
+            corners: [CornerRx::default(); CORNERS],
+            pressures: std::array::from_fn(|i| (s.p_b_static_pa(loads[i]), s.p_a_static_pa)),
+            last_pressure_s: [None; CORNERS],
+            vehicle: None,
+            ride_offset_m: 0.0,
+            last_ride_s: None,
+            last_spool: [0.0; CORNERS],
+            last_output: None,
+            prev_tick_s: None,
+            next_status_s: 0.0,
+            overruns: 0,
+            worst_period_error_s: 0.0,
+            bus_fault: false,
+            memory: FaultMemory::new(core.fault_clear_s),
+            e2e_at_update: 0,
+            foreign_at_update: 0,
+            overruns_at_update: 0,
+            prev_corner_faults: [CornerFaults::default(); CORNERS],
+            prev_ff_off: false,
+            cfg: core,
+        })
+    }
+
+    /// Receive-path counters.
+    pub fn counters(&self) -> &RxCounters {
+        &self.book.counters
+    }
+
+    /// Supervisor state.
+    pub fn state(&self) -> ControllerState {
+        self.supervisor.state()
+    }
+
+    /// The last valid sample of a corner.
+    pub fn sample(&self, c: Corner) -> &SensorSample {
+        &self.corners[c.index()].sample
+    }
+
+    /// The four-corner controller (for its figures).
+    pub fn controller(&self) -> &CarController {
+        &self.ctl
+    }
+
+    /// The controller's output of the last `Active` tick.
+    pub fn last_output(&self) -> Option<&CarOutput> {
+        self.last_output.as_ref()
+    }
+
+    /// The fault memory.
+    pub fn fault_memory(&self) -> &FaultMemory {
+        &self.memory
+    }
+
+    /// The next fault latch or clear not yet taken, oldest first.
+    pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
+        self.memory.pop_event()
+    }
+
+    /// Cycle statistics from the shell, reported in the status frame.
+    pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
+        self.overruns = overruns;
+        self.worst_period_error_s = worst_period_error_s;
+    }
+
+    /// Whether the shell's CAN bus is in error (as [`super::Core::set_bus_fault`]).
+    pub fn set_bus_fault(&mut self, in_error: bool) {
+        if self.bus_fault && !in_error {
+            self.next_status_s = f64::NEG_INFINITY;
+        }
+        self.bus_fault = in_error;
+    }
+
+    fn reject_all(&mut self, why: Rejection) {
+        for c in &mut self.corners {
+            c.reject(why);
+        }
+    }
+
+    /// A frame arrived at `rx_time_s`.
+    pub fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
+        let id = frame.id;
+        let decoded = match self.book.decode(frame) {
+            Ok(d) => d,
+            Err(why) => {
+                if let (Some(why), true) = (why, id == protocol::ID_FD_SENSORS) {
+                    self.reject_all(why);
+                }
+                return;
+            }
+        };
+        match decoded.msg {
+            Message::FdSensors(g) => {
+                if let Err(why) = self
+                    .book
+                    .check_counter(&mut self.sensor_rx, id, decoded.counter)
+                {
+                    self.reject_all(why);
+                    return;
+                }
+                let lim = StrokeLimits {
+                    stroke_limit_m: self.cfg.stroke_limit_m,
+                    max_stroke_rate_m_s: self.cfg.max_stroke_rate_m_s,
+                    cycle_s: f64::from(
+                        protocol::message_spec(MessageKind::FdSensors).cycle_time_ms,
+                    ) * 1e-3,
+                };
+                let mut all_ok = true;
+                for c in Corner::ALL {
+                    let i = c.index();
+                    let Some(s) = g.get(c).copied() else {
+                        self.book.counters.invalid_signals += 1;
+                        self.corners[i].reject(Rejection::InvalidSignal);
+                        all_ok = false;
+                        continue;
+                    };
+                    let valid = s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid;
+                    let sample = SensorSample {
+                        stroke_m: s.stroke_m,
+                        body_accel_m_s2: s.body_accel_m_s2,
+                        wheel_accel_m_s2: s.wheel_accel_m_s2,
+                    };
+                    all_ok &= self.corners[i]
+                        .accept(
+                            &mut self.book,
+                            &lim,
+                            rx_time_s,
+                            decoded.counter,
+                            valid,
+                            sample,
+                        )
+                        .is_ok();
+                    if s.pressures_valid && s.p_b_pa.is_finite() && s.p_a_pa.is_finite() {
+                        self.pressures[i] = (s.p_b_pa, s.p_a_pa);
+                        self.last_pressure_s[i] = Some(rx_time_s);
+                    }
+                }
+                if all_ok {
+                    self.book.counters.ok += 1;
+                }
+            }
+            Message::VehicleDynamics(v) => {
+                if self
+                    .book
+                    .check_counter(&mut self.vehicle_rx, id, decoded.counter)
+                    .is_err()
+                {
+                    return;
+                }
+                self.book.counters.ok += 1;
+                self.vehicle = Some(VehicleSample {
+                    rx_s: rx_time_s,
+                    dynamics: super::feedforward::VehicleDynamics {
+                        a_x_m_s2: v.a_x_m_s2,
+                        a_y_m_s2: v.a_y_m_s2,
+                        yaw_rate_rad_s: v.yaw_rate_rad_s,
+                        speed_m_s: v.speed_m_s,
+                    },
+                    valid: v.a_x_valid && v.a_y_valid && v.yaw_rate_valid && v.speed_valid,
+                });
+            }
+            Message::RideRequest(r) => {
+                if self
+                    .book
+                    .check_counter(&mut self.ride_rx, id, decoded.counter)
+                    .is_err()
+                {
+                    return;
+                }
+                self.book.counters.ok += 1;
+                let l = self.cfg.ride_offset_limit_m;
+                self.ride_offset_m = match r.mode {
+                    RideMode::Default => 0.0,
+                    _ => r.ride_height_offset_m.clamp(-l, l),
+                };
+                self.last_ride_s = Some(rx_time_s);
+            }
+            Message::ValveCommands(_) => {
+                // Our own frames are not looped back: someone else sent it.
+                self.book.counters.foreign_commands += 1;
+                self.book.foreign_id = id;
+            }
+            _ => {}
+        }
+    }
+
+    /// One control instant at `now_s`.
+    pub fn tick(&mut self, now_s: f64) -> CarTick {
+        let before = self.supervisor.state();
+        let health = worst_health(&self.corners);
+        let state = self.supervisor.update(now_s, &health);
+        let dt_s = match self.prev_tick_s {
+            Some(p) => (now_s - p).clamp(1e-6, 0.1),
+            None => self.cfg.period_s,
+        };
+        self.prev_tick_s = Some(now_s);
+        let pressure_fresh: [bool; CORNERS] = std::array::from_fn(|i| {
+            self.last_pressure_s[i].is_some_and(|t| now_s - t <= self.cfg.pressure_timeout_s)
+        });
+        let ride_fresh = self
+            .last_ride_s
+            .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
+        let inputs = CarInputs {
+            corners: std::array::from_fn(|i| {
+                let s = &self.corners[i].sample;
+                CornerSample {
+                    stroke_m: s.stroke_m,
+                    body_accel_m_s2: s.body_accel_m_s2,
+                    wheel_accel_m_s2: s.wheel_accel_m_s2,
+                    p_b_pa: self.pressures[i].0,
+                    p_a_pa: self.pressures[i].1,
+                    pressures_valid: pressure_fresh[i],
+                }
+            }),
+            vehicle: self.vehicle,
+            setpoint_offset_m: if ride_fresh { self.ride_offset_m } else { 0.0 },
+        };
+        let requested = if state == ControllerState::Active {
+            if before != ControllerState::Active {
+                self.ctl.reset();
+            }
+            let out = self.ctl.step(now_s, dt_s, &inputs);
+            self.last_output = Some(out);
+            out.spool
+        } else {
+            [0.0; CORNERS]
+        };
+        let sup = &self.supervisor;
+        let last = &mut self.last_spool;
+        let commands: [ValveCommand; CORNERS] =
+            std::array::from_fn(|i| sup.gate_valve(requested[i], dt_s, &mut last[i]));
+        // Per corner: stale (after the start-up wait), rejected, pressures.
+        let waiting = self.supervisor.within_startup_grace(now_s);
+        let corner_faults: [CornerFaults; CORNERS] = std::array::from_fn(|i| {
+            let h = &self.corners[i].health;
+            let mut f = 0u8;
+            let never = h.last_valid_s.is_none();
+            if !self.supervisor.is_fresh(now_s, h.last_valid_s) && !(never && waiting) {
+                f |= CornerFaults::SENSOR_TIMEOUT.0;
+            }
+            if h.last_invalid {
+                f |= CornerFaults::SENSOR_INVALID.0;
+            }
+            if !pressure_fresh[i] && !(self.last_pressure_s[i].is_none() && waiting) {
+                f |= CornerFaults::PRESSURE.0;
+            }
+            CornerFaults(f)
+        });
+        // The feed-forward's verdict of the last controlled instant.
+        let ff_off = self.last_output.is_some_and(|o| o.ff.status.is_fault());
+        if state != before || corner_faults != self.prev_corner_faults || ff_off != self.prev_ff_off
+        {
+            // A change is on the bus at once, naming the corner.
+            self.next_status_s = self.next_status_s.min(now_s);
+        }
+        self.prev_corner_faults = corner_faults;
+        self.prev_ff_off = ff_off;
+        self.emit(now_s, commands, corner_faults, ff_off)
+    }
+
+    /// Shutdown: `Stopping`, all valves neutral, and a status frame.
+    pub fn stop(&mut self, now_s: f64) -> CarTick {
+        self.supervisor.stop();
+        self.next_status_s = now_s;
+        let (sup, dt) = (&self.supervisor, self.cfg.period_s);
+        let last = &mut self.last_spool;
+        let commands: [ValveCommand; CORNERS] =
+            std::array::from_fn(|i| sup.gate_valve(0.0, dt, &mut last[i]));
+        let cf = self.prev_corner_faults;
+        let ff = self.prev_ff_off;
+        self.emit(now_s, commands, cf, ff)
+    }
+
+    fn update_faults(&mut self, now_s: f64, corner_faults: &[CornerFaults; CORNERS]) -> Faults {
+        let mut f = self.supervisor.faults();
+        let pressure_missing = corner_faults
+            .iter()
+            .any(|c| c.contains(CornerFaults::PRESSURE));
+        if pressure_missing {
+            f.insert(Faults::PRESSURE_TIMEOUT);
+        }
+        let e2e = self.book.e2e_error_total();
+        if e2e > self.e2e_at_update {
+            f.insert(Faults::E2E);
+        }
+        if self.book.counters.foreign_commands > self.foreign_at_update {
+            f.insert(Faults::FOREIGN_SENDER);
+        }
+        if self.overruns > self.overruns_at_update {
+            f.insert(Faults::OVERRUN);
+        }
+        if self.bus_fault {
+            f.insert(Faults::BUS_ERROR);
+        }
+        self.e2e_at_update = e2e;
+        self.foreign_at_update = self.book.counters.foreign_commands;
+        self.overruns_at_update = self.overruns;
+        let age = |t: Option<f64>| t.map(|t| now_s - t);
+        let sensor_age = age(worst_health(&self.corners).last_valid_s);
+        let pressure_age =
+            self.last_pressure_s
+                .iter()
+                .map(|t| age(*t))
+                .fold(Some(0.0f64), |a, b| match (a, b) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    _ => None,
+                });
+        let rejection = self
+            .corners
+            .iter()
+            .find(|c| c.health.last_invalid)
+            .map_or(Rejection::Crc, |c| c.rejection);
+        let (e2e_rejection, overruns, foreign_id) =
+            (self.book.e2e_rejection, self.overruns, self.book.foreign_id);
+        self.memory.update(now_s, f, |bit| match bit {
+            Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
+            Faults::SENSOR_INVALID => Reason::SensorRejected(rejection),
+            Faults::PRESSURE_TIMEOUT => Reason::PressureAge(pressure_age),
+            Faults::OVERRUN => Reason::Overruns(overruns),
+            Faults::FOREIGN_SENDER => Reason::ForeignCommand(foreign_id),
+            Faults::E2E => Reason::E2e(e2e_rejection.0, e2e_rejection.1),
+            _ => Reason::Bus,
+        });
+        self.memory.latched()
+    }
+
+    fn emit(
+        &mut self,
+        now_s: f64,
+        commands: [ValveCommand; CORNERS],
+        corner_faults: [CornerFaults; CORNERS],
+        feed_forward_off: bool,
+    ) -> CarTick {
+        let state = self.supervisor.state();
+        let faults = self.update_faults(now_s, &corner_faults);
+        let valve_frame = protocol::encode(&Message::ValveCommands(commands), self.valve_tx.next());
+        let status_frame = if now_s >= self.next_status_s {
+            self.next_status_s += self.cfg.status_period_s;
+            if self.next_status_s <= now_s {
+                self.next_status_s = now_s + self.cfg.status_period_s;
+            }
+            let status = FullCarStatus {
+                state,
+                faults,
+                corner_faults,
+                feed_forward_off,
+                overruns: self.overruns.min(u16::MAX as u32) as u16,
+                worst_period_error_s: self.worst_period_error_s,
+            };
+            Some(protocol::encode(
+                &Message::FullCarStatus(status),
+                self.status_tx.next(),
+            ))
+        } else {
+            None
+        };
+        CarTick {
+            commands,
+            valve_frame,
+            status_frame,
+            state,
+            faults,
+            corner_faults,
+            feed_forward_off,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::{
+        CornerSample as WireSample, FrameFormat, SensorGroup, ValveMode, VehicleDynamics,
+    };
+
+    fn wire(stroke_m: f64, valid: bool) -> WireSample {
+        WireSample {
+            stroke_m,
+            p_b_pa: 67.9e5,
+            p_a_pa: 15e5,
+            stroke_valid: valid,
+            body_accel_valid: valid,
+            wheel_accel_valid: valid,
+            pressures_valid: valid,
+            ..Default::default()
+        }
+    }
+
+    fn sensors(strokes: [f64; 4], valid: [bool; 4], counter: u8) -> Frame {
+        let g = SensorGroup::all(std::array::from_fn(|i| wire(strokes[i], valid[i])));
+        protocol::encode(&Message::FdSensors(g), counter)
+    }
+
+    fn vehicle(a_y: f64, counter: u8) -> Frame {
+        let v = VehicleDynamics {
+            a_y_m_s2: a_y,
+            yaw_rate_rad_s: a_y / 20.0,
+            speed_m_s: 20.0,
+            a_x_valid: true,
+            a_y_valid: true,
+            yaw_rate_valid: true,
+            speed_valid: true,
+            ..Default::default()
+        };
+        protocol::encode(&Message::VehicleDynamics(v), counter)
+    }
+
+    fn core() -> CarCore {
+        CarCore::new(CoreConfig::default(), CarControlConfig::default()).unwrap()
+    }
+
+    fn status(f: &Frame) -> FullCarStatus {
+        match protocol::decode(f).unwrap().msg {
+            Message::FullCarStatus(s) => s,
+            m => panic!("{m:?}"),
+        }
+    }
+
+    /// `n` ms of 1 kHz sensor frames from `t0` (with `valid` per corner)
+    /// and 100 Hz vehicle frames, a tick after each; the ticks.
+    fn run(
+        c: &mut CarCore,
+        tx: &mut [AliveCounter; 2],
+        t0: f64,
+        n: usize,
+        strokes: [f64; 4],
+        valid: [bool; 4],
+    ) -> Vec<CarTick> {
+        (0..n)
+            .map(|k| {
+                let t = t0 + k as f64 * 1e-3;
+                c.on_frame(t, &sensors(strokes, valid, tx[0].next()));
+                if k % 10 == 0 {
+                    c.on_frame(t, &vehicle(0.0, tx[1].next()));
+                }
+                c.tick(t + 2e-4)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_normal_start_drives_all_four_valves_from_one_frame() {
+        let mut c = core();
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        let ticks = run(&mut c, &mut tx, 0.0, 600, [0.01, 0.01, 0.0, 0.0], [true; 4]);
+        let states: Vec<_> = ticks.iter().map(|t| t.state).collect();
+        assert_eq!(
+            states[..3],
+            [
+                ControllerState::Init,
+                ControllerState::Init,
+                ControllerState::Active
+            ]
+        );
+        let last = ticks.last().unwrap();
+        assert_eq!(last.faults, Faults::empty());
+        assert_eq!(last.corner_faults, [CornerFaults::default(); 4]);
+        assert!(!last.feed_forward_off);
+        // Front 10 mm high: the front valves lower, the rear ones raise
+        // (heave down, pitch nose down), all through one FD frame.
+        match protocol::decode(&last.valve_frame).unwrap().msg {
+            Message::ValveCommands(v) => {
+                assert!(v.iter().all(|v| v.mode == ValveMode::Active));
+                assert!(v[0].spool < 0.0 && v[1].spool < 0.0, "{v:?}");
+                assert!((v[0].spool - v[1].spool).abs() < 1e-4, "{v:?}");
+            }
+            m => panic!("{m:?}"),
+        }
+        assert_eq!(last.valve_frame.format, FrameFormat::Fd);
+        assert_eq!(c.pop_fault_event(), None, "nothing latched at start");
+    }
+
+    #[test]
+    fn one_bad_corner_makes_all_four_neutral_and_the_status_names_it() {
+        let mut c = core();
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        run(&mut c, &mut tx, 0.0, 200, [0.0; 4], [true; 4]);
+        // Rear-left's valid bits cleared from 0.2 s on.
+        let bad = [true, true, false, true];
+        let ticks = run(&mut c, &mut tx, 0.2, 40, [0.0; 4], bad);
+        let (k, t) = ticks
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.state == ControllerState::FailSafe)
+            .expect("FailSafe");
+        // The last valid frame of RL came at 0.199 s: neutral within the
+        // 20 ms timeout (less a period and the wake margin).
+        let at = 0.2 + k as f64 * 1e-3 + 2e-4;
+        assert!(
+            at - 0.199 <= 0.0172 + 1e-9,
+            "neutral {} s after",
+            at - 0.199
+        );
+        assert!(t
+            .commands
+            .iter()
+            .all(|v| v.mode == ValveMode::Neutral && v.spool == 0.0));
+        let s = status(t.status_frame.as_ref().expect("a status frame at once"));
+        assert_eq!(s.state, ControllerState::FailSafe);
+        assert!(s.corner_faults[2].contains(CornerFaults::SENSOR_INVALID));
+        assert!(s.corner_faults[2].contains(CornerFaults::SENSOR_TIMEOUT));
+        for i in [0, 1, 3] {
+            assert_eq!(s.corner_faults[i], CornerFaults::default(), "corner {i}");
+        }
+        // RL back, but FR now bad: still FailSafe; all four good: Active
+        // after resume_valid_frames.
+        let ticks = run(
+            &mut c,
+            &mut tx,
+            0.3,
+            20,
+            [0.0; 4],
+            [true, false, true, true],
+        );
+        assert!(ticks.iter().all(|t| t.state == ControllerState::FailSafe));
+        let ticks = run(&mut c, &mut tx, 0.32, 3, [0.0; 4], [true; 4]);
+        assert_eq!(ticks[1].state, ControllerState::FailSafe);
+        assert_eq!(ticks[2].state, ControllerState::Active);
+    }
+
+    #[test]
+    fn rejected_frames_are_counted_a_classic_frame_on_the_fd_id_among_them() {
+        let mut c = core();
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        run(&mut c, &mut tx, 0.0, 10, [0.0; 4], [true; 4]);
+        let good = sensors([0.0; 4], [true; 4], tx[0].next());
+        let classic = Frame::new(good.id, FrameFormat::Classic, &good.payload()[..8]).unwrap();
+        c.on_frame(0.0101, &classic);
+        assert_eq!(c.counters().format_errors, 1);
+        let mut bad = good;
+        bad.payload_mut()[3] ^= 0x10;
+        c.on_frame(0.0102, &bad);
+        assert_eq!(c.counters().crc_errors, 1);
+        c.on_frame(0.0103, &good);
+        c.on_frame(0.0104, &good);
+        assert_eq!(c.counters().counter_repeats, 1);
+        // A stroke jump on one corner: that corner implausible, not the frame's others.
+        c.on_frame(
+            0.0114,
+            &sensors([0.0, 0.05, 0.0, 0.0], [true; 4], tx[0].next()),
+        );
+        assert_eq!(c.counters().implausible, 1);
+        assert_eq!(c.sample(Corner::FrontRight).stroke_m, 0.0);
+        let t = c.tick(0.0115);
+        assert!(t.faults.contains(Faults::E2E));
+        assert!(t.corner_faults[1].contains(CornerFaults::SENSOR_INVALID));
+        assert!(!t.corner_faults[0].contains(CornerFaults::SENSOR_INVALID));
+        // Someone else's valve commands on our ID.
+        c.on_frame(0.0116, &t.valve_frame);
+        assert_eq!(c.counters().foreign_commands, 1);
+        assert!(c.tick(0.0117).faults.contains(Faults::FOREIGN_SENDER));
+    }
+
+    #[test]
+    fn lost_vehicle_dynamics_turn_the_feed_forward_off_and_levelling_goes_on() {
+        let mut c = core();
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        let t = run(&mut c, &mut tx, 0.0, 1000, [0.0; 4], [true; 4]);
+        assert!(!t.last().unwrap().feed_forward_off);
+        // Sensor frames only from 1 s on: the vehicle frame times out (30 ms).
+        let mut ticks = Vec::new();
+        for k in 0..100 {
+            let t = 1.0 + k as f64 * 1e-3;
+            c.on_frame(t, &sensors([0.002; 4], [true; 4], tx[0].next()));
+            ticks.push(c.tick(t + 2e-4));
+        }
+        let off = ticks
+            .iter()
+            .position(|t| t.feed_forward_off)
+            .expect("ff off");
+        assert!(
+            (0.02..0.04).contains(&(off as f64 * 1e-3)),
+            "off after {off} ms"
+        );
+        let s = ticks[off]
+            .status_frame
+            .as_ref()
+            .expect("status on the change");
+        assert!(status(s).feed_forward_off);
+        let last = ticks.last().unwrap();
+        assert_eq!(last.state, ControllerState::Active);
+        assert!(
+            last.commands.iter().all(|v| v.spool < 0.0),
+            "levelling goes on"
+        );
+        let ff = c.last_output().unwrap().ff;
+        assert!(
+            ff.weight < 1.0 && ff.weight > 0.8,
+            "ramping out: {}",
+            ff.weight
+        );
+    }
+}
