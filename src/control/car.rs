@@ -365,13 +365,15 @@ impl CarCore {
             let h = &self.corners[i].health;
             let mut f = 0u8;
             let never = h.last_valid_s.is_none();
-            if !self.supervisor.is_fresh(now_s, h.last_valid_s) && !(never && waiting) {
+            let excused = never && waiting;
+            if !(self.supervisor.is_fresh(now_s, h.last_valid_s) || excused) {
                 f |= CornerFaults::SENSOR_TIMEOUT.0;
             }
             if h.last_invalid {
                 f |= CornerFaults::SENSOR_INVALID.0;
             }
-            if !pressure_fresh[i] && !(self.last_pressure_s[i].is_none() && waiting) {
+            let excused = self.last_pressure_s[i].is_none() && waiting;
+            if !(pressure_fresh[i] || excused) {
                 f |= CornerFaults::PRESSURE.0;
             }
             CornerFaults(f)
@@ -427,14 +429,11 @@ impl CarCore {
         self.overruns_at_update = self.overruns;
         let age = |t: Option<f64>| t.map(|t| now_s - t);
         let sensor_age = age(worst_health(&self.corners).last_valid_s);
-        let pressure_age =
-            self.last_pressure_s
-                .iter()
-                .map(|t| age(*t))
-                .fold(Some(0.0f64), |a, b| match (a, b) {
-                    (Some(a), Some(b)) => Some(a.max(b)),
-                    _ => None,
-                });
+        // The oldest corner's pressures (None: a corner never had any).
+        let pressure_age = self
+            .last_pressure_s
+            .iter()
+            .try_fold(0.0f64, |a, t| age(*t).map(|b| a.max(b)));
         let rejection = self
             .corners
             .iter()
