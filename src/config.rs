@@ -77,6 +77,11 @@ pub struct RawCan {
     pub data_bitrate_bps: Option<u32>,
     /// Corner served: 0 front-left, 1 front-right, 2 rear-left, 3 rear-right.
     pub corner: u8,
+    /// The corners one hpsd serves in one cycle: `[]` (the default) is the
+    /// one corner of `corner` (the classic one-corner [`crate::control::Core`]);
+    /// `[0, 1, 2, 3]` is the whole car ([`crate::control::car::CarCore`], on CAN FD).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub corners: Vec<u8>,
     /// Worst-case bus load above which `--check-config` warns, fraction of
     /// `bitrate_bps`, (0, 1].
     pub bus_load_warn: f64,
@@ -90,6 +95,7 @@ impl Default for RawCan {
             fd: false,
             data_bitrate_bps: None,
             corner: 0,
+            corners: Vec::new(),
             bus_load_warn: 0.6,
         }
     }
@@ -389,6 +395,9 @@ pub struct Config {
     pub core: CoreConfig,
     /// Everything the four-corner controller needs.
     pub car: CarControlConfig,
+    /// `[can] corners = [0, 1, 2, 3]`: one cycle for the whole car
+    /// ([`crate::control::car::CarCore`]); `false`: the one-corner `Core`.
+    pub four_corners: bool,
     /// Log level.
     pub log_level: String,
     /// The raw form it came from (printed by `--check-config`).
@@ -1257,8 +1266,21 @@ impl Config {
             fault_clear_s: s.fault_clear_s,
         };
         let car = validate_car(&raw, o, c.setpoint_m)?;
+        let four_corners = match raw.can.corners.as_slice() {
+            [] => false,
+            [0, 1, 2, 3] if raw.can.fd => true,
+            cs => {
+                return Err(ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "can.corners".into(),
+                    value: format!("{cs:?}"),
+                    allowed: "[] (the one corner of can.corner) or [0, 1, 2, 3] (the whole car, with can.fd = true)".into(),
+                })
+            }
+        };
         Ok(Config {
             car,
+            four_corners,
             interface: raw.can.interface.clone(),
             bitrate_bps: raw.can.bitrate_bps,
             data_bitrate_bps,
@@ -1524,6 +1546,29 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("t.toml:2:") && e.contains("[can]"), "{e}");
+    }
+
+    #[test]
+    fn corners_select_the_four_corner_core() {
+        assert!(!Config::from_toml_str("", "t.toml").unwrap().four_corners);
+        let c =
+            Config::from_toml_str("[can]\nfd = true\ncorners = [0, 1, 2, 3]\n", "t.toml").unwrap();
+        assert!(c.four_corners);
+        let allowed =
+            "[] (the one corner of can.corner) or [0, 1, 2, 3] (the whole car, with can.fd = true)";
+        for (text, value) in [
+            ("corners = [0, 1, 2, 3]", "[0, 1, 2, 3]"),
+            ("fd = true\ncorners = [0, 1]", "[0, 1]"),
+            ("fd = true\ncorners = [3, 2, 1, 0]", "[3, 2, 1, 0]"),
+        ] {
+            let e = Config::from_toml_str(&format!("[can]\n{text}\n"), "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(
+                e,
+                format!("t.toml: can.corners = {value} is not allowed: {allowed}")
+            );
+        }
     }
 
     #[test]

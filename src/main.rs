@@ -66,6 +66,14 @@ fn run(args: Args) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = load(&args)?;
+    if cfg.four_corners {
+        // The four-corner core (hps::control::car::CarCore) is complete and
+        // tested offline; the bus shell has no CAN FD socket yet.
+        anyhow::bail!(
+            "can.corners = [0, 1, 2, 3]: the four-corner cycle needs a CAN FD socket, which this \
+             build's bus shell does not open yet; use a one-corner configuration (can.corners = [])"
+        );
+    }
     let _log_flush = init_tracing(&cfg.log_level);
     let bus = CanBus::open(&cfg.interface)?;
     tracing::info!(

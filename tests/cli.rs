@@ -98,6 +98,23 @@ fn missing_interface_is_one_line_naming_it() {
 }
 
 #[test]
+fn a_four_corner_config_checks_but_does_not_run_without_an_fd_socket() {
+    let f = config_file("[can]\nfd = true\ncorners = [0, 1, 2, 3]\n");
+    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+        .args(["--check-config", f.path()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let (code, err) = hpsd(&["--config", f.path(), "--interface", "vcan9"]);
+    assert_ne!(code, 0);
+    assert_one_line(&err);
+    assert!(
+        err.contains("can.corners = [0, 1, 2, 3]") && err.contains("CAN FD socket"),
+        "{err}"
+    );
+}
+
+#[test]
 fn check_config_prints_the_resolved_config() {
     let f = config_file("[cycle]\nrate_hz = 500.0\n");
     let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
