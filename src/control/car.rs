@@ -25,15 +25,16 @@
 //!
 //! Must not: read clocks, touch sockets, allocate.
 use super::carctl::{CarControlConfig, CarController, CarInputs, CarOutput, CornerSample};
-use super::faults::{FaultEvent, FaultMemory, Reason, Rejection};
+use super::faults::{FaultEvent, FaultMemory, Rejection};
 use super::feedforward::VehicleSample;
 use super::modal::{ModalError, CORNERS};
-use super::rx::{CornerRx, RxBook, StrokeLimits};
+use super::rx::{CornerRx, RideRx, RxBook, StrokeLimits};
+use super::shared::{CycleBook, LiveReasons};
 use super::supervisor::{SensorHealth, Supervisor};
 use super::{CoreConfig, RxCounters, SensorSample};
 use crate::protocol::{
     self, AliveCounter, ControllerState, Corner, CornerFaults, E2eRx, Faults, Frame, FullCarStatus,
-    Message, MessageKind, RideMode, ValveCommand,
+    Message, MessageKind, ValveCommand,
 };
 
 /// What one control instant of the car produced.
@@ -63,7 +64,7 @@ pub struct CarCore {
     supervisor: Supervisor,
     sensor_rx: E2eRx,
     vehicle_rx: E2eRx,
-    ride_rx: E2eRx,
+    ride: RideRx,
     valve_tx: AliveCounter,
     status_tx: AliveCounter,
     book: RxBook,
@@ -72,19 +73,10 @@ pub struct CarCore {
     pressures: [(f64, f64); CORNERS],
     last_pressure_s: [Option<f64>; CORNERS],
     vehicle: Option<VehicleSample>,
-    ride_offset_m: f64,
-    last_ride_s: Option<f64>,
     last_spool: [f64; CORNERS],
     last_output: Option<CarOutput>,
     prev_tick_s: Option<f64>,
-    next_status_s: f64,
-    overruns: u32,
-    worst_period_error_s: f64,
-    bus_fault: bool,
-    memory: FaultMemory,
-    e2e_at_update: u64,
-    foreign_at_update: u64,
-    overruns_at_update: u32,
+    cyc: CycleBook,
     prev_corner_faults: [CornerFaults; CORNERS],
     prev_ff_off: bool,
 }
@@ -125,7 +117,7 @@ impl CarCore {
             supervisor: Supervisor::new(core.supervisor),
             sensor_rx: E2eRx::new(core.max_counter_jump),
             vehicle_rx: E2eRx::new(core.max_counter_jump),
-            ride_rx: E2eRx::new(core.max_counter_jump),
+            ride: RideRx::new(core.max_counter_jump),
             valve_tx: AliveCounter::default(),
             status_tx: AliveCounter::default(),
             book: RxBook::default(),
@@ -133,19 +125,10 @@ impl CarCore {
             pressures: std::array::from_fn(|i| (s.p_b_static_pa(loads[i]), s.p_a_static_pa)),
             last_pressure_s: [None; CORNERS],
             vehicle: None,
-            ride_offset_m: 0.0,
-            last_ride_s: None,
             last_spool: [0.0; CORNERS],
             last_output: None,
             prev_tick_s: None,
-            next_status_s: 0.0,
-            overruns: 0,
-            worst_period_error_s: 0.0,
-            bus_fault: false,
-            memory: FaultMemory::new(core.fault_clear_s),
-            e2e_at_update: 0,
-            foreign_at_update: 0,
-            overruns_at_update: 0,
+            cyc: CycleBook::new(core.fault_clear_s),
             prev_corner_faults: [CornerFaults::default(); CORNERS],
             prev_ff_off: false,
             cfg: core,
@@ -179,26 +162,23 @@ impl CarCore {
 
     /// The fault memory.
     pub fn fault_memory(&self) -> &FaultMemory {
-        &self.memory
+        &self.cyc.memory
     }
 
     /// The next fault latch or clear not yet taken, oldest first.
     pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
-        self.memory.pop_event()
+        self.cyc.memory.pop_event()
     }
 
     /// Cycle statistics from the shell, reported in the status frame.
     pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
-        self.overruns = overruns;
-        self.worst_period_error_s = worst_period_error_s;
+        self.cyc.overruns = overruns;
+        self.cyc.worst_period_error_s = worst_period_error_s;
     }
 
     /// Whether the shell's CAN bus is in error (as [`super::Core::set_bus_fault`]).
     pub fn set_bus_fault(&mut self, in_error: bool) {
-        if self.bus_fault && !in_error {
-            self.next_status_s = f64::NEG_INFINITY;
-        }
-        self.bus_fault = in_error;
+        self.cyc.set_bus_fault(in_error);
     }
 
     fn reject_all(&mut self, why: Rejection) {
@@ -290,20 +270,9 @@ impl CarCore {
                 });
             }
             Message::RideRequest(r) => {
-                if self
-                    .book
-                    .check_counter(&mut self.ride_rx, id, decoded.counter)
-                    .is_err()
-                {
-                    return;
-                }
-                self.book.counters.ok += 1;
-                let l = self.cfg.ride_offset_limit_m;
-                self.ride_offset_m = match r.mode {
-                    RideMode::Default => 0.0,
-                    _ => r.ride_height_offset_m.clamp(-l, l),
-                };
-                self.last_ride_s = Some(rx_time_s);
+                let limit = self.cfg.ride_offset_limit_m;
+                self.ride
+                    .on_request(&mut self.book, rx_time_s, id, decoded.counter, &r, limit);
             }
             Message::ValveCommands(_) => {
                 // Our own frames are not looped back: someone else sent it.
@@ -327,9 +296,6 @@ impl CarCore {
         let pressure_fresh: [bool; CORNERS] = std::array::from_fn(|i| {
             self.last_pressure_s[i].is_some_and(|t| now_s - t <= self.cfg.pressure_timeout_s)
         });
-        let ride_fresh = self
-            .last_ride_s
-            .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
         let inputs = CarInputs {
             corners: std::array::from_fn(|i| {
                 let s = &self.corners[i].sample;
@@ -343,7 +309,7 @@ impl CarCore {
                 }
             }),
             vehicle: self.vehicle,
-            setpoint_offset_m: if ride_fresh { self.ride_offset_m } else { 0.0 },
+            setpoint_offset_m: self.ride.offset_m(now_s, self.cfg.ride_request_timeout_s),
         };
         let requested = if state == ControllerState::Active {
             if before != ControllerState::Active {
@@ -383,7 +349,7 @@ impl CarCore {
         if state != before || corner_faults != self.prev_corner_faults || ff_off != self.prev_ff_off
         {
             // A change is on the bus at once, naming the corner.
-            self.next_status_s = self.next_status_s.min(now_s);
+            self.cyc.status_now(now_s);
         }
         self.prev_corner_faults = corner_faults;
         self.prev_ff_off = ff_off;
@@ -393,7 +359,7 @@ impl CarCore {
     /// Shutdown: `Stopping`, all valves neutral, and a status frame.
     pub fn stop(&mut self, now_s: f64) -> CarTick {
         self.supervisor.stop();
-        self.next_status_s = now_s;
+        self.cyc.next_status_s = now_s;
         let (sup, dt) = (&self.supervisor, self.cfg.period_s);
         let last = &mut self.last_spool;
         let commands: [ValveCommand; CORNERS] =
@@ -411,46 +377,22 @@ impl CarCore {
         if pressure_missing {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
-        let e2e = self.book.e2e_error_total();
-        if e2e > self.e2e_at_update {
-            f.insert(Faults::E2E);
-        }
-        if self.book.counters.foreign_commands > self.foreign_at_update {
-            f.insert(Faults::FOREIGN_SENDER);
-        }
-        if self.overruns > self.overruns_at_update {
-            f.insert(Faults::OVERRUN);
-        }
-        if self.bus_fault {
-            f.insert(Faults::BUS_ERROR);
-        }
-        self.e2e_at_update = e2e;
-        self.foreign_at_update = self.book.counters.foreign_commands;
-        self.overruns_at_update = self.overruns;
         let age = |t: Option<f64>| t.map(|t| now_s - t);
-        let sensor_age = age(worst_health(&self.corners).last_valid_s);
         // The oldest corner's pressures (None: a corner never had any).
         let pressure_age = self
             .last_pressure_s
             .iter()
             .try_fold(0.0f64, |a, t| age(*t).map(|b| a.max(b)));
-        let rejection = self
-            .corners
-            .iter()
-            .find(|c| c.health.last_invalid)
-            .map_or(Rejection::Crc, |c| c.rejection);
-        let (e2e_rejection, overruns, foreign_id) =
-            (self.book.e2e_rejection, self.overruns, self.book.foreign_id);
-        self.memory.update(now_s, f, |bit| match bit {
-            Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
-            Faults::SENSOR_INVALID => Reason::SensorRejected(rejection),
-            Faults::PRESSURE_TIMEOUT => Reason::PressureAge(pressure_age),
-            Faults::OVERRUN => Reason::Overruns(overruns),
-            Faults::FOREIGN_SENDER => Reason::ForeignCommand(foreign_id),
-            Faults::E2E => Reason::E2e(e2e_rejection.0, e2e_rejection.1),
-            _ => Reason::Bus,
-        });
-        self.memory.latched()
+        let live = LiveReasons {
+            sensor_age_s: age(worst_health(&self.corners).last_valid_s),
+            sensor_rejection: self
+                .corners
+                .iter()
+                .find(|c| c.health.last_invalid)
+                .map_or(Rejection::Crc, |c| c.rejection),
+            pressure_age_s: pressure_age,
+        };
+        self.cyc.latch(now_s, f, &self.book, live)
     }
 
     fn emit(
@@ -463,18 +405,14 @@ impl CarCore {
         let state = self.supervisor.state();
         let faults = self.update_faults(now_s, &corner_faults);
         let valve_frame = protocol::encode(&Message::ValveCommands(commands), self.valve_tx.next());
-        let status_frame = if now_s >= self.next_status_s {
-            self.next_status_s += self.cfg.status_period_s;
-            if self.next_status_s <= now_s {
-                self.next_status_s = now_s + self.cfg.status_period_s;
-            }
+        let status_frame = if self.cyc.status_due(now_s, self.cfg.status_period_s) {
             let status = FullCarStatus {
                 state,
                 faults,
                 corner_faults,
                 feed_forward_off,
-                overruns: self.overruns.min(u16::MAX as u32) as u16,
-                worst_period_error_s: self.worst_period_error_s,
+                overruns: self.cyc.overruns_u16(),
+                worst_period_error_s: self.cyc.worst_period_error_s,
             };
             Some(protocol::encode(
                 &Message::FullCarStatus(status),

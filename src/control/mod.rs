@@ -14,16 +14,18 @@ pub mod feedforward;
 pub mod modal;
 pub mod pid;
 mod rx;
+mod shared;
 pub mod strategy;
 pub mod supervisor;
 
 use crate::protocol::{
     self, AliveCounter, ControllerState, ControllerStatus, Corner, E2eRx, Faults, Frame, Message,
-    MessageKind, RideMode, ValveCommand,
+    MessageKind, ValveCommand,
 };
-use faults::{FaultEvent, FaultMemory, Reason};
+use faults::{FaultEvent, FaultMemory};
 use pid::{Pid, PidGains};
-use rx::{CornerRx, RxBook, StrokeLimits};
+use rx::{CornerRx, RideRx, RxBook, StrokeLimits};
+use shared::{CycleBook, LiveReasons};
 use strategy::{SkyhookState, Strategy};
 use supervisor::{Supervisor, SupervisorConfig};
 
@@ -155,25 +157,14 @@ pub struct Core {
     supervisor: Supervisor,
     sensor_rx: E2eRx,
     pressure_rx: E2eRx,
-    ride_rx: E2eRx,
+    ride: RideRx,
     valve_tx: AliveCounter,
     status_tx: AliveCounter,
     book: RxBook,
     sensor: CornerRx,
     last_pressure_s: Option<f64>,
-    ride_offset_m: f64,
-    last_ride_s: Option<f64>,
     prev_tick_s: Option<f64>,
-    next_status_s: f64,
-    overruns: u32,
-    worst_period_error_s: f64,
-    bus_fault: bool,
-    memory: FaultMemory,
-    /// Counters at the previous fault update: an event fault is present in
-    /// an update when its counter moved since the one before.
-    e2e_at_update: u64,
-    foreign_at_update: u64,
-    overruns_at_update: u32,
+    cyc: CycleBook,
 }
 
 impl Core {
@@ -185,23 +176,14 @@ impl Core {
             supervisor: Supervisor::new(cfg.supervisor),
             sensor_rx: E2eRx::new(cfg.max_counter_jump),
             pressure_rx: E2eRx::new(cfg.max_counter_jump),
-            ride_rx: E2eRx::new(cfg.max_counter_jump),
+            ride: RideRx::new(cfg.max_counter_jump),
             valve_tx: AliveCounter::default(),
             status_tx: AliveCounter::default(),
             book: RxBook::default(),
             sensor: CornerRx::default(),
             last_pressure_s: None,
-            ride_offset_m: 0.0,
-            last_ride_s: None,
             prev_tick_s: None,
-            next_status_s: 0.0,
-            overruns: 0,
-            worst_period_error_s: 0.0,
-            bus_fault: false,
-            memory: FaultMemory::new(cfg.fault_clear_s),
-            e2e_at_update: 0,
-            foreign_at_update: 0,
-            overruns_at_update: 0,
+            cyc: CycleBook::new(cfg.fault_clear_s),
             cfg,
         }
     }
@@ -233,12 +215,12 @@ impl Core {
 
     /// The fault memory: latched faults with their reasons.
     pub fn fault_memory(&self) -> &FaultMemory {
-        &self.memory
+        &self.cyc.memory
     }
 
     /// The next fault latch or clear not yet taken (for the log), oldest first.
     pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
-        self.memory.pop_event()
+        self.cyc.memory.pop_event()
     }
 
     /// The PID (for its saturation flag and count).
@@ -248,8 +230,8 @@ impl Core {
 
     /// Cycle statistics from the shell, reported in the status frame.
     pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
-        self.overruns = overruns;
-        self.worst_period_error_s = worst_period_error_s;
+        self.cyc.overruns = overruns;
+        self.cyc.worst_period_error_s = worst_period_error_s;
     }
 
     /// Whether the shell's CAN bus is in error (down, gone, bus-off). While
@@ -260,10 +242,7 @@ impl Core {
     /// then, and the fault). The supervisor is not told: it sees the missing
     /// frames and times out by itself.
     pub fn set_bus_fault(&mut self, in_error: bool) {
-        if self.bus_fault && !in_error {
-            self.next_status_s = f64::NEG_INFINITY;
-        }
-        self.bus_fault = in_error;
+        self.cyc.set_bus_fault(in_error);
     }
 
     /// New tunables at a cycle boundary, bumpless: the PID takes its new
@@ -281,7 +260,7 @@ impl Core {
         new.max_counter_jump = self.cfg.max_counter_jump;
         self.pid.set_gains(new.pid);
         self.supervisor.set_config(new.supervisor);
-        self.memory.set_clear_after_s(new.fault_clear_s);
+        self.cyc.memory.set_clear_after_s(new.fault_clear_s);
         if new.strategy != self.cfg.strategy {
             self.skyhook.reset();
         }
@@ -351,20 +330,9 @@ impl Core {
                 }
             }
             Message::RideRequest(r) => {
-                if self
-                    .book
-                    .check_counter(&mut self.ride_rx, id, decoded.counter)
-                    .is_err()
-                {
-                    return;
-                }
-                self.book.counters.ok += 1;
-                let l = self.cfg.ride_offset_limit_m;
-                self.ride_offset_m = match r.mode {
-                    RideMode::Default => 0.0,
-                    _ => r.ride_height_offset_m.clamp(-l, l),
-                };
-                self.last_ride_s = Some(rx_time_s);
+                let limit = self.cfg.ride_offset_limit_m;
+                self.ride
+                    .on_request(&mut self.book, rx_time_s, id, decoded.counter, &r, limit);
             }
             Message::ValveCommand(c, _) if c == corner => {
                 // Our own frames are not looped back to our socket: a valve
@@ -395,35 +363,12 @@ impl Core {
         if pressure_missing {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
-        let e2e = self.book.e2e_error_total();
-        if e2e > self.e2e_at_update {
-            f.insert(Faults::E2E);
-        }
-        if self.book.counters.foreign_commands > self.foreign_at_update {
-            f.insert(Faults::FOREIGN_SENDER);
-        }
-        if self.overruns > self.overruns_at_update {
-            f.insert(Faults::OVERRUN);
-        }
-        if self.bus_fault {
-            f.insert(Faults::BUS_ERROR);
-        }
-        self.e2e_at_update = e2e;
-        self.foreign_at_update = self.book.counters.foreign_commands;
-        self.overruns_at_update = self.overruns;
-        let sensor_age = age(self.sensor.health.last_valid_s);
-        let (sensor_rejection, e2e_rejection) = (self.sensor.rejection, self.book.e2e_rejection);
-        let (overruns, foreign_id) = (self.overruns, self.book.foreign_id);
-        self.memory.update(now_s, f, |bit| match bit {
-            Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
-            Faults::SENSOR_INVALID => Reason::SensorRejected(sensor_rejection),
-            Faults::PRESSURE_TIMEOUT => Reason::PressureAge(pressure_age),
-            Faults::OVERRUN => Reason::Overruns(overruns),
-            Faults::FOREIGN_SENDER => Reason::ForeignCommand(foreign_id),
-            Faults::E2E => Reason::E2e(e2e_rejection.0, e2e_rejection.1),
-            _ => Reason::Bus,
-        });
-        self.memory.latched()
+        let live = LiveReasons {
+            sensor_age_s: age(self.sensor.health.last_valid_s),
+            sensor_rejection: self.sensor.rejection,
+            pressure_age_s: pressure_age,
+        };
+        self.cyc.latch(now_s, f, &self.book, live)
     }
 
     /// One control instant at `now_s`: supervisor, PID, command frame, and the
@@ -441,10 +386,7 @@ impl Core {
                 self.pid.reset();
                 self.skyhook.reset();
             }
-            let ride_fresh = self
-                .last_ride_s
-                .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
-            let offset = if ride_fresh { self.ride_offset_m } else { 0.0 };
+            let offset = self.ride.offset_m(now_s, self.cfg.ride_request_timeout_s);
             let setpoint = self.cfg.setpoint_m + offset;
             match self.cfg.strategy {
                 Strategy::Levelling => self.pid.step(setpoint, self.sensor.sample.stroke_m, dt_s),
@@ -463,7 +405,7 @@ impl Core {
         };
         if state != before {
             // A state change is on the bus at once, not at the next period.
-            self.next_status_s = self.next_status_s.min(now_s);
+            self.cyc.status_now(now_s);
         }
         let command = self.supervisor.gate(requested, dt_s);
         self.emit(now_s, command)
@@ -473,7 +415,7 @@ impl Core {
     /// frame saying so) to send before exiting.
     pub fn stop(&mut self, now_s: f64) -> Tick {
         self.supervisor.stop();
-        self.next_status_s = now_s;
+        self.cyc.next_status_s = now_s;
         let command = self.supervisor.gate(0.0, self.cfg.period_s);
         self.emit(now_s, command)
     }
@@ -485,16 +427,12 @@ impl Core {
             &Message::ValveCommand(self.cfg.corner, command),
             self.valve_tx.next(),
         );
-        let status_frame = if now_s >= self.next_status_s {
-            self.next_status_s += self.cfg.status_period_s;
-            if self.next_status_s <= now_s {
-                self.next_status_s = now_s + self.cfg.status_period_s;
-            }
+        let status_frame = if self.cyc.status_due(now_s, self.cfg.status_period_s) {
             let status = ControllerStatus {
                 state,
                 faults,
-                overruns: self.overruns.min(u16::MAX as u32) as u16,
-                worst_period_error_s: self.worst_period_error_s,
+                overruns: self.cyc.overruns_u16(),
+                worst_period_error_s: self.cyc.worst_period_error_s,
             };
             Some(protocol::encode(
                 &Message::ControllerStatus(status),
@@ -517,7 +455,7 @@ impl Core {
 mod tests {
     use super::*;
     use crate::protocol::{CornerSensors, FrameFormat, ValveMode};
-    use faults::Rejection;
+    use faults::{Reason, Rejection};
 
     fn pressures() -> Message {
         Message::StrutPressures(

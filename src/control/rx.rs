@@ -6,7 +6,9 @@
 use super::faults::Rejection;
 use super::supervisor::SensorHealth;
 use super::{RxCounters, SensorSample};
-use crate::protocol::{self, e2e::COUNTER_MODULUS, DecodeError, Decoded, E2eRx, Frame};
+use crate::protocol::{
+    self, e2e::COUNTER_MODULUS, DecodeError, Decoded, E2eRx, Frame, RideMode, RideRequest,
+};
 
 /// Counters of what the receive path saw, and the latest E2E rejection.
 #[derive(Debug, Clone, Copy)]
@@ -179,5 +181,56 @@ impl CornerRx {
         self.health.consecutive_valid = self.health.consecutive_valid.saturating_add(1);
         self.health.last_invalid = false;
         Ok(())
+    }
+}
+
+/// The vehicle's ride request: its own E2E receiver, the offset it asks
+/// for (clamped), and when it came.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RideRx {
+    rx: E2eRx,
+    offset_m: f64,
+    last_s: Option<f64>,
+}
+
+impl RideRx {
+    pub fn new(max_counter_jump: u8) -> Self {
+        Self {
+            rx: E2eRx::new(max_counter_jump),
+            offset_m: 0.0,
+            last_s: None,
+        }
+    }
+
+    /// A decoded ride request: counter check, then the offset (0 for the
+    /// default mode), clamped to `limit_m`.
+    pub fn on_request(
+        &mut self,
+        book: &mut RxBook,
+        rx_time_s: f64,
+        id: u32,
+        counter: u8,
+        r: &RideRequest,
+        limit_m: f64,
+    ) {
+        if book.check_counter(&mut self.rx, id, counter).is_err() {
+            return;
+        }
+        book.counters.ok += 1;
+        self.offset_m = match r.mode {
+            RideMode::Default => 0.0,
+            _ => r.ride_height_offset_m.clamp(-limit_m, limit_m),
+        };
+        self.last_s = Some(rx_time_s);
+    }
+
+    /// The offset in force at `now_s`: the request's while younger than
+    /// `timeout_s`, else 0 (the configured default).
+    pub fn offset_m(&self, now_s: f64, timeout_s: f64) -> f64 {
+        if self.last_s.is_some_and(|t| now_s - t <= timeout_s) {
+            self.offset_m
+        } else {
+            0.0
+        }
     }
 }
