@@ -281,8 +281,16 @@ def main():
         check(not overrun_latches, f"PREEMPT_RT: no overrun in any of hpsd's three runs "
               f"({len(overrun_latches)} FaultOverrun latched)")
     latched = [e for e in entries if e.get("MESSAGE") == "fault latched"]
-    check(bool(latched) and all("FAULT" in e and "REASON" in e for e in latched),
+    # A start no longer latches FaultSensorTimeout (Init until the first
+    # frames, [supervisor] startup_grace_s), so a run may latch nothing; the
+    # latches there are (the plant stopping, a late plant) must carry both.
+    check(all("FAULT" in e and "REASON" in e for e in latched),
           f"fault latches with FAULT and REASON fields ({len(latched)})")
+    boot_timeouts = [e for e in latched if e.get("FAULT") == "FaultSensorTimeout"
+                     and e.get("REASON", "").startswith("SensorAge(None")]
+    if boot_timeouts:
+        print(f"  info  {len(boot_timeouts)} FaultSensorTimeout latched before any sensor frame "
+              f"(the plant came later than the start-up grace)")
 
     if a.json:
         with open(a.json, "w") as f:

@@ -71,6 +71,8 @@ struct Drive {
     duration_s: f64,
     /// Offset of each corner's stroke sensor, m (a calibration error).
     stroke_bias_m: [f64; 4],
+    /// The plant (the controller's `[vehicle]`/`[strut]` stay the defaults).
+    params: PlantParams,
 }
 
 /// What closes the loop.
@@ -100,8 +102,8 @@ impl Drive {
 }
 
 fn run_passive(d: &Drive) -> Trace {
-    let p = PlantParams::default();
-    let mut car = PassiveFullCar::new(&p).unwrap();
+    let p = &d.params;
+    let mut car = PassiveFullCar::new(p).unwrap();
     let mut tr = Trace::default();
     let n = (d.duration_s / DT).round() as usize;
     for k in 0..n {
@@ -118,8 +120,8 @@ fn run_active(d: &Drive, cfg: &CarControlConfig) -> Trace {
 }
 
 fn run_loop(d: &Drive, control: Control) -> Trace {
-    let p = PlantParams::default();
-    let mut car = FullCar::new(&p).unwrap();
+    let p = &d.params;
+    let mut car = FullCar::new(p).unwrap();
     let mut ctl = CarController::new(match &control {
         Control::Car(c) => **c,
         Control::PerCorner(_) => CarControlConfig::default(),
@@ -223,6 +225,7 @@ fn ramp_steer_roll_gradient_is_at_most_a_tenth_of_the_passive_cars() {
         manoeuvre: Some(m),
         payload: None,
         stroke_bias_m: [0.0; 4],
+        params: PlantParams::default(),
         duration_s: m.end_s(),
     };
     let passive = roll_gradient_deg_per_g(&run_passive(&d), &m);
@@ -244,6 +247,7 @@ fn step_steer_peak_roll_is_at_most_30_percent_of_the_passive_cars() {
         manoeuvre: Some(m),
         payload: None,
         stroke_bias_m: [0.0; 4],
+        params: PlantParams::default(),
         duration_s: m.end_s() + 0.5,
     };
     let passive = run_passive(&d).peak(|t| t.roll_rad).to_degrees();
@@ -293,6 +297,7 @@ fn braking_peak_pitch_is_at_most_a_tenth_of_the_passive_cars() {
         manoeuvre: Some(m),
         payload: None,
         stroke_bias_m: [0.0; 4],
+        params: PlantParams::default(),
         duration_s: m.end_s() + 1.0,
     };
     let passive = run_passive(&d).peak(|t| t.pitch_rad).to_degrees();
@@ -313,6 +318,7 @@ fn double_lane_change_peak_roll_is_at_most_a_fifth_of_the_passive_cars() {
         manoeuvre: Some(m),
         payload: None,
         stroke_bias_m: [0.0; 4],
+        params: PlantParams::default(),
         duration_s: m.end_s() + 1.0,
     };
     let passive = run_passive(&d).peak(|t| t.roll_rad).to_degrees();
@@ -406,6 +412,7 @@ fn a_boot_payload_is_levelled_on_every_corner_without_warp_or_fighting() {
         payload: Some((t_on, mass * G_M_S2, x)),
         duration_s: t_on + 12.0,
         stroke_bias_m: [0.0; 4],
+        params: PlantParams::default(),
     };
     let passive = run_passive(&d);
     let pt = passive.truth.last().unwrap();
@@ -455,4 +462,43 @@ fn a_boot_payload_is_levelled_on_every_corner_without_warp_or_fighting() {
         table.tyre_warp_n,
         biased.tyre_warp_n
     );
+}
+
+#[test]
+fn the_goals_hold_on_a_heavier_car_with_softer_spheres_than_the_controller_knows() {
+    // Robustness: the plant's body 10 % heavier and its spheres precharged
+    // 10 % lower than the controller's [vehicle] and [strut] say.
+    let mut params = PlantParams::default();
+    params.fullcar.m_s_kg *= 1.1;
+    params.accumulator_b.precharge_pa *= 0.9;
+    params.accumulator_a.precharge_pa *= 0.9;
+    let cfg = controller_config();
+    for (name, m, goal, roll) in [
+        ("step steer", Manoeuvre::step_steer(T0), 0.30, true),
+        ("braking", Manoeuvre::braking(T0), 0.10, false),
+        (
+            "double lane change",
+            Manoeuvre::double_lane_change(T0),
+            0.20,
+            true,
+        ),
+    ] {
+        let d = Drive {
+            manoeuvre: Some(m),
+            payload: None,
+            duration_s: m.end_s() + 0.5,
+            stroke_bias_m: [0.0; 4],
+            params,
+        };
+        let angle = |t: &FullTruth| if roll { t.roll_rad } else { t.pitch_rad };
+        let passive = run_passive(&d).peak(angle).to_degrees();
+        let active = run_active(&d, &cfg).peak(angle).to_degrees();
+        eprintln!(
+            "mismatched plant, {name}: peak {} active {active:.4}°, passive {passive:.3}°: {:.1} % (goal ≤ {:.0} %)",
+            if roll { "roll" } else { "pitch" },
+            100.0 * active / passive,
+            100.0 * goal
+        );
+        assert!(active <= goal * passive, "{name}: {active} vs {passive}");
+    }
 }

@@ -573,4 +573,49 @@ mod tests {
         // side extends: roll negative) by the tyres' deflection.
         assert!(out.setpoints.roll < 0.0, "{:?}", out.setpoints);
     }
+
+    #[test]
+    fn skyhook_acts_per_mode_from_the_four_accelerometers() {
+        let cfg = CarControlConfig {
+            strategy: CarStrategy::Skyhook(ModalSkyhook::default()),
+            ..CarControlConfig::default()
+        };
+        // The body accelerating up as a whole: every corner lowers alike.
+        let mut c = CarController::new(cfg).unwrap();
+        let mut inp = level_inputs([0.0; 4]);
+        for s in &mut inp.corners {
+            s.body_accel_m_s2 = 2.0;
+        }
+        let mut out = None;
+        for k in 0..50 {
+            out = Some(c.step(k as f64 * 1e-3, 1e-3, &inp));
+        }
+        let u = out.unwrap().spool;
+        assert!(
+            u.iter().all(|&x| x < 0.0 && (x - u[0]).abs() < 1e-12),
+            "{u:?}"
+        );
+        // Rolling to the left (left side accelerating up): the left corners
+        // lower, the right ones raise, by the same amount; no heave, no warp.
+        let mut c = CarController::new(cfg).unwrap();
+        let mut inp = level_inputs([0.0; 4]);
+        for (i, a) in [2.0, -2.0, 2.0, -2.0].iter().enumerate() {
+            inp.corners[i].body_accel_m_s2 = *a;
+        }
+        let mut out = None;
+        for k in 0..50 {
+            out = Some(c.step(k as f64 * 1e-3, 1e-3, &inp));
+        }
+        let o = out.unwrap();
+        let u = o.spool;
+        assert!(
+            u[0] < 0.0 && u[2] < 0.0 && u[1] > 0.0 && u[3] > 0.0,
+            "{u:?}"
+        );
+        assert!(
+            (u[0] + u[1]).abs() < 1e-12 && (u[0] - u[2]).abs() < 1e-12,
+            "{u:?}"
+        );
+        assert!(o.command.heave.abs() < 1e-15 && o.command.pitch.abs() < 1e-15);
+    }
 }
