@@ -75,9 +75,10 @@ fn run(args: Args) -> Result<ExitCode> {
         );
     }
     let _log_flush = init_tracing(&cfg.log_level);
-    let bus = CanBus::open(&cfg.interface)?;
+    let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     tracing::info!(
         interface = %cfg.interface,
+        can_fd = cfg.fd(),
         rate_hz = cfg.rate_hz,
         corner = cfg.core.corner.index(),
         kp = cfg.core.pid.kp,
