@@ -16,6 +16,8 @@
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
+use hps::control::car::CarCore;
+use hps::control::{Core, CycleCore};
 use hps::rt::bus::CanBus;
 use hps::rt::daemon::Reload;
 use hps::rt::notify::{Notifier, LIVENESS};
@@ -66,21 +68,20 @@ fn run(args: Args) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let mut cfg = load(&args)?;
-    if cfg.four_corners {
-        // The four-corner core (hps::control::car::CarCore) is complete and
-        // tested offline; the bus shell has no CAN FD socket yet.
-        anyhow::bail!(
-            "can.corners = [0, 1, 2, 3]: the four-corner cycle needs a CAN FD socket, which this \
-             build's bus shell does not open yet; use a one-corner configuration (can.corners = [])"
-        );
-    }
     let _log_flush = init_tracing(&cfg.log_level);
     let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
+    // `[can] corners = [0, 1, 2, 3]`: the whole car in one cycle; else one corner.
+    let core: Box<dyn CycleCore + Send> = if cfg.four_corners {
+        Box::new(CarCore::new(cfg.core, cfg.car)?)
+    } else {
+        Box::new(Core::new(cfg.core))
+    };
     tracing::info!(
         interface = %cfg.interface,
         can_fd = cfg.fd(),
         rate_hz = cfg.rate_hz,
         corner = cfg.core.corner.index(),
+        corners = if cfg.four_corners { 4 } else { 1 },
         kp = cfg.core.pid.kp,
         ki = cfg.core.pid.ki,
         kd = cfg.core.pid.kd,
@@ -97,7 +98,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = cfg.clone();
         std::thread::Builder::new()
             .name("hpsd-cycle".into())
-            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &dump, &reload_rx))?
+            .spawn(move || hps::rt::daemon::run_cycle(&cfg, core, bus, &stop, &dump, &reload_rx))?
     };
 
     let notifier = Notifier::from_env().unwrap_or_else(|e| {

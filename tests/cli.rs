@@ -98,20 +98,23 @@ fn missing_interface_is_one_line_naming_it() {
 }
 
 #[test]
-fn a_four_corner_config_checks_but_does_not_run_without_an_fd_socket() {
+fn a_four_corner_config_checks_and_opens_an_fd_socket() {
     let f = config_file("[can]\nfd = true\ncorners = [0, 1, 2, 3]\n");
     let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
         .args(["--check-config", f.path()])
         .output()
         .unwrap();
     assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("corners = [\n    0,\n    1,\n    2,\n    3,\n]"),
+        "{text}"
+    );
+    // It gets as far as the bus: the FD socket on a missing interface.
     let (code, err) = hpsd(&["--config", f.path(), "--interface", "vcan9"]);
     assert_ne!(code, 0);
     assert_one_line(&err);
-    assert!(
-        err.contains("can.corners = [0, 1, 2, 3]") && err.contains("CAN FD socket"),
-        "{err}"
-    );
+    assert!(err.contains("`vcan9`"), "{err}");
 }
 
 #[test]

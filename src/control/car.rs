@@ -31,7 +31,7 @@ use super::modal::{ModalError, CORNERS};
 use super::rx::{CornerRx, RideRx, RxBook, StrokeLimits};
 use super::shared::{CycleBook, LiveReasons};
 use super::supervisor::{SensorHealth, Supervisor};
-use super::{CoreConfig, RxCounters, SensorSample};
+use super::{CoreConfig, CycleCore, CycleOut, RxCounters, SensorSample};
 use crate::protocol::{
     self, AliveCounter, ControllerState, Corner, CornerFaults, E2eRx, Faults, Frame, FullCarStatus,
     Message, MessageKind, ValveCommand,
@@ -179,6 +179,20 @@ impl CarCore {
     /// Whether the shell's CAN bus is in error (as [`super::Core::set_bus_fault`]).
     pub fn set_bus_fault(&mut self, in_error: bool) {
         self.cyc.set_bus_fault(in_error);
+    }
+
+    /// New shared tunables at a cycle boundary: the supervisor's tuning,
+    /// the plausibility, status, pressure and ride-request settings and the
+    /// fault healing time; the period, the counter jump and the four-corner
+    /// controller's settings are kept (they need a restart).
+    pub fn reconfigure(&mut self, cfg: &CoreConfig) {
+        let mut new = *cfg;
+        new.period_s = self.cfg.period_s;
+        new.supervisor.period_s = self.cfg.supervisor.period_s;
+        new.max_counter_jump = self.cfg.max_counter_jump;
+        self.supervisor.set_config(new.supervisor);
+        self.cyc.memory.set_clear_after_s(new.fault_clear_s);
+        self.cfg = new;
     }
 
     fn reject_all(&mut self, why: Rejection) {
@@ -430,6 +444,58 @@ impl CarCore {
             corner_faults,
             feed_forward_off,
         }
+    }
+}
+
+impl From<CarTick> for CycleOut {
+    fn from(t: CarTick) -> Self {
+        Self {
+            valve_frame: t.valve_frame,
+            status_frame: t.status_frame,
+            state: t.state,
+            faults: t.faults,
+        }
+    }
+}
+
+impl CycleCore for CarCore {
+    fn rx_ids(&self) -> [u32; 4] {
+        [
+            protocol::ID_FD_SENSORS,
+            protocol::ID_VEHICLE_DYNAMICS,
+            protocol::ID_RIDE_REQUEST,
+            protocol::ID_VALVE_COMMANDS,
+        ]
+    }
+    fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
+        CarCore::on_frame(self, rx_time_s, frame)
+    }
+    fn tick(&mut self, now_s: f64) -> CycleOut {
+        CarCore::tick(self, now_s).into()
+    }
+    fn stop(&mut self, now_s: f64) -> CycleOut {
+        CarCore::stop(self, now_s).into()
+    }
+    fn set_bus_fault(&mut self, in_error: bool) {
+        CarCore::set_bus_fault(self, in_error)
+    }
+    fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
+        CarCore::set_cycle_stats(self, overruns, worst_period_error_s)
+    }
+    fn pop_fault_event(&mut self) -> Option<FaultEvent> {
+        CarCore::pop_fault_event(self)
+    }
+    fn counters(&self) -> &RxCounters {
+        CarCore::counters(self)
+    }
+    fn fault_memory(&self) -> &FaultMemory {
+        CarCore::fault_memory(self)
+    }
+    fn last_sensor_rx_s(&self) -> Option<f64> {
+        worst_health(&self.corners).last_valid_s
+    }
+    fn reconfigure(&mut self, cfg: &CoreConfig) {
+        CarCore::reconfigure(self, cfg)
     }
 }
 

@@ -451,6 +451,99 @@ impl Core {
     }
 }
 
+/// What one control instant of any core put on the bus, for the shell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleOut {
+    /// The valve-command frame (classic for one corner, FD for the car).
+    pub valve_frame: Frame,
+    /// The status frame, when one is due.
+    pub status_frame: Option<Frame>,
+    /// Supervisor state after this instant.
+    pub state: ControllerState,
+    /// Faults latched at this instant.
+    pub faults: Faults,
+}
+
+/// What the real-time shell drives: the one-corner [`Core`] or the
+/// four-corner [`car::CarCore`], frames in and out with time passed in.
+pub trait CycleCore {
+    /// The IDs this core listens to (its receive filter).
+    fn rx_ids(&self) -> [u32; 4];
+    /// A frame arrived at `rx_time_s`.
+    fn on_frame(&mut self, rx_time_s: f64, frame: &Frame);
+    /// One control instant.
+    fn tick(&mut self, now_s: f64) -> CycleOut;
+    /// Shutdown: neutral and a status frame.
+    fn stop(&mut self, now_s: f64) -> CycleOut;
+    /// The shell's bus is in error (or back).
+    fn set_bus_fault(&mut self, in_error: bool);
+    /// Cycle statistics for the status frame.
+    fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64);
+    /// The next fault latch or clear, oldest first.
+    fn pop_fault_event(&mut self) -> Option<FaultEvent>;
+    /// Receive counters.
+    fn counters(&self) -> &RxCounters;
+    /// The fault memory.
+    fn fault_memory(&self) -> &FaultMemory;
+    /// Receive time of the (oldest corner's) last valid sensor frame, s.
+    fn last_sensor_rx_s(&self) -> Option<f64>;
+    /// New shared tunables at a cycle boundary, bumpless.
+    fn reconfigure(&mut self, cfg: &CoreConfig);
+}
+
+impl From<Tick> for CycleOut {
+    fn from(t: Tick) -> Self {
+        Self {
+            valve_frame: t.valve_frame,
+            status_frame: t.status_frame,
+            state: t.state,
+            faults: t.faults,
+        }
+    }
+}
+
+impl CycleCore for Core {
+    fn rx_ids(&self) -> [u32; 4] {
+        let c = self.cfg.corner.index() as u32;
+        [
+            protocol::ID_CORNER_SENSORS_BASE + c,
+            protocol::ID_STRUT_PRESSURES_BASE + c,
+            protocol::ID_RIDE_REQUEST,
+            protocol::ID_VALVE_COMMAND_BASE + c,
+        ]
+    }
+    fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
+        Core::on_frame(self, rx_time_s, frame)
+    }
+    fn tick(&mut self, now_s: f64) -> CycleOut {
+        Core::tick(self, now_s).into()
+    }
+    fn stop(&mut self, now_s: f64) -> CycleOut {
+        Core::stop(self, now_s).into()
+    }
+    fn set_bus_fault(&mut self, in_error: bool) {
+        Core::set_bus_fault(self, in_error)
+    }
+    fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
+        Core::set_cycle_stats(self, overruns, worst_period_error_s)
+    }
+    fn pop_fault_event(&mut self) -> Option<FaultEvent> {
+        Core::pop_fault_event(self)
+    }
+    fn counters(&self) -> &RxCounters {
+        Core::counters(self)
+    }
+    fn fault_memory(&self) -> &FaultMemory {
+        Core::fault_memory(self)
+    }
+    fn last_sensor_rx_s(&self) -> Option<f64> {
+        Core::last_sensor_rx_s(self)
+    }
+    fn reconfigure(&mut self, cfg: &CoreConfig) {
+        Core::reconfigure(self, cfg)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,9 @@
 //! hpsd's real-time cycle: drain the socket, tick the core, send — on absolute
 //! deadlines, in its own thread.
 //!
-//! The loop owns the [`CanBus`] and the [`Core`]. Each cycle it maps kernel
+//! The loop owns the [`CanBus`] and the core, a [`CycleCore`]: the
+//! one-corner `Core` or, with `[can] corners = [0, 1, 2, 3]`, the
+//! four-corner `CarCore` (its FD frames on the FD socket). Each cycle it maps kernel
 //! receive timestamps onto the core's monotonic time base, feeds every queued
 //! frame to the core, ticks it, and sends the valve command (and the status
 //! frame when due). Cycle statistics (wake-up lateness, sample age at use,
@@ -14,7 +16,7 @@
 //! A lost bus never ends the loop. When the interface goes down (ENETDOWN),
 //! disappears (ENODEV/ENXIO) or the controller goes bus-off, the socket is
 //! dropped, the core keeps ticking without frames (its supervisor goes
-//! fail-safe by its own timeout) with [`Core::set_bus_fault`] set, and the
+//! fail-safe by its own timeout) with [`CycleCore::set_bus_fault`] set, and the
 //! socket is reopened at most every [`REOPEN_INTERVAL_NS`] until the interface
 //! is up and running again; the cycle that gets it back sends its status
 //! (fail-safe, BUS_ERROR) before it reads the first frame. One warning when
@@ -23,7 +25,7 @@
 //!
 //! New tunables arrive through a bounded channel that the cycle polls with
 //! `try_recv` (no blocking, no allocation) and are applied at the start of a
-//! cycle with [`Core::reconfigure`]. [`Reload::plan`] decides which parts of a
+//! cycle with [`CycleCore::reconfigure`]. [`Reload::plan`] decides which parts of a
 //! re-read configuration can be applied that way.
 use super::bus::{CanBus, ErrorFrameCounts, LinkFault, Reopen};
 use super::clock;
@@ -33,7 +35,7 @@ use super::stats::Histogram;
 use crate::config::Config;
 use crate::control::faults::FaultEvent;
 use crate::control::supervisor::SupervisorConfig;
-use crate::control::{Core, CoreConfig};
+use crate::control::{CoreConfig, CycleCore};
 use crate::protocol::ControllerState;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Receiver;
@@ -41,29 +43,17 @@ use std::sync::mpsc::Receiver;
 /// Shortest time between two attempts to reopen a lost bus, ns.
 pub const REOPEN_INTERVAL_NS: i64 = 100_000_000;
 
-/// The IDs hpsd listens to for `corner`: its sensors, its pressures, the ride
-/// request, and its own valve-command ID (to notice a second sender).
-pub fn rx_ids(corner: crate::protocol::Corner) -> [u32; 4] {
-    use crate::protocol::*;
-    let c = corner.index() as u32;
-    [
-        ID_CORNER_SENSORS_BASE + c,
-        ID_STRUT_PRESSURES_BASE + c,
-        ID_RIDE_REQUEST,
-        ID_VALVE_COMMAND_BASE + c,
-    ]
-}
-
 /// Apply hpsd's receive filter, warning (and running unfiltered) if refused.
-fn filter(bus: &CanBus, corner: crate::protocol::Corner) {
-    if let Err(e) = bus.accept_only(&rx_ids(corner)) {
+fn filter(bus: &CanBus, ids: &[u32; 4]) {
+    if let Err(e) = bus.accept_only(ids) {
         tracing::warn!(error = %e, "CAN receive filter refused; receiving all frames");
     }
 }
 
 /// The bus as the cycle sees it: a socket, or none while it is lost.
 struct Link {
-    corner: crate::protocol::Corner,
+    /// The core's receive filter.
+    ids: [u32; 4],
     iface: String,
     /// The socket carries CAN FD frames (reopened the same way).
     fd: bool,
@@ -79,10 +69,10 @@ struct Link {
 }
 
 impl Link {
-    fn new(bus: CanBus, corner: crate::protocol::Corner) -> Self {
-        filter(&bus, corner);
+    fn new(bus: CanBus, ids: [u32; 4]) -> Self {
+        filter(&bus, &ids);
         Self {
-            corner,
+            ids,
             iface: bus.iface().to_string(),
             fd: bus.is_fd(),
             bus: Some(bus),
@@ -104,7 +94,7 @@ impl Link {
         c
     }
 
-    fn lose(&mut self, fault: LinkFault, now_ns: i64, core: &mut Core) {
+    fn lose(&mut self, fault: LinkFault, now_ns: i64, core: &mut dyn CycleCore) {
         if let Some(b) = self.bus.take() {
             self.closed_errors.add(&b.error_frames);
         }
@@ -123,14 +113,14 @@ impl Link {
 
     /// While lost: reopen when an attempt is due and the interface is up.
     /// Returns whether the bus came back just now.
-    fn poll_reopen(&mut self, now_ns: i64, core: &mut Core) -> bool {
+    fn poll_reopen(&mut self, now_ns: i64, core: &mut dyn CycleCore) -> bool {
         if self.bus.is_some() || !self.reopen.try_now(now_ns) {
             return false;
         }
         let Ok(bus) = CanBus::open_with(&self.iface, self.fd) else {
             return false;
         };
-        filter(&bus, self.corner);
+        filter(&bus, &self.ids);
         if !matches!(bus.link_up(), Ok(true)) {
             return false;
         }
@@ -169,7 +159,14 @@ pub struct CycleStats {
 }
 
 impl CycleStats {
-    fn log(&self, what: &str, ticker: &Ticker, core: &Core, link: &Link, state: ControllerState) {
+    fn log(
+        &self,
+        what: &str,
+        ticker: &Ticker,
+        core: &dyn CycleCore,
+        link: &Link,
+        state: ControllerState,
+    ) {
         let us = |h: &Histogram, q: f64| h.quantile_ns(q) as f64 / 1e3;
         let c = core.counters();
         let e = link.error_frames();
@@ -211,13 +208,16 @@ impl CycleStats {
 /// Seconds between cycle summaries in the log.
 pub const SUMMARY_PERIOD_S: f64 = 10.0;
 
-/// Run the cycle until `stop` is set; returns the whole-run statistics.
+/// Run the cycle of `core` (the one-corner `Core` or the four-corner
+/// `CarCore`, as the configuration says) until `stop` is set; returns the
+/// whole-run statistics.
 /// `reload` carries new tunables (see the module doc). When `dump` is set
 /// (hpsd's SIGUSR1) the cycle clears it and logs its counters since the
 /// start (`counters`, the fields of the closing summary), so a test or an
 /// operator can difference them around an event.
 pub fn run_cycle(
     cfg: &Config,
+    mut core: Box<dyn CycleCore + Send>,
     bus: CanBus,
     stop: &AtomicBool,
     dump: &AtomicBool,
@@ -226,8 +226,8 @@ pub fn run_cycle(
     for w in realtime::apply(&cfg.realtime) {
         tracing::warn!("{w}");
     }
-    let mut core = Core::new(cfg.core);
-    let mut link = Link::new(bus, cfg.core.corner);
+    let core = core.as_mut();
+    let mut link = Link::new(bus, core.rx_ids());
     let period_ns = (1e9 / cfg.rate_hz).round() as i64;
     let mut ticker = Ticker::new(period_ns, cfg.max_catch_up);
     let t0 = clock::monotonic_ns();
@@ -243,7 +243,7 @@ pub fn run_cycle(
         let wake = ticker.wait();
         if let Ok(new) = reload.try_recv() {
             core.reconfigure(&new);
-            let c = core.config();
+            let c = &new;
             tracing::info!(
                 kp = c.pid.kp,
                 ki = c.pid.ki,
@@ -264,7 +264,7 @@ pub fn run_cycle(
         let real_minus_mono = clock::realtime_minus_monotonic_ns();
         // The cycle that gets the bus back sends before it receives: its
         // status frame (due at once) tells the bus the state the outage left.
-        let reopened = link.poll_reopen(mono, &mut core);
+        let reopened = link.poll_reopen(mono, core);
         let mut lost = None;
         if let Some(bus) = link.bus.as_mut().filter(|_| !reopened) {
             loop {
@@ -289,7 +289,7 @@ pub fn run_cycle(
             }
         }
         if let Some(e) = lost.take() {
-            link.lose(e, mono, &mut core);
+            link.lose(e, mono, core);
         }
         worst_late_window_ns = worst_late_window_ns.max(wake.late_ns());
         core.set_cycle_stats(
@@ -332,7 +332,7 @@ pub fn run_cycle(
             }
         }
         if let Some(e) = lost.take() {
-            link.lose(e, ticked_ns, &mut core);
+            link.lose(e, ticked_ns, core);
         }
         let sent_ns = clock::monotonic_ns();
         if tick.status_frame.is_some() {
@@ -373,14 +373,14 @@ pub fn run_cycle(
             } else {
                 "stopping without the bus: neutral not sent"
             };
-            total.log(what, &ticker, &core, &link, tick.state);
+            total.log(what, &ticker, core, &link, tick.state);
             return total;
         }
         if dump.swap(false, Ordering::Relaxed) {
-            total.log("counters", &ticker, &core, &link, tick.state);
+            total.log("counters", &ticker, core, &link, tick.state);
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
-            window.log("cycle summary", &ticker, &core, &link, tick.state);
+            window.log("cycle summary", &ticker, core, &link, tick.state);
             window = CycleStats::default();
             window_start = wake.woke_ns;
         }
@@ -414,7 +414,7 @@ fn log_fault_event(e: &FaultEvent) {
 /// What a re-read configuration changes in the running daemon.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reload {
-    /// The tunables to hand to the cycle ([`Core::reconfigure`]).
+    /// The tunables to hand to the cycle ([`CycleCore::reconfigure`]).
     pub core: CoreConfig,
     /// Names of the tunables that differ from the running ones.
     pub changed: Vec<&'static str>,
@@ -471,6 +471,12 @@ impl Reload {
         fixed("corner", a.corner != b.corner);
         fixed("max counter jump", a.max_counter_jump != b.max_counter_jump);
         fixed("log level", running.log_level != new.log_level);
+        fixed("corners", running.four_corners != new.four_corners);
+        // The four-corner controller's tables are read at start.
+        fixed(
+            "vehicle, strut and car",
+            running.four_corners && running.car != new.car,
+        );
         let mut core = *b;
         core.corner = a.corner;
         core.period_s = a.period_s;
@@ -542,5 +548,26 @@ mod tests {
             assert_eq!(r.changed, [name]);
             assert_eq!(r.core, new.core, "{name}: the cycle gets the new value");
         }
+    }
+
+    #[test]
+    fn the_corners_and_the_four_corner_tables_need_a_restart() {
+        let running = cfg("");
+        let mut new = running.clone();
+        new.four_corners = true;
+        assert_eq!(Reload::plan(&running, &new).needs_restart, ["corners"]);
+        // A one-corner daemon does not use [car]: a change there is nothing.
+        let mut new = running.clone();
+        new.car.roll.kp *= 2.0;
+        let r = Reload::plan(&running, &new);
+        assert!(r.needs_restart.is_empty() && r.changed.is_empty(), "{r:?}");
+        let mut four = running.clone();
+        four.four_corners = true;
+        let mut new = four.clone();
+        new.car.roll.kp *= 2.0;
+        assert_eq!(
+            Reload::plan(&four, &new).needs_restart,
+            ["vehicle, strut and car"]
+        );
     }
 }
