@@ -17,6 +17,8 @@
 //! command passes the supervisor's gate (spool limit and rate limit, as in
 //! hpsd). Angles are body to ground. Run with
 //! `cargo test -p hps-hil --release --test fullcar_control -- --nocapture`.
+//! The last test runs the whole four-corner core (`CarCore`) on the FD
+//! frames the bus would carry, with a corner dropout in the manoeuvre.
 use hps::control::carctl::{CarControlConfig, CarController, CarInputs};
 use hps::control::feedforward::{VehicleDynamics, VehicleSample};
 use hps::control::pid::{Pid, PidGains};
@@ -501,4 +503,142 @@ fn the_goals_hold_on_a_heavier_car_with_softer_spheres_than_the_controller_knows
         );
         assert!(active <= goal * passive, "{name}: {active} vs {passive}");
     }
+}
+
+/// The whole hpsd four-corner core on the bus's frames: the plant's truth
+/// encoded as `FdSensors` (1 kHz) and `VehicleDynamics` (100 Hz) frames,
+/// `CarCore` receiving them and sending one `ValveCommands` frame a cycle,
+/// decoded into the plant's spool commands. A step steer with the
+/// rear-right corner's sensors invalid for 100 ms in the middle of the hold:
+/// all four valves neutral within the sensor timeout, the status naming the
+/// corner, all four driven again once it is back, and the roll at the end
+/// of the hold back to the frame-free controller's.
+#[test]
+fn car_core_on_fd_frames_levels_the_step_steer_and_drops_all_valves_for_one_bad_corner() {
+    use hps::control::car::CarCore;
+    use hps::control::CoreConfig;
+    use hps::protocol::{
+        self, AliveCounter, CornerFaults, CornerSample, Message, SensorGroup, ValveMode,
+        VehicleDynamics as WireDynamics,
+    };
+    let m = Manoeuvre::step_steer(T0);
+    let p = PlantParams::default();
+    let mut car = FullCar::new(&p).unwrap();
+    let mut core = CarCore::new(CoreConfig::default(), controller_config()).unwrap();
+    let (mut tx_s, mut tx_v) = (AliveCounter::default(), AliveCounter::default());
+    let (bad_from, bad_to) = (T0 + 1.0, T0 + 1.1);
+    let mut truth = car.truth();
+    let mut neutral_at = None;
+    let mut named = false;
+    let mut active_again = None;
+    let mut peak_roll: f64 = 0.0;
+    let mut dropout_roll: f64 = 0.0;
+    let n = ((m.end_s() + 0.5) / DT) as usize;
+    for k in 0..n {
+        let t = k as f64 * DT;
+        let rr_bad = (bad_from..bad_to).contains(&t);
+        let samples: [CornerSample; 4] = std::array::from_fn(|i| {
+            let c = &truth.corner[i];
+            let valid = !(rr_bad && i == 3);
+            CornerSample {
+                stroke_m: c.stroke_m,
+                body_accel_m_s2: c.a_s_m_s2,
+                wheel_accel_m_s2: c.a_u_m_s2,
+                p_a_pa: c.p_a_pa,
+                p_b_pa: c.p_b_pa,
+                stroke_valid: valid,
+                body_accel_valid: valid,
+                wheel_accel_valid: valid,
+                pressures_valid: true,
+            }
+        });
+        let f = protocol::encode(&Message::FdSensors(SensorGroup::all(samples)), tx_s.next());
+        core.on_frame(t, &f);
+        if k % 10 == 0 {
+            let (a_x, a_y) = m.accel_m_s2(t);
+            let v = WireDynamics {
+                a_x_m_s2: a_x,
+                a_y_m_s2: a_y,
+                yaw_rate_rad_s: m.yaw_rate_rad_s(t, SPEED_M_S),
+                speed_m_s: SPEED_M_S,
+                a_x_valid: true,
+                a_y_valid: true,
+                yaw_rate_valid: true,
+                speed_valid: true,
+            };
+            core.on_frame(
+                t,
+                &protocol::encode(&Message::VehicleDynamics(v), tx_v.next()),
+            );
+        }
+        let tick = core.tick(t + 2e-4);
+        let cmds = match protocol::decode(&tick.valve_frame).unwrap().msg {
+            Message::ValveCommands(c) => c,
+            m => panic!("{m:?}"),
+        };
+        let all_neutral = cmds.iter().all(|c| c.mode == ValveMode::Neutral);
+        if t >= bad_from && t < bad_to && all_neutral && neutral_at.is_none() {
+            neutral_at = Some(t + 2e-4);
+            let s = tick.status_frame.expect("a status frame on the fail-safe");
+            if let Message::FullCarStatus(s) = protocol::decode(&s).unwrap().msg {
+                named = s.corner_faults[3].contains(CornerFaults::SENSOR_INVALID)
+                    && (0..3).all(|i| s.corner_faults[i] == CornerFaults::default());
+            }
+        }
+        if t >= bad_to && active_again.is_none() && cmds.iter().all(|c| c.mode == ValveMode::Active)
+        {
+            active_again = Some(t);
+        }
+        if t >= T0 && !(bad_from - 0.5..bad_to + 1.5).contains(&t) {
+            peak_roll = peak_roll.max(truth.roll_rad.abs());
+        } else if t >= bad_from {
+            dropout_roll = dropout_roll.max(truth.roll_rad.abs());
+        }
+        car.step(
+            DT,
+            &FullInputs {
+                spool_cmd: std::array::from_fn(|i| cmds[i].spool),
+                ..Drive {
+                    manoeuvre: Some(m),
+                    payload: None,
+                    duration_s: 0.0,
+                    stroke_bias_m: [0.0; 4],
+                    params: p,
+                }
+                .inputs(t)
+            },
+        );
+        truth = car.truth();
+    }
+    let neutral_at = neutral_at.expect("all four neutral while RR is bad");
+    // RR's last valid frame came one period before the dropout.
+    let latency = neutral_at - (bad_from - DT);
+    let passive = run_passive(&Drive {
+        manoeuvre: Some(m),
+        payload: None,
+        duration_s: m.end_s() + 0.5,
+        stroke_bias_m: [0.0; 4],
+        params: p,
+    })
+    .peak(|t| t.roll_rad);
+    let back = active_again.expect("driven again") - bad_to;
+    let end_roll = truth.roll_rad.to_degrees();
+    eprintln!(
+        "CarCore on FD frames, step steer: peak roll outside the dropout {:.4}°; RR invalid at {bad_from} s: \
+         all four neutral after {:.1} ms (timeout 20 ms), status names RR only: {named}; all four Active \
+         {:.1} ms after RR is back; peak roll over the dropout and the 1.4 s after it {:.4}°; \
+         roll at the end of the hold {end_roll:.4}°",
+        peak_roll.to_degrees(),
+        latency * 1e3,
+        back * 1e3,
+        dropout_roll.to_degrees()
+    );
+    assert!(latency <= 0.020, "neutral after {latency} s");
+    assert!(named, "the status must name the rear-right corner alone");
+    assert!(
+        back <= 0.005,
+        "driven again {back} s after the corner is back"
+    );
+    assert!(peak_roll <= 0.30 * passive, "{peak_roll} vs {passive}");
+    assert!(end_roll.abs() <= 0.05, "roll at the end {end_roll}°");
 }
