@@ -181,10 +181,11 @@ impl CarCore {
         self.cyc.set_bus_fault(in_error);
     }
 
-    /// New shared tunables at a cycle boundary: the supervisor's tuning,
-    /// the plausibility, status, pressure and ride-request settings and the
-    /// fault healing time; the period, the counter jump and the four-corner
-    /// controller's settings are kept (they need a restart).
+    /// New shared tunables at a cycle boundary: the ride-height setpoint,
+    /// the supervisor's tuning, the plausibility, status, pressure and
+    /// ride-request settings and the fault healing time; the period, the
+    /// counter jump and the four-corner controller's own tables are kept
+    /// (they need a restart).
     pub fn reconfigure(&mut self, cfg: &CoreConfig) {
         let mut new = *cfg;
         new.period_s = self.cfg.period_s;
@@ -192,6 +193,11 @@ impl CarCore {
         new.max_counter_jump = self.cfg.max_counter_jump;
         self.supervisor.set_config(new.supervisor);
         self.cyc.memory.set_clear_after_s(new.fault_clear_s);
+        let car = CarControlConfig {
+            setpoint_m: new.setpoint_m,
+            ..*self.ctl.config()
+        };
+        self.ctl.reconfigure(&car);
         self.cfg = new;
     }
 
@@ -721,6 +727,33 @@ mod tests {
             ff.weight < 1.0 && ff.weight > 0.8,
             "ramping out: {}",
             ff.weight
+        );
+    }
+
+    #[test]
+    fn reconfigure_takes_the_setpoint_and_the_supervisor_tuning() {
+        let mut c = core();
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        run(&mut c, &mut tx, 0.0, 100, [0.0; 4], [true; 4]);
+        let cfg = CoreConfig {
+            setpoint_m: 0.01,
+            supervisor: crate::control::supervisor::SupervisorConfig {
+                spool_limit: 0.5,
+                ..Default::default()
+            },
+            ..CoreConfig::default()
+        };
+        c.reconfigure(&cfg);
+        assert_eq!(c.controller().config().setpoint_m, 0.01);
+        // 10 mm below the new ride height: every corner raises.
+        let t = run(&mut c, &mut tx, 0.1, 200, [0.0; 4], [true; 4]);
+        let last = t.last().unwrap();
+        assert!(
+            last.commands
+                .iter()
+                .all(|v| v.spool > 0.0 && v.spool <= 0.5),
+            "{:?}",
+            last.commands
         );
     }
 }
