@@ -16,6 +16,8 @@
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
+use hps::control::car::CarCore;
+use hps::control::{Core, CycleCore};
 use hps::rt::bus::CanBus;
 use hps::rt::daemon::Reload;
 use hps::rt::notify::{Notifier, LIVENESS};
@@ -68,11 +70,18 @@ fn run(args: Args) -> Result<ExitCode> {
     let mut cfg = load(&args)?;
     let _log_flush = init_tracing(&cfg.log_level);
     let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
+    // `[can] corners = [0, 1, 2, 3]`: the whole car in one cycle; else one corner.
+    let core: Box<dyn CycleCore + Send> = if cfg.four_corners {
+        Box::new(CarCore::new(cfg.core, cfg.car)?)
+    } else {
+        Box::new(Core::new(cfg.core))
+    };
     tracing::info!(
         interface = %cfg.interface,
         can_fd = cfg.fd(),
         rate_hz = cfg.rate_hz,
         corner = cfg.core.corner.index(),
+        corners = if cfg.four_corners { 4 } else { 1 },
         kp = cfg.core.pid.kp,
         ki = cfg.core.pid.ki,
         kd = cfg.core.pid.kd,
@@ -89,7 +98,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = cfg.clone();
         std::thread::Builder::new()
             .name("hpsd-cycle".into())
-            .spawn(move || hps::rt::daemon::run_cycle(&cfg, bus, &stop, &dump, &reload_rx))?
+            .spawn(move || hps::rt::daemon::run_cycle(&cfg, core, bus, &stop, &dump, &reload_rx))?
     };
 
     let notifier = Notifier::from_env().unwrap_or_else(|e| {
