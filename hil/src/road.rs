@@ -12,8 +12,13 @@
 //! `t,z` profile replayed without a speed (a shaker rig). Heights are in
 //! metres, up positive, 0 = the flat road the plant is in equilibrium on.
 //!
-//! This module does no I/O except reading a CSV road in [`Road::build`]; it
-//! knows nothing of the plant, CAN or clocks.
+//! The full car's road is a [`TwoTrackRoad`]: a left and a right track (the
+//! same for a single-track road; two correlated ISO 8608 tracks, or a CSV
+//! `x,z_left,z_right`), the rear wheels on the front wheels' tracks a
+//! wheelbase later ([`two_track`]).
+//!
+//! This module does no I/O except reading a CSV road in [`Road::build`] and
+//! [`TwoTrackRoad::build`]; it knows nothing of the plant, CAN or clocks.
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -21,9 +26,11 @@ mod csv;
 mod envelope;
 mod iso8608;
 mod shapes;
+pub mod two_track;
 
 pub use envelope::tyre_envelope;
 pub use iso8608::{iso8608_gd0_m3, iso8608_gd_m3, ISO8608_N0_CYCLES_M};
+pub use two_track::{coherence_default, two_track_coherence, TwoTrackRoad};
 
 /// Grid step of distance-based roads, m. The tyre envelope and the
 /// interpolation in [`Road::at`] use it; the paper's 10 mm ramps get two cells.
@@ -121,6 +128,37 @@ pub enum RoadSpec {
         /// ground at equilibrium (0 = none).
         #[serde(default = "defaults::fade_in_m")]
         fade_in_m: f64,
+    },
+    /// The full car's random road: ISO 8608 left and right tracks of one
+    /// class, each with the class's PSD, correlated by the coherence model
+    /// of [`two_track`] (γ(n) falling with the wavenumber and the track
+    /// width). The waves are those of `iso8608` with the same keys.
+    Iso8608TwoTrack {
+        /// Road class, one of "A" .. "H".
+        class: String,
+        /// Seed of the ChaCha8 generator of the phases.
+        seed: u64,
+        /// Lowest spatial frequency, cycles/m.
+        #[serde(default = "defaults::n_min_cycles_m")]
+        n_min_cycles_m: f64,
+        /// Highest spatial frequency, cycles/m.
+        #[serde(default = "defaults::n_max_cycles_m")]
+        n_max_cycles_m: f64,
+        /// Number of sinusoids per part (common, left, right).
+        #[serde(default = "defaults::waves")]
+        waves: usize,
+        /// How the sinusoids are spread over the band.
+        #[serde(default)]
+        spacing: WaveSpacing,
+        /// Raised-cosine fade-in from x = 0, m (0 = none).
+        #[serde(default = "defaults::fade_in_m")]
+        fade_in_m: f64,
+        /// Coherence parameter `Ω_p`, rad (default: the class's, A to E).
+        #[serde(default)]
+        coherence_omega_p_rad: Option<f64>,
+        /// Coherence exponent `p` (default: the class's, A to E).
+        #[serde(default)]
+        coherence_p: Option<f64>,
     },
     /// A haversine hump `h·sin²(π(x − start)/L)`.
     SpeedHump {
@@ -238,6 +276,7 @@ impl RoadSpec {
             RoadSpec::Flat => "flat",
             RoadSpec::Paper { .. } => "paper",
             RoadSpec::Iso8608 { .. } => "iso8608",
+            RoadSpec::Iso8608TwoTrack { .. } => "iso8608-two-track",
             RoadSpec::SpeedHump { .. } => "speed-hump",
             RoadSpec::Csv { .. } => "csv",
         }
@@ -285,6 +324,12 @@ pub enum RoadError {
         line: usize,
         /// What is wrong and what is expected.
         what: String,
+    },
+    /// A two-track road was given to the quarter car.
+    #[error("road ({kind}) has two tracks and drives the full car (car = \"full\")")]
+    TwoTrack {
+        /// The road kind.
+        kind: &'static str,
     },
     /// The run would need a grid larger than [`MAX_GRID_POINTS`].
     #[error(
@@ -413,51 +458,72 @@ impl Road {
                     *fade_in_m,
                     DISTANCE_GRID_M,
                 )?;
-                let (pad, n) = Self::distance_extent(kind, speed_m_s, duration_s, tyre_radius_m)?;
-                let raw = gen.sample(-(pad as f64) * DISTANCE_GRID_M, DISTANCE_GRID_M, n);
-                Ok(Self::finish_distance(raw, pad, speed_m_s, tyre_radius_m))
+                Self::from_generators(kind, &[&gen], speed_m_s, duration_s, tyre_radius_m)
             }
+            RoadSpec::Iso8608TwoTrack { .. } => Err(RoadError::TwoTrack { kind }),
             RoadSpec::Csv { path } => {
-                let resolved = if path.is_absolute() {
-                    path.clone()
-                } else {
-                    base_dir.join(path)
-                };
-                let text = std::fs::read_to_string(&resolved).map_err(|source| RoadError::Io {
-                    path: resolved.clone(),
-                    source,
-                })?;
-                let profile = csv::parse(&text, &resolved)?;
-                match profile.axis {
-                    RoadAxis::Distance => {
-                        need_speed()?;
-                        let mut cursor = csv::Cursor::new(&profile);
-                        Self::from_distance_fn(kind, speed_m_s, duration_s, tyre_radius_m, |x| {
-                            cursor.at(x)
-                        })
-                    }
-                    RoadAxis::Time if speed_m_s > 0.0 => {
-                        let mut cursor = csv::Cursor::new(&profile);
-                        Self::from_distance_fn(kind, speed_m_s, duration_s, tyre_radius_m, |x| {
-                            cursor.at(x / speed_m_s)
-                        })
-                    }
-                    RoadAxis::Time => {
-                        let n = grid_points(kind, (duration_s + END_MARGIN) / TIME_GRID_S)?;
-                        let mut cursor = csv::Cursor::new(&profile);
-                        let heights_m = (0..n).map(|k| cursor.at(k as f64 * TIME_GRID_S)).collect();
-                        Ok(Road {
-                            heights_m,
-                            step: TIME_GRID_S,
-                            inv_step: 1.0 / TIME_GRID_S,
-                            axis_per_s: 1.0,
-                            axis: RoadAxis::Time,
-                            speed_m_s,
-                        })
-                    }
-                }
+                let text = read_csv(path, base_dir)?;
+                let profile = csv::parse(&text.1, &text.0)?;
+                Self::from_profile(kind, &profile, 0, speed_m_s, duration_s, tyre_radius_m)
             }
         }
+    }
+
+    /// Column `col` of a CSV profile as a road (see [`Road::build`] for the
+    /// time and distance cases).
+    fn from_profile(
+        kind: &'static str,
+        profile: &csv::Profile,
+        col: usize,
+        speed_m_s: f64,
+        duration_s: f64,
+        tyre_radius_m: f64,
+    ) -> Result<Road, RoadError> {
+        let mut cursor = csv::Cursor::new(profile, col);
+        match profile.axis {
+            RoadAxis::Distance => {
+                if speed_m_s <= 0.0 {
+                    return Err(RoadError::SpeedRequired { kind, speed_m_s });
+                }
+                Self::from_distance_fn(kind, speed_m_s, duration_s, tyre_radius_m, |x| cursor.at(x))
+            }
+            RoadAxis::Time if speed_m_s > 0.0 => {
+                Self::from_distance_fn(kind, speed_m_s, duration_s, tyre_radius_m, |x| {
+                    cursor.at(x / speed_m_s)
+                })
+            }
+            RoadAxis::Time => {
+                let n = grid_points(kind, (duration_s + END_MARGIN) / TIME_GRID_S)?;
+                let heights_m = (0..n).map(|k| cursor.at(k as f64 * TIME_GRID_S)).collect();
+                Ok(Road {
+                    heights_m,
+                    step: TIME_GRID_S,
+                    inv_step: 1.0 / TIME_GRID_S,
+                    axis_per_s: 1.0,
+                    axis: RoadAxis::Time,
+                    speed_m_s,
+                })
+            }
+        }
+    }
+
+    /// The sum of the waves of `gens` as a distance road.
+    fn from_generators(
+        kind: &'static str,
+        gens: &[&iso8608::Generator],
+        speed_m_s: f64,
+        duration_s: f64,
+        tyre_radius_m: f64,
+    ) -> Result<Road, RoadError> {
+        let (pad, n) = Self::distance_extent(kind, speed_m_s, duration_s, tyre_radius_m)?;
+        let x0 = -(pad as f64) * DISTANCE_GRID_M;
+        let mut raw = vec![0.0; n];
+        for g in gens {
+            for (r, z) in raw.iter_mut().zip(g.sample(x0, DISTANCE_GRID_M, n)) {
+                *r += z;
+            }
+        }
+        Ok(Self::finish_distance(raw, pad, speed_m_s, tyre_radius_m))
     }
 
     /// `(pad, n)`: a grid of `n` points, point `i` at `x = (i − pad) · grid`,
@@ -568,6 +634,20 @@ impl Road {
     pub fn heights_m(&self) -> &[f64] {
         &self.heights_m
     }
+}
+
+/// The CSV file at `path` (relative to `base_dir`): its resolved path and text.
+fn read_csv(path: &Path, base_dir: &Path) -> Result<(PathBuf, String), RoadError> {
+    let resolved = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        base_dir.join(path)
+    };
+    let text = std::fs::read_to_string(&resolved).map_err(|source| RoadError::Io {
+        path: resolved.clone(),
+        source,
+    })?;
+    Ok((resolved, text))
 }
 
 fn check(

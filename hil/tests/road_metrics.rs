@@ -3,7 +3,8 @@
 //! comfort / road-holding / levelling metrics of known signals.
 use hps_hil::metrics::{welch_psd, wk_gain, MetricsConfig, RideMetrics, Series, WkFilter};
 use hps_hil::road::{
-    iso8608_gd0_m3, Road, RoadAxis, RoadError, RoadSpec, WaveSpacing, DISTANCE_GRID_M,
+    coherence_default, iso8608_gd0_m3, two_track_coherence, Road, RoadAxis, RoadError, RoadSpec,
+    TwoTrackRoad, WaveSpacing, DISTANCE_GRID_M,
 };
 use serde::Deserialize;
 use std::f64::consts::{PI, TAU};
@@ -784,4 +785,204 @@ fn welch_finds_a_sine_at_its_frequency_with_its_power() {
     assert!((f[kmax] - 12.5).abs() < 1e-9);
     let power: f64 = p.iter().sum::<f64>() * (f[1] - f[0]);
     assert!((power / 4.5 - 1.0).abs() < 0.01, "{power}");
+}
+
+// ---------------------------------------------------------- two tracks ----
+
+/// Welch cross-spectral density of `x` and `y` (real part), the same
+/// segments and window as [`welch_psd`], by the polarisation identity
+/// `Re G_xy = (G_{x+y} − G_{x−y})/4`.
+fn welch_co_spectrum(x: &[f64], y: &[f64], fs: f64, seg: usize) -> Vec<f64> {
+    let sum: Vec<f64> = x.iter().zip(y).map(|(a, b)| a + b).collect();
+    let diff: Vec<f64> = x.iter().zip(y).map(|(a, b)| a - b).collect();
+    let (_, ps) = welch_psd(&sum, fs, seg);
+    let (_, pd) = welch_psd(&diff, fs, seg);
+    ps.iter().zip(&pd).map(|(s, d)| (s - d) / 4.0).collect()
+}
+
+#[test]
+fn two_track_class_c_has_the_class_psd_on_each_track_and_the_coherence_of_the_model() {
+    let track_m = 1.55;
+    let spec = RoadSpec::Iso8608TwoTrack {
+        class: "C".into(),
+        seed: 42,
+        n_min_cycles_m: 0.011,
+        n_max_cycles_m: 2.83,
+        waves: 2000,
+        spacing: WaveSpacing::Log,
+        fade_in_m: 0.0,
+        coherence_omega_p_rad: None,
+        coherence_p: None,
+    };
+    let length_m = 4000.0;
+    let road = TwoTrackRoad::build(&spec, 1.0, length_m, 0.0, track_m, 2.7, no_dir()).unwrap();
+    let dx = 0.02;
+    let n = (length_m / dx) as usize;
+    let zl: Vec<f64> = (0..n).map(|i| road.left().at(i as f64 * dx).z_m).collect();
+    let zr: Vec<f64> = (0..n).map(|i| road.right().at(i as f64 * dx).z_m).collect();
+    let seg = 8192;
+    let (f, pl) = welch_psd(&zl, 1.0 / dx, seg);
+    let (_, pr) = welch_psd(&zr, 1.0 / dx, seg);
+    let co = welch_co_spectrum(&zl, &zr, 1.0 / dx, seg);
+    let gd0 = iso8608_gd0_m3("C").unwrap();
+    let gd = |n: f64| gd0 * (0.1 / n).powi(2);
+    let (op, p) = coherence_default("C").unwrap();
+    let mut lo = 0.0625;
+    let mut gammas = Vec::new();
+    while lo < 2.0 {
+        let hi = 2.0 * lo;
+        let band: Vec<usize> = (0..f.len()).filter(|&k| f[k] >= lo && f[k] < hi).collect();
+        let df = f[1] - f[0];
+        let (a, b) = (f[band[0]] - df / 2.0, f[band[band.len() - 1]] + df / 2.0);
+        let expected = gd0 * 0.01 * (1.0 / a - 1.0 / b);
+        let power = |ps: &[f64]| band.iter().map(|&k| ps[k] * df).sum::<f64>();
+        let (l, r, c) = (power(&pl), power(&pr), power(&co));
+        // The band's coherency: Re ΣG_LR / sqrt(ΣG_LL·ΣG_RR), against the
+        // model's γ weighted by the class's PSD over the same bins.
+        let measured = c / (l * r).sqrt();
+        let model = band
+            .iter()
+            .map(|&k| two_track_coherence(f[k], track_m, op, p) * gd(f[k]))
+            .sum::<f64>()
+            / band.iter().map(|&k| gd(f[k])).sum::<f64>();
+        eprintln!(
+            "two-track class C {lo:.4}-{hi:.4} cycles/m: left {:+.1} %, right {:+.1} % of the class; coherency {measured:.3} (model {model:.3})",
+            100.0 * (l / expected - 1.0),
+            100.0 * (r / expected - 1.0)
+        );
+        assert!(
+            (l / expected - 1.0).abs() < 0.20,
+            "left band {lo}: {l} vs {expected}"
+        );
+        assert!(
+            (r / expected - 1.0).abs() < 0.20,
+            "right band {lo}: {r} vs {expected}"
+        );
+        assert!(
+            (measured - model).abs() < 0.1,
+            "band {lo}: coherency {measured} vs {model}"
+        );
+        gammas.push(measured);
+        lo = hi;
+    }
+    // Well correlated at long wavelengths, nearly independent at short ones.
+    assert!(
+        gammas[0] > 0.7 && *gammas.last().unwrap() < 0.1,
+        "{gammas:?}"
+    );
+}
+
+#[test]
+fn two_track_roads_put_the_rear_wheels_on_the_front_tracks_a_wheelbase_later() {
+    let spec = RoadSpec::Iso8608TwoTrack {
+        class: "D".into(),
+        seed: 3,
+        n_min_cycles_m: 0.011,
+        n_max_cycles_m: 2.83,
+        waves: 500,
+        spacing: WaveSpacing::Log,
+        fade_in_m: 5.0,
+        coherence_omega_p_rad: None,
+        coherence_p: None,
+    };
+    let (v, l) = (20.0, 2.7);
+    let road = TwoTrackRoad::build(&spec, v, 10.0, R_TYRE_M, 1.55, l, no_dir()).unwrap();
+    assert!((road.delay_s() - l / v).abs() < 1e-15);
+    for k in 0..200 {
+        let t = 0.2 + 0.0437 * k as f64;
+        let w = road.at(t);
+        let later = road.at(t + l / v);
+        assert_eq!(w[0].z_m, road.left().at(t).z_m);
+        assert_eq!(w[1].z_m, road.right().at(t).z_m);
+        assert!((later[2].z_m - w[0].z_m).abs() < 1e-12 && (later[3].z_m - w[1].z_m).abs() < 1e-12);
+    }
+    // The tracks differ (through the envelope too) and start level.
+    let diff = (0..2000)
+        .map(|k| {
+            (road.at(k as f64 * 0.005).map(|s| s.z_m)[0] - road.at(k as f64 * 0.005)[1].z_m).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(diff > 1e-3, "{diff}");
+    assert!(road.at(0.0).iter().all(|s| s.z_m.abs() < 2e-4));
+    // A single-track road is the same on both tracks; the quarter car
+    // refuses a two-track road.
+    let one =
+        TwoTrackRoad::build(&RoadSpec::paper(), 10.0, 8.0, R_TYRE_M, 1.55, l, no_dir()).unwrap();
+    for k in 0..800 {
+        let w = one.at(k as f64 * 0.01);
+        assert_eq!(w[0], w[1]);
+        assert_eq!(w[2], w[3]);
+    }
+    let e = Road::build(&spec, v, 1.0, R_TYRE_M, no_dir())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("iso8608-two-track") && e.contains("full"), "{e}");
+    // Class F has no measured coherence: its parameters must be given.
+    let mut f = spec.clone();
+    if let RoadSpec::Iso8608TwoTrack { class, .. } = &mut f {
+        *class = "F".into();
+    }
+    let e = TwoTrackRoad::build(&f, v, 1.0, R_TYRE_M, 1.55, l, no_dir())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("coherence_omega_p_rad"), "{e}");
+}
+
+#[test]
+fn full_coherence_gives_the_single_track_road_on_both_tracks() {
+    // γ = 1 everywhere (Ω_p huge): both tracks are the iso8608 road of the same seed.
+    let two = RoadSpec::Iso8608TwoTrack {
+        class: "C".into(),
+        seed: 11,
+        n_min_cycles_m: 0.011,
+        n_max_cycles_m: 2.83,
+        waves: 300,
+        spacing: WaveSpacing::Log,
+        fade_in_m: 5.0,
+        coherence_omega_p_rad: Some(1e12),
+        coherence_p: Some(1.0),
+    };
+    let mut single = iso("C", 11);
+    if let RoadSpec::Iso8608 {
+        waves, fade_in_m, ..
+    } = &mut single
+    {
+        *waves = 300;
+        *fade_in_m = 5.0;
+    }
+    let pair = TwoTrackRoad::build(&two, 10.0, 10.0, R_TYRE_M, 1.55, 2.7, no_dir()).unwrap();
+    let one = Road::build(&single, 10.0, 10.0, R_TYRE_M, no_dir()).unwrap();
+    let worst = one
+        .heights_m()
+        .iter()
+        .zip(pair.left().heights_m())
+        .zip(pair.right().heights_m())
+        .map(|((a, b), c)| (a - b).abs().max((a - c).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-12, "{worst}");
+}
+
+#[test]
+fn two_track_csv_files_feed_each_track_and_errors_name_the_line() {
+    let good = TempFile::new(
+        "two-track.csv",
+        "# left bump, right flat\nx,z_left,z_right\n0,0,0\n10,0,0\n10.5,0.04,0\n11,0,0\n30,0,0\n",
+    );
+    let road =
+        TwoTrackRoad::build(&csv_spec(&good.0), 10.0, 2.0, 0.0, 1.55, 2.7, no_dir()).unwrap();
+    let w = road.at(1.05);
+    assert!((w[0].z_m - 0.04).abs() < 1e-9 && w[1].z_m == 0.0, "{w:?}");
+    let rear = road.at(1.05 + 0.27);
+    assert!(
+        (rear[2].z_m - 0.04).abs() < 1e-9 && rear[3].z_m == 0.0,
+        "{rear:?}"
+    );
+    let bad = TempFile::new("two-track-bad.csv", "x,z_left,z_right\n0,0,0\n1,0.1\n");
+    let e = TwoTrackRoad::build(&csv_spec(&bad.0), 10.0, 2.0, 0.0, 1.55, 2.7, no_dir())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("two-track-bad.csv:3: expected 3 comma-separated numbers"),
+        "{e}"
+    );
 }

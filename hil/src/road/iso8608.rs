@@ -129,6 +129,52 @@ impl Generator {
         })
     }
 
+    /// The two tracks' parts of a road of these waves (the
+    /// [`super::two_track`] model): `[common, left, right]`. The common part
+    /// keeps these waves' phases with each amplitude scaled by
+    /// `sqrt(γ(n_i))`, the two independent parts get phases of their own
+    /// (drawn from the generator seeded with `seed` after this road's
+    /// phases) and amplitudes scaled by `sqrt(1 − γ(n_i))`; `coherence`
+    /// maps `n` (cycles/m) to γ ∈ [0, 1].
+    pub(super) fn two_track_parts(
+        &self,
+        seed: u64,
+        coherence: impl Fn(f64) -> f64,
+    ) -> [Generator; 3] {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for _ in &self.phase_rad {
+            rng.random::<f64>();
+        }
+        let gamma: Vec<f64> = self
+            .k_rad_m
+            .iter()
+            .map(|k| coherence(k / TAU).clamp(0.0, 1.0))
+            .collect();
+        let part = |share: &dyn Fn(f64) -> f64, phase_rad: Vec<f64>| Generator {
+            k_rad_m: self.k_rad_m.clone(),
+            amp_m: self
+                .amp_m
+                .iter()
+                .zip(&gamma)
+                .map(|(a, &g)| a * share(g).sqrt())
+                .collect(),
+            phase_rad,
+            n_max_cycles_m: self.n_max_cycles_m,
+            fade_in_m: self.fade_in_m,
+        };
+        let mut own = || -> Vec<f64> {
+            (0..self.phase_rad.len())
+                .map(|_| TAU * rng.random::<f64>())
+                .collect()
+        };
+        let (left, right) = (own(), own());
+        [
+            part(&|g| g, self.phase_rad.clone()),
+            part(&|g| 1.0 - g, left),
+            part(&|g| 1.0 - g, right),
+        ]
+    }
+
     /// The sum of sinusoids at `x0_m + j·dx_m`, j = 0..n, no fade.
     fn sum(&self, x0_m: f64, dx_m: f64, n: usize) -> Vec<f64> {
         let mut out = vec![0.0; n];
