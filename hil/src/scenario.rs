@@ -14,8 +14,33 @@
 //! mass_kg = 100.0
 //! start_s = 2.0
 //! ```
-//! Parsed strictly (unknown keys are errors that name the file and line).
-use crate::road::{Road, RoadError, RoadSpec};
+//! A full-car scenario says `car = "full"` and drives the car with a
+//! manoeuvre (the vehicle's `a_y`, `a_x` over time, [`crate::manoeuvre`])
+//! and a payload that stands at a point of the body:
+//! ```toml
+//! name = "boot-payload"
+//! car = "full"
+//! duration_s = 20.0
+//! speed_m_s = 10.0
+//! variants = ["passive", "hydro-neutral"]
+//! [road]
+//! kind = "flat"
+//! [manoeuvre.a_y]
+//! segments = [{ shape = "ramp", to_g = 0.6, duration_s = 6.0 }]
+//! [payload]
+//! mass_kg = 150.0
+//! x_m = -1.65    # ahead of the centre of gravity, m (full car only)
+//! y_m = 0.0      # left of the centre line, m (full car only)
+//! start_s = 2.0
+//! ```
+//! Its road is a single-track road (both tracks the same) or a two-track one
+//! (`iso8608-two-track`, or a CSV `x,z_left,z_right`), see [`crate::road`].
+//! Parsed strictly (unknown keys are errors that name the file and line);
+//! a key that does not fit the car (a manoeuvre or a payload position in a
+//! quarter-car scenario, a quarter-car controller variant in a full-car
+//! one) is an error naming the line it is on.
+use crate::manoeuvre::{Manoeuvre, ManoeuvreSpec};
+use crate::road::{Road, RoadError, RoadSpec, TwoTrackRoad};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -67,10 +92,34 @@ pub struct Initial {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Payload {
-    /// Added mass on the corner, kg (negative: removed).
+    /// Added mass on the corner (the quarter car) or the body (the full
+    /// car), kg (negative: removed).
     pub mass_kg: f64,
     /// When it is added, s.
     pub start_s: f64,
+    /// Full car: where it stands, ahead of the centre of gravity, m (0 if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_m: Option<f64>,
+    /// Full car: where it stands, left of the centre line, m (0 if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_m: Option<f64>,
+}
+
+/// Which car a scenario drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Car {
+    /// The quarter car (one corner), the default.
+    #[default]
+    Quarter,
+    /// The full car: four corners under one body (`shared/design/fullcar.md`).
+    Full,
+}
+
+impl Car {
+    fn is_quarter(&self) -> bool {
+        *self == Car::Quarter
+    }
 }
 
 /// A plant variant a run can use.
@@ -85,6 +134,9 @@ pub enum Variant {
     HydroPid,
     /// Hydropneumatic strut with the skyhook comfort strategy through hpsd's core.
     HydroSkyhook,
+    /// Full car: the hydropneumatic car under hpsd's four-corner controller
+    /// core (not built into this hps-sim yet: choosing it is an error).
+    Active,
 }
 
 impl Variant {
@@ -95,17 +147,37 @@ impl Variant {
             Variant::HydroNeutral => "hydro-neutral",
             Variant::HydroPid => "hydro-pid",
             Variant::HydroSkyhook => "hydro-skyhook",
+            Variant::Active => "active",
         }
     }
 
     /// Whether the controller core drives the valve in this variant.
     pub fn controlled(self) -> bool {
-        matches!(self, Variant::HydroPid | Variant::HydroSkyhook)
+        matches!(
+            self,
+            Variant::HydroPid | Variant::HydroSkyhook | Variant::Active
+        )
+    }
+
+    /// Whether `car` can run this variant: the quarter car every variant but
+    /// `active`; the full car `passive`, `hydro-neutral` and `active`.
+    pub fn fits(self, car: Car) -> bool {
+        match car {
+            Car::Quarter => self != Variant::Active,
+            Car::Full => matches!(
+                self,
+                Variant::Passive | Variant::HydroNeutral | Variant::Active
+            ),
+        }
     }
 }
 
-fn default_variants() -> Vec<Variant> {
-    vec![Variant::Passive, Variant::HydroNeutral, Variant::HydroPid]
+/// The variants a scenario runs when it names none.
+fn default_variants(car: Car) -> Vec<Variant> {
+    match car {
+        Car::Quarter => vec![Variant::Passive, Variant::HydroNeutral, Variant::HydroPid],
+        Car::Full => vec![Variant::Passive, Variant::HydroNeutral],
+    }
 }
 
 /// A scenario file.
@@ -114,6 +186,9 @@ fn default_variants() -> Vec<Variant> {
 pub struct Scenario {
     /// Short name (used in reports).
     pub name: String,
+    /// The car driven (`"quarter"`, the default, or `"full"`).
+    #[serde(default, skip_serializing_if = "Car::is_quarter")]
+    pub car: Car,
     /// What it shows.
     #[serde(default)]
     pub description: String,
@@ -130,12 +205,42 @@ pub struct Scenario {
     /// Optional payload step.
     #[serde(default)]
     pub payload: Option<Payload>,
-    /// Variants hps-sim runs (default: passive, hydro-neutral, hydro-pid).
-    #[serde(default = "default_variants")]
+    /// Full car: the manoeuvre (`a_y`, `a_x` profiles) as written.
+    #[serde(default, rename = "manoeuvre", skip_serializing_if = "Option::is_none")]
+    pub manoeuvre_spec: Option<ManoeuvreSpec>,
+    /// The variants as written (None: the car's default).
+    #[serde(default, rename = "variants", skip_serializing)]
+    variants_given: Option<Vec<Variant>>,
+    /// Variants hps-sim runs (default: passive, hydro-neutral, hydro-pid for
+    /// the quarter car; passive, hydro-neutral for the full car).
+    #[serde(skip_deserializing)]
     pub variants: Vec<Variant>,
+    /// The compiled manoeuvre (no profile: 0 g on that axis).
+    #[serde(skip)]
+    pub manoeuvre: Manoeuvre,
     /// Directory the file was read from (relative paths in it resolve here).
     #[serde(skip)]
     pub base_dir: PathBuf,
+}
+
+/// 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// 1-based line where the top-level `key` (a `key = ...` line or a
+/// `[key]`/`[key.sub]` table) is written; 1 if it is not found.
+fn key_line(text: &str, key: &str) -> usize {
+    text.lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+                || l.strip_prefix('[')
+                    .and_then(|r| r.trim_start().strip_prefix(key))
+                    .is_some_and(|rest| rest.starts_with(']') || rest.starts_with('.'))
+        })
+        .map_or(1, |i| i + 1)
 }
 
 impl Scenario {
@@ -151,20 +256,73 @@ impl Scenario {
         )
     }
 
+    /// The full car's road: the scenario's road on the left and right
+    /// tracks `track_m` apart (a single-track road on both), the rear wheels
+    /// `wheelbase_m` behind the front ones, each track through a tyre of
+    /// `tyre_radius_m`. A CSV road is read relative to the scenario's folder.
+    pub fn two_track_road(
+        &self,
+        tyre_radius_m: f64,
+        track_m: f64,
+        wheelbase_m: f64,
+    ) -> Result<TwoTrackRoad, RoadError> {
+        TwoTrackRoad::build(
+            &self.road,
+            self.speed_m_s,
+            self.duration_s,
+            tyre_radius_m,
+            track_m,
+            wheelbase_m,
+            &self.base_dir,
+        )
+    }
+
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
             path: path.to_path_buf(),
             source,
         })?;
+        let at_line = |line: usize, message: String| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            line,
+            message,
+        };
         let mut s: Scenario = toml::from_str(&text).map_err(|e| {
-            let off = e.span().map_or(0, |s| s.start).min(text.len());
-            ScenarioError::Parse {
-                path: path.to_path_buf(),
-                line: text[..off].matches('\n').count() + 1,
-                message: e.message().trim().replace('\n', " "),
-            }
+            let off = e.span().map_or(0, |s| s.start);
+            at_line(line_of(&text, off), e.message().trim().replace('\n', " "))
         })?;
+        s.variants = s
+            .variants_given
+            .clone()
+            .unwrap_or_else(|| default_variants(s.car));
+        if let Some(spec) = &s.manoeuvre_spec {
+            if s.car == Car::Quarter {
+                return Err(at_line(
+                    key_line(&text, "manoeuvre"),
+                    "a manoeuvre drives the full car: add `car = \"full\"`".into(),
+                ));
+            }
+            s.manoeuvre = Manoeuvre::compile(spec).map_err(|e| {
+                let line = e.span.map_or_else(
+                    || key_line(&text, "manoeuvre"),
+                    |sp| line_of(&text, sp.start),
+                );
+                at_line(line, e.message)
+            })?;
+        }
+        if let Some(v) = s.variants.iter().find(|v| !v.fits(s.car)) {
+            let why = match s.car {
+                Car::Quarter => "is the full car's variant (car = \"full\")",
+                Car::Full => {
+                    "is a quarter-car variant; the full car runs passive, hydro-neutral and active"
+                }
+            };
+            return Err(at_line(
+                key_line(&text, "variants"),
+                format!("variant `{}` {why}", v.name()),
+            ));
+        }
         s.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let bad = |key, value: f64, allowed| ScenarioError::Invalid {
             path: path.to_path_buf(),
@@ -182,6 +340,12 @@ impl Scenario {
         if !(s.speed_m_s >= 0.0 && s.speed_m_s <= 70.0) {
             return Err(bad("speed_m_s", s.speed_m_s, "0 to 70 m/s"));
         }
+        if s.car == Car::Full && s.initial.body_offset_m != 0.0 {
+            return Err(at_line(
+                key_line(&text, "initial"),
+                "initial.body_offset_m is for the quarter car; the full car starts at its static equilibrium".into(),
+            ));
+        }
         if s.initial.body_offset_m.abs() > 0.05 || !s.initial.body_offset_m.is_finite() {
             return Err(bad(
                 "initial.body_offset_m",
@@ -190,8 +354,34 @@ impl Scenario {
             ));
         }
         if let Some(p) = &s.payload {
-            if p.mass_kg.is_nan() || p.mass_kg.abs() > 300.0 {
-                return Err(bad("payload.mass_kg", p.mass_kg, "-300 to 300 kg"));
+            match s.car {
+                Car::Quarter => {
+                    if p.x_m.is_some() || p.y_m.is_some() {
+                        return Err(at_line(
+                            key_line(&text, "payload"),
+                            "payload.x_m and payload.y_m place a payload on the full car's body (car = \"full\")".into(),
+                        ));
+                    }
+                    if p.mass_kg.is_nan() || p.mass_kg.abs() > 300.0 {
+                        return Err(bad("payload.mass_kg", p.mass_kg, "-300 to 300 kg"));
+                    }
+                }
+                Car::Full => {
+                    if p.mass_kg.is_nan() || p.mass_kg.abs() > 1000.0 {
+                        return Err(bad("payload.mass_kg", p.mass_kg, "-1000 to 1000 kg"));
+                    }
+                    let (x, y) = (p.x_m.unwrap_or(0.0), p.y_m.unwrap_or(0.0));
+                    if !(x.is_finite() && x.abs() <= 5.0) {
+                        return Err(bad(
+                            "payload.x_m",
+                            x,
+                            "-5 to 5 m from the centre of gravity",
+                        ));
+                    }
+                    if !(y.is_finite() && y.abs() <= 2.0) {
+                        return Err(bad("payload.y_m", y, "-2 to 2 m from the centre line"));
+                    }
+                }
             }
             if !(p.start_s >= 0.0 && p.start_s < s.duration_s) {
                 return Err(bad("payload.start_s", p.start_s, "0 up to duration_s"));
@@ -209,5 +399,13 @@ impl Scenario {
             Some(p) if t_s >= p.start_s => p.mass_kg * g_m_s2,
             _ => 0.0,
         }
+    }
+
+    /// Where the payload stands on the full car's body, `(x, y)` from the
+    /// centre of gravity, m (0, 0 without a payload or a position).
+    pub fn payload_xy_m(&self) -> (f64, f64) {
+        self.payload
+            .as_ref()
+            .map_or((0.0, 0.0), |p| (p.x_m.unwrap_or(0.0), p.y_m.unwrap_or(0.0)))
     }
 }

@@ -58,7 +58,7 @@ pub fn core_config(controller: &Config, variant: Variant) -> CoreConfig {
     match variant {
         Variant::HydroPid => c.strategy = Strategy::Levelling,
         Variant::HydroSkyhook => c.strategy = Strategy::Skyhook(controller.raw.control.skyhook),
-        Variant::Passive | Variant::HydroNeutral => {}
+        Variant::Passive | Variant::HydroNeutral | Variant::Active => {}
     }
     c
 }

@@ -19,7 +19,7 @@ use hps_hil::bench::Bench;
 use hps_hil::model::params::PlantParams;
 use hps_hil::output::{self, MetricsContext};
 use hps_hil::plants;
-use hps_hil::scenario::{Scenario, Variant};
+use hps_hil::scenario::{Car, Scenario, Variant};
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -93,6 +93,12 @@ fn run() -> Result<()> {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let scenario = Scenario::load(&args.scenario)?;
+    if scenario.car == Car::Full {
+        anyhow::bail!(
+            "{}: a full-car scenario (car = \"full\"); hps-plant runs the quarter car, hps-sim runs the full car",
+            args.scenario.display()
+        );
+    }
     let pc = PlantParams::load(&args.config)?;
     let setpoint_m = match &args.controller {
         Some(path) => Some(hps::config::Config::load(path)?.core.setpoint_m),

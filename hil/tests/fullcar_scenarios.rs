@@ -1,0 +1,196 @@
+//! Full-car scenarios: the shipped files load into the manoeuvres they
+//! describe, and bad files are errors that name the file and the line.
+use hps_hil::scenario::{Car, Scenario, ScenarioError, Variant};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&repo().join("config/scenarios").join(name)).unwrap()
+}
+
+/// Load `text` as a scenario file named after `test`; the error as a string.
+fn load_err(test: &str, text: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("hps-fullcar-scen-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    let e = Scenario::load(&path).unwrap_err();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(matches!(
+        e,
+        ScenarioError::Parse { .. } | ScenarioError::Invalid { .. }
+    ));
+    e.to_string()
+}
+
+const HEAD: &str =
+    "name = \"x\"\ncar = \"full\"\nduration_s = 5.0\nspeed_m_s = 10.0\n[road]\nkind = \"flat\"\n";
+
+#[test]
+fn shipped_full_car_scenarios_load_with_their_manoeuvres() {
+    let g = |s: &Scenario, t: f64| (s.manoeuvre.a_y_g(t), s.manoeuvre.a_x_g(t));
+    let ramp = scenario("ramp-steer.toml");
+    assert_eq!(ramp.car, Car::Full);
+    assert_eq!(ramp.variants, [Variant::Passive, Variant::HydroNeutral]);
+    assert_eq!(g(&ramp, 0.5), (0.0, 0.0));
+    assert!((g(&ramp, 3.5).0 - 0.3).abs() < 1e-12);
+    assert_eq!(g(&ramp, 8.0).0, 0.6);
+    let ay = ramp.manoeuvre.a_y.as_ref().unwrap();
+    assert_eq!(ay.hold_end_s(), Some(8.5));
+    assert!(ay.quasi_steady_at(3.0));
+
+    let step = scenario("step-steer.toml");
+    assert!((g(&step, 0.575).0 - 0.2).abs() < 1e-12);
+    assert_eq!(g(&step, 3.0).0, 0.4);
+    assert!(!step.manoeuvre.a_y.as_ref().unwrap().has_quasi_steady());
+
+    let brake = scenario("braking.toml");
+    assert_eq!(g(&brake, 2.0), (0.0, -0.8));
+    assert!((g(&brake, 2.95).1 + 0.4).abs() < 1e-12);
+    assert_eq!(g(&brake, 4.0).1, 0.0);
+
+    let dlc = scenario("double-lane-change.toml");
+    assert!((g(&dlc, 0.5 + 0.625).0 - 0.5).abs() < 1e-12);
+    assert!((g(&dlc, 0.5 + 1.875).0 + 0.5).abs() < 1e-12);
+    assert!(g(&dlc, 3.5).0.abs() < 1e-12);
+    assert!((g(&dlc, 4.0 + 0.625).0 + 0.5).abs() < 1e-12);
+    assert!((dlc.speed_m_s * 3.6 - 80.0).abs() < 0.01);
+
+    let boot = scenario("boot-payload.toml");
+    assert_eq!(boot.payload_xy_m(), (-1.65, 0.0));
+    assert_eq!(boot.load_n(1.9, 9.81), 0.0);
+    assert!((boot.load_n(2.0, 9.81) - 150.0 * 9.81).abs() < 1e-9);
+
+    let iso = scenario("iso8608-c-20ms-two-track.toml");
+    assert_eq!(iso.road.kind(), "iso8608-two-track");
+    // The quarter-car files are still quarter-car scenarios.
+    for name in ["paper.toml", "payload-step.toml", "iso8608-c-20ms.toml"] {
+        let s = scenario(name);
+        assert_eq!(s.car, Car::Quarter, "{name}");
+        assert!(s.manoeuvre.a_y.is_none() && s.manoeuvre.a_x.is_none());
+    }
+}
+
+#[test]
+fn quarter_car_scenarios_keep_their_defaults_and_report_form() {
+    let dir = std::env::temp_dir().join(format!("hps-fullcar-scen-{}-q", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("q.toml");
+    std::fs::write(
+        &path,
+        "name = \"q\"\nduration_s = 1.0\n[road]\nkind = \"flat\"\n",
+    )
+    .unwrap();
+    let s = Scenario::load(&path).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(
+        s.variants,
+        [Variant::Passive, Variant::HydroNeutral, Variant::HydroPid]
+    );
+    // What a report shows of a quarter-car scenario: no car, no manoeuvre.
+    let v = serde_json::to_value(&s).unwrap();
+    let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        [
+            "description",
+            "duration_s",
+            "initial",
+            "name",
+            "payload",
+            "road",
+            "speed_m_s",
+            "variants"
+        ]
+    );
+}
+
+#[test]
+fn bad_full_car_scenarios_name_the_file_and_line() {
+    // A value out of range inside a shape: the shape's line.
+    let e = load_err(
+        "level",
+        &format!("{HEAD}[manoeuvre.a_y]\nsegments = [\n  {{ shape = \"ramp\", to_g = 0.5, duration_s = 2.0 }},\n  {{ shape = \"ramp\", to_g = 3.0, duration_s = 2.0 }},\n]\n"),
+    );
+    assert!(
+        e.contains("bad.toml:10:") && e.contains("manoeuvre.a_y: to_g = 3"),
+        "{e}"
+    );
+    eprintln!("{e}");
+    // An unknown shape and an unknown key of a shape.
+    let e = load_err(
+        "shape",
+        &format!("{HEAD}[manoeuvre.a_y]\nsegments = [{{ shape = \"jump\", to_g = 0.5 }}]\n"),
+    );
+    assert!(e.contains("bad.toml:8:") && e.contains("jump"), "{e}");
+    let e = load_err(
+        "key",
+        &format!("{HEAD}[manoeuvre.a_x]\nsegments = [{{ shape = \"hold\", duration_s = 1.0, to_g = 1.0 }}]\n"),
+    );
+    assert!(e.contains("bad.toml:8:") && e.contains("to_g"), "{e}");
+    // Breakpoints going back in time.
+    let e = load_err(
+        "points",
+        &format!(
+            "{HEAD}[manoeuvre.a_x]\npoints = [\n  [0.0, 0.0],\n  [1.0, -0.5],\n  [0.5, 0.0],\n]\n"
+        ),
+    );
+    assert!(
+        e.contains("bad.toml:11:") && e.contains("strictly increasing"),
+        "{e}"
+    );
+    // An unknown axis of the manoeuvre.
+    let e = load_err(
+        "axis",
+        &format!("{HEAD}[manoeuvre.a_z]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n"),
+    );
+    assert!(e.contains("bad.toml:7:") && e.contains("a_z"), "{e}");
+    // A manoeuvre on the quarter car.
+    let e = load_err(
+        "quarter",
+        "name = \"x\"\nduration_s = 5.0\nspeed_m_s = 10.0\n[road]\nkind = \"flat\"\n[manoeuvre.a_y]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n",
+    );
+    assert!(
+        e.contains("bad.toml:6:") && e.contains("car = \"full\""),
+        "{e}"
+    );
+    // A quarter-car controller on the full car, the full car's on the quarter car.
+    let e = load_err(
+        "variant",
+        &format!("variants = [\"passive\", \"hydro-pid\"]\n{HEAD}"),
+    );
+    assert!(
+        e.contains("bad.toml:1:") && e.contains("`hydro-pid`"),
+        "{e}"
+    );
+    let e = load_err(
+        "active-quarter",
+        "name = \"x\"\nduration_s = 5.0\nvariants = [\"active\"]\n[road]\nkind = \"flat\"\n",
+    );
+    assert!(e.contains("bad.toml:3:") && e.contains("`active`"), "{e}");
+    // A payload position on the quarter car; a payload off the car.
+    let e = load_err(
+        "payload-quarter",
+        "name = \"x\"\nduration_s = 5.0\n[road]\nkind = \"flat\"\n[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 1.0\n",
+    );
+    assert!(
+        e.contains("bad.toml:5:") && e.contains("payload.x_m"),
+        "{e}"
+    );
+    let e = load_err(
+        "payload-far",
+        &format!("{HEAD}[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 9.0\n"),
+    );
+    assert!(e.contains("payload.x_m = 9"), "{e}");
+    // An unknown top-level key and an unknown car.
+    let e = load_err(
+        "car",
+        "name = \"x\"\ncar = \"half\"\nduration_s = 5.0\n[road]\nkind = \"flat\"\n",
+    );
+    assert!(e.contains("bad.toml:2:") && e.contains("half"), "{e}");
+    let e = load_err("unknown", &format!("{HEAD}[manoeuvre]\nyaw = 1.0\n"));
+    assert!(e.contains("bad.toml:8:") && e.contains("yaw"), "{e}");
+}
