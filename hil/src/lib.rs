@@ -8,6 +8,7 @@
 //! puts the HIL plant's samples half a period before the controller's ticks.
 pub mod bench;
 pub mod cli;
+pub mod fullsim;
 pub mod manoeuvre;
 pub mod metrics;
 pub mod model;

@@ -122,7 +122,8 @@ pub struct RideMetrics {
     pub settling_time_s: Option<f64>,
 }
 
-fn rms(x: impl Iterator<Item = f64>) -> f64 {
+/// RMS of the values, 0 when there are none.
+pub fn rms(x: impl Iterator<Item = f64>) -> f64 {
     let (sum, n) = x.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
     if n == 0 {
         0.0
@@ -131,8 +132,19 @@ fn rms(x: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-fn peak_abs(x: impl Iterator<Item = f64>) -> f64 {
+/// Largest |value|, 0 when there are none.
+pub fn peak_abs(x: impl Iterator<Item = f64>) -> f64 {
     x.fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// The Wk-weighted acceleration `a_w` of `a_m_s2` sampled every `dt_s`
+/// (the filter starting at rest), m/s².
+///
+/// # Panics
+/// If `dt_s` is not finite and > 0.
+pub fn wk_weighted(a_m_s2: &[f64], dt_s: f64) -> Vec<f64> {
+    let mut wk = WkFilter::new(1.0 / dt_s);
+    a_m_s2.iter().map(|&a| wk.filter(a)).collect()
 }
 
 impl RideMetrics {
@@ -187,8 +199,7 @@ impl RideMetrics {
             });
         }
 
-        let mut wk = WkFilter::new(1.0 / dt);
-        let a_w: Vec<f64> = series.a_s_m_s2.iter().map(|&a| wk.filter(a)).collect();
+        let a_w = wk_weighted(series.a_s_m_s2, dt);
         let wk_rms = rms(a_w.iter().copied());
         let peak_w = peak_abs(a_w.iter().copied());
         let vdv = (a_w.iter().map(|a| a.powi(4)).sum::<f64>() * dt).powf(0.25);

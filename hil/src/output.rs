@@ -3,7 +3,14 @@
 //! CSV columns (SI, one row per sensor period): `t, z_r, z_s, z_u, s, a_s,
 //! a_u, F_t, p_B, p_A, p_gB, p_gA, K, c, x_spool, u`. Values a plant does not
 //! have (pressures of the passive car) are empty cells.
+//!
+//! The full car's CSV ([`write_full_csv`], header [`FULL_CSV_HEADER`]): time,
+//! the manoeuvre's `a_y`, `a_x` (m/s²), the body's heave (m), roll and pitch
+//! (rad), then per corner (FL, FR, RL, RR) the stroke `s` (m), the spool
+//! position `x_spool` (empty for the passive car), the tyre load `F_t` (N)
+//! and the road height `z_r` (m).
 use crate::bench::Record;
+use crate::fullsim::FullRecord;
 use crate::metrics::{MetricsConfig, RideMetrics, Series};
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -17,33 +24,70 @@ pub fn write_csv(path: &Path, records: &[Record]) -> std::io::Result<()> {
     writeln!(w, "{CSV_HEADER}")?;
     for r in records {
         let t = &r.truth;
-        let cols = [
-            r.t_s,
-            t.z_r_m,
-            t.z_s_m,
-            t.z_u_m,
-            t.stroke_m,
-            t.a_s_m_s2,
-            t.a_u_m_s2,
-            t.tyre_force_n,
-            t.p_b_pa,
-            t.p_a_pa,
-            t.p_gb_pa,
-            t.p_ga_pa,
-            t.stiffness_n_m,
-            t.damping_n_s_m,
-            t.spool_x,
-            t.spool_u,
-        ];
-        for (i, v) in cols.iter().enumerate() {
-            if i > 0 {
-                w.write_all(b",")?;
-            }
-            if v.is_finite() {
-                write!(w, "{v:.9e}")?;
-            }
+        write_row(
+            &mut w,
+            &[
+                r.t_s,
+                t.z_r_m,
+                t.z_s_m,
+                t.z_u_m,
+                t.stroke_m,
+                t.a_s_m_s2,
+                t.a_u_m_s2,
+                t.tyre_force_n,
+                t.p_b_pa,
+                t.p_a_pa,
+                t.p_gb_pa,
+                t.p_ga_pa,
+                t.stiffness_n_m,
+                t.damping_n_s_m,
+                t.spool_x,
+                t.spool_u,
+            ],
+        )?;
+    }
+    w.flush()
+}
+
+/// One CSV row: the values comma-separated, non-finite ones as empty cells.
+fn write_row(w: &mut impl Write, cols: &[f64]) -> std::io::Result<()> {
+    for (i, v) in cols.iter().enumerate() {
+        if i > 0 {
+            w.write_all(b",")?;
         }
-        w.write_all(b"\n")?;
+        if v.is_finite() {
+            write!(w, "{v:.9e}")?;
+        }
+    }
+    w.write_all(b"\n")
+}
+
+/// Header of the full car's ground-truth CSV.
+pub const FULL_CSV_HEADER: &str = "t,a_y,a_x,heave,roll,pitch,\
+s_FL,s_FR,s_RL,s_RR,x_spool_FL,x_spool_FR,x_spool_RL,x_spool_RR,\
+F_t_FL,F_t_FR,F_t_RL,F_t_RR,z_r_FL,z_r_FR,z_r_RL,z_r_RR";
+
+/// Write the full car's records as CSV.
+pub fn write_full_csv(path: &Path, records: &[FullRecord]) -> std::io::Result<()> {
+    let mut w = BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{FULL_CSV_HEADER}")?;
+    let mut cols = Vec::with_capacity(22);
+    for r in records {
+        let t = &r.truth;
+        cols.clear();
+        cols.extend([
+            r.t_s,
+            r.a_y_m_s2,
+            r.a_x_m_s2,
+            t.heave_m,
+            t.roll_rad,
+            t.pitch_rad,
+        ]);
+        cols.extend(t.corner.iter().map(|c| c.stroke_m));
+        cols.extend(t.corner.iter().map(|c| c.spool_x));
+        cols.extend(t.corner.iter().map(|c| c.tyre_force_n));
+        cols.extend(t.corner.iter().map(|c| c.z_r_m));
+        write_row(&mut w, &cols)?;
     }
     w.flush()
 }

@@ -24,6 +24,9 @@
 //! keeping the minimum and the maximum of each bucket ([`decimate`]), which
 //! keeps the peaks while a 30 s run at 1 kHz stays a small file.
 //!
+//! The full car's figures (roll against a_y, roll and pitch, the four
+//! strokes, the comparison) are [`write_full_plots`]'s.
+//!
 //! Text is written as SVG `<text>` elements (plotters' SVG backend without a
 //! font engine), so the viewer's sans-serif font renders it.
 use crate::bench::Record;
@@ -34,6 +37,10 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+
+mod fullcar;
+
+pub use fullcar::{write_full_plots, FullRunPlot, FULL_FIGURES};
 
 /// Most points drawn per line: two per pixel column of a figure.
 pub const MAX_POINTS_PER_LINE: usize = 2400;
@@ -104,10 +111,6 @@ pub fn write_plots(
     scenario_name: &str,
     runs: &[RunPlot<'_>],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(out_dir).map_err(|source| PlotError::CreateDir {
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
     type Fig = fn(&Path, &str, &[RunPlot<'_>]) -> FigResult;
     let figs: [Fig; 7] = [
         fig_displacement,
@@ -118,10 +121,27 @@ pub fn write_plots(
         fig_stroke_spool,
         fig_comparison,
     ];
+    write_figures(out_dir, &FIGURES, |i, path| {
+        figs[i](path, scenario_name, runs)
+    })
+}
+
+/// Draw figure `i` of `files` into its file in `out_dir` (created if
+/// missing) with `draw(i, path)`; a figure without data is not written and a
+/// stale file of its name is removed. The paths written, in order.
+fn write_figures(
+    out_dir: &Path,
+    files: &[&str],
+    mut draw: impl FnMut(usize, &Path) -> FigResult,
+) -> Result<Vec<PathBuf>, PlotError> {
+    std::fs::create_dir_all(out_dir).map_err(|source| PlotError::CreateDir {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
     let mut written = Vec::new();
-    for (file, fig) in FIGURES.iter().zip(figs) {
+    for (i, file) in files.iter().enumerate() {
         let path = out_dir.join(file);
-        let drawn = fig(&path, scenario_name, runs).map_err(|source| PlotError::Draw {
+        let drawn = draw(i, &path).map_err(|source| PlotError::Draw {
             path: path.clone(),
             source,
         })?;
@@ -168,12 +188,17 @@ pub fn decimate(points: &[Pt], max_points: usize) -> Vec<Pt> {
 /// The finite `(t, f(truth))` stretches of a run, each decimated so that the
 /// whole line stays within about `max_points`.
 fn segments(records: &[Record], f: impl Fn(&Truth) -> f64, max_points: usize) -> Vec<Vec<Pt>> {
+    segments_of(records.iter().map(|r| (r.t_s, f(&r.truth))), max_points)
+}
+
+/// The finite stretches of `points`, each decimated so that the whole line
+/// stays within about `max_points`.
+fn segments_of(points: impl Iterator<Item = Pt>, max_points: usize) -> Vec<Vec<Pt>> {
     let mut segs = Vec::new();
     let mut cur = Vec::new();
-    for r in records {
-        let y = f(&r.truth);
-        if r.t_s.is_finite() && y.is_finite() {
-            cur.push((r.t_s, y));
+    for (x, y) in points {
+        if x.is_finite() && y.is_finite() {
+            cur.push((x, y));
         } else if !cur.is_empty() {
             segs.push(std::mem::take(&mut cur));
         }
@@ -229,6 +254,16 @@ impl Line {
             colour,
             width: 1,
             segs: segments(records, f, MAX_POINTS_PER_LINE),
+        }
+    }
+
+    /// A line through `points` (non-finite ones break it).
+    fn from_points(label: &str, colour: RGBColor, points: impl Iterator<Item = Pt>) -> Self {
+        Line {
+            label: label.to_string(),
+            colour,
+            width: 1,
+            segs: segments_of(points, MAX_POINTS_PER_LINE),
         }
     }
 
@@ -378,15 +413,27 @@ fn time_panel(
     y_desc: &str,
     lines: &[&Line],
 ) -> Result<(), BoxError> {
+    xy_panel(area, t, y, "time t (s)", y_desc, lines)
+}
+
+/// A plot of `lines` on `area` with a grid and the axes described.
+fn xy_panel(
+    area: &Area<'_>,
+    x: Range<f64>,
+    y: Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+    lines: &[&Line],
+) -> Result<(), BoxError> {
     let mut chart = ChartBuilder::on(area)
         .margin(MARGIN)
         .margin_top(4)
         .x_label_area_size(X_LABEL_AREA)
         .y_label_area_size(Y_LABEL_AREA)
-        .build_cartesian_2d(t, y)?;
+        .build_cartesian_2d(x, y)?;
     chart
         .configure_mesh()
-        .x_desc("time t (s)")
+        .x_desc(x_desc)
         .y_desc(y_desc)
         .label_style(text_font())
         .axis_desc_style(text_font())
@@ -662,19 +709,45 @@ const COMPARED: [(&str, &str, MetricFn); 6] = [
     }),
 ];
 
+/// One metric of a comparison chart: its label, its unit and each run's value.
+struct Compared {
+    label: &'static str,
+    unit: &'static str,
+    values: Vec<f64>,
+}
+
 /// The comparison's numbers: the reference run's index (the first run named
 /// `passive`, else the first run) and, per metric of [`COMPARED`] and run,
 /// the value in percent of the reference (None when either is not finite or
 /// the reference is 0).
+#[cfg(test)]
 fn normalised(runs: &[RunPlot<'_>]) -> (usize, Vec<Vec<Option<f64>>>) {
-    let r = runs.iter().position(|r| r.name == "passive").unwrap_or(0);
-    let table = COMPARED
+    let names: Vec<&str> = runs.iter().map(|r| r.name).collect();
+    normalised_rows(&names, &compared(runs))
+}
+
+/// [`COMPARED`]'s values of `runs`.
+fn compared(runs: &[RunPlot<'_>]) -> Vec<Compared> {
+    COMPARED
         .iter()
-        .map(|(_, _, f)| {
-            let base = f(runs[r].metrics);
-            runs.iter()
-                .map(|run| {
-                    let v = f(run.metrics);
+        .map(|&(label, unit, f)| Compared {
+            label,
+            unit,
+            values: runs.iter().map(|r| f(r.metrics)).collect(),
+        })
+        .collect()
+}
+
+/// As [`normalised`], for runs named `names` and metrics `rows`.
+fn normalised_rows(names: &[&str], rows: &[Compared]) -> (usize, Vec<Vec<Option<f64>>>) {
+    let r = names.iter().position(|n| *n == "passive").unwrap_or(0);
+    let table = rows
+        .iter()
+        .map(|row| {
+            let base = row.values[r];
+            row.values
+                .iter()
+                .map(|&v| {
                     (v.is_finite() && base.is_finite() && base != 0.0).then(|| 100.0 * v / base)
                 })
                 .collect()
@@ -693,25 +766,34 @@ fn sig3(v: f64) -> String {
 }
 
 fn fig_comparison(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
-    if runs.is_empty() {
+    let names: Vec<&str> = runs.iter().map(|r| r.name).collect();
+    let subject = format!("{scenario}: ride metrics");
+    draw_comparison(path, &subject, &names, &compared(runs))
+}
+
+/// A bar chart of `rows` for the runs `names`, each metric relative to the
+/// reference run of [`normalised_rows`] (= 100 %), each bar labelled with its
+/// percentage and its value.
+fn draw_comparison(path: &Path, subject: &str, names: &[&str], rows: &[Compared]) -> FigResult {
+    if names.is_empty() {
         return Ok(false);
     }
-    let (r, table) = normalised(runs);
-    let reference = runs[r].name;
+    let (r, table) = normalised_rows(names, rows);
+    let reference = names[r];
     let top = table
         .iter()
         .flatten()
         .flatten()
         .fold(100.0_f64, |m, &v| m.max(v));
-    let title = format!("{scenario}: ride metrics relative to {reference} (= 100 %)");
+    let title = format!("{subject} relative to {reference} (= 100 %)");
     let (root, area) = canvas(path, 700, &title)?;
-    let legend: Vec<(&str, RGBColor)> = runs
+    let legend: Vec<(&str, RGBColor)> = names
         .iter()
         .enumerate()
-        .map(|(i, r)| (r.name, colour(i)))
+        .map(|(i, n)| (*n, colour(i)))
         .collect();
     let area = with_legend(&area, &legend, true)?;
-    let n = COMPARED.len() as f64;
+    let n = rows.len() as f64;
     let mut chart = ChartBuilder::on(&area)
         .margin(MARGIN)
         .x_label_area_size(X_LABEL_AREA + 10)
@@ -733,7 +815,7 @@ fn fig_comparison(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResul
         vec![(0.0, 100.0), (n, 100.0)],
         BLACK.mix(0.5).stroke_width(1),
     )))?;
-    let width = 0.8 / runs.len() as f64;
+    let width = 0.8 / names.len() as f64;
     let pct_style = TextStyle::from(FontDesc::new(FontFamily::SansSerif, 13.0, FontStyle::Bold))
         .pos(Pos::new(HPos::Center, VPos::Bottom));
     let val_style = TextStyle::from(FontDesc::new(
@@ -742,8 +824,8 @@ fn fig_comparison(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResul
         FontStyle::Normal,
     ))
     .pos(Pos::new(HPos::Center, VPos::Bottom));
-    for (m, (row, (_, _, f))) in table.iter().zip(COMPARED.iter()).enumerate() {
-        for (j, (pct, run)) in row.iter().zip(runs).enumerate() {
+    for (m, (row, metric)) in table.iter().zip(rows).enumerate() {
+        for (j, (pct, value)) in row.iter().zip(&metric.values).enumerate() {
             let x0 = m as f64 + 0.1 + j as f64 * width;
             let xc = x0 + width / 2.0;
             let c = colour(j);
@@ -756,7 +838,7 @@ fn fig_comparison(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResul
                     chart.draw_series(std::iter::once(
                         EmptyElement::at((xc, *p))
                             + Text::new(format!("{p:.0} %"), (0, -17), pct_style.clone())
-                            + Text::new(sig3(f(run.metrics)), (0, -3), val_style.clone()),
+                            + Text::new(sig3(*value), (0, -3), val_style.clone()),
                     ))?;
                 }
                 None => {
@@ -768,11 +850,15 @@ fn fig_comparison(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResul
         }
     }
     let name_style = TextStyle::from(text_font()).pos(Pos::new(HPos::Center, VPos::Top));
-    for (m, (name, unit, _)) in COMPARED.iter().enumerate() {
+    for (m, metric) in rows.iter().enumerate() {
         let (x, y) = chart.backend_coord(&(m as f64 + 0.5, 0.0));
-        root.draw(&Text::new(name.to_string(), (x, y + 8), name_style.clone()))?;
         root.draw(&Text::new(
-            unit.to_string(),
+            metric.label.to_string(),
+            (x, y + 8),
+            name_style.clone(),
+        ))?;
+        root.draw(&Text::new(
+            metric.unit.to_string(),
             (x, y + 28),
             name_style.clone(),
         ))?;

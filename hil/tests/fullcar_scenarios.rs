@@ -1,5 +1,10 @@
 //! Full-car scenarios: the shipped files load into the manoeuvres they
-//! describe, and bad files are errors that name the file and the line.
+//! describe, bad files are errors that name the file and the line, and the
+//! runs give fullcar.md's hand figures (roll gradient, pitch in braking,
+//! the lever rule of a boot payload) and no roll on a symmetric road.
+use hps_hil::fullsim::{self, FullRunResult, FullSimError};
+use hps_hil::model::PlantParams;
+use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Car, Scenario, ScenarioError, Variant};
 use std::path::{Path, PathBuf};
 
@@ -193,4 +198,148 @@ fn bad_full_car_scenarios_name_the_file_and_line() {
     assert!(e.contains("bad.toml:2:") && e.contains("half"), "{e}");
     let e = load_err("unknown", &format!("{HEAD}[manoeuvre]\nyaw = 1.0\n"));
     assert!(e.contains("bad.toml:8:") && e.contains("yaw"), "{e}");
+}
+
+// ------------------------------------------------------------- runs ----
+
+fn params() -> PlantParams {
+    PlantParams::load(&repo().join("config/plant.toml")).unwrap()
+}
+
+fn run(s: &Scenario, variant: Variant) -> FullRunResult {
+    let p = params();
+    let f = &p.fullcar;
+    let road = s
+        .two_track_road(p.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)
+        .unwrap();
+    fullsim::run(s, &road, &p, variant).unwrap()
+}
+
+#[test]
+fn ramp_steer_roll_gradients_match_the_hand_figures() {
+    let s = scenario("ramp-steer.toml");
+    // fullcar.md: passive 4.07 °/g body to ground, 3.26 in the suspension;
+    // valves neutral 4.35 (3.54).
+    for (variant, body, susp) in [
+        (Variant::Passive, 4.07, 3.26),
+        (Variant::HydroNeutral, 4.35, 3.54),
+    ] {
+        let m = run(&s, variant).metrics;
+        let (gb, gs) = (
+            m.roll_gradient_deg_per_g.unwrap(),
+            m.roll_gradient_suspension_deg_per_g.unwrap(),
+        );
+        eprintln!("{variant:?}: roll gradient {gb:.3} °/g body to ground, {gs:.3} °/g suspension; steady {:?}°", m.roll_steady_deg);
+        assert!((gb / body - 1.0).abs() < 0.10, "{variant:?}: {gb}");
+        assert!((gs / susp - 1.0).abs() < 0.10, "{variant:?}: {gs}");
+        // At the end of the hold (0.6 g) the roll is the gradient's.
+        let steady = m.roll_steady_deg.unwrap();
+        assert!(
+            (steady / (0.6 * gb) - 1.0).abs() < 0.03,
+            "{variant:?}: {steady}"
+        );
+        assert!(m.pitch_steady_deg.is_none() && m.pitch_peak_deg < 0.01);
+    }
+}
+
+#[test]
+fn braking_pitch_matches_the_hand_figures() {
+    let s = scenario("braking.toml");
+    let r = run(&s, Variant::Passive);
+    let m = &r.metrics;
+    let (body, susp) = (
+        m.pitch_steady_deg.unwrap(),
+        m.pitch_steady_suspension_deg.unwrap(),
+    );
+    eprintln!("passive at -0.8 g: pitch {body:.3}° body to ground, {susp:.3}° in the suspension, peak {:.3}°", m.pitch_peak_deg);
+    // fullcar.md: 2.76° body to ground, 2.54° in the suspension, nose down.
+    assert!((body / 2.76 - 1.0).abs() < 0.10, "{body}");
+    assert!((susp / 2.54 - 1.0).abs() < 0.10, "{susp}");
+    assert!(m.roll_peak_deg == 0.0 && m.warp_peak_m == 0.0, "{m:?}");
+    // Released: the pitch comes back.
+    let end = r.records.last().unwrap().truth.pitch_rad.to_degrees();
+    assert!(end.abs() < 0.1 * body, "{end}");
+}
+
+#[test]
+fn a_symmetric_road_on_a_symmetric_car_does_not_roll() {
+    // The paper's obstacles on both tracks, braking over them.
+    let mut s = scenario("braking.toml");
+    s.road = RoadSpec::paper();
+    s.speed_m_s = 10.0;
+    s.duration_s = 6.0;
+    for variant in [Variant::Passive, Variant::HydroNeutral] {
+        let r = run(&s, variant);
+        let lr = r
+            .records
+            .iter()
+            .map(|x| {
+                let c = &x.truth.corner;
+                (c[0].stroke_m - c[1].stroke_m)
+                    .abs()
+                    .max((c[2].stroke_m - c[3].stroke_m).abs())
+            })
+            .fold(0.0, f64::max);
+        let m = &r.metrics;
+        eprintln!("{variant:?}: peak roll {:.3e}°, |s_L − s_R| {lr:.3e} m, peak pitch {:.3}°, heave {:.1} mm", m.roll_peak_deg, m.pitch_peak_deg, m.heave_peak_m * 1e3);
+        assert!(
+            m.pitch_peak_deg > 1.0 && m.heave_peak_m > 0.01,
+            "{variant:?}: the road must move the car"
+        );
+        assert!(
+            m.roll_peak_deg < 1e-10 && m.roll_rate_peak_deg_s < 1e-9 && lr < 1e-12,
+            "{variant:?}: {m:?}"
+        );
+    }
+}
+
+#[test]
+fn a_boot_payload_sags_the_rear_by_the_lever_rule() {
+    let s = scenario("boot-payload.toml");
+    let p = params();
+    let f = &p.fullcar;
+    let (x, _) = s.payload_xy_m();
+    let w = 150.0 * p.vehicle.g_m_s2;
+    let l = f.a_m + f.b_m;
+    // Per corner: the rear axle carries w·(a − x)/l, the front w·(b + x)/l.
+    let rear = -0.5 * w * (f.a_m - x) / l / p.passive.k_s_n_m;
+    let front = -0.5 * w * (f.b_m + x) / l / p.passive.k_s_n_m;
+    let m = run(&s, Variant::Passive).metrics;
+    for (c, expect) in m.corners.iter().zip([front, front, rear, rear]) {
+        let h = c.ride_height_m.unwrap();
+        eprintln!(
+            "passive {}: ride height {:.2} mm (lever rule {:.2} mm), settled in {:?} s",
+            c.corner,
+            h * 1e3,
+            expect * 1e3,
+            c.settle_time_s
+        );
+        assert!(
+            (h / expect - 1.0).abs() < 0.03,
+            "{}: {h} vs {expect}",
+            c.corner
+        );
+        let settle = c.settle_time_s.unwrap();
+        assert!(settle > 0.0 && settle < 5.0, "{settle}");
+    }
+    assert!(m.pitch_steady_deg.unwrap() < 0.0, "nose up");
+    let n = run(&s, Variant::HydroNeutral).metrics;
+    assert!(
+        n.corners[2].ride_height_m.unwrap() < 0.9 * rear,
+        "valves neutral do not level"
+    );
+}
+
+#[test]
+fn only_full_car_variants_run_and_active_waits_for_the_four_corner_core() {
+    let s = scenario("step-steer.toml");
+    let p = params();
+    let road = s.two_track_road(p.tyre.radius_m, 1.55, 2.7).unwrap();
+    let e = fullsim::run(&s, &road, &p, Variant::Active).unwrap_err();
+    assert!(matches!(e, FullSimError::NoCarController), "{e}");
+    let e = fullsim::run(&s, &road, &p, Variant::HydroPid).unwrap_err();
+    assert!(e.to_string().contains("hydro-pid"), "{e}");
+    let q = scenario("paper.toml");
+    let e = fullsim::run(&q, &road, &p, Variant::Passive).unwrap_err();
+    assert!(e.to_string().contains("not a full-car scenario"), "{e}");
 }
