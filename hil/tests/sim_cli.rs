@@ -147,3 +147,208 @@ fn bad_inputs_give_one_line_errors() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("accumulator_b.volume_m3"), "{err}");
 }
+
+/// The report keys of a full-car run's metrics (units in their names).
+const FULL_KEYS: [&str; 15] = [
+    "roll_peak_deg",
+    "roll_steady_deg",
+    "roll_steady_suspension_deg",
+    "roll_gradient_deg_per_g",
+    "roll_gradient_suspension_deg_per_g",
+    "roll_rate_peak_deg_s",
+    "pitch_peak_deg",
+    "pitch_steady_deg",
+    "pitch_steady_suspension_deg",
+    "pitch_rate_peak_deg_s",
+    "heave_peak_m",
+    "warp_peak_m",
+    "wk_rms_cg_m_s2",
+    "wk_rms_seat_m_s2",
+    "corners",
+];
+
+fn read_report(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn full_car_scenario_writes_report_csv_and_figures() {
+    let out = tmp("ramp");
+    let o = sim(&[
+        "config/scenarios/ramp-steer.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("ramp-steer (full car)"), "{stdout}");
+    let report = read_report(&out);
+    assert_eq!(report["car"], "full");
+    assert_eq!(
+        report["scenario"]["manoeuvre"]["a_y"]["segments"][0]["shape"],
+        "ramp"
+    );
+    assert!(
+        report["params"]["plant"]["fullcar"]["m_s_kg"]
+            .as_f64()
+            .unwrap()
+            > 1000.0
+    );
+    let runs = report["runs"].as_array().unwrap();
+    let names: Vec<&str> = runs.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["passive", "hydro-neutral"]);
+    for r in runs {
+        let name = r["name"].as_str().unwrap();
+        let m = &r["metrics"];
+        for k in FULL_KEYS {
+            assert!(m.as_object().unwrap().contains_key(k), "{name} lacks {k}: {m}");
+        }
+        for k in FULL_KEYS.iter().filter(|k| !k.starts_with("pitch_steady")) {
+            assert!(!m[k].is_null(), "{name}: {k} is null: {m}");
+        }
+        assert!(m["pitch_steady_deg"].is_null(), "no a_x: no steady pitch");
+        let g = m["roll_gradient_deg_per_g"].as_f64().unwrap();
+        assert!(g > 3.5 && g < 5.0, "{name}: {g}");
+        let corners = m["corners"].as_array().unwrap();
+        let cn: Vec<&str> = corners
+            .iter()
+            .map(|c| c["corner"].as_str().unwrap())
+            .collect();
+        assert_eq!(cn, ["FL", "FR", "RL", "RR"]);
+        for c in corners {
+            for k in ["dtl_rms", "lift_off_s", "stroke_peak_m", "stroke_margin_m"] {
+                assert!(c[k].is_number(), "{name} {c}: {k}");
+            }
+        }
+        if name == "hydro-neutral" {
+            assert!(r["static"][0]["p_b_pa"].as_f64().unwrap() > 6e6);
+        }
+        let csv = std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t,a_y,a_x,heave,roll,pitch,s_FL,s_FR,s_RL,s_RR,x_spool_FL,x_spool_FR,x_spool_RL,x_spool_RR,F_t_FL,F_t_FR,F_t_RL,F_t_RR,z_r_FL,z_r_FR,z_r_RL,z_r_RR"
+        );
+        let last: Vec<&str> = lines.clone().last().unwrap().split(',').collect();
+        assert_eq!(last.len(), 22);
+        // 0.6 g at the end, as m/s².
+        assert!((last[1].parse::<f64>().unwrap() - 0.6 * 9.81).abs() < 1e-6);
+        assert_eq!(
+            lines.count(),
+            9001,
+            "{name}: one row per ms for 9 s plus t = 0"
+        );
+    }
+    for f in ["roll_gradient", "roll_pitch", "strokes", "comparison"] {
+        let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.len() > 2000, "{f}.svg");
+        assert!(svg.contains("ramp-steer"), "{f}.svg");
+    }
+    assert!(std::fs::read_to_string(out.join("roll_gradient.svg"))
+        .unwrap()
+        .contains("°/g"));
+}
+
+#[test]
+fn full_car_payload_report_and_two_track_csv_override() {
+    let out = tmp("boot");
+    let o = sim(&[
+        "config/scenarios/boot-payload.toml",
+        "--variant",
+        "passive",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = read_report(&out);
+    let corners = report["runs"][0]["metrics"]["corners"].as_array().unwrap();
+    let rear = corners[2]["ride_height_m"].as_f64().unwrap();
+    assert!(rear < -0.04 && rear > -0.06, "{rear}");
+    assert!(corners[2]["settle_time_s"].as_f64().unwrap() > 0.0);
+    assert!(
+        report["runs"][0]["metrics"]["pitch_steady_deg"]
+            .as_f64()
+            .unwrap()
+            < 0.0
+    );
+    assert!(
+        !out.join("roll_gradient.svg").exists(),
+        "no ramp, no gradient figure"
+    );
+
+    let out = tmp("two-track-csv");
+    let road = out.join("road.csv");
+    std::fs::write(
+        &road,
+        "x,z_left,z_right\n0,0,0\n20,0,0\n20.5,0.03,0\n21,0,0\n100,0,0\n",
+    )
+    .unwrap();
+    let o = sim(&[
+        "config/scenarios/iso8608-c-20ms-two-track.toml",
+        "--road-csv",
+        road.to_str().unwrap(),
+        "--variant",
+        "passive",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = read_report(&out);
+    assert_eq!(report["scenario"]["road"]["kind"], "csv");
+    // A bump under the left wheels only: the car rolls.
+    assert!(
+        report["runs"][0]["metrics"]["roll_peak_deg"]
+            .as_f64()
+            .unwrap()
+            > 0.1
+    );
+    let bad = out.join("bad.csv");
+    std::fs::write(&bad, "x,z_left,z_right\n0,0,0\n1,0\n").unwrap();
+    let o = sim(&[
+        "config/scenarios/ramp-steer.toml",
+        "--road-csv",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("bad.csv:3: expected 3 comma-separated numbers"),
+        "{err}"
+    );
+}
+
+#[test]
+fn full_car_variants_the_car_cannot_run_are_one_line_errors() {
+    let out = tmp("full-variants");
+    for (variant, needle) in [
+        ("hydro-pid", "does not run on the full car"),
+        ("active", "four-corner controller core"),
+    ] {
+        let o = sim(&[
+            "config/scenarios/step-steer.toml",
+            "--variant",
+            variant,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{variant}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "{variant}: {err}");
+    }
+    let o = sim(&[
+        "config/scenarios/paper.toml",
+        "--variant",
+        "active",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("does not run on the quarter car"),
+        "{err}"
+    );
+}

@@ -5,14 +5,22 @@
 //! same bench the HIL plant uses, with the controller core of hpsd fed the same
 //! encoded frames it would get from the bus, as fast as the machine allows.
 //! Writes `DIR/<variant>.csv` and `DIR/report.json` and prints a metrics table.
+//!
+//! A full-car scenario (`car = "full"`) runs the full car instead: the
+//! passive car and the hydropneumatic one with its valves neutral, on the
+//! scenario's two-track road, under its manoeuvre and payload; the report
+//! has the vehicle metrics of `shared/design/fullcar.md`, the CSV a column
+//! per corner, and the figures are the full car's (roll against a_y, roll
+//! and pitch, strokes, comparison).
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::config::Config;
+use hps_hil::fullsim::{self, FullRunResult};
 use hps_hil::model::params::PlantParams;
 use hps_hil::output;
 use hps_hil::plots;
 use hps_hil::road::RoadSpec;
-use hps_hil::scenario::{Scenario, Variant};
+use hps_hil::scenario::{Car, Scenario, Variant};
 use hps_hil::sim;
 use serde_json::json;
 use std::path::PathBuf;
@@ -34,7 +42,8 @@ struct Args {
     /// Plant parameters overriding --plant.
     #[arg(long)]
     params: Option<PathBuf>,
-    /// A road CSV (`x,z` or `t,z`) overriding the scenario's road.
+    /// A road CSV overriding the scenario's road: `x,z` or `t,z`; for a
+    /// full-car scenario also `x,z_left,z_right` (one column per track).
     #[arg(long)]
     road_csv: Option<PathBuf>,
     /// Run only these variants (default: the scenario's list).
@@ -51,6 +60,7 @@ enum VariantArg {
     HydroNeutral,
     HydroPid,
     HydroSkyhook,
+    Active,
 }
 
 impl From<VariantArg> for Variant {
@@ -60,6 +70,7 @@ impl From<VariantArg> for Variant {
             VariantArg::HydroNeutral => Variant::HydroNeutral,
             VariantArg::HydroPid => Variant::HydroPid,
             VariantArg::HydroSkyhook => Variant::HydroSkyhook,
+            VariantArg::Active => Variant::Active,
         }
     }
 }
@@ -88,8 +99,23 @@ fn run() -> Result<()> {
     } else {
         args.variants.iter().map(|&v| v.into()).collect()
     };
+    if let Some(v) = variants.iter().find(|v| !v.fits(scenario.car)) {
+        anyhow::bail!(
+            "variant `{}` does not run on the {} car of {}",
+            v.name(),
+            if scenario.car == Car::Full {
+                "full"
+            } else {
+                "quarter"
+            },
+            args.scenario.display()
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    if scenario.car == Car::Full {
+        return run_full(&args, &scenario, &pc, &variants);
+    }
 
     let road = scenario.road(pc.tyre.radius_m)?;
     let mut results = Vec::new();
@@ -142,6 +168,131 @@ fn run() -> Result<()> {
     );
     println!("wrote {}", path.display());
     Ok(())
+}
+
+/// The full car's runs: CSV per variant, report.json, figures, the table.
+fn run_full(
+    args: &Args,
+    scenario: &Scenario,
+    pc: &PlantParams,
+    variants: &[Variant],
+) -> Result<()> {
+    let f = &pc.fullcar;
+    let road = scenario.two_track_road(pc.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)?;
+    let mut results = Vec::new();
+    for &variant in variants {
+        let r = fullsim::run(scenario, &road, pc, variant)?;
+        let csv = args.out.join(format!("{}.csv", variant.name()));
+        output::write_full_csv(&csv, &r.records)
+            .with_context(|| format!("writing {}", csv.display()))?;
+        results.push(r);
+    }
+    let runs: Vec<serde_json::Value> = results
+        .iter()
+        .map(|r| {
+            json!({
+                "name": r.variant.name(),
+                "metrics": r.metrics,
+                "static": r.static_state,
+                "realtime_factor": scenario.duration_s / r.wall_s.max(1e-9),
+            })
+        })
+        .collect();
+    let report = json!({
+        "scenario": scenario,
+        "car": "full",
+        "params": { "plant": pc },
+        "road": { "rear_delay_s": road.delay_s(), "track_m": f.track_front_m },
+        "runs": runs,
+    });
+    let path = args.out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    let plot_runs: Vec<plots::FullRunPlot<'_>> = results
+        .iter()
+        .map(|r| plots::FullRunPlot {
+            name: r.variant.name(),
+            records: &r.records,
+            metrics: &r.metrics,
+            g_m_s2: pc.vehicle.g_m_s2,
+            tracks_m: (f.track_front_m, f.track_rear_m),
+        })
+        .collect();
+    let figures = plots::write_full_plots(&args.out, &scenario.name, &plot_runs)?;
+    print_full_table(scenario, &results);
+    println!(
+        "plots: {}",
+        figures
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// `v` with `decimals`, or `-` for None.
+fn opt(v: Option<f64>, decimals: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{v:.decimals$}"))
+}
+
+fn print_full_table(scenario: &Scenario, results: &[FullRunResult]) {
+    println!(
+        "scenario {} (full car): {}",
+        scenario.name, scenario.description
+    );
+    println!(
+        "{:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "variant", "roll", "roll", "grad", "grad", "r.rate", "pitch", "pitch", "heave", "warp",
+        "Wk CG", "Wk seat", "DTL", "liftoff", "stroke"
+    );
+    println!(
+        "{:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "", "peak °", "stdy °", "°/g", "susp", "pk °/s", "peak °", "stdy °", "pk mm", "pk mm",
+        "m/s²", "m/s²", "max", "s", "pk mm"
+    );
+    for r in results {
+        let m = &r.metrics;
+        println!(
+            "{:<14} {:>7.3} {:>7} {:>7} {:>7} {:>7.2} {:>7.3} {:>7} {:>7.2} {:>7.2} {:>7.4} {:>7.4} {:>7.4} {:>7.3} {:>7.2}",
+            r.variant.name(),
+            m.roll_peak_deg,
+            opt(m.roll_steady_deg, 3),
+            opt(m.roll_gradient_deg_per_g, 3),
+            opt(m.roll_gradient_suspension_deg_per_g, 3),
+            m.roll_rate_peak_deg_s,
+            m.pitch_peak_deg,
+            opt(m.pitch_steady_deg, 3),
+            m.heave_peak_m * 1e3,
+            m.warp_peak_m * 1e3,
+            m.wk_rms_cg_m_s2,
+            m.wk_rms_seat_m_s2,
+            m.worst_corner(|c| c.dtl_rms),
+            m.corners.iter().map(|c| c.lift_off_s).sum::<f64>(),
+            m.worst_corner(|c| c.stroke_peak_m) * 1e3,
+        );
+    }
+    if scenario.payload.is_some() {
+        println!();
+        println!("ride height after the payload step (mm) and settling time to within 1 mm of it (s), per corner");
+        for r in results {
+            let cells: Vec<String> = r
+                .metrics
+                .corners
+                .iter()
+                .map(|c| {
+                    format!(
+                        "{} {} mm / {} s",
+                        c.corner,
+                        opt(c.ride_height_m.map(|h| h * 1e3), 1),
+                        opt(c.settle_time_s, 2)
+                    )
+                })
+                .collect();
+            println!("{:<14} {}", r.variant.name(), cells.join(", "));
+        }
+    }
 }
 
 /// The paper's claimed reduction of the sprung-mass acceleration, %.
