@@ -123,6 +123,12 @@ pub struct BenchStats {
     pub commands_superseded: u64,
 }
 
+/// Whether a run of `scenario` is over at `t_s` (its duration reached, to
+/// rounding of the step count).
+pub(crate) fn finished(t_s: f64, scenario: &Scenario) -> bool {
+    t_s >= scenario.duration_s - 1e-12
+}
+
 /// Frames produced by one period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorOut {
@@ -216,7 +222,7 @@ impl Bench {
 
     /// Whether the scenario's duration has been simulated.
     pub fn done(&self) -> bool {
-        self.time_s() >= self.scenario.duration_s - 1e-12
+        finished(self.time_s(), &self.scenario)
     }
 
     /// The scenario.

@@ -98,7 +98,7 @@ impl FullBench {
 
     /// Whether the scenario's duration has been simulated.
     pub fn done(&self) -> bool {
-        self.time_s() >= self.scenario.duration_s - 1e-12
+        crate::bench::finished(self.time_s(), &self.scenario)
     }
 
     /// The plant's inputs at `t_s` with the current valve commands.

@@ -270,6 +270,43 @@ impl RoadSpec {
         }
     }
 
+    /// The waves of an ISO 8608 road (`iso8608` or `iso8608-two-track`: for
+    /// the two tracks, the single-track road whose phases their common
+    /// part keeps), validated; None for other roads.
+    fn iso_generator(&self) -> Option<Result<iso8608::Generator, RoadError>> {
+        match self {
+            RoadSpec::Iso8608 {
+                class,
+                seed,
+                n_min_cycles_m,
+                n_max_cycles_m,
+                waves,
+                spacing,
+                fade_in_m,
+            }
+            | RoadSpec::Iso8608TwoTrack {
+                class,
+                seed,
+                n_min_cycles_m,
+                n_max_cycles_m,
+                waves,
+                spacing,
+                fade_in_m,
+                ..
+            } => Some(iso8608::Generator::new(
+                class,
+                *seed,
+                *n_min_cycles_m,
+                *n_max_cycles_m,
+                *waves,
+                *spacing,
+                *fade_in_m,
+                DISTANCE_GRID_M,
+            )),
+            _ => None,
+        }
+    }
+
     /// The `kind` string of this variant, as in the TOML.
     pub fn kind(&self) -> &'static str {
         match self {
@@ -394,27 +431,7 @@ impl Road {
         base_dir: &Path,
     ) -> Result<Road, RoadError> {
         let kind = spec.kind();
-        check(
-            kind,
-            "speed_m_s",
-            speed_m_s,
-            speed_m_s.is_finite() && speed_m_s >= 0.0,
-            "a finite speed ≥ 0 m/s",
-        )?;
-        check(
-            kind,
-            "duration_s",
-            duration_s,
-            duration_s.is_finite() && duration_s >= 0.0,
-            "a finite duration ≥ 0 s",
-        )?;
-        check(
-            kind,
-            "tyre_radius_m",
-            tyre_radius_m,
-            tyre_radius_m.is_finite() && (0.0..=5.0).contains(&tyre_radius_m),
-            "0 ≤ radius ≤ 5 m (0 = point contact)",
-        )?;
+        check_run(kind, speed_m_s, duration_s, tyre_radius_m)?;
         let need_speed = || {
             if speed_m_s > 0.0 {
                 Ok(())
@@ -438,26 +455,9 @@ impl Road {
                     shape.height_m(x)
                 })
             }
-            RoadSpec::Iso8608 {
-                class,
-                seed,
-                n_min_cycles_m,
-                n_max_cycles_m,
-                waves,
-                spacing,
-                fade_in_m,
-            } => {
+            RoadSpec::Iso8608 { .. } => {
                 need_speed()?;
-                let gen = iso8608::Generator::new(
-                    class,
-                    *seed,
-                    *n_min_cycles_m,
-                    *n_max_cycles_m,
-                    *waves,
-                    *spacing,
-                    *fade_in_m,
-                    DISTANCE_GRID_M,
-                )?;
+                let gen = spec.iso_generator().expect("an iso8608 road")?;
                 Self::from_generators(kind, &[&gen], speed_m_s, duration_s, tyre_radius_m)
             }
             RoadSpec::Iso8608TwoTrack { .. } => Err(RoadError::TwoTrack { kind }),
@@ -634,6 +634,36 @@ impl Road {
     pub fn heights_m(&self) -> &[f64] {
         &self.heights_m
     }
+}
+
+/// Check the arguments of a run a road is built for.
+fn check_run(
+    kind: &'static str,
+    speed_m_s: f64,
+    duration_s: f64,
+    tyre_radius_m: f64,
+) -> Result<(), RoadError> {
+    check(
+        kind,
+        "speed_m_s",
+        speed_m_s,
+        speed_m_s.is_finite() && speed_m_s >= 0.0,
+        "a finite speed ≥ 0 m/s",
+    )?;
+    check(
+        kind,
+        "duration_s",
+        duration_s,
+        duration_s.is_finite() && duration_s >= 0.0,
+        "a finite duration ≥ 0 s",
+    )?;
+    check(
+        kind,
+        "tyre_radius_m",
+        tyre_radius_m,
+        tyre_radius_m.is_finite() && (0.0..=5.0).contains(&tyre_radius_m),
+        "0 ≤ radius ≤ 5 m (0 = point contact)",
+    )
 }
 
 /// The CSV file at `path` (relative to `base_dir`): its resolved path and text.

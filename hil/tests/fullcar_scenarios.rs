@@ -115,89 +115,90 @@ fn quarter_car_scenarios_keep_their_defaults_and_report_form() {
 
 #[test]
 fn bad_full_car_scenarios_name_the_file_and_line() {
-    // A value out of range inside a shape: the shape's line.
-    let e = load_err(
-        "level",
-        &format!("{HEAD}[manoeuvre.a_y]\nsegments = [\n  {{ shape = \"ramp\", to_g = 0.5, duration_s = 2.0 }},\n  {{ shape = \"ramp\", to_g = 3.0, duration_s = 2.0 }},\n]\n"),
-    );
-    assert!(
-        e.contains("bad.toml:10:") && e.contains("manoeuvre.a_y: to_g = 3"),
-        "{e}"
-    );
-    eprintln!("{e}");
-    // An unknown shape and an unknown key of a shape.
-    let e = load_err(
-        "shape",
-        &format!("{HEAD}[manoeuvre.a_y]\nsegments = [{{ shape = \"jump\", to_g = 0.5 }}]\n"),
-    );
-    assert!(e.contains("bad.toml:8:") && e.contains("jump"), "{e}");
-    let e = load_err(
-        "key",
-        &format!("{HEAD}[manoeuvre.a_x]\nsegments = [{{ shape = \"hold\", duration_s = 1.0, to_g = 1.0 }}]\n"),
-    );
-    assert!(e.contains("bad.toml:8:") && e.contains("to_g"), "{e}");
-    // Breakpoints going back in time.
-    let e = load_err(
-        "points",
-        &format!(
-            "{HEAD}[manoeuvre.a_x]\npoints = [\n  [0.0, 0.0],\n  [1.0, -0.5],\n  [0.5, 0.0],\n]\n"
+    let quarter = "name = \"x\"\nduration_s = 5.0\nspeed_m_s = 10.0\n[road]\nkind = \"flat\"\n";
+    // (case, file, what the error must say)
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        // A value out of range inside a shape: the shape's line.
+        (
+            "level",
+            format!("{HEAD}[manoeuvre.a_y]\nsegments = [\n  {{ shape = \"ramp\", to_g = 0.5, duration_s = 2.0 }},\n  {{ shape = \"ramp\", to_g = 3.0, duration_s = 2.0 }},\n]\n"),
+            vec!["bad.toml:10:", "manoeuvre.a_y: to_g = 3 is not allowed"],
         ),
-    );
-    assert!(
-        e.contains("bad.toml:11:") && e.contains("strictly increasing"),
-        "{e}"
-    );
-    // An unknown axis of the manoeuvre.
-    let e = load_err(
-        "axis",
-        &format!("{HEAD}[manoeuvre.a_z]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n"),
-    );
-    assert!(e.contains("bad.toml:7:") && e.contains("a_z"), "{e}");
-    // A manoeuvre on the quarter car.
-    let e = load_err(
-        "quarter",
-        "name = \"x\"\nduration_s = 5.0\nspeed_m_s = 10.0\n[road]\nkind = \"flat\"\n[manoeuvre.a_y]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n",
-    );
-    assert!(
-        e.contains("bad.toml:6:") && e.contains("car = \"full\""),
-        "{e}"
-    );
-    // A quarter-car controller on the full car, the full car's on the quarter car.
-    let e = load_err(
-        "variant",
-        &format!("variants = [\"passive\", \"hydro-pid\"]\n{HEAD}"),
-    );
-    assert!(
-        e.contains("bad.toml:1:") && e.contains("`hydro-pid`"),
-        "{e}"
-    );
-    let e = load_err(
-        "active-quarter",
-        "name = \"x\"\nduration_s = 5.0\nvariants = [\"active\"]\n[road]\nkind = \"flat\"\n",
-    );
-    assert!(e.contains("bad.toml:3:") && e.contains("`active`"), "{e}");
-    // A payload position on the quarter car; a payload off the car.
-    let e = load_err(
-        "payload-quarter",
-        "name = \"x\"\nduration_s = 5.0\n[road]\nkind = \"flat\"\n[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 1.0\n",
-    );
-    assert!(
-        e.contains("bad.toml:5:") && e.contains("payload.x_m"),
-        "{e}"
-    );
-    let e = load_err(
-        "payload-far",
-        &format!("{HEAD}[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 9.0\n"),
-    );
-    assert!(e.contains("payload.x_m = 9"), "{e}");
-    // An unknown top-level key and an unknown car.
-    let e = load_err(
-        "car",
-        "name = \"x\"\ncar = \"half\"\nduration_s = 5.0\n[road]\nkind = \"flat\"\n",
-    );
-    assert!(e.contains("bad.toml:2:") && e.contains("half"), "{e}");
-    let e = load_err("unknown", &format!("{HEAD}[manoeuvre]\nyaw = 1.0\n"));
-    assert!(e.contains("bad.toml:8:") && e.contains("yaw"), "{e}");
+        // An unknown shape, an unknown key of a shape.
+        (
+            "shape",
+            format!("{HEAD}[manoeuvre.a_y]\nsegments = [{{ shape = \"jump\", to_g = 0.5 }}]\n"),
+            vec!["bad.toml:8:", "jump"],
+        ),
+        (
+            "key",
+            format!("{HEAD}[manoeuvre.a_x]\nsegments = [{{ shape = \"hold\", duration_s = 1.0, to_g = 1.0 }}]\n"),
+            vec!["bad.toml:8:", "to_g"],
+        ),
+        // Breakpoints going back in time.
+        (
+            "points",
+            format!("{HEAD}[manoeuvre.a_x]\npoints = [\n  [0.0, 0.0],\n  [1.0, -0.5],\n  [0.5, 0.0],\n]\n"),
+            vec!["bad.toml:11:", "strictly increasing"],
+        ),
+        // An unknown axis, an unknown key of the manoeuvre.
+        (
+            "axis",
+            format!("{HEAD}[manoeuvre.a_z]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n"),
+            vec!["bad.toml:7:", "a_z"],
+        ),
+        (
+            "unknown",
+            format!("{HEAD}[manoeuvre]\nyaw = 1.0\n"),
+            vec!["bad.toml:8:", "yaw"],
+        ),
+        // A manoeuvre on the quarter car.
+        (
+            "quarter",
+            format!("{quarter}[manoeuvre.a_y]\npoints = [[0.0, 0.0], [1.0, 0.1]]\n"),
+            vec!["bad.toml:6:", "car = \"full\""],
+        ),
+        // A quarter-car controller on the full car, the full car's on the quarter car.
+        (
+            "variant",
+            format!("variants = [\"passive\", \"hydro-pid\"]\n{HEAD}"),
+            vec!["bad.toml:1:", "`hydro-pid`"],
+        ),
+        (
+            "active-quarter",
+            format!("variants = [\"active\"]\n{quarter}"),
+            vec!["bad.toml:1:", "`active`"],
+        ),
+        // A payload position on the quarter car; a payload off the car.
+        (
+            "payload-quarter",
+            format!("{quarter}[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 1.0\n"),
+            vec!["bad.toml:6:", "payload.x_m"],
+        ),
+        (
+            "payload-far",
+            format!("{HEAD}[payload]\nmass_kg = 10.0\nstart_s = 1.0\nx_m = 9.0\n"),
+            vec!["payload.x_m = 9"],
+        ),
+        // An unknown car; a body offset on the full car.
+        (
+            "car",
+            "name = \"x\"\ncar = \"half\"\nduration_s = 5.0\n[road]\nkind = \"flat\"\n".into(),
+            vec!["bad.toml:2:", "half"],
+        ),
+        (
+            "offset",
+            format!("{HEAD}[initial]\nbody_offset_m = 0.01\n"),
+            vec!["bad.toml:7:", "body_offset_m"],
+        ),
+    ];
+    for (case, text, needles) in &cases {
+        let e = load_err(case, text);
+        eprintln!("{case}: {e}");
+        for n in needles {
+            assert!(e.contains(n), "{case}: {e:?} lacks {n:?}");
+        }
+    }
 }
 
 // ------------------------------------------------------------- runs ----

@@ -21,15 +21,29 @@ fn sim(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Run hps-sim, which must succeed.
+fn sim_ok(args: &[&str]) -> std::process::Output {
+    let o = sim(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// The stderr of a failed run, checked to be one line.
+fn one_line_error(o: &std::process::Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "succeeded: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    err
+}
+
 #[test]
 fn writes_report_csv_and_plots_for_every_variant() {
     let out = tmp("paper");
-    let o = sim(&[
+    let o = sim_ok(&[
         "config/scenarios/paper.toml",
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("79.5"), "{stdout}");
     let report: serde_json::Value =
@@ -100,7 +114,7 @@ fn road_csv_and_params_override_the_scenario() {
     let text = text.replacen("m_s_kg = 300.0", "m_s_kg = 350.0", 1);
     assert!(text.contains("m_s_kg = 350.0"), "plant.toml layout changed");
     std::fs::write(&params, text).unwrap();
-    let o = sim(&[
+    sim_ok(&[
         "config/scenarios/paper.toml",
         "--variant",
         "passive",
@@ -111,7 +125,6 @@ fn road_csv_and_params_override_the_scenario() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["params"]["plant"]["vehicle"]["m_s_kg"], 350.0);
@@ -128,9 +141,7 @@ fn bad_inputs_give_one_line_errors() {
     )
     .unwrap();
     let o = sim(&[scen.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&o);
     assert!(err.contains("bad.toml:3") && err.contains("speed"), "{err}");
 
     let params = out.join("plant.toml");
@@ -142,9 +153,7 @@ fn bad_inputs_give_one_line_errors() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&o);
     assert!(err.contains("accumulator_b.volume_m3"), "{err}");
 }
 
@@ -174,12 +183,11 @@ fn read_report(out: &Path) -> serde_json::Value {
 #[test]
 fn full_car_scenario_writes_report_csv_and_figures() {
     let out = tmp("ramp");
-    let o = sim(&[
+    let o = sim_ok(&[
         "config/scenarios/ramp-steer.toml",
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("ramp-steer (full car)"), "{stdout}");
     let report = read_report(&out);
@@ -201,7 +209,10 @@ fn full_car_scenario_writes_report_csv_and_figures() {
         let name = r["name"].as_str().unwrap();
         let m = &r["metrics"];
         for k in FULL_KEYS {
-            assert!(m.as_object().unwrap().contains_key(k), "{name} lacks {k}: {m}");
+            assert!(
+                m.as_object().unwrap().contains_key(k),
+                "{name} lacks {k}: {m}"
+            );
         }
         for k in FULL_KEYS.iter().filter(|k| !k.starts_with("pitch_steady")) {
             assert!(!m[k].is_null(), "{name}: {k} is null: {m}");
@@ -252,14 +263,13 @@ fn full_car_scenario_writes_report_csv_and_figures() {
 #[test]
 fn full_car_payload_report_and_two_track_csv_override() {
     let out = tmp("boot");
-    let o = sim(&[
+    sim_ok(&[
         "config/scenarios/boot-payload.toml",
         "--variant",
         "passive",
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = read_report(&out);
     let corners = report["runs"][0]["metrics"]["corners"].as_array().unwrap();
     let rear = corners[2]["ride_height_m"].as_f64().unwrap();
@@ -283,7 +293,7 @@ fn full_car_payload_report_and_two_track_csv_override() {
         "x,z_left,z_right\n0,0,0\n20,0,0\n20.5,0.03,0\n21,0,0\n100,0,0\n",
     )
     .unwrap();
-    let o = sim(&[
+    sim_ok(&[
         "config/scenarios/iso8608-c-20ms-two-track.toml",
         "--road-csv",
         road.to_str().unwrap(),
@@ -292,7 +302,6 @@ fn full_car_payload_report_and_two_track_csv_override() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = read_report(&out);
     assert_eq!(report["scenario"]["road"]["kind"], "csv");
     // A bump under the left wheels only: the car rolls.
@@ -311,9 +320,7 @@ fn full_car_payload_report_and_two_track_csv_override() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&o);
     assert!(
         err.contains("bad.csv:3: expected 3 comma-separated numbers"),
         "{err}"
@@ -334,9 +341,7 @@ fn full_car_variants_the_car_cannot_run_are_one_line_errors() {
             "--out",
             out.to_str().unwrap(),
         ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success(), "{variant}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        let err = one_line_error(&o);
         assert!(err.contains(needle), "{variant}: {err}");
     }
     let o = sim(&[

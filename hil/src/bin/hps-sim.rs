@@ -23,7 +23,7 @@ use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Car, Scenario, Variant};
 use hps_hil::sim;
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
 #[command(about = "Offline lockstep simulator: plant + hpsd's controller core, no CAN")]
@@ -118,24 +118,19 @@ fn run() -> Result<()> {
     }
 
     let road = scenario.road(pc.tyre.radius_m)?;
-    let mut results = Vec::new();
-    for &variant in &variants {
+    let results = run_variants(&args.out, &variants, |variant| {
         let r = sim::run(&scenario, &road, &pc, &cfg, variant)?;
-        let csv = args.out.join(format!("{}.csv", variant.name()));
-        output::write_csv(&csv, &r.records)
-            .with_context(|| format!("writing {}", csv.display()))?;
-        results.push(r);
-    }
+        Ok((
+            output::write_csv(&csv_path(&args.out, variant), &r.records),
+            r,
+        ))
+    })?;
     let runs: Vec<serde_json::Value> = results
         .iter()
         .map(|r| {
-            json!({
-                "name": r.variant.name(),
-                "metrics": r.metrics,
-                "static": r.static_state,
-                "bench": r.stats,
-                "realtime_factor": scenario.duration_s / r.wall_s.max(1e-9),
-            })
+            let mut run = run_json(r.variant, &r.metrics, &r.static_state, &scenario, r.wall_s);
+            run["bench"] = json!(r.stats);
+            run
         })
         .collect();
     let report = json!({
@@ -145,9 +140,6 @@ fn run() -> Result<()> {
         "reductions_vs_passive": reductions(&results),
         "paper_claims": { "sprung_acceleration_reduction_pct": PAPER_ACCEL_REDUCTION_PCT, "sprung_displacement_reduction_pct": PAPER_DISP_REDUCTION_PCT },
     });
-    let path = args.out.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
     let plot_runs: Vec<plots::RunPlot<'_>> = results
         .iter()
         .map(|r| plots::RunPlot {
@@ -158,6 +150,53 @@ fn run() -> Result<()> {
         .collect();
     let figures = plots::write_plots(&args.out, &scenario.name, &plot_runs)?;
     print_table(&scenario, &results);
+    finish(&args.out, &report, &figures)
+}
+
+/// One run's entry in report.json: its name, metrics, static state and how
+/// much faster than real time it ran.
+fn run_json(
+    variant: Variant,
+    metrics: &impl serde::Serialize,
+    static_state: &impl serde::Serialize,
+    scenario: &Scenario,
+    wall_s: f64,
+) -> serde_json::Value {
+    json!({
+        "name": variant.name(),
+        "metrics": metrics,
+        "static": static_state,
+        "realtime_factor": scenario.duration_s / wall_s.max(1e-9),
+    })
+}
+
+/// `DIR/<variant>.csv`.
+fn csv_path(out: &Path, variant: Variant) -> PathBuf {
+    out.join(format!("{}.csv", variant.name()))
+}
+
+/// Run each variant with `run`, which also writes its CSV and returns that
+/// write's outcome beside the result.
+fn run_variants<R>(
+    out: &Path,
+    variants: &[Variant],
+    mut run: impl FnMut(Variant) -> Result<(std::io::Result<()>, R)>,
+) -> Result<Vec<R>> {
+    variants
+        .iter()
+        .map(|&v| {
+            let (written, r) = run(v)?;
+            written.with_context(|| format!("writing {}", csv_path(out, v).display()))?;
+            Ok(r)
+        })
+        .collect()
+}
+
+/// Write `DIR/report.json` and say what was written.
+fn finish(out: &Path, report: &serde_json::Value, figures: &[PathBuf]) -> Result<()> {
+    let path = out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(report)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
     println!(
         "plots: {}",
         figures
@@ -179,24 +218,16 @@ fn run_full(
 ) -> Result<()> {
     let f = &pc.fullcar;
     let road = scenario.two_track_road(pc.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)?;
-    let mut results = Vec::new();
-    for &variant in variants {
+    let results = run_variants(&args.out, variants, |variant| {
         let r = fullsim::run(scenario, &road, pc, variant)?;
-        let csv = args.out.join(format!("{}.csv", variant.name()));
-        output::write_full_csv(&csv, &r.records)
-            .with_context(|| format!("writing {}", csv.display()))?;
-        results.push(r);
-    }
+        Ok((
+            output::write_full_csv(&csv_path(&args.out, variant), &r.records),
+            r,
+        ))
+    })?;
     let runs: Vec<serde_json::Value> = results
         .iter()
-        .map(|r| {
-            json!({
-                "name": r.variant.name(),
-                "metrics": r.metrics,
-                "static": r.static_state,
-                "realtime_factor": scenario.duration_s / r.wall_s.max(1e-9),
-            })
-        })
+        .map(|r| run_json(r.variant, &r.metrics, &r.static_state, scenario, r.wall_s))
         .collect();
     let report = json!({
         "scenario": scenario,
@@ -205,9 +236,6 @@ fn run_full(
         "road": { "rear_delay_s": road.delay_s(), "track_m": f.track_front_m },
         "runs": runs,
     });
-    let path = args.out.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
     let plot_runs: Vec<plots::FullRunPlot<'_>> = results
         .iter()
         .map(|r| plots::FullRunPlot {
@@ -220,16 +248,7 @@ fn run_full(
         .collect();
     let figures = plots::write_full_plots(&args.out, &scenario.name, &plot_runs)?;
     print_full_table(scenario, &results);
-    println!(
-        "plots: {}",
-        figures
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    println!("wrote {}", path.display());
-    Ok(())
+    finish(&args.out, &report, &figures)
 }
 
 /// `v` with `decimals`, or `-` for None.

@@ -40,7 +40,7 @@
 //!
 //! Pure apart from reading a CSV road; [`TwoTrackRoad::at`] is O(1) and
 //! does not allocate.
-use super::{check, csv, iso8608, read_csv, Road, RoadError, RoadSample, RoadSpec};
+use super::{check, check_run, csv, iso8608, read_csv, Road, RoadError, RoadSample, RoadSpec};
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -108,39 +108,19 @@ impl TwoTrackRoad {
             wheelbase_m.is_finite() && wheelbase_m >= 0.0,
             "a finite wheelbase ≥ 0 m",
         )?;
+        check_run(kind, speed_m_s, duration_s, tyre_radius_m)?;
         let (left, right) = match spec {
             RoadSpec::Iso8608TwoTrack {
                 class,
                 seed,
-                n_min_cycles_m,
-                n_max_cycles_m,
-                waves,
-                spacing,
-                fade_in_m,
                 coherence_omega_p_rad,
                 coherence_p,
+                ..
             } => {
-                // Validates the speed and the other arguments as for one track.
-                Road::build(
-                    &RoadSpec::Flat,
-                    speed_m_s,
-                    duration_s,
-                    tyre_radius_m,
-                    base_dir,
-                )?;
                 if speed_m_s <= 0.0 {
                     return Err(RoadError::SpeedRequired { kind, speed_m_s });
                 }
-                let gen = iso8608::Generator::new(
-                    class,
-                    *seed,
-                    *n_min_cycles_m,
-                    *n_max_cycles_m,
-                    *waves,
-                    *spacing,
-                    *fade_in_m,
-                    super::DISTANCE_GRID_M,
-                )?;
+                let gen = spec.iso_generator().expect("an iso8608 road")?;
                 let measured = coherence_default(class);
                 let param = |key: &'static str, given: Option<f64>, default: Option<f64>| {
                     let v = given.or(default).ok_or(RoadError::Invalid {
@@ -172,13 +152,6 @@ impl TwoTrackRoad {
                 (track(&own_l)?, track(&own_r)?)
             }
             RoadSpec::Csv { path } => {
-                Road::build(
-                    &RoadSpec::Flat,
-                    speed_m_s,
-                    duration_s,
-                    tyre_radius_m,
-                    base_dir,
-                )?;
                 let (resolved, text) = read_csv(path, base_dir)?;
                 let profile = csv::parse_two_track(&text, &resolved)?;
                 let track = |col: usize| {
