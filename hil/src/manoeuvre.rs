@@ -1,6 +1,6 @@
 //! Manoeuvres of the full car as data: the vehicle's lateral and
 //! longitudinal acceleration over time, `a_y(t)` and `a_x(t)`, in g
-//! (`shared/design/fullcar.md`: a tyre model is out of scope, the manoeuvre
+//! (the full-car design note: a tyre model is out of scope, the manoeuvre
 //! is given as the accelerations it produces).
 //!
 //! A scenario's `[manoeuvre]` table has an optional profile per axis, each

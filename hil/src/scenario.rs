@@ -112,7 +112,7 @@ pub enum Car {
     /// The quarter car (one corner), the default.
     #[default]
     Quarter,
-    /// The full car: four corners under one body (`shared/design/fullcar.md`).
+    /// The full car: four corners under one body ([`crate::model::fullcar`]).
     Full,
 }
 

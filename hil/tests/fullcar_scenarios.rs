@@ -1,6 +1,6 @@
 //! Full-car scenarios: the shipped files load into the manoeuvres they
 //! describe, bad files are errors that name the file and the line, and the
-//! runs give fullcar.md's hand figures (roll gradient, pitch in braking,
+//! runs give the design note's hand figures (roll gradient, pitch in braking,
 //! the lever rule of a boot payload) and no roll on a symmetric road.
 use hps_hil::fullsim::{self, FullRunResult, FullSimError};
 use hps_hil::model::PlantParams;
@@ -219,7 +219,7 @@ fn run(s: &Scenario, variant: Variant) -> FullRunResult {
 #[test]
 fn ramp_steer_roll_gradients_match_the_hand_figures() {
     let s = scenario("ramp-steer.toml");
-    // fullcar.md: passive 4.07 °/g body to ground, 3.26 in the suspension;
+    // The design note: passive 4.07 °/g body to ground, 3.26 in the suspension;
     // valves neutral 4.35 (3.54).
     for (variant, body, susp) in [
         (Variant::Passive, 4.07, 3.26),
@@ -253,7 +253,7 @@ fn braking_pitch_matches_the_hand_figures() {
         m.pitch_steady_suspension_deg.unwrap(),
     );
     eprintln!("passive at -0.8 g: pitch {body:.3}° body to ground, {susp:.3}° in the suspension, peak {:.3}°", m.pitch_peak_deg);
-    // fullcar.md: 2.76° body to ground, 2.54° in the suspension, nose down.
+    // The design note: 2.76° body to ground, 2.54° in the suspension, nose down.
     assert!((body / 2.76 - 1.0).abs() < 0.10, "{body}");
     assert!((susp / 2.54 - 1.0).abs() < 0.10, "{susp}");
     assert!(m.roll_peak_deg == 0.0 && m.warp_peak_m == 0.0, "{m:?}");

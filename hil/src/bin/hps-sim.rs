@@ -9,7 +9,7 @@
 //! A full-car scenario (`car = "full"`) runs the full car instead: the
 //! passive car and the hydropneumatic one with its valves neutral, on the
 //! scenario's two-track road, under its manoeuvre and payload; the report
-//! has the vehicle metrics of `shared/design/fullcar.md`, the CSV a column
+//! has the full car's vehicle metrics ([`hps_hil::fullsim::metrics`]), the CSV a column
 //! per corner, and the figures are the full car's (roll against a_y, roll
 //! and pitch, strokes, comparison).
 use anyhow::{Context, Result};

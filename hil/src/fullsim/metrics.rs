@@ -1,4 +1,4 @@
-//! The full car's metrics (`shared/design/fullcar.md`): roll and pitch
+//! The full car's metrics (those of its design note): roll and pitch
 //! (peak, steady, roll gradient), body to ground and in the suspension, roll
 //! and pitch rates, heave, warp, Wk-weighted vertical acceleration at the
 //! centre of gravity and at the driver's seat, and per corner the dynamic
