@@ -709,17 +709,20 @@ const COMPARED: [(&str, &str, MetricFn); 6] = [
     }),
 ];
 
-/// One metric of a comparison chart: its label, its unit and each run's value.
+/// One metric of a comparison chart: its label, its unit, each run's value,
+/// and the magnitude at or below which the reference's value is taken as
+/// nothing to compare with (0: only an exact 0).
 struct Compared {
     label: &'static str,
     unit: &'static str,
     values: Vec<f64>,
+    negligible: f64,
 }
 
 /// The comparison's numbers: the reference run's index (the first run named
 /// `passive`, else the first run) and, per metric of [`COMPARED`] and run,
 /// the value in percent of the reference (None when either is not finite or
-/// the reference is 0).
+/// the reference is 0, or for [`draw_comparison`]'s rows negligible).
 #[cfg(test)]
 fn normalised(runs: &[RunPlot<'_>]) -> (usize, Vec<Vec<Option<f64>>>) {
     let names: Vec<&str> = runs.iter().map(|r| r.name).collect();
@@ -734,6 +737,7 @@ fn compared(runs: &[RunPlot<'_>]) -> Vec<Compared> {
             label,
             unit,
             values: runs.iter().map(|r| f(r.metrics)).collect(),
+            negligible: 0.0,
         })
         .collect()
 }
@@ -748,7 +752,8 @@ fn normalised_rows(names: &[&str], rows: &[Compared]) -> (usize, Vec<Vec<Option<
             row.values
                 .iter()
                 .map(|&v| {
-                    (v.is_finite() && base.is_finite() && base != 0.0).then(|| 100.0 * v / base)
+                    (v.is_finite() && base.is_finite() && base.abs() > row.negligible)
+                        .then(|| 100.0 * v / base)
                 })
                 .collect()
         })

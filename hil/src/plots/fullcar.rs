@@ -213,14 +213,21 @@ fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigR
             .map(|(i, r)| over_time(r.name, colour(i), r, f))
             .collect()
     };
+    // The manoeuvre's panel only if there is one.
+    let driven = first
+        .records
+        .iter()
+        .any(|r| r.a_y_m_s2 != 0.0 || r.a_x_m_s2 != 0.0);
     let mut legend = run_legend(runs);
-    legend.push(("manoeuvre a_y", RGBColor(31, 119, 180)));
-    legend.push(("manoeuvre a_x", RGBColor(214, 39, 40)));
+    if driven {
+        legend.push(("manoeuvre a_y", RGBColor(31, 119, 180)));
+        legend.push(("manoeuvre a_x", RGBColor(214, 39, 40)));
+    }
     let panels = [
         (
             "manoeuvre: lateral a_y (+ left) and longitudinal a_x (+ forward)".to_string(),
             "acceleration (g)",
-            manoeuvre,
+            if driven { manoeuvre } else { Vec::new() },
         ),
         (
             "roll φ, body to ground (left side up +)".to_string(),
@@ -262,23 +269,40 @@ fn fig_strokes(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResu
 
 fn fig_comparison(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResult {
     let names: Vec<&str> = runs.iter().map(|r| r.name).collect();
-    let row = |label, unit, f: &dyn Fn(&VehicleMetrics) -> f64| Compared {
+    // The last number: a reference value at or below it is round-off (a
+    // symmetric manoeuvre's heave, a flat road's Wk), not a figure to
+    // compare against.
+    let row = |label, unit, f: &dyn Fn(&VehicleMetrics) -> f64, negligible| Compared {
         label,
         unit,
         values: runs.iter().map(|r| f(r.metrics)).collect(),
+        negligible,
     };
     let rows = [
-        row("peak roll", "φ (°)", &|m| m.roll_peak_deg),
-        row("peak roll rate", "(°/s)", &|m| m.roll_rate_peak_deg_s),
-        row("peak pitch", "θ (°)", &|m| m.pitch_peak_deg),
-        row("peak heave", "z (mm)", &|m| m.heave_peak_m * 1e3),
-        row("peak warp", "(mm)", &|m| m.warp_peak_m * 1e3),
-        row("Wk rms at CG", "a_w (m/s²)", &|m| m.wk_rms_cg_m_s2),
-        row("Wk rms at seat", "a_w (m/s²)", &|m| m.wk_rms_seat_m_s2),
-        row("worst DTL rms", "(–)", &|m| m.worst_corner(|c| c.dtl_rms)),
-        row("worst peak stroke", "|s| (mm)", &|m| {
-            m.worst_corner(|c| c.stroke_peak_m) * 1e3
-        }),
+        row("peak roll", "φ (°)", &|m| m.roll_peak_deg, 0.01),
+        row("peak roll rate", "(°/s)", &|m| m.roll_rate_peak_deg_s, 0.01),
+        row("peak pitch", "θ (°)", &|m| m.pitch_peak_deg, 0.01),
+        row("peak heave", "z (mm)", &|m| m.heave_peak_m * 1e3, 0.1),
+        row("peak warp", "(mm)", &|m| m.warp_peak_m * 1e3, 0.1),
+        row("Wk rms at CG", "a_w (m/s²)", &|m| m.wk_rms_cg_m_s2, 1e-3),
+        row(
+            "Wk rms at seat",
+            "a_w (m/s²)",
+            &|m| m.wk_rms_seat_m_s2,
+            1e-3,
+        ),
+        row(
+            "worst DTL rms",
+            "(–)",
+            &|m| m.worst_corner(|c| c.dtl_rms),
+            1e-3,
+        ),
+        row(
+            "worst peak stroke",
+            "|s| (mm)",
+            &|m| m.worst_corner(|c| c.stroke_peak_m) * 1e3,
+            0.1,
+        ),
     ];
     let subject = format!("{scenario}: vehicle metrics");
     draw_comparison(path, &subject, &names, &rows)
@@ -296,8 +320,10 @@ mod tests {
             .map(|i| {
                 let t = i as f64 * 1e-3;
                 let ay = 0.6 * (t / 6.0).min(1.0);
+                // Heave at round-off for one run, a millimetre for the other.
                 let mut truth = FullTruth {
                     roll_rad: (k * ay).to_radians(),
+                    heave_m: if k > 3.0 { 1e-18 } else { 1e-3 },
                     ..Default::default()
                 };
                 for (c, corner) in truth.corner.iter_mut().enumerate() {
@@ -363,6 +389,11 @@ mod tests {
         let cmp = text("comparison.svg");
         assert!(
             cmp.contains("relative to passive") && cmp.contains("50 %"),
+            "comparison"
+        );
+        // The passive run's round-off heave is nothing to compare with.
+        assert!(
+            cmp.contains("n/a") && !cmp.contains("00000000"),
             "comparison"
         );
         // Without a quasi-steady ramp there is no gradient figure.
