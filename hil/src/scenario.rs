@@ -15,7 +15,7 @@
 //! start_s = 2.0
 //! ```
 //! A full-car scenario says `car = "full"` and drives the car with a
-//! manoeuvre (the vehicle's `a_y`, `a_x` over time, [`crate::manoeuvre`])
+//! manoeuvre (the vehicle's `a_y`, `a_x` over time, [`manoeuvre`])
 //! and a payload that stands at a point of the body:
 //! ```toml
 //! name = "boot-payload"
@@ -39,8 +39,10 @@
 //! a key that does not fit the car (a manoeuvre or a payload position in a
 //! quarter-car scenario, a quarter-car controller variant in a full-car
 //! one) is an error naming the line it is on.
-use crate::manoeuvre::{Manoeuvre, ManoeuvreSpec};
+pub mod manoeuvre;
+
 use crate::road::{Road, RoadError, RoadSpec, TwoTrackRoad};
+use manoeuvre::{Manoeuvre, ManoeuvreSpec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -7,19 +7,27 @@
 //! at the status rate, the status frame) to send. The daemon wraps it in a
 //! real-time cycle on SocketCAN; the offline simulator calls the same code with
 //! simulated time. Nothing here reads a clock, touches a socket or allocates.
+pub mod car;
+pub mod carctl;
 pub mod faults;
+pub mod feedforward;
+pub mod modal;
 pub mod pid;
+mod rx;
+mod shared;
 pub mod strategy;
 pub mod supervisor;
 
 use crate::protocol::{
-    self, e2e::COUNTER_MODULUS, AliveCounter, ControllerState, ControllerStatus, Corner,
-    DecodeError, E2eRx, Faults, Frame, Message, MessageKind, RideMode, ValveCommand,
+    self, AliveCounter, ControllerState, ControllerStatus, Corner, E2eRx, Faults, Frame, Message,
+    MessageKind, ValveCommand,
 };
-use faults::{FaultEvent, FaultMemory, Reason, Rejection};
+use faults::{FaultEvent, FaultMemory};
 use pid::{Pid, PidGains};
+use rx::{CornerRx, RideRx, RxBook, StrokeLimits};
+use shared::{CycleBook, LiveReasons};
 use strategy::{SkyhookState, Strategy};
-use supervisor::{SensorHealth, Supervisor, SupervisorConfig};
+use supervisor::{Supervisor, SupervisorConfig};
 
 /// The sensor frame's cycle time, s (the protocol's `GenMsgCycleTime`).
 fn sensor_cycle_s() -> f64 {
@@ -93,8 +101,11 @@ pub struct RxCounters {
     pub ok: u64,
     /// Frames with a wrong CRC.
     pub crc_errors: u64,
-    /// Frames of a known ID with the wrong length.
+    /// Frames of a known ID with the wrong length or format (an FD frame on
+    /// a classic ID, or a classic frame on an FD one).
     pub length_errors: u64,
+    /// Of `length_errors`, the frames of the wrong format.
+    pub format_errors: u64,
     /// Frames whose counter repeated the previous one (stale data).
     pub counter_repeats: u64,
     /// Frames whose counter jumped beyond the accepted step (frames lost), or
@@ -146,31 +157,14 @@ pub struct Core {
     supervisor: Supervisor,
     sensor_rx: E2eRx,
     pressure_rx: E2eRx,
-    ride_rx: E2eRx,
+    ride: RideRx,
     valve_tx: AliveCounter,
     status_tx: AliveCounter,
-    counters: RxCounters,
-    health: SensorHealth,
-    sample: SensorSample,
-    /// Alive counter of the sensor frame `sample` came from.
-    sample_counter: Option<u8>,
+    book: RxBook,
+    sensor: CornerRx,
     last_pressure_s: Option<f64>,
-    ride_offset_m: f64,
-    last_ride_s: Option<f64>,
-    foreign_id: u32,
     prev_tick_s: Option<f64>,
-    next_status_s: f64,
-    overruns: u32,
-    worst_period_error_s: f64,
-    bus_fault: bool,
-    memory: FaultMemory,
-    /// Counters at the previous fault update: an event fault is present in
-    /// an update when its counter moved since the one before.
-    e2e_at_update: u64,
-    foreign_at_update: u64,
-    overruns_at_update: u32,
-    sensor_rejection: Rejection,
-    e2e_rejection: (u32, Rejection),
+    cyc: CycleBook,
 }
 
 impl Core {
@@ -182,28 +176,14 @@ impl Core {
             supervisor: Supervisor::new(cfg.supervisor),
             sensor_rx: E2eRx::new(cfg.max_counter_jump),
             pressure_rx: E2eRx::new(cfg.max_counter_jump),
-            ride_rx: E2eRx::new(cfg.max_counter_jump),
+            ride: RideRx::new(cfg.max_counter_jump),
             valve_tx: AliveCounter::default(),
             status_tx: AliveCounter::default(),
-            counters: RxCounters::default(),
-            health: SensorHealth::default(),
-            sample_counter: None,
-            sample: SensorSample::default(),
+            book: RxBook::default(),
+            sensor: CornerRx::default(),
             last_pressure_s: None,
-            ride_offset_m: 0.0,
-            last_ride_s: None,
-            foreign_id: 0,
             prev_tick_s: None,
-            next_status_s: 0.0,
-            overruns: 0,
-            worst_period_error_s: 0.0,
-            bus_fault: false,
-            memory: FaultMemory::new(cfg.fault_clear_s),
-            e2e_at_update: 0,
-            foreign_at_update: 0,
-            overruns_at_update: 0,
-            sensor_rejection: Rejection::Crc,
-            e2e_rejection: (0, Rejection::Crc),
+            cyc: CycleBook::new(cfg.fault_clear_s),
             cfg,
         }
     }
@@ -215,7 +195,7 @@ impl Core {
 
     /// Receive-path counters.
     pub fn counters(&self) -> &RxCounters {
-        &self.counters
+        &self.book.counters
     }
 
     /// Supervisor state.
@@ -225,22 +205,22 @@ impl Core {
 
     /// The last valid sensor sample.
     pub fn sample(&self) -> &SensorSample {
-        &self.sample
+        &self.sensor.sample
     }
 
     /// Receive time of the last valid sensor frame, s.
     pub fn last_sensor_rx_s(&self) -> Option<f64> {
-        self.health.last_valid_s
+        self.sensor.health.last_valid_s
     }
 
     /// The fault memory: latched faults with their reasons.
     pub fn fault_memory(&self) -> &FaultMemory {
-        &self.memory
+        &self.cyc.memory
     }
 
     /// The next fault latch or clear not yet taken (for the log), oldest first.
     pub fn pop_fault_event(&mut self) -> Option<FaultEvent> {
-        self.memory.pop_event()
+        self.cyc.memory.pop_event()
     }
 
     /// The PID (for its saturation flag and count).
@@ -250,8 +230,8 @@ impl Core {
 
     /// Cycle statistics from the shell, reported in the status frame.
     pub fn set_cycle_stats(&mut self, overruns: u32, worst_period_error_s: f64) {
-        self.overruns = overruns;
-        self.worst_period_error_s = worst_period_error_s;
+        self.cyc.overruns = overruns;
+        self.cyc.worst_period_error_s = worst_period_error_s;
     }
 
     /// Whether the shell's CAN bus is in error (down, gone, bus-off). While
@@ -262,10 +242,7 @@ impl Core {
     /// then, and the fault). The supervisor is not told: it sees the missing
     /// frames and times out by itself.
     pub fn set_bus_fault(&mut self, in_error: bool) {
-        if self.bus_fault && !in_error {
-            self.next_status_s = f64::NEG_INFINITY;
-        }
-        self.bus_fault = in_error;
+        self.cyc.set_bus_fault(in_error);
     }
 
     /// New tunables at a cycle boundary, bumpless: the PID takes its new
@@ -283,199 +260,122 @@ impl Core {
         new.max_counter_jump = self.cfg.max_counter_jump;
         self.pid.set_gains(new.pid);
         self.supervisor.set_config(new.supervisor);
-        self.memory.set_clear_after_s(new.fault_clear_s);
+        self.cyc.memory.set_clear_after_s(new.fault_clear_s);
         if new.strategy != self.cfg.strategy {
             self.skyhook.reset();
         }
         self.cfg = new;
     }
 
-    fn e2e_error_total(&self) -> u64 {
-        let c = &self.counters;
-        c.crc_errors + c.length_errors + c.counter_repeats + c.counter_jumps
-    }
-
-    fn sensor_rejected(&mut self, why: Rejection) {
-        self.health.consecutive_valid = 0;
-        self.health.last_invalid = true;
-        self.sensor_rejection = why;
-    }
-
     /// A frame arrived at `rx_time_s` (receive time on the core's clock).
-    pub fn on_frame(&mut self, rx_time_s: f64, id: u32, data: &[u8]) {
+    pub fn on_frame(&mut self, rx_time_s: f64, frame: &Frame) {
         let corner = self.cfg.corner;
+        let id = frame.id;
         let sensor_id = protocol::ID_CORNER_SENSORS_BASE + corner.index() as u32;
-        let decoded = match protocol::decode(id, data) {
+        let decoded = match self.book.decode(frame) {
             Ok(d) => d,
-            Err(e) => {
-                let why = match e {
-                    DecodeError::UnknownId(_) => {
-                        self.counters.unrelated += 1;
-                        return;
-                    }
-                    DecodeError::Length { .. } => {
-                        self.counters.length_errors += 1;
-                        Rejection::Length
-                    }
-                    DecodeError::Crc { .. } => {
-                        self.counters.crc_errors += 1;
-                        Rejection::Crc
-                    }
-                    DecodeError::BadEnum { .. } => {
-                        self.counters.invalid_signals += 1;
-                        Rejection::InvalidSignal
-                    }
-                };
-                if matches!(why, Rejection::Length | Rejection::Crc) {
-                    self.e2e_rejection = (id, why);
-                }
-                if id == sensor_id {
-                    self.sensor_rejected(why);
+            Err(why) => {
+                if let (Some(why), true) = (why, id == sensor_id) {
+                    self.sensor.reject(why);
                 }
                 return;
             }
         };
         match decoded.msg {
             Message::CornerSensors(c, s) if c == corner => {
-                if let Err(why) = self.check_counter(Rx::Sensor, id, decoded.counter) {
-                    self.sensor_rejected(why);
+                if let Err(why) = self
+                    .book
+                    .check_counter(&mut self.sensor_rx, id, decoded.counter)
+                {
+                    self.sensor.reject(why);
                     return;
                 }
-                if !(s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid) {
-                    self.counters.invalid_signals += 1;
-                    self.sensor_rejected(Rejection::InvalidSignal);
-                    return;
-                }
-                let sampled_gap_s = self.sample_counter.map_or(0.0, |c| {
-                    let steps = (decoded.counter + COUNTER_MODULUS - c) % COUNTER_MODULUS;
-                    f64::from(steps) * sensor_cycle_s()
-                });
-                let jump_limit = self.health.last_valid_s.map(|t| {
-                    self.cfg.max_stroke_rate_m_s * (rx_time_s - t).max(sampled_gap_s) + 1e-5
-                });
-                let too_fast =
-                    jump_limit.is_some_and(|l| (s.stroke_m - self.sample.stroke_m).abs() > l);
-                if s.stroke_m.abs() > self.cfg.stroke_limit_m || too_fast {
-                    self.counters.implausible += 1;
-                    self.sensor_rejected(Rejection::Implausible);
-                    return;
-                }
-                self.counters.ok += 1;
-                self.sample = SensorSample {
+                let lim = StrokeLimits {
+                    stroke_limit_m: self.cfg.stroke_limit_m,
+                    max_stroke_rate_m_s: self.cfg.max_stroke_rate_m_s,
+                    cycle_s: sensor_cycle_s(),
+                };
+                let sample = SensorSample {
                     stroke_m: s.stroke_m,
                     body_accel_m_s2: s.body_accel_m_s2,
                     wheel_accel_m_s2: s.wheel_accel_m_s2,
                 };
-                self.sample_counter = Some(decoded.counter);
-                self.health.last_valid_s = Some(rx_time_s);
-                self.health.consecutive_valid = self.health.consecutive_valid.saturating_add(1);
-                self.health.last_invalid = false;
+                let valid = s.stroke_valid && s.body_accel_valid && s.wheel_accel_valid;
+                if self
+                    .sensor
+                    .accept(
+                        &mut self.book,
+                        &lim,
+                        rx_time_s,
+                        decoded.counter,
+                        valid,
+                        sample,
+                    )
+                    .is_ok()
+                {
+                    self.book.counters.ok += 1;
+                }
             }
             Message::StrutPressures(c, p) if c == corner => {
                 if self
-                    .check_counter(Rx::Pressure, id, decoded.counter)
+                    .book
+                    .check_counter(&mut self.pressure_rx, id, decoded.counter)
                     .is_err()
                 {
                     return;
                 }
-                self.counters.ok += 1;
+                self.book.counters.ok += 1;
                 if p.p_a_valid && p.p_b_valid {
                     self.last_pressure_s = Some(rx_time_s);
                 }
             }
             Message::RideRequest(r) => {
-                if self.check_counter(Rx::Ride, id, decoded.counter).is_err() {
-                    return;
-                }
-                self.counters.ok += 1;
-                let l = self.cfg.ride_offset_limit_m;
-                self.ride_offset_m = match r.mode {
-                    RideMode::Default => 0.0,
-                    _ => r.ride_height_offset_m.clamp(-l, l),
-                };
-                self.last_ride_s = Some(rx_time_s);
+                let limit = self.cfg.ride_offset_limit_m;
+                self.ride
+                    .on_request(&mut self.book, rx_time_s, id, decoded.counter, &r, limit);
             }
             Message::ValveCommand(c, _) if c == corner => {
                 // Our own frames are not looped back to our socket: a valve
                 // command for our corner on the bus came from another sender.
-                self.counters.foreign_commands += 1;
-                self.foreign_id = id;
+                self.book.counters.foreign_commands += 1;
+                self.book.foreign_id = id;
             }
             _ => {}
         }
     }
 
-    /// The alive-counter check of a frame of ours; a failure is counted and
-    /// remembered as the latest E2E reason.
-    fn check_counter(&mut self, rx: Rx, id: u32, counter: u8) -> Result<(), Rejection> {
-        let e2e = match rx {
-            Rx::Sensor => &mut self.sensor_rx,
-            Rx::Pressure => &mut self.pressure_rx,
-            Rx::Ride => &mut self.ride_rx,
-        };
-        let why = match e2e.check(counter) {
-            Ok(()) => return Ok(()),
-            Err(protocol::E2eError::Repeated(_)) => {
-                self.counters.counter_repeats += 1;
-                Rejection::CounterRepeat
-            }
-            Err(_) => {
-                self.counters.counter_jumps += 1;
-                Rejection::CounterJump
-            }
-        };
-        self.e2e_rejection = (id, why);
-        Err(why)
-    }
-
     /// The fault conditions present at `now_s`, into the fault memory; returns
     /// the latched set. Live conditions: sensor timeout and invalid (the
-    /// supervisor's), pressure timeout, bus error. Event conditions, present
+    /// supervisor's, which has no timeout before the first frame within the
+    /// start-up grace), pressure timeout (likewise none for pressures never
+    /// received within the grace), bus error. Event conditions, present
     /// when their counter moved since the last update: E2E errors, foreign
     /// valve commands, cycle overruns.
     fn update_faults(&mut self, now_s: f64) -> Faults {
         let mut f = self.supervisor.faults();
         let age = |t: Option<f64>| t.map(|t| now_s - t);
         let pressure_age = age(self.last_pressure_s);
-        if pressure_age.is_none_or(|a| a > self.cfg.pressure_timeout_s) {
+        // Never received: a fault once the start-up grace is over.
+        let pressure_missing = match pressure_age {
+            Some(a) => a > self.cfg.pressure_timeout_s,
+            None => !self.supervisor.within_startup_grace(now_s),
+        };
+        if pressure_missing {
             f.insert(Faults::PRESSURE_TIMEOUT);
         }
-        let e2e = self.e2e_error_total();
-        if e2e > self.e2e_at_update {
-            f.insert(Faults::E2E);
-        }
-        if self.counters.foreign_commands > self.foreign_at_update {
-            f.insert(Faults::FOREIGN_SENDER);
-        }
-        if self.overruns > self.overruns_at_update {
-            f.insert(Faults::OVERRUN);
-        }
-        if self.bus_fault {
-            f.insert(Faults::BUS_ERROR);
-        }
-        self.e2e_at_update = e2e;
-        self.foreign_at_update = self.counters.foreign_commands;
-        self.overruns_at_update = self.overruns;
-        let sensor_age = age(self.health.last_valid_s);
-        let (sensor_rejection, e2e_rejection) = (self.sensor_rejection, self.e2e_rejection);
-        let (overruns, foreign_id) = (self.overruns, self.foreign_id);
-        self.memory.update(now_s, f, |bit| match bit {
-            Faults::SENSOR_TIMEOUT => Reason::SensorAge(sensor_age),
-            Faults::SENSOR_INVALID => Reason::SensorRejected(sensor_rejection),
-            Faults::PRESSURE_TIMEOUT => Reason::PressureAge(pressure_age),
-            Faults::OVERRUN => Reason::Overruns(overruns),
-            Faults::FOREIGN_SENDER => Reason::ForeignCommand(foreign_id),
-            Faults::E2E => Reason::E2e(e2e_rejection.0, e2e_rejection.1),
-            _ => Reason::Bus,
-        });
-        self.memory.latched()
+        let live = LiveReasons {
+            sensor_age_s: age(self.sensor.health.last_valid_s),
+            sensor_rejection: self.sensor.rejection,
+            pressure_age_s: pressure_age,
+        };
+        self.cyc.latch(now_s, f, &self.book, live)
     }
 
     /// One control instant at `now_s`: supervisor, PID, command frame, and the
     /// status frame when due.
     pub fn tick(&mut self, now_s: f64) -> Tick {
         let before = self.supervisor.state();
-        let state = self.supervisor.update(now_s, &self.health);
+        let state = self.supervisor.update(now_s, &self.sensor.health);
         let dt_s = match self.prev_tick_s {
             Some(p) => (now_s - p).clamp(1e-6, 0.1),
             None => self.cfg.period_s,
@@ -486,18 +386,15 @@ impl Core {
                 self.pid.reset();
                 self.skyhook.reset();
             }
-            let ride_fresh = self
-                .last_ride_s
-                .is_some_and(|t| now_s - t <= self.cfg.ride_request_timeout_s);
-            let offset = if ride_fresh { self.ride_offset_m } else { 0.0 };
+            let offset = self.ride.offset_m(now_s, self.cfg.ride_request_timeout_s);
             let setpoint = self.cfg.setpoint_m + offset;
             match self.cfg.strategy {
-                Strategy::Levelling => self.pid.step(setpoint, self.sample.stroke_m, dt_s),
+                Strategy::Levelling => self.pid.step(setpoint, self.sensor.sample.stroke_m, dt_s),
                 Strategy::Skyhook(p) => {
                     let (stroke, sky) = self.skyhook.update(
                         &p,
-                        self.sample.stroke_m,
-                        self.sample.body_accel_m_s2,
+                        self.sensor.sample.stroke_m,
+                        self.sensor.sample.body_accel_m_s2,
                         dt_s,
                     );
                     self.pid.step(setpoint, stroke, dt_s) + sky
@@ -508,7 +405,7 @@ impl Core {
         };
         if state != before {
             // A state change is on the bus at once, not at the next period.
-            self.next_status_s = self.next_status_s.min(now_s);
+            self.cyc.status_now(now_s);
         }
         let command = self.supervisor.gate(requested, dt_s);
         self.emit(now_s, command)
@@ -518,7 +415,7 @@ impl Core {
     /// frame saying so) to send before exiting.
     pub fn stop(&mut self, now_s: f64) -> Tick {
         self.supervisor.stop();
-        self.next_status_s = now_s;
+        self.cyc.next_status_s = now_s;
         let command = self.supervisor.gate(0.0, self.cfg.period_s);
         self.emit(now_s, command)
     }
@@ -530,16 +427,12 @@ impl Core {
             &Message::ValveCommand(self.cfg.corner, command),
             self.valve_tx.next(),
         );
-        let status_frame = if now_s >= self.next_status_s {
-            self.next_status_s += self.cfg.status_period_s;
-            if self.next_status_s <= now_s {
-                self.next_status_s = now_s + self.cfg.status_period_s;
-            }
+        let status_frame = if self.cyc.status_due(now_s, self.cfg.status_period_s) {
             let status = ControllerStatus {
                 state,
                 faults,
-                overruns: self.overruns.min(u16::MAX as u32) as u16,
-                worst_period_error_s: self.worst_period_error_s,
+                overruns: self.cyc.overruns_u16(),
+                worst_period_error_s: self.cyc.worst_period_error_s,
             };
             Some(protocol::encode(
                 &Message::ControllerStatus(status),
@@ -558,17 +451,23 @@ impl Core {
     }
 }
 
-#[derive(Clone, Copy)]
-enum Rx {
-    Sensor,
-    Pressure,
-    Ride,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::{CornerSensors, ValveMode};
+    use crate::protocol::{CornerSensors, FrameFormat, ValveMode};
+    use faults::{Reason, Rejection};
+
+    fn pressures() -> Message {
+        Message::StrutPressures(
+            Corner::FrontLeft,
+            crate::protocol::StrutPressures {
+                p_b_pa: 68e5,
+                p_a_pa: 15e5,
+                p_b_valid: true,
+                p_a_valid: true,
+            },
+        )
+    }
 
     fn sensors(stroke_m: f64) -> Message {
         Message::CornerSensors(
@@ -591,14 +490,14 @@ mod tests {
         for k in 0..n {
             let t = t0 + k as f64 * 1e-3;
             let f = protocol::encode(&sensors(stroke_m), tx.next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
             last = Some(core.tick(t + 2e-4));
         }
         last.unwrap()
     }
 
     fn decode_status(f: &Frame) -> ControllerStatus {
-        match protocol::decode(f.id, &f.data).unwrap().msg {
+        match protocol::decode(f).unwrap().msg {
             Message::ControllerStatus(s) => s,
             m => panic!("not a status frame: {m:?}"),
         }
@@ -617,7 +516,7 @@ mod tests {
             "{:?}",
             t.command
         );
-        let d = protocol::decode(t.valve_frame.id, &t.valve_frame.data).unwrap();
+        let d = protocol::decode(&t.valve_frame).unwrap();
         match d.msg {
             Message::ValveCommand(Corner::FrontLeft, v) => {
                 assert_eq!(v.mode, ValveMode::Active);
@@ -666,17 +565,24 @@ mod tests {
         run(&mut core, &mut tx, 0.0, 10, 0.0);
         // Bad CRC carrying a huge stroke: must not reach the PID.
         let mut f = protocol::encode(&sensors(0.2), tx.next());
-        f.data[7] ^= 0x01;
-        core.on_frame(0.0101, f.id, &f.data);
+        f.payload_mut()[7] ^= 0x01;
+        core.on_frame(0.0101, &f);
         // A repeat of the previous counter.
         let good = protocol::encode(&sensors(0.0), tx.next());
-        core.on_frame(0.0102, good.id, &good.data);
-        core.on_frame(0.0103, good.id, &good.data);
+        core.on_frame(0.0102, &good);
+        core.on_frame(0.0103, &good);
         // Wrong length.
-        core.on_frame(0.0104, good.id, &good.data[..7]);
+        let short = Frame::new(good.id, FrameFormat::Classic, &good.payload()[..7]).unwrap();
+        core.on_frame(0.0104, &short);
+        assert_eq!(core.counters().length_errors, 1);
+        // The same bytes as an FD frame: the wrong format, counted with the
+        // length errors.
+        let fd = Frame::new(good.id, FrameFormat::Fd, good.payload()).unwrap();
+        core.on_frame(0.0105, &fd);
         assert_eq!(core.counters().crc_errors, 1);
         assert_eq!(core.counters().counter_repeats, 1);
-        assert_eq!(core.counters().length_errors, 1);
+        assert_eq!(core.counters().length_errors, 2);
+        assert_eq!(core.counters().format_errors, 1);
         assert_eq!(core.sample().stroke_m, 0.0);
     }
 
@@ -687,15 +593,15 @@ mod tests {
         run(&mut core, &mut tx, 0.0, 10, 0.0);
         // Beyond the stroke limit (0.15 m), with a valid CRC and counter.
         let f = protocol::encode(&sensors(0.2), tx.next());
-        core.on_frame(0.0101, f.id, &f.data);
+        core.on_frame(0.0101, &f);
         // 20 mm in 1 ms: 20 m/s, faster than the 5 m/s a strut can move.
         let f = protocol::encode(&sensors(0.02), tx.next());
-        core.on_frame(0.0102, f.id, &f.data);
+        core.on_frame(0.0102, &f);
         assert_eq!(core.counters().implausible, 2);
         assert_eq!(core.sample().stroke_m, 0.0);
         // 4 mm in 1 ms is possible (4 m/s): accepted.
         let f = protocol::encode(&sensors(0.004), tx.next());
-        core.on_frame(0.0111, f.id, &f.data);
+        core.on_frame(0.0111, &f);
         assert!((core.sample().stroke_m - 0.004).abs() < 1e-5);
         assert_eq!(core.counters().implausible, 2);
     }
@@ -710,19 +616,19 @@ mod tests {
         let late = 0.0150;
         // 3 mm in one sample period (3 m/s, a pothole): accepted.
         let f = protocol::encode(&sensors(0.003), tx.next());
-        core.on_frame(late, f.id, &f.data);
+        core.on_frame(late, &f);
         let f = protocol::encode(&sensors(0.006), tx.next());
-        core.on_frame(late + 2e-5, f.id, &f.data);
+        core.on_frame(late + 2e-5, &f);
         assert_eq!(core.counters().implausible, 0);
         assert!((core.sample().stroke_m - 0.006).abs() < 1e-5);
         // One frame lost (counter step 2): 8 mm over 2 ms is 4 m/s, accepted.
         tx.next();
         let f = protocol::encode(&sensors(0.014), tx.next());
-        core.on_frame(late + 4e-5, f.id, &f.data);
+        core.on_frame(late + 4e-5, &f);
         assert_eq!(core.counters().implausible, 0);
         // 6 mm in one sample period is 6 m/s, beyond 5 m/s: still rejected.
         let f = protocol::encode(&sensors(0.020), tx.next());
-        core.on_frame(late + 6e-5, f.id, &f.data);
+        core.on_frame(late + 6e-5, &f);
         assert_eq!(core.counters().implausible, 1);
         assert!((core.sample().stroke_m - 0.014).abs() < 1e-5);
     }
@@ -737,7 +643,7 @@ mod tests {
             mode: ValveMode::Active,
         };
         let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
-        core.on_frame(0.0105, f.id, &f.data);
+        core.on_frame(0.0105, &f);
         assert_eq!(core.counters().foreign_commands, 1);
         let t = core.tick(0.0106);
         assert!(t.faults.contains(Faults::FOREIGN_SENDER));
@@ -839,8 +745,8 @@ mod tests {
         // A bad CRC on the sensor ID.
         let good = protocol::encode(&sensors(0.0), tx.next());
         let mut bad = good;
-        bad.data[7] ^= 0xFF;
-        core.on_frame(0.0101, bad.id, &bad.data);
+        bad.payload_mut()[7] ^= 0xFF;
+        core.on_frame(0.0101, &bad);
         core.tick(0.0102);
         assert_eq!(
             core.fault_memory().record(Faults::E2E).map(|r| r.reason),
@@ -858,7 +764,7 @@ mod tests {
             mode: ValveMode::Active,
         };
         let f = protocol::encode(&Message::ValveCommand(Corner::FrontLeft, cmd), 0);
-        core.on_frame(0.0103, f.id, &f.data);
+        core.on_frame(0.0103, &f);
         core.tick(0.0104);
         assert_eq!(
             core.fault_memory()
@@ -866,13 +772,8 @@ mod tests {
                 .map(|r| r.reason),
             Some(Reason::ForeignCommand(f.id))
         );
-        // No pressure frames at all: latched as never received.
-        assert_eq!(
-            core.fault_memory()
-                .record(Faults::PRESSURE_TIMEOUT)
-                .map(|r| r.reason),
-            Some(Reason::PressureAge(None))
-        );
+        // No pressure frames yet, within the start-up grace: no fault.
+        assert_eq!(core.fault_memory().record(Faults::PRESSURE_TIMEOUT), None);
         // Overruns from the shell latch with their count.
         core.set_cycle_stats(3, 0.002);
         core.tick(0.0105);
@@ -898,6 +799,14 @@ mod tests {
         }
         let latched = core.fault_memory().latched();
         assert!(latched.contains(Faults::SENSOR_TIMEOUT));
+        // No pressure frames at all, and the grace (1 s from the first tick
+        // at 0.2 ms) is over: latched as never received, at its end.
+        let p = core
+            .fault_memory()
+            .record(Faults::PRESSURE_TIMEOUT)
+            .unwrap();
+        assert_eq!(p.reason, Reason::PressureAge(None));
+        assert!((p.first_s - 1.0002).abs() < 1.1e-3, "{}", p.first_s);
         for gone in [Faults::E2E, Faults::FOREIGN_SENDER, Faults::OVERRUN] {
             assert!(!latched.contains(gone), "{} still latched", gone.name());
         }
@@ -911,7 +820,7 @@ mod tests {
         for k in 0..1100 {
             let t = k as f64 * 1e-3;
             let f = protocol::encode(&sensors(0.0), tx.next());
-            core.on_frame(t, f.id, &f.data);
+            core.on_frame(t, &f);
             if core.tick(t).status_frame.is_some() {
                 at.push(k);
             }
@@ -920,6 +829,64 @@ mod tests {
         // valid frame), then every 100 ms from there.
         assert_eq!(&at[..3], &[0, 2, 102], "{at:?}");
         assert_eq!(at.iter().filter(|&&k| (100..1100).contains(&k)).count(), 10);
+    }
+
+    #[test]
+    fn a_normal_start_is_init_then_active_with_nothing_latched() {
+        // Regression: every start latched FaultSensorTimeout (and
+        // FaultPressureTimeout) and showed Init → FailSafe → Active.
+        let mut core = Core::new(CoreConfig::default());
+        let mut tx = AliveCounter::default();
+        let mut ptx = AliveCounter::default();
+        let mut states = Vec::new();
+        // The cycle runs 300 ms before the plant's first frame.
+        for k in 0..300 {
+            let t = core.tick(k as f64 * 1e-3);
+            assert_eq!(
+                (t.state, t.command.mode),
+                (ControllerState::Init, ValveMode::Neutral)
+            );
+        }
+        for k in 300..1500 {
+            let now = k as f64 * 1e-3;
+            let f = protocol::encode(&sensors(0.0), tx.next());
+            core.on_frame(now, &f);
+            if k % 10 == 0 {
+                let p = protocol::encode(&pressures(), ptx.next());
+                core.on_frame(now, &p);
+            }
+            let t = core.tick(now + 2e-4);
+            if states.last() != Some(&t.state) {
+                states.push(t.state);
+            }
+            assert_eq!(t.faults, Faults::empty(), "at {now} s");
+        }
+        assert_eq!(states, [ControllerState::Init, ControllerState::Active]);
+        assert_eq!(core.pop_fault_event(), None, "nothing latched");
+    }
+
+    #[test]
+    fn frames_still_missing_after_the_startup_grace_are_a_fault() {
+        let mut core = Core::new(CoreConfig::default());
+        let mut first_failsafe = None;
+        for k in 0..1100 {
+            let now = k as f64 * 1e-3;
+            let t = core.tick(now);
+            if t.state == ControllerState::FailSafe && first_failsafe.is_none() {
+                first_failsafe = Some(now);
+                assert!(t.faults.contains(Faults::SENSOR_TIMEOUT));
+                assert!(t.faults.contains(Faults::PRESSURE_TIMEOUT));
+                assert!(t.status_frame.is_some(), "the change is on the bus at once");
+            }
+        }
+        let at = first_failsafe.expect("FailSafe after the grace");
+        assert!((at - 1.0).abs() < 1.5e-3, "FailSafe at {at} s");
+        assert_eq!(
+            core.fault_memory()
+                .record(Faults::SENSOR_TIMEOUT)
+                .map(|r| r.reason),
+            Some(Reason::SensorAge(None))
+        );
     }
 
     #[test]

@@ -28,12 +28,12 @@
 //!
 //! Offline analysis of a finished run: allocates, no clock, no I/O.
 use super::FullRecord;
-use crate::manoeuvre::Profile;
 use crate::metrics::{
     peak_abs, rms, wk_weighted, MetricsConfig, RideMetrics, Series, LEVELLING_WINDOW_S,
 };
 use crate::model::fullcar::{FullTruth, CORNERS, CORNER_NAMES};
 use crate::model::params::PlantParams;
+use crate::scenario::manoeuvre::Profile;
 use crate::scenario::Scenario;
 use serde::Serialize;
 

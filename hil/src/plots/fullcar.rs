@@ -345,7 +345,7 @@ mod tests {
     fn writes_the_full_car_figures() {
         let dir = std::env::temp_dir().join(format!("hps-fullplots-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let spec: crate::manoeuvre::ProfileSpec = toml::from_str(
+        let spec: crate::scenario::manoeuvre::ProfileSpec = toml::from_str(
             "segments = [{ shape = \"ramp\", to_g = 0.6, duration_s = 6.0 }, { shape = \"hold\", duration_s = 2.0 }]",
         )
         .unwrap();
@@ -358,7 +358,7 @@ mod tests {
             track_rear_m: 1.55,
             s_min_m: -0.09,
             s_max_m: 0.09,
-            a_y: Some(crate::manoeuvre::Profile::compile(&spec, "a_y").unwrap()),
+            a_y: Some(crate::scenario::manoeuvre::Profile::compile(&spec, "a_y").unwrap()),
             a_x: None,
             payload_at_s: None,
         };
