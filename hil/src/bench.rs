@@ -16,7 +16,8 @@ use crate::model::{Inputs, Plant, Truth};
 use crate::road::Road;
 use crate::scenario::Scenario;
 use hps::protocol::{
-    self, AliveCounter, Corner, CornerSensors, E2eRx, Frame, Message, StrutPressures, ValveMode,
+    self, AliveCounter, Corner, CornerSensors, E2eRx, Frame, Message, StrutPressures, ValveCommand,
+    ValveMode,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -129,6 +130,91 @@ pub(crate) fn finished(t_s: f64, scenario: &Scenario) -> bool {
     t_s >= scenario.duration_s - 1e-12
 }
 
+/// The valve driver of `N` corners: accepts valve-command frames that pass
+/// the decode and E2E checks, goes neutral on a `Neutral` mode or when no
+/// valid command arrived for the command timeout, and counts what it did
+/// in [`BenchStats`].
+pub(crate) struct ValveDriver<const N: usize> {
+    rx: E2eRx,
+    /// The spool commands being applied, normalised.
+    pub(crate) spool: [f64; N],
+    last_cmd_k: Option<u64>,
+    /// Commands accepted since the last period.
+    pending: u64,
+    timed_out: bool,
+}
+
+impl<const N: usize> ValveDriver<N> {
+    pub(crate) fn new() -> Self {
+        Self {
+            rx: E2eRx::new(2),
+            spool: [0.0; N],
+            last_cmd_k: None,
+            pending: 0,
+            timed_out: false,
+        }
+    }
+
+    /// A frame already known to be for this driver, at period `k`;
+    /// `commands` picks the commands out of its message (None: not ours).
+    pub(crate) fn on_frame(
+        &mut self,
+        frame: &Frame,
+        k: u64,
+        stats: &mut BenchStats,
+        commands: impl Fn(Message) -> Option<[ValveCommand; N]>,
+    ) {
+        let Ok(d) = protocol::decode(frame) else {
+            stats.commands_rejected += 1;
+            return;
+        };
+        if self.rx.check(d.counter).is_err() {
+            stats.commands_rejected += 1;
+            return;
+        }
+        if let Some(cmds) = commands(d.msg) {
+            stats.commands_ok += 1;
+            self.spool = cmds.map(|cmd| match cmd.mode {
+                ValveMode::Active => cmd.spool.clamp(-1.0, 1.0),
+                ValveMode::Neutral => 0.0,
+            });
+            self.last_cmd_k = Some(k);
+            self.pending += 1;
+            self.timed_out = false;
+        }
+    }
+
+    /// The start of period `k` (of `dt_s`): the watchdog, and the counts of
+    /// commands applied and superseded.
+    pub(crate) fn begin_period(
+        &mut self,
+        k: u64,
+        dt_s: f64,
+        timeout_s: f64,
+        stats: &mut BenchStats,
+    ) {
+        let silent_s = match self.last_cmd_k {
+            Some(c) => (k - c) as f64 * dt_s,
+            None => f64::INFINITY,
+        };
+        if silent_s > timeout_s && self.spool.iter().any(|&u| u != 0.0) {
+            self.spool = [0.0; N];
+            if !self.timed_out {
+                stats.command_timeouts += 1;
+                self.timed_out = true;
+            }
+        }
+        if self.pending > 0 {
+            stats.commands_applied += 1;
+            if k > 0 {
+                stats.commands_superseded += self.pending - 1;
+            }
+            self.pending = 0;
+        }
+        stats.steps += 1;
+    }
+}
+
 /// Frames produced by one period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorOut {
@@ -138,13 +224,23 @@ pub struct SensorOut {
     pub pressures: Option<Frame>,
 }
 
-struct Noise {
+/// Seeded white noise of the sensors.
+pub(crate) struct Noise {
     rng: ChaCha8Rng,
     unit: Normal<f64>,
 }
 
 impl Noise {
-    fn sample(&mut self, sd: f64) -> f64 {
+    /// A generator seeded with `seed`.
+    pub(crate) fn new(seed: u64) -> Self {
+        Noise {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            unit: Normal::new(0.0, 1.0).expect("unit normal"),
+        }
+    }
+
+    /// A sample of standard deviation `sd` (0 without drawing for sd = 0).
+    pub(crate) fn sample(&mut self, sd: f64) -> f64 {
         if sd > 0.0 {
             sd * self.unit.sample(&mut self.rng)
         } else {
@@ -166,12 +262,7 @@ pub struct Bench {
     k: u64,
     sensor_tx: AliveCounter,
     pressure_tx: AliveCounter,
-    valve_rx: E2eRx,
-    spool_cmd: f64,
-    last_cmd_k: Option<u64>,
-    /// Commands accepted since the last period.
-    pending_cmds: u64,
-    timed_out: bool,
+    valve: ValveDriver<1>,
     stats: BenchStats,
     records: Vec<Record>,
 }
@@ -196,18 +287,11 @@ impl Bench {
             params,
             sensors,
             corner,
-            noise: Noise {
-                rng: ChaCha8Rng::seed_from_u64(sensors.seed),
-                unit: Normal::new(0.0, 1.0).expect("unit normal"),
-            },
+            noise: Noise::new(sensors.seed),
             k: 0,
             sensor_tx: AliveCounter::default(),
             pressure_tx: AliveCounter::default(),
-            valve_rx: E2eRx::new(2),
-            spool_cmd: 0.0,
-            last_cmd_k: None,
-            pending_cmds: 0,
-            timed_out: false,
+            valve: ValveDriver::new(),
             stats: BenchStats::default(),
             records: Vec::with_capacity(n),
         };
@@ -252,7 +336,7 @@ impl Bench {
 
     /// The spool command the valve driver is applying.
     pub fn spool_cmd(&self) -> f64 {
-        self.spool_cmd
+        self.valve.spool[0]
     }
 
     fn record(&mut self) {
@@ -268,50 +352,19 @@ impl Bench {
         if frame.id != protocol::ID_VALVE_COMMAND_BASE + self.corner.index() as u32 {
             return;
         }
-        let Ok(d) = protocol::decode(frame) else {
-            self.stats.commands_rejected += 1;
-            return;
-        };
-        if self.valve_rx.check(d.counter).is_err() {
-            self.stats.commands_rejected += 1;
-            return;
-        }
-        if let Message::ValveCommand(_, cmd) = d.msg {
-            self.stats.commands_ok += 1;
-            self.spool_cmd = match cmd.mode {
-                ValveMode::Active => cmd.spool.clamp(-1.0, 1.0),
-                ValveMode::Neutral => 0.0,
-            };
-            self.last_cmd_k = Some(self.k);
-            self.pending_cmds += 1;
-            self.timed_out = false;
-        }
+        self.valve
+            .on_frame(frame, self.k, &mut self.stats, |m| match m {
+                Message::ValveCommand(_, cmd) => Some([cmd]),
+                _ => None,
+            });
     }
 
     /// Advance one sensor period with the current command, record the truth
     /// and produce the sensor frames sampled at the new time.
     pub fn advance(&mut self) -> SensorOut {
         let dt = self.params.sensor_period_s;
-        // Valve driver watchdog.
-        let silent_s = match self.last_cmd_k {
-            Some(k) => (self.k - k) as f64 * dt,
-            None => f64::INFINITY,
-        };
-        if silent_s > self.params.command_timeout_s && self.spool_cmd != 0.0 {
-            self.spool_cmd = 0.0;
-            if !self.timed_out {
-                self.stats.command_timeouts += 1;
-                self.timed_out = true;
-            }
-        }
-        if self.pending_cmds > 0 {
-            self.stats.commands_applied += 1;
-            if self.k > 0 {
-                self.stats.commands_superseded += self.pending_cmds - 1;
-            }
-            self.pending_cmds = 0;
-        }
-        self.stats.steps += 1;
+        self.valve
+            .begin_period(self.k, dt, self.params.command_timeout_s, &mut self.stats);
         let n = self.params.substeps.max(1);
         let h = dt / n as f64;
         let t0 = self.time_s();
@@ -319,7 +372,7 @@ impl Bench {
             let tm = t0 + (j as f64 + 0.5) * h;
             let r = self.road.at(tm);
             let inputs = Inputs {
-                spool_cmd: self.spool_cmd,
+                spool_cmd: self.valve.spool[0],
                 road_m: r.z_m,
                 road_rate_m_s: r.rate_m_s,
                 load_n: self.scenario.load_n(tm, self.g_m_s2),

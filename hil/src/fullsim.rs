@@ -5,17 +5,33 @@
 //! [`FullBench`] is pure (time is the step count, no clock, no I/O): each
 //! period it holds the valve commands, samples the road under each tyre, the
 //! manoeuvre's `a_y`, `a_x` and the payload at the middle of each sub-step,
-//! steps the plant and records the ground truth. The variants it runs are
-//! the passive full car and the hydropneumatic one with its valves neutral;
-//! the `active` variant (hpsd's four-corner core in lockstep) needs that core
-//! and is refused with [`FullSimError::NoCarController`] until it exists.
-use crate::bench::BenchParams;
+//! steps the plant and records the ground truth; then it samples the
+//! sensors of all four corners into one CAN FD sensor frame (`FdSensors`:
+//! noise, bias and the wire's quantisation as the quarter car's bench), and
+//! at the vehicle-dynamics frame's rate (100 Hz) encodes the scenario's
+//! `a_x`, `a_y`, yaw rate `a_y/V` and speed `V` as the vehicle's bus would.
+//! Its valve driver takes the FD valve frame (`ValveCommands`, four
+//! corners) with the quarter car's E2E checks and timeout.
+//!
+//! Variants: `passive` (the passive full car), `hydro-neutral` (the
+//! hydropneumatic car, valves neutral) and `active`: the hydropneumatic car
+//! under hpsd's four-corner core ([`hps::control::car::CarCore`]) in
+//! lockstep, as the quarter car's [`crate::sim`] runs `Core`: each period
+//! the bench's frames go to the core, it ticks, and its valve frame drives
+//! the valves from the next period on.
+use crate::bench::{BenchParams, BenchStats, Noise, SensorParams, ValveDriver};
 use crate::model::fullcar::{FullInputs, FullPlant, FullTruth};
 use crate::model::params::{ParamError, PlantParams};
 use crate::model::StaticState;
 use crate::plants;
 use crate::road::TwoTrackRoad;
 use crate::scenario::{Car, Scenario, Variant};
+use hps::config::Config;
+use hps::control::car::CarCore;
+use hps::control::modal::ModalError;
+use hps::protocol::{
+    self, AliveCounter, CornerSample, Frame, Message, MessageKind, SensorGroup, VehicleDynamics,
+};
 use std::time::Instant;
 
 pub mod metrics;
@@ -32,14 +48,12 @@ pub enum FullSimError {
     #[error("scenario {0}: not a full-car scenario (car = \"full\")")]
     NotFullCar(String),
     /// The variant does not run on the full car.
-    #[error("variant `{0}` does not run on the full car: passive, hydro-neutral")]
+    #[error("variant `{0}` does not run on the full car: passive, hydro-neutral, active")]
     Variant(&'static str),
-    /// The `active` variant needs hpsd's four-corner controller core, which
-    /// this build does not have.
-    #[error(
-        "variant `active` needs hpsd's four-corner controller core, which this hps-sim does not have yet; run passive or hydro-neutral"
-    )]
-    NoCarController,
+    /// The four-corner controller cannot be built from the controller's
+    /// configuration.
+    #[error("the four-corner controller: {0}")]
+    Controller(#[from] ModalError),
 }
 
 /// One recorded sample of the full car.
@@ -55,15 +69,33 @@ pub struct FullRecord {
     pub truth: FullTruth,
 }
 
-/// The full car's bench: plant, road, manoeuvre and payload. See the module doc.
+/// Frames produced by one period of the full car's bench.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FullOut {
+    /// The FD sensor frame of the four corners.
+    pub sensors: Frame,
+    /// The vehicle-dynamics frame, at its rate.
+    pub vehicle: Option<Frame>,
+}
+
+/// The full car's bench: plant, road, manoeuvre and payload, sensors and
+/// valve driver. See the module doc.
 pub struct FullBench {
     plant: Box<dyn FullPlant + Send>,
     road: TwoTrackRoad,
     scenario: Scenario,
     g_m_s2: f64,
     params: BenchParams,
+    sensors: SensorParams,
+    noise: Noise,
     k: u64,
-    spool_cmd: [f64; 4],
+    /// Periods between vehicle-dynamics frames.
+    vehicle_every: u64,
+    sensor_tx: AliveCounter,
+    vehicle_tx: AliveCounter,
+    valve: ValveDriver<4>,
+    stats: BenchStats,
+    vehicle_frames: u64,
     records: Vec<FullRecord>,
 }
 
@@ -75,16 +107,26 @@ impl FullBench {
         scenario: Scenario,
         g_m_s2: f64,
         params: BenchParams,
+        sensors: SensorParams,
     ) -> Self {
         let n = (scenario.duration_s / params.sensor_period_s).ceil() as usize + 1;
+        let vehicle_s =
+            f64::from(protocol::message_spec(MessageKind::VehicleDynamics).cycle_time_ms) * 1e-3;
         let mut b = Self {
             plant,
             road,
             scenario,
             g_m_s2,
+            vehicle_every: ((vehicle_s / params.sensor_period_s).round() as u64).max(1),
             params,
+            sensors,
+            noise: Noise::new(sensors.seed),
             k: 0,
-            spool_cmd: [0.0; 4],
+            sensor_tx: AliveCounter::default(),
+            vehicle_tx: AliveCounter::default(),
+            valve: ValveDriver::new(),
+            stats: BenchStats::default(),
+            vehicle_frames: 0,
             records: Vec::with_capacity(n),
         };
         b.record();
@@ -106,7 +148,7 @@ impl FullBench {
         let road = self.road.at(t_s);
         let (x, y) = self.scenario.payload_xy_m();
         FullInputs {
-            spool_cmd: self.spool_cmd,
+            spool_cmd: self.valve.spool,
             road_m: road.map(|r| r.z_m),
             road_rate_m_s: road.map(|r| r.rate_m_s),
             a_y_m_s2: self.scenario.manoeuvre.a_y_g(t_s) * self.g_m_s2,
@@ -127,10 +169,26 @@ impl FullBench {
         });
     }
 
-    /// Advance one sensor period and record the truth at the new time.
-    pub fn advance(&mut self) {
+    /// A frame from the bus (the FD valve frame is applied).
+    pub fn on_frame(&mut self, frame: &Frame) {
+        if frame.id != protocol::ID_VALVE_COMMANDS {
+            return;
+        }
+        self.valve
+            .on_frame(frame, self.k, &mut self.stats, |m| match m {
+                Message::ValveCommands(cmds) => Some(cmds),
+                _ => None,
+            });
+    }
+
+    /// Advance one sensor period with the current commands, record the
+    /// truth and produce the frames sampled at the new time.
+    pub fn advance(&mut self) -> FullOut {
+        let dt = self.params.sensor_period_s;
+        self.valve
+            .begin_period(self.k, dt, self.params.command_timeout_s, &mut self.stats);
         let n = self.params.substeps.max(1);
-        let h = self.params.sensor_period_s / n as f64;
+        let h = dt / n as f64;
         let t0 = self.time_s();
         for j in 0..n {
             let inputs = self.inputs(t0 + (j as f64 + 0.5) * h);
@@ -138,6 +196,71 @@ impl FullBench {
         }
         self.k += 1;
         self.record();
+        self.sample()
+    }
+
+    fn sample(&mut self) -> FullOut {
+        let r = *self.records.last().expect("recorded");
+        let s = self.sensors;
+        let noise = &mut self.noise;
+        let samples = r.truth.corner.map(|c| {
+            let pressures_valid = c.p_b_pa.is_finite() && c.p_a_pa.is_finite();
+            let p = |v: f64, noise: &mut Noise| {
+                if pressures_valid {
+                    v + noise.sample(s.pressure_noise_pa)
+                } else {
+                    0.0
+                }
+            };
+            CornerSample {
+                stroke_m: c.stroke_m + s.stroke_bias_m + noise.sample(s.stroke_noise_m),
+                body_accel_m_s2: c.a_s_m_s2
+                    + s.body_accel_bias_m_s2
+                    + noise.sample(s.body_accel_noise_m_s2),
+                wheel_accel_m_s2: c.a_u_m_s2
+                    + s.wheel_accel_bias_m_s2
+                    + noise.sample(s.wheel_accel_noise_m_s2),
+                p_b_pa: p(c.p_b_pa, noise),
+                p_a_pa: p(c.p_a_pa, noise),
+                stroke_valid: true,
+                body_accel_valid: true,
+                wheel_accel_valid: true,
+                pressures_valid,
+            }
+        });
+        self.stats.sensor_frames += 1;
+        let sensors = protocol::encode(
+            &Message::FdSensors(SensorGroup::all(samples)),
+            self.sensor_tx.next(),
+        );
+        let vehicle = self.k.is_multiple_of(self.vehicle_every).then(|| {
+            let v = self.scenario.speed_m_s;
+            self.vehicle_frames += 1;
+            let vd = VehicleDynamics {
+                a_x_m_s2: r.a_x_m_s2,
+                a_y_m_s2: r.a_y_m_s2,
+                // Steady cornering: the yaw rate that goes with a_y at V.
+                yaw_rate_rad_s: if v > 0.0 { r.a_y_m_s2 / v } else { 0.0 },
+                speed_m_s: v,
+                a_x_valid: true,
+                a_y_valid: true,
+                yaw_rate_valid: true,
+                speed_valid: true,
+            };
+            protocol::encode(&Message::VehicleDynamics(vd), self.vehicle_tx.next())
+        });
+        FullOut { sensors, vehicle }
+    }
+
+    /// Counts so far (`pressure_frames` is 0: the FD sensor frame carries
+    /// the pressures).
+    pub fn stats(&self) -> BenchStats {
+        self.stats
+    }
+
+    /// Vehicle-dynamics frames produced.
+    pub fn vehicle_frames(&self) -> u64 {
+        self.vehicle_frames
     }
 
     /// Ground truth recorded at every period, from t = 0.
@@ -162,27 +285,34 @@ pub struct FullRunResult {
     pub metrics: VehicleMetrics,
     /// Static equilibrium of each corner of a hydropneumatic car.
     pub static_state: Option<[StaticState; 4]>,
+    /// Frame counts of the bench.
+    pub stats: BenchStats,
+    /// Vehicle-dynamics frames the bench sent.
+    pub vehicle_frames: u64,
     /// Wall-clock time of the run, s.
     pub wall_s: f64,
 }
 
-/// Run `variant` of the full-car `scenario` on `road` to the end.
+/// Run `variant` of the full-car `scenario` on `road` to the end; `active`
+/// with the four-corner core of `controller` (its `[core]` settings and its
+/// four-corner controller).
 pub fn run(
     scenario: &Scenario,
     road: &TwoTrackRoad,
     params: &PlantParams,
+    controller: &Config,
     variant: Variant,
 ) -> Result<FullRunResult, FullSimError> {
     if scenario.car != Car::Full {
         return Err(FullSimError::NotFullCar(scenario.name.clone()));
     }
-    match variant {
-        Variant::Passive | Variant::HydroNeutral => {}
-        Variant::Active => return Err(FullSimError::NoCarController),
+    let mut core = match variant {
+        Variant::Passive | Variant::HydroNeutral => None,
+        Variant::Active => Some(CarCore::new(controller.core, controller.car)?),
         Variant::HydroPid | Variant::HydroSkyhook => {
             return Err(FullSimError::Variant(variant.name()))
         }
-    }
+    };
     let plant = plants::build_full(variant, params)?;
     let static_state = plant.static_state();
     let mut bench = FullBench::new(
@@ -191,19 +321,32 @@ pub fn run(
         scenario.clone(),
         params.vehicle.g_m_s2,
         params.bench,
+        params.sensors,
     );
     let wall = Instant::now();
     while !bench.done() {
-        bench.advance();
+        let out = bench.advance();
+        if let Some(core) = core.as_mut() {
+            let t = bench.time_s();
+            core.on_frame(t, &out.sensors);
+            if let Some(v) = &out.vehicle {
+                core.on_frame(t, v);
+            }
+            let tick = core.tick(t);
+            bench.on_frame(&tick.valve_frame);
+        }
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let ctx = metrics::Context::new(scenario, params);
     let metrics = VehicleMetrics::compute(bench.records(), &ctx);
+    let (stats, vehicle_frames) = (bench.stats(), bench.vehicle_frames());
     Ok(FullRunResult {
         variant,
         records: bench.into_records(),
         metrics,
         static_state,
+        stats,
+        vehicle_frames,
         wall_s,
     })
 }

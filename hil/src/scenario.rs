@@ -137,7 +137,7 @@ pub enum Variant {
     /// Hydropneumatic strut with the skyhook comfort strategy through hpsd's core.
     HydroSkyhook,
     /// Full car: the hydropneumatic car under hpsd's four-corner controller
-    /// core (not built into this hps-sim yet: choosing it is an error).
+    /// core (`CarCore`, on the CAN FD frames).
     Active,
 }
 
@@ -178,7 +178,7 @@ impl Variant {
 fn default_variants(car: Car) -> Vec<Variant> {
     match car {
         Car::Quarter => vec![Variant::Passive, Variant::HydroNeutral, Variant::HydroPid],
-        Car::Full => vec![Variant::Passive, Variant::HydroNeutral],
+        Car::Full => vec![Variant::Passive, Variant::HydroNeutral, Variant::Active],
     }
 }
 
@@ -214,7 +214,7 @@ pub struct Scenario {
     #[serde(default, rename = "variants", skip_serializing)]
     variants_given: Option<Vec<Variant>>,
     /// Variants hps-sim runs (default: passive, hydro-neutral, hydro-pid for
-    /// the quarter car; passive, hydro-neutral for the full car).
+    /// the quarter car; passive, hydro-neutral, active for the full car).
     #[serde(skip_deserializing)]
     pub variants: Vec<Variant>,
     /// The compiled manoeuvre (no profile: 0 g on that axis).

@@ -2,7 +2,8 @@
 //! describe, bad files are errors that name the file and the line, and the
 //! runs give the design note's hand figures (roll gradient, pitch in braking,
 //! the lever rule of a boot payload) and no roll on a symmetric road.
-use hps_hil::fullsim::{self, FullRunResult, FullSimError};
+use hps::config::Config;
+use hps_hil::fullsim::{self, FullRunResult, FullSimError, VehicleMetrics};
 use hps_hil::model::PlantParams;
 use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Car, Scenario, ScenarioError, Variant};
@@ -39,7 +40,10 @@ fn shipped_full_car_scenarios_load_with_their_manoeuvres() {
     let g = |s: &Scenario, t: f64| (s.manoeuvre.a_y_g(t), s.manoeuvre.a_x_g(t));
     let ramp = scenario("ramp-steer.toml");
     assert_eq!(ramp.car, Car::Full);
-    assert_eq!(ramp.variants, [Variant::Passive, Variant::HydroNeutral]);
+    assert_eq!(
+        ramp.variants,
+        [Variant::Passive, Variant::HydroNeutral, Variant::Active]
+    );
     assert_eq!(g(&ramp, 0.5), (0.0, 0.0));
     assert!((g(&ramp, 3.5).0 - 0.3).abs() < 1e-12);
     assert_eq!(g(&ramp, 8.0).0, 0.6);
@@ -207,13 +211,17 @@ fn params() -> PlantParams {
     PlantParams::load(&repo().join("config/plant.toml")).unwrap()
 }
 
+fn controller() -> Config {
+    Config::load(&repo().join("config/hpsd.toml")).unwrap()
+}
+
 fn run(s: &Scenario, variant: Variant) -> FullRunResult {
     let p = params();
     let f = &p.fullcar;
     let road = s
         .two_track_road(p.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)
         .unwrap();
-    fullsim::run(s, &road, &p, variant).unwrap()
+    fullsim::run(s, &road, &p, &controller(), variant).unwrap()
 }
 
 #[test]
@@ -332,15 +340,86 @@ fn a_boot_payload_sags_the_rear_by_the_lever_rule() {
 }
 
 #[test]
-fn only_full_car_variants_run_and_active_waits_for_the_four_corner_core() {
+fn only_full_car_variants_run_on_the_full_car() {
     let s = scenario("step-steer.toml");
     let p = params();
     let road = s.two_track_road(p.tyre.radius_m, 1.55, 2.7).unwrap();
-    let e = fullsim::run(&s, &road, &p, Variant::Active).unwrap_err();
-    assert!(matches!(e, FullSimError::NoCarController), "{e}");
-    let e = fullsim::run(&s, &road, &p, Variant::HydroPid).unwrap_err();
-    assert!(e.to_string().contains("hydro-pid"), "{e}");
+    let e = fullsim::run(&s, &road, &p, &controller(), Variant::HydroPid).unwrap_err();
+    assert!(matches!(e, FullSimError::Variant("hydro-pid")), "{e}");
     let q = scenario("paper.toml");
-    let e = fullsim::run(&q, &road, &p, Variant::Passive).unwrap_err();
+    let e = fullsim::run(&q, &road, &p, &controller(), Variant::Passive).unwrap_err();
     assert!(e.to_string().contains("not a full-car scenario"), "{e}");
+}
+
+#[test]
+fn the_four_corner_core_runs_in_lockstep_on_the_fd_frames() {
+    let s = scenario("step-steer.toml");
+    let r = run(&s, Variant::Active);
+    let b = r.stats;
+    assert_eq!(b.steps as usize + 1, r.records.len());
+    // One FD sensor frame a period, the vehicle's frame at 100 Hz, and the
+    // core's valve frame answering each sample from the next period on.
+    assert_eq!(b.sensor_frames, b.steps, "{b:?}");
+    assert_eq!(r.vehicle_frames, b.steps / 10, "{b:?}");
+    assert_eq!(b.commands_ok, b.steps, "{b:?}");
+    assert_eq!(b.commands_applied, b.steps - 1, "{b:?}");
+    assert_eq!(
+        (
+            b.commands_superseded,
+            b.commands_rejected,
+            b.command_timeouts
+        ),
+        (0, 0, 0),
+        "{b:?}"
+    );
+    // The valves moved, and only in the active run.
+    let moved = r
+        .records
+        .iter()
+        .any(|x| x.truth.corner.iter().any(|c| c.spool_x.abs() > 0.05));
+    assert!(moved, "the core never drove the valves");
+    let n = run(&s, Variant::HydroNeutral);
+    assert_eq!((n.stats.commands_ok, n.stats.commands_applied), (0, 0));
+    assert!(n
+        .records
+        .iter()
+        .all(|x| x.truth.corner.iter().all(|c| c.spool_x == 0.0)));
+}
+
+#[test]
+fn the_active_car_meets_issue_9s_goals_on_the_manoeuvres() {
+    // Issue 9's goals against the passive car, as the four-corner
+    // controller's own tests state them, here through the FD frames.
+    let ratio = |name: &str, f: &dyn Fn(&VehicleMetrics) -> f64| {
+        let s = scenario(name);
+        let (a, p) = (
+            run(&s, Variant::Active).metrics,
+            run(&s, Variant::Passive).metrics,
+        );
+        let r = f(&a).abs() / f(&p).abs();
+        eprintln!(
+            "{name}: active {:.4} vs passive {:.4}: {:.1} %",
+            f(&a),
+            f(&p),
+            100.0 * r
+        );
+        r
+    };
+    let gradient = |m: &VehicleMetrics| m.roll_gradient_deg_per_g.unwrap();
+    assert!(ratio("ramp-steer.toml", &gradient) <= 0.10);
+    assert!(ratio("step-steer.toml", &|m| m.roll_peak_deg) <= 0.30);
+    assert!(ratio("braking.toml", &|m| m.pitch_peak_deg) <= 0.10);
+    assert!(ratio("double-lane-change.toml", &|m| m.roll_peak_deg) <= 0.20);
+    // The boot payload: every corner back within 2 mm in 10 s, no warp.
+    let m = run(&scenario("boot-payload.toml"), Variant::Active).metrics;
+    for c in &m.corners {
+        let (h, t) = (c.ride_height_m.unwrap(), c.settle_time_s.unwrap());
+        eprintln!(
+            "active {}: ride height {:.2} mm, settled in {t:.2} s",
+            c.corner,
+            h * 1e3
+        );
+        assert!(h.abs() <= 0.002 && t <= 10.0, "{}: {h} m, {t} s", c.corner);
+    }
+    assert!(m.warp_peak_m <= 0.001, "{}", m.warp_peak_m);
 }

@@ -204,7 +204,7 @@ fn full_car_scenario_writes_report_csv_and_figures() {
     );
     let runs = report["runs"].as_array().unwrap();
     let names: Vec<&str> = runs.iter().map(|r| r["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["passive", "hydro-neutral"]);
+    assert_eq!(names, ["passive", "hydro-neutral", "active"]);
     for r in runs {
         let name = r["name"].as_str().unwrap();
         let m = &r["metrics"];
@@ -219,7 +219,11 @@ fn full_car_scenario_writes_report_csv_and_figures() {
         }
         assert!(m["pitch_steady_deg"].is_null(), "no a_x: no steady pitch");
         let g = m["roll_gradient_deg_per_g"].as_f64().unwrap();
-        assert!(g > 3.5 && g < 5.0, "{name}: {g}");
+        if name == "active" {
+            assert!(g.abs() < 0.4, "{name}: the core takes the roll out: {g}");
+        } else {
+            assert!(g > 3.5 && g < 5.0, "{name}: {g}");
+        }
         let corners = m["corners"].as_array().unwrap();
         let cn: Vec<&str> = corners
             .iter()
@@ -231,9 +235,11 @@ fn full_car_scenario_writes_report_csv_and_figures() {
                 assert!(c[k].is_number(), "{name} {c}: {k}");
             }
         }
-        if name == "hydro-neutral" {
+        if name != "passive" {
             assert!(r["static"][0]["p_b_pa"].as_f64().unwrap() > 6e6);
         }
+        assert_eq!(r["bench"]["sensor_frames"], 9000, "{name}");
+        assert_eq!(r["vehicle_frames"], 900, "{name}");
         let csv = std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap();
         let mut lines = csv.lines();
         assert_eq!(
@@ -332,7 +338,7 @@ fn full_car_variants_the_car_cannot_run_are_one_line_errors() {
     let out = tmp("full-variants");
     for (variant, needle) in [
         ("hydro-pid", "does not run on the full car"),
-        ("active", "four-corner controller core"),
+        ("hydro-skyhook", "does not run on the full car"),
     ] {
         let o = sim(&[
             "config/scenarios/step-steer.toml",

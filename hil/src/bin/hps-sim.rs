@@ -7,7 +7,8 @@
 //! Writes `DIR/<variant>.csv` and `DIR/report.json` and prints a metrics table.
 //!
 //! A full-car scenario (`car = "full"`) runs the full car instead: the
-//! passive car and the hydropneumatic one with its valves neutral, on the
+//! passive car, the hydropneumatic one with its valves neutral, and under
+//! hpsd's four-corner core (`active`, on the CAN FD frames), on the
 //! scenario's two-track road, under its manoeuvre and payload; the report
 //! has the full car's vehicle metrics ([`hps_hil::fullsim::metrics`]), the CSV a column
 //! per corner, and the figures are the full car's (roll against a_y, roll
@@ -114,7 +115,7 @@ fn run() -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     if scenario.car == Car::Full {
-        return run_full(&args, &scenario, &pc, &variants);
+        return run_full(&args, &scenario, &pc, &cfg, &variants);
     }
 
     let road = scenario.road(pc.tyre.radius_m)?;
@@ -214,12 +215,13 @@ fn run_full(
     args: &Args,
     scenario: &Scenario,
     pc: &PlantParams,
+    cfg: &Config,
     variants: &[Variant],
 ) -> Result<()> {
     let f = &pc.fullcar;
     let road = scenario.two_track_road(pc.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)?;
     let results = run_variants(&args.out, variants, |variant| {
-        let r = fullsim::run(scenario, &road, pc, variant)?;
+        let r = fullsim::run(scenario, &road, pc, cfg, variant)?;
         Ok((
             output::write_full_csv(&csv_path(&args.out, variant), &r.records),
             r,
@@ -227,12 +229,17 @@ fn run_full(
     })?;
     let runs: Vec<serde_json::Value> = results
         .iter()
-        .map(|r| run_json(r.variant, &r.metrics, &r.static_state, scenario, r.wall_s))
+        .map(|r| {
+            let mut run = run_json(r.variant, &r.metrics, &r.static_state, scenario, r.wall_s);
+            run["bench"] = json!(r.stats);
+            run["vehicle_frames"] = json!(r.vehicle_frames);
+            run
+        })
         .collect();
     let report = json!({
         "scenario": scenario,
         "car": "full",
-        "params": { "plant": pc },
+        "params": { "plant": pc, "controller": cfg.raw },
         "road": { "rear_delay_s": road.delay_s(), "track_m": f.track_front_m },
         "runs": runs,
     });
