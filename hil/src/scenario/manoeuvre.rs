@@ -114,7 +114,8 @@ pub struct ManoeuvreSpec {
 
 /// What is wrong with a profile: the message and, where known, the byte
 /// range in the scenario file of the value at fault.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
 pub struct ProfileError {
     /// Byte range of the offending value in the file, if known.
     pub span: Option<std::ops::Range<usize>>,
