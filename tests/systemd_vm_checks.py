@@ -128,6 +128,7 @@ def main():
     kind = link.get("linkinfo", {}).get("info_kind")
     check(kind == "vcan", f"vcan0 exists, kind {kind}")
     check("UP" in link.get("flags", []), f"vcan0 is up (flags {link.get('flags')})")
+    check(link.get("mtu") == 72, f"vcan0 has the CAN FD MTU 72 from the netdev (mtu {link.get('mtu')})")
     # networkctl (systemd 252) names the .network but not the .netdev; the
     # netdev's creation is in networkd's log. Nothing else in the image
     # creates vcan0.
@@ -281,8 +282,16 @@ def main():
         check(not overrun_latches, f"PREEMPT_RT: no overrun in any of hpsd's three runs "
               f"({len(overrun_latches)} FaultOverrun latched)")
     latched = [e for e in entries if e.get("MESSAGE") == "fault latched"]
-    check(bool(latched) and all("FAULT" in e and "REASON" in e for e in latched),
+    # A start no longer latches FaultSensorTimeout (Init until the first
+    # frames, [supervisor] startup_grace_s), so a run may latch nothing; the
+    # latches there are (the plant stopping, a late plant) must carry both.
+    check(all("FAULT" in e and "REASON" in e for e in latched),
           f"fault latches with FAULT and REASON fields ({len(latched)})")
+    boot_timeouts = [e for e in latched if e.get("FAULT") == "FaultSensorTimeout"
+                     and e.get("REASON", "").startswith("SensorAge(None")]
+    if boot_timeouts:
+        print(f"  info  {len(boot_timeouts)} FaultSensorTimeout latched before any sensor frame "
+              f"(the plant came later than the start-up grace)")
 
     if a.json:
         with open(a.json, "w") as f:
