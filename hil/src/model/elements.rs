@@ -83,6 +83,11 @@ pub fn friction_value(v_m_s: f64, f_v: f64, f_c: f64, v_eps: f64) -> f64 {
 /// a friction force).
 #[inline]
 pub fn tanh(x: f64) -> f64 {
+    // Beyond |x| = 19, e^{−2|x|} < 2^−54 and (1 − e)/(1 + e) rounds to 1
+    // exactly: the `exp` is skipped, the result bit for bit the same.
+    if x.abs() >= 19.0 {
+        return 1.0f64.copysign(x);
+    }
     let e = (-2.0 * x.abs()).exp();
     ((1.0 - e) / (1.0 + e)).copysign(x)
 }
@@ -157,6 +162,12 @@ mod tests {
             assert!((tanh(x) - x.tanh()).abs() <= 4e-16, "{x}");
         }
         assert!(tanh(f64::NAN).is_nan());
+        // The shortcut beyond |x| = 19 is the formula's own result, bit for bit.
+        for x in [19.0, 19.000_001, 20.0, 37.5, 400.0, 800.0] {
+            let e = (-2.0f64 * x).exp();
+            assert_eq!(((1.0 - e) / (1.0 + e)).to_bits(), tanh(x).to_bits(), "{x}");
+            assert_eq!((-tanh(x)).to_bits(), tanh(-x).to_bits(), "{x}");
+        }
     }
 
     #[test]
