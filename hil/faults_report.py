@@ -23,6 +23,7 @@ import re
 import sys
 import tomllib
 
+from e2e_oracle import E2eRx, crc8_j1850, parse_frames
 from hpsd_log import closing_summary, fields
 
 ID_SENSORS, ID_VALVE, ID_STATUS, ID_FLOOD = 0x100, 0x0A0, 0x300, 0x555
@@ -36,46 +37,7 @@ REJECT_KINDS = ("crc_errors", "counter_repeats", "counter_jumps", "length_errors
 
 
 def parse(path):
-    frames = []
-    for line in open(path):
-        m = re.match(r"\((\d+\.\d+)\)\s+\S+\s+([0-9A-Fa-f]+)#([0-9A-Fa-f]*)", line)
-        if m:
-            frames.append((float(m.group(1)), int(m.group(2), 16), bytes.fromhex(m.group(3))))
-    return frames
-
-
-def crc8_j1850(data_id, payload):
-    crc = 0xFF
-    for b in data_id.to_bytes(2, "little") + bytes(payload):
-        crc ^= b
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc ^ 0xFF
-
-
-class E2eRx:
-    """The receiver rule of the counter, written again from its documentation."""
-
-    def __init__(self, max_jump):
-        self.max_jump, self.last, self.candidate = max(1, min(14, max_jump)), None, None
-
-    def follows(self, counter, ref):
-        d = (counter - ref) % 15
-        return 0 < d <= self.max_jump
-
-    def check(self, counter):
-        if counter > 14:
-            return "invalid"
-        if self.last is None:
-            self.last = counter
-            return None
-        if counter == self.last:
-            return "counter_repeats"
-        if self.follows(counter, self.last) or (self.candidate is not None and self.follows(counter, self.candidate)):
-            self.last, self.candidate = counter, None
-            return None
-        self.candidate = counter
-        return "counter_jumps"
+    return [(t, i, d) for t, i, d, _ in parse_frames(path)]
 
 
 def classify_sensor_frames(frames, max_jump):

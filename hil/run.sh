@@ -9,8 +9,10 @@
 # neither  the host when it can, else the VM
 # --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
 # --controller FILE   hpsd's configuration for the run instead of
-#                     config/hpsd.toml (staged as DIR/in/config/hpsd.toml; the
-#                     plant's metrics use its stroke setpoint too)
+#                     config/hpsd.toml, or config/hpsd-fullcar.toml for a
+#                     full-car scenario (car = "full": the four-corner core
+#                     on CAN FD); staged as DIR/in/config/hpsd.toml; the
+#                     plant's metrics use its stroke setpoint too
 # --rt-priority N     run hpsd's cycle at SCHED_FIFO N and the plant at N-1
 #                     (default 50 in the VM, a dedicated bench; off on the host)
 # --baseline S        first run hpsd alone for S seconds (DIR/baseline.log): the
@@ -32,7 +34,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,31p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
@@ -105,6 +107,11 @@ need_tools() {
 echo "hil/run.sh: building release binaries"
 (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
 bin="$root/target/release"
+car=$("$bin/hps-sim" --print-car "$scenario")
+if [ "$car" = full ] && [ -z "$controller" ]; then
+    controller="$root/config/hpsd-fullcar.toml"
+    echo "hil/run.sh: a full-car scenario: hpsd runs config/hpsd-fullcar.toml (CAN FD, corners 0-3)"
+fi
 if [ -n "$controller" ] && ! "$bin/hpsd" --check-config "$controller" >/dev/null; then
     echo "hil/run.sh: $controller is not a valid hpsd configuration" >&2
     exit 2

@@ -334,6 +334,11 @@ impl Bench {
         self.records
     }
 
+    /// The corner simulated.
+    pub fn corner(&self) -> Corner {
+        self.corner
+    }
+
     /// The spool command the valve driver is applying.
     pub fn spool_cmd(&self) -> f64 {
         self.valve.spool[0]

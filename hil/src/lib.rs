@@ -9,7 +9,8 @@
 //! manoeuvres are data ([`scenario::manoeuvre`]). [`fullsim`] runs the full
 //! car offline. [`plots`] draws the figures of a scenario's runs as SVG;
 //! [`phase`] puts the HIL plant's samples half a period before the
-//! controller's ticks.
+//! controller's ticks; [`rtplant`] is the HIL plant's real-time loop on a
+//! CAN socket, for either car.
 pub mod bench;
 pub mod cli;
 pub mod fullsim;
@@ -21,5 +22,6 @@ pub mod phase;
 pub mod plants;
 pub mod plots;
 pub mod road;
+pub mod rtplant;
 pub mod scenario;
 pub mod sim;

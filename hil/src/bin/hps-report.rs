@@ -8,6 +8,11 @@
 //! took to send neutral after the last sensor frame (kernel timestamps of
 //! candump).
 //!
+//! The full car's CAN FD frames (`##` lines) are read the same way: its
+//! sensor frame (`FdSensors`) stands for corner 0's, its valve frame
+//! (`ValveCommands`) for corner 0's command (Active if any corner is,
+//! neutral when all four are), its `FullCarStatus` for the status.
+//!
 //! Lockstep: while the plant runs, hpsd must send exactly one valve command
 //! between two of the plant's sensor frames, computed from the first of
 //! them, so the plant applies it at its next step as the offline simulator
@@ -147,10 +152,19 @@ fn main() -> Result<()> {
                         last_sensor_s = t;
                         sensor_s.push(t);
                     }
+                    Message::FdSensors(_) => {
+                        last_sensor_s = t;
+                        sensor_s.push(t);
+                    }
                     Message::ValveCommand(c, v) if c.index() == 0 => {
                         commands.push((t, v.mode, v.spool))
                     }
+                    Message::ValveCommands(v) => {
+                        let (mode, spool) = four_as_one(&v);
+                        commands.push((t, mode, spool))
+                    }
                     Message::ControllerStatus(st) => status.push((t, st.state, st.faults)),
+                    Message::FullCarStatus(st) => status.push((t, st.state, st.faults)),
                     _ => {}
                 }
             }
@@ -336,7 +350,16 @@ fn main() -> Result<()> {
         commands.len(),
         active_commands
     );
-    if let Some(m) = plant.get("metrics") {
+    if let (Some(m), Some("full")) = (plant.get("metrics"), plant["car"].as_str()) {
+        let f = |k: &str| m.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        println!(
+            "  plant (full car): roll peak {:.3}°, pitch peak {:.3}°, Wk seat {:.4} m/s², Wk CG {:.4} m/s²",
+            f("roll_peak_deg"),
+            f("pitch_peak_deg"),
+            f("wk_rms_seat_m_s2"),
+            f("wk_rms_cg_m_s2")
+        );
+    } else if let Some(m) = plant.get("metrics") {
         let f = |k: &str| m.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
         println!(
             "  plant: Wk rms {:.4} m/s², peak stroke {:.2} mm, final stroke error {:.3} mm",
@@ -366,6 +389,22 @@ fn main() -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The four corners' valve commands of the full car as one: `Active` if any
+/// corner is (else `Neutral`: all four neutral), with the spool of largest
+/// magnitude.
+fn four_as_one(v: &[hps::protocol::ValveCommand; 4]) -> (ValveMode, f64) {
+    let mode = if v.iter().any(|c| c.mode == ValveMode::Active) {
+        ValveMode::Active
+    } else {
+        ValveMode::Neutral
+    };
+    let spool = v
+        .iter()
+        .map(|c| c.spool)
+        .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
+    (mode, spool)
 }
 
 /// The lockstep figures of the module doc: over the intervals between
@@ -405,7 +444,7 @@ fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
     let q =
         |p: f64| (!ages.is_empty()).then(|| ages[((ages.len() - 1) as f64 * p).round() as usize]);
     json!({
-        "what": "valve commands per interval between consecutive corner-0 sensor frames while the plant ran, and the age of the newest sensor frame at each command (kernel timestamps)",
+        "what": "valve commands per interval between consecutive sensor frames (corner 0's, or the full car's FD frame) while the plant ran, and the age of the newest sensor frame at each command (kernel timestamps)",
         "intervals": sensor_s.len().saturating_sub(2),
         "intervals_without_command": without,
         "intervals_with_several_commands": several,
@@ -414,12 +453,16 @@ fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
     })
 }
 
-/// `(frames, span, rate)` of the corner-0 valve commands in a candump log.
+/// `(frames, span, rate)` of the corner-0 valve commands (or the full car's
+/// FD valve frames) in a candump log.
 fn valve_rate(text: &str) -> (u64, f64, f64) {
     let times: Vec<f64> = text
         .lines()
         .filter_map(|l| candump::parse_line(l).ok())
-        .filter(|l| l.frame.id == protocol::ID_VALVE_COMMAND_BASE)
+        .filter(|l| {
+            l.frame.id == protocol::ID_VALVE_COMMAND_BASE
+                || l.frame.id == protocol::ID_VALVE_COMMANDS
+        })
         .map(|l| l.time_s)
         .collect();
     let n = times.len() as u64;

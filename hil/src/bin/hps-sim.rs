@@ -53,6 +53,9 @@ struct Args {
     /// Print the scenario's duration in seconds and exit.
     #[arg(long)]
     print_duration: bool,
+    /// Print the scenario's car (`quarter` or `full`) and exit.
+    #[arg(long)]
+    print_car: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -85,6 +88,17 @@ fn run() -> Result<()> {
     let mut scenario = Scenario::load(&args.scenario)?;
     if args.print_duration {
         println!("{}", scenario.duration_s);
+        return Ok(());
+    }
+    if args.print_car {
+        println!(
+            "{}",
+            if scenario.car == Car::Full {
+                "full"
+            } else {
+                "quarter"
+            }
+        );
         return Ok(());
     }
     if let Some(csv) = &args.road_csv {
