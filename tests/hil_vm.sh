@@ -2,7 +2,8 @@
 # HIL over real SocketCAN inside the VM: the closed loop on vcan0, rates, E2E,
 # the plant's own counters and the lockstep phase, agreement with hps-sim
 # (with the default and with a non-zero stroke setpoint), the fail-safe when
-# the plant dies, and hpsd's error for a missing interface. Figures go to out/ci/*/report.json.
+# the plant dies, the full car on CAN FD (step steer: FD rates, E2E, overruns,
+# agreement with hps-sim), and hpsd's error for a missing interface. Figures go to out/ci/*/report.json.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -34,6 +35,17 @@ run "${checks[@]}" run "$out/setpoint"
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
     --config "$out/setpoint/in/config/hpsd.toml" --params "$out/setpoint/in/config/plant.toml" --out "$out/setpoint-sim"
 run "${checks[@]}" agree "$out/setpoint" "$out/setpoint-sim/report.json"
+
+# The full car on CAN FD: hpsd's four-corner core (config/hpsd-fullcar.toml)
+# and the full-car plant in a step steer (4 s); FD rates, the independent E2E
+# receiver, overruns, and agreement with hps-sim's active variant on the same
+# staged configuration and parameters.
+run hil/run.sh --vm config/scenarios/step-steer.toml --out "$out/fullcar-step-steer"
+run "${checks[@]}" fullcar-run "$out/fullcar-step-steer"
+run target/release/hps-sim config/scenarios/step-steer.toml --variant active \
+    --config "$out/fullcar-step-steer/in/config/hpsd.toml" --params "$out/fullcar-step-steer/in/config/plant.toml" \
+    --out "$out/fullcar-step-steer-sim"
+run "${checks[@]}" fullcar-agree "$out/fullcar-step-steer" "$out/fullcar-step-steer-sim/report.json"
 
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
 run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
