@@ -1,7 +1,19 @@
 #!/bin/sh
 # The fault-injection session (POSIX sh: runs in the VM's busybox).
 #
-#   faults.sh BIN_DIR CONFIG_DIR OUT_DIR [IFACE]
+#   faults.sh BIN_DIR CONFIG_DIR OUT_DIR [IFACE] [CAR]
+#
+# CAR quarter (default): the quarter car's session below. CAR full: the full
+# car's (CONFIG_DIR/hpsd.toml the four-corner core on CAN FD), on
+# config/scenarios/faults-fullcar.toml (a 0.3 g lateral hold, then straight):
+#   the plant itself clears the rear-right corner's valid bits in FdSensors
+#      for 0.1 s from 0.8 s, leaves VehicleDynamics out for 0.2 s from 1.3 s
+#      and sends it implausible (a_y 20 m/s^2) for 0.2 s from 2.0 s (hps-plant
+#      --corner-invalid, --vehicle-lost, --vehicle-implausible: simulated
+#      time; the analysis finds the windows in the log)
+#   11 bad CRC on the FD sensor frame, 12 a classic frame on the FD sensor
+#      frame's ID (10 each from hps-inject, SIGUSR1 snapshots around each)
+#   then the plant runs to its end and must exit 0.
 #
 # hpsd (SCHED_FIFO 50) and hps-plant (49) run config/scenarios/faults.toml
 # (flat road, 30 s) on IFACE while faults are injected one after another, each
@@ -25,7 +37,7 @@
 # fails is written to OUT_DIR/injection-failed and ends the session (exit 1)
 # after the logs are saved.
 set -u
-bin=$1 cfg=$2 out=$3 iface=${4:-vcan0}
+bin=$1 cfg=$2 out=$3 iface=${4:-vcan0} car=${5:-quarter}
 mkdir -p "$out"
 : > "$out/snapshots.txt"
 : > "$out/injections.txt"
@@ -60,15 +72,12 @@ snap() { # case, before|after
     echo "$1 $2" >> "$out/snapshots.txt"
     sleep 0.05
 }
-start_plant() {
+start_plant() { # name, scenario, extra hps-plant arguments
+    name=$1 scen=$2; shift 2
     "$bin/hps-plant" --config "$cfg/plant.toml" --controller "$cfg/hpsd.toml" --interface "$iface" --rt-priority 49 --lock-memory \
-        --out "$out/$1" "$cfg/scenarios/faults.toml" 2> "$out/$1.log" &
+        --out "$out/$name" "$@" "$cfg/scenarios/$scen" 2> "$out/$name.log" &
     plant=$!
 }
-start_plant plant
-# The plant's start-up (road, model) takes a while under emulation.
-must timeout 60 candump -n 20 "$iface,100:7FF"
-sleep 1
 inject() { # case marker, inject arguments
     mark 7F0 "$1"; snap "$1" before
     case=$1; shift
@@ -76,6 +85,22 @@ inject() { # case marker, inject arguments
     sleep 0.2
     snap "$case" after; mark 7F1 "$case"
 }
+if [ "$car" = full ]; then
+    echo "full car: hps-plant --corner-invalid 3:0.8:0.1 --vehicle-lost 1.3:0.2 --vehicle-implausible 2.0:0.2" >> "$out/injections.txt"
+    start_plant plant faults-fullcar.toml --corner-invalid 3:0.8:0.1 --vehicle-lost 1.3:0.2 --vehicle-implausible 2.0:0.2
+    must timeout 60 candump -n 20 "$iface,110:7FF"
+    # Past the plant's own faults (and the feed-forward's return) first.
+    sleep 3
+    inject 11 fd-bad-crc --count 10
+    inject 12 classic-on-fd --count 10
+    wait "$plant"; echo $? > "$out/plant.rc"
+    plant=""
+    finish 0
+fi
+start_plant plant faults.toml
+# The plant's start-up (road, model) takes a while under emulation.
+must timeout 60 candump -n 20 "$iface,100:7FF"
+sleep 1
 inject 01 bad-crc --count 10
 inject 02 repeat-counter --count 10
 inject 03 counter-jump --count 10
@@ -101,7 +126,7 @@ kill -9 "$plant"; wait "$plant" 2>/dev/null
 sleep 1
 mark 7F1 09
 mark 7F0 0A
-start_plant plant2
+start_plant plant2 faults.toml
 must timeout 60 candump -n 200 "$iface,100:7FF"
 sleep 1
 mark 7F1 0A

@@ -2,7 +2,7 @@
 # HIL run: hpsd and hps-plant close the loop over SocketCAN on vcan0.
 #
 #   hil/run.sh [--vm|--host] [--kill-plant-at S] SCENARIO --out DIR
-#   hil/run.sh [--vm|--host] --faults --out DIR
+#   hil/run.sh [--vm|--host] --faults [--car full] --out DIR
 #
 # --host   use this machine's vcan0 (created when root and the kernel has vcan)
 # --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
@@ -19,6 +19,8 @@
 #                     rate this machine gives it without the plant
 # --faults            the fault-injection suite (hil/faults.sh) on a flat road:
 #                     writes DIR/faults.json, one entry per case
+# --car full          with --faults: the full car's session instead (the
+#                     four-corner core on CAN FD, faults-fullcar.toml)
 # --kernel K          the VM's Debian kernel: rt (default; linux-image-rt-amd64,
 #                     PREEMPT_RT, what a car's computer runs) or stock
 #                     (linux-image-amd64, whose occasional ~0.5 ms kernel
@@ -34,11 +36,11 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,31p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,33p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller=""
+mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller="" fault_car=quarter
 vm_clock=${HPS_VM_CLOCK:-virtual}
 kernel=rt
 while [ $# -gt 0 ]; do
@@ -50,6 +52,7 @@ while [ $# -gt 0 ]; do
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --faults) faults=1 ;;
+        --car) fault_car=${2:?--car needs quarter or full}; shift ;;
         --vm-clock) vm_clock=${2:?--vm-clock needs virtual or host}; shift ;;
         --kernel) kernel=${2:?--kernel needs rt or stock}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
@@ -67,7 +70,13 @@ case $kernel in
 esac
 if [ "$faults" -eq 1 ]; then
     [ -z "$scenario" ] || { echo "hil/run.sh: --faults takes no SCENARIO" >&2; usage; }
-    scenario="$root/config/scenarios/faults.toml"
+    case $fault_car in
+        quarter) scenario="$root/config/scenarios/faults.toml" ;;
+        full) scenario="$root/config/scenarios/faults-fullcar.toml" ;;
+        *) echo "hil/run.sh: --car $fault_car: use quarter or full" >&2; exit 2 ;;
+    esac
+elif [ "$fault_car" != quarter ]; then
+    echo "hil/run.sh: --car goes with --faults (a scenario says its car itself)" >&2; exit 2
 fi
 [ -n "$scenario" ] || { echo "hil/run.sh: no SCENARIO given" >&2; usage; }
 [ -f "$scenario" ] || { echo "hil/run.sh: scenario file $scenario not found" >&2; exit 2; }
@@ -161,7 +170,7 @@ case $mode in
         if [ "$faults" -eq 1 ]; then
             cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
-sh /share/in/faults.sh /share/bin /share/in/config /share vcan0
+sh /share/in/faults.sh /share/bin /share/in/config /share vcan0 $fault_car
 GUEST
         else
             cat > "$out/guest.sh" <<GUEST

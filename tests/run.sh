@@ -53,6 +53,7 @@ if [ "$vm" -eq 1 ]; then
     step "HIL over SocketCAN in the VM" tests/hil_vm.sh
     step "bus loss and recovery in the VM" tests/hil_bus_recovery.sh
     step "fault injection in the VM (faults.json)" hil/run.sh --vm --faults --out out/ci/faults
+    step "full-car fault injection in the VM (faults.json)" hil/run.sh --vm --faults --car full --out out/ci/faults-fullcar
     step "systemd as PID 1 in the VM (install, READY, watchdog, journal)" tests/systemd_vm.sh
 fi
 

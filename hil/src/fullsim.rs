@@ -11,7 +11,10 @@
 //! at the vehicle-dynamics frame's rate (100 Hz) encodes the scenario's
 //! `a_x`, `a_y`, yaw rate `a_y/V` and speed `V` as the vehicle's bus would.
 //! Its valve driver takes the FD valve frame (`ValveCommands`, four
-//! corners) with the quarter car's E2E checks and timeout.
+//! corners) with the quarter car's E2E checks and timeout. For the HIL
+//! fault session it can put faults into its own frames ([`FrameFaults`]:
+//! a corner's valid bits cleared, the vehicle-dynamics frame left out or
+//! implausible, each over a window of simulated time).
 //!
 //! Variants: `passive` (the passive full car), `hydro-neutral` (the
 //! hydropneumatic car, valves neutral) and `active`: the hydropneumatic car
@@ -78,6 +81,51 @@ pub struct FullOut {
     pub vehicle: Option<Frame>,
 }
 
+/// A window of simulated time, `[from_s, from_s + for_s)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Start, s.
+    pub from_s: f64,
+    /// Length, s.
+    pub for_s: f64,
+}
+
+impl Window {
+    /// Whether `t_s` lies in the window.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.from_s - 1e-9 && t_s < self.from_s + self.for_s - 1e-9
+    }
+}
+
+/// Faults the bench puts into its own frames, for the HIL fault session
+/// (none by default): a sensor ECU that loses a corner, a vehicle bus that
+/// loses the vehicle-dynamics frame or sends it implausible.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameFaults {
+    /// The corner (index) whose valid bits FdSensors clears in the window.
+    pub corner_invalid: Option<(usize, Window)>,
+    /// VehicleDynamics is not sent in the window.
+    pub vehicle_lost: Option<Window>,
+    /// VehicleDynamics carries `a_y` = [`IMPLAUSIBLE_A_Y_M_S2`] in the
+    /// window (beyond any plausible car's).
+    pub vehicle_implausible: Option<Window>,
+}
+
+/// The lateral acceleration of an implausible vehicle-dynamics frame, m/s²
+/// (2 g; hpsd's default limit is 12 m/s²).
+pub const IMPLAUSIBLE_A_Y_M_S2: f64 = 20.0;
+
+/// What the bench's [`FrameFaults`] did, frame by frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FrameFaultCounts {
+    /// FdSensors frames sent with a corner's valid bits cleared.
+    pub corner_invalid_frames: u64,
+    /// VehicleDynamics frames left out.
+    pub vehicle_frames_dropped: u64,
+    /// VehicleDynamics frames sent implausible.
+    pub vehicle_frames_implausible: u64,
+}
+
 /// The full car's bench: plant, road, manoeuvre and payload, sensors and
 /// valve driver. See the module doc.
 pub struct FullBench {
@@ -97,6 +145,8 @@ pub struct FullBench {
     stats: BenchStats,
     vehicle_frames: u64,
     records: Vec<FullRecord>,
+    faults: FrameFaults,
+    fault_counts: FrameFaultCounts,
 }
 
 impl FullBench {
@@ -128,9 +178,22 @@ impl FullBench {
             stats: BenchStats::default(),
             vehicle_frames: 0,
             records: Vec::with_capacity(n),
+            faults: FrameFaults::default(),
+            fault_counts: FrameFaultCounts::default(),
         };
         b.record();
         b
+    }
+
+    /// The bench with `faults` in its frames.
+    pub fn with_faults(mut self, faults: FrameFaults) -> Self {
+        self.faults = faults;
+        self
+    }
+
+    /// What the frame faults did so far.
+    pub fn fault_counts(&self) -> FrameFaultCounts {
+        self.fault_counts
     }
 
     /// Simulated time, s.
@@ -228,17 +291,39 @@ impl FullBench {
                 pressures_valid,
             }
         });
+        let mut samples = samples;
+        if let Some((c, w)) = self.faults.corner_invalid {
+            if let Some(s) = samples.get_mut(c).filter(|_| w.contains(r.t_s)) {
+                s.stroke_valid = false;
+                s.body_accel_valid = false;
+                s.wheel_accel_valid = false;
+                s.pressures_valid = false;
+                self.fault_counts.corner_invalid_frames += 1;
+            }
+        }
         self.stats.sensor_frames += 1;
         let sensors = protocol::encode(
             &Message::FdSensors(SensorGroup::all(samples)),
             self.sensor_tx.next(),
         );
-        let vehicle = self.k.is_multiple_of(self.vehicle_every).then(|| {
+        let due = self.k.is_multiple_of(self.vehicle_every);
+        let lost = due && self.faults.vehicle_lost.is_some_and(|w| w.contains(r.t_s));
+        self.fault_counts.vehicle_frames_dropped += u64::from(lost);
+        let implausible = self
+            .faults
+            .vehicle_implausible
+            .is_some_and(|w| w.contains(r.t_s));
+        let vehicle = (due && !lost).then(|| {
             let v = self.scenario.speed_m_s;
             self.vehicle_frames += 1;
+            self.fault_counts.vehicle_frames_implausible += u64::from(implausible);
             let vd = VehicleDynamics {
                 a_x_m_s2: r.a_x_m_s2,
-                a_y_m_s2: r.a_y_m_s2,
+                a_y_m_s2: if implausible {
+                    IMPLAUSIBLE_A_Y_M_S2
+                } else {
+                    r.a_y_m_s2
+                },
                 // Steady cornering: the yaw rate that goes with a_y at V.
                 yaw_rate_rad_s: if v > 0.0 { r.a_y_m_s2 / v } else { 0.0 },
                 speed_m_s: v,

@@ -189,6 +189,7 @@ impl CycleStats {
             counter_repeats = c.counter_repeats,
             counter_jumps = c.counter_jumps,
             length_errors = c.length_errors,
+            format_errors = c.format_errors,
             foreign_commands = c.foreign_commands,
             bus_off_frames = e.bus_off,
             controller_error_frames = e.controller,

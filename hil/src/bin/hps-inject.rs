@@ -12,6 +12,15 @@
 //! - `foreign-command`: not a sensor frame but a valve command for corner 0
 //!   (spool 0.5, active) from a second sender.
 //!
+//! The full car's (on a CAN FD socket; the interface needs MTU 72): each
+//! waits for the plant's next FD sensor frame (`FdSensors`), reads its
+//! counter `c` and sends, with counter `c+1`, all four corners at the
+//! implausible stroke:
+//!
+//! - `fd-bad-crc`: the FD frame with its CRC byte flipped;
+//! - `classic-on-fd`: a classic 8-byte frame on the FD frame's ID (its
+//!   first 7 bytes and a CRC valid for them): the wrong format.
+//!
 //! And `flood`: unrelated 8-byte frames (ID `--flood-id`) at the full frame
 //! rate of a bus of `--bitrate-bps` (one frame per 111-bit frame time, 100 %
 //! load) for `--seconds`, on absolute deadlines: a late wake-up sends every
@@ -22,9 +31,10 @@
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use hps::protocol::{
-    self, e2e::COUNTER_MODULUS, Corner, CornerSensors, Frame, FrameFormat, Message, ValveCommand,
-    ValveMode, ID_CORNER_SENSORS_BASE,
+    self, e2e::COUNTER_MODULUS, Corner, CornerSample, CornerSensors, Frame, FrameFormat, Message,
+    SensorGroup, ValveCommand, ValveMode, ID_CORNER_SENSORS_BASE, ID_FD_SENSORS,
 };
+use hps::rt::bus::CanBus;
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
 use std::time::{Duration, Instant};
 
@@ -66,6 +76,8 @@ enum Case {
     WrongLength,
     ForeignCommand,
     Flood,
+    FdBadCrc,
+    ClassicOnFd,
 }
 
 /// Bits of a classic 8-byte data frame with a standard ID, without stuffing.
@@ -144,6 +156,75 @@ fn next_sensor_counter(sock: &CanSocket) -> Result<u8> {
     bail!("no sensor frame on the bus within 2 s (is hps-plant running?)")
 }
 
+/// The counter of the plant's newest FD sensor frame (as
+/// [`next_sensor_counter`], on the FD socket).
+fn next_fd_sensor_counter(bus: &mut CanBus) -> Result<u8> {
+    let counter = |f: &Frame| {
+        (f.id == ID_FD_SENSORS && f.format == FrameFormat::Fd)
+            .then(|| protocol::decode(f).ok().map(|d| d.counter))
+            .flatten()
+    };
+    while bus.recv().ok().flatten().is_some() {}
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < deadline {
+        match bus.recv() {
+            Ok(Some(f)) => {
+                if let Some(mut c) = counter(&f.frame) {
+                    while let Ok(Some(f)) = bus.recv() {
+                        c = counter(&f.frame).unwrap_or(c);
+                    }
+                    return Ok(c);
+                }
+            }
+            _ => std::thread::sleep(Duration::from_micros(100)),
+        }
+    }
+    bail!("no FD sensor frame on the bus within 2 s (is the full car's hps-plant running?)")
+}
+
+/// The full car's cases: see the module doc.
+fn inject_fd(args: &Args) -> Result<()> {
+    let mut bus = CanBus::open_fd(&args.interface)?;
+    bus.accept_only(&[ID_FD_SENSORS])
+        .context("setting the CAN receive filter")?;
+    let corner = CornerSample {
+        stroke_m: 0.25,
+        stroke_valid: true,
+        body_accel_valid: true,
+        wheel_accel_valid: true,
+        pressures_valid: true,
+        p_a_pa: 15e5,
+        p_b_pa: 68e5,
+        ..Default::default()
+    };
+    let bogus = Message::FdSensors(SensorGroup::all([corner; 4]));
+    for _ in 0..args.count {
+        let c = next_fd_sensor_counter(&mut bus)?;
+        let mut f = protocol::encode(&bogus, (c + 1) % COUNTER_MODULUS);
+        let f = match args.case {
+            Case::FdBadCrc => {
+                let n = f.payload().len();
+                f.payload_mut()[n - 1] ^= 0x5A;
+                f
+            }
+            _ => {
+                let mut d = [0u8; 8];
+                d[..7].copy_from_slice(&f.payload()[..7]);
+                d[7] = protocol::frame_crc(ID_FD_SENSORS, &d);
+                Frame::classic(ID_FD_SENSORS, d)
+            }
+        };
+        bus.send(&f)
+            .map_err(|e| anyhow::anyhow!("sending on {}: {e}", args.interface))?;
+        std::thread::sleep(Duration::from_millis(args.interval_ms));
+    }
+    println!(
+        "{{\"case\": \"{:?}\", \"injected\": {}}}",
+        args.case, args.count
+    );
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let args = Args::parse();
     let rt = hps::rt::realtime::RtSettings {
@@ -152,6 +233,9 @@ fn main() -> Result<()> {
     };
     for w in hps::rt::realtime::apply(&rt) {
         eprintln!("hps-inject: warning: {w}");
+    }
+    if matches!(args.case, Case::FdBadCrc | Case::ClassicOnFd) {
+        return inject_fd(&args);
     }
     let sock =
         CanSocket::open(&args.interface).with_context(|| format!("opening {}", args.interface))?;
@@ -193,7 +277,9 @@ fn main() -> Result<()> {
                     Case::RepeatCounter => (c, 8, false),
                     Case::CounterJump => (next(5), 8, false),
                     Case::WrongLength => (next(1), 7, false),
-                    Case::ForeignCommand | Case::Flood => unreachable!(),
+                    Case::ForeignCommand | Case::Flood | Case::FdBadCrc | Case::ClassicOnFd => {
+                        unreachable!()
+                    }
                 };
                 let mut f = protocol::encode(&bogus, counter);
                 if flip_crc {

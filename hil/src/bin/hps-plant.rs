@@ -14,6 +14,11 @@
 //! the vehicle-dynamics frame at 100 Hz on a CAN FD socket (the interface
 //! needs MTU 72), and takes the FD valve frame (`ValveCommands`); its
 //! metrics are the full car's vehicle metrics, as hps-sim reports them.
+//! For the fault session it can clear one corner's valid bits
+//! (`--corner-invalid`), leave the vehicle-dynamics frame out
+//! (`--vehicle-lost`) or send it implausible (`--vehicle-implausible`), each
+//! over a window of simulated time; the report counts the frames altered
+//! (`frame_faults`).
 //!
 //! Before its first step it listens to the controller's valve commands for
 //! a moment and puts its own deadlines half a period after their phase
@@ -24,7 +29,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use hps::rt::bus::CanBus;
 use hps_hil::bench::Bench;
-use hps_hil::fullsim::{self, FullBench, VehicleMetrics};
+use hps_hil::fullsim::{self, FrameFaults, FullBench, VehicleMetrics, Window};
 use hps_hil::model::params::PlantParams;
 use hps_hil::output::{self, MetricsContext};
 use hps_hil::plants;
@@ -78,6 +83,45 @@ struct Args {
     /// page fault (needs CAP_IPC_LOCK or a high enough RLIMIT_MEMLOCK).
     #[arg(long)]
     lock_memory: bool,
+    /// Full car, fault session: clear corner C's valid bits in the FD sensor
+    /// frame from FROM_S for FOR_S of simulated time (`C:FROM_S:FOR_S`,
+    /// C 0 front-left .. 3 rear-right).
+    #[arg(long, value_name = "C:FROM_S:FOR_S", value_parser = parse_corner_window)]
+    corner_invalid: Option<(usize, Window)>,
+    /// Full car, fault session: leave the vehicle-dynamics frame out from
+    /// FROM_S for FOR_S (`FROM_S:FOR_S`).
+    #[arg(long, value_name = "FROM_S:FOR_S", value_parser = parse_window)]
+    vehicle_lost: Option<Window>,
+    /// Full car, fault session: send the vehicle-dynamics frame with an
+    /// implausible a_y (20 m/s²) from FROM_S for FOR_S (`FROM_S:FOR_S`).
+    #[arg(long, value_name = "FROM_S:FOR_S", value_parser = parse_window)]
+    vehicle_implausible: Option<Window>,
+}
+
+/// `FROM_S:FOR_S`, both finite, FOR_S > 0.
+fn parse_window(s: &str) -> Result<Window, String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s}: expected FROM_S:FOR_S"))?;
+    let num = |x: &str| x.parse::<f64>().map_err(|e| format!("{s}: {x}: {e}"));
+    let (from_s, for_s) = (num(a)?, num(b)?);
+    if !(from_s.is_finite() && from_s >= 0.0 && for_s.is_finite() && for_s > 0.0) {
+        return Err(format!("{s}: FROM_S >= 0 and FOR_S > 0 (seconds)"));
+    }
+    Ok(Window { from_s, for_s })
+}
+
+/// `C:FROM_S:FOR_S`, C a corner index 0..=3.
+fn parse_corner_window(s: &str) -> Result<(usize, Window), String> {
+    let (c, w) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s}: expected C:FROM_S:FOR_S"))?;
+    let c: usize = c
+        .parse()
+        .ok()
+        .filter(|&c| c < 4)
+        .ok_or_else(|| format!("{s}: corner {c} is not 0..=3"))?;
+    Ok((c, parse_window(w)?))
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -117,6 +161,17 @@ fn run() -> Result<()> {
                 if c.four_corners { "" } else { " and no corners = [0, 1, 2, 3]" }
             );
         }
+    }
+    let faults = FrameFaults {
+        corner_invalid: args.corner_invalid,
+        vehicle_lost: args.vehicle_lost,
+        vehicle_implausible: args.vehicle_implausible,
+    };
+    if scenario.car != Car::Full && faults != FrameFaults::default() {
+        anyhow::bail!(
+            "{}: --corner-invalid, --vehicle-lost and --vehicle-implausible are the full car's (car = \"full\")",
+            args.scenario.display()
+        );
     }
     let setpoint_m = controller.as_ref().map(|c| c.core.setpoint_m);
     std::fs::create_dir_all(&args.out)
@@ -160,7 +215,8 @@ fn run() -> Result<()> {
             pc.vehicle.g_m_s2,
             pc.bench,
             pc.sensors,
-        );
+        )
+        .with_faults(faults);
         let out = common.run_loop(&mut bus, &mut bench, &opts)?;
         let ctx = fullsim::metrics::Context::new(&scenario, &pc);
         let metrics = VehicleMetrics::compute(bench.records(), &ctx);
@@ -171,6 +227,16 @@ fn run() -> Result<()> {
         report["car"] = json!("full");
         report["final"] = json!(bench.records().last().map(|r| r.truth));
         report["vehicle_frames"] = json!(bench.vehicle_frames());
+        if faults != FrameFaults::default() {
+            let w = |w: Option<Window>| w.map(|w| json!({"from_s": w.from_s, "for_s": w.for_s}));
+            let mut f = json!(bench.fault_counts());
+            f["corner_invalid"] = json!(faults
+                .corner_invalid
+                .map(|(c, win)| json!({"corner": c, "window": w(Some(win))})));
+            f["vehicle_lost"] = json!(w(faults.vehicle_lost));
+            f["vehicle_implausible"] = json!(w(faults.vehicle_implausible));
+            report["frame_faults"] = f;
+        }
         common.write_report(&report)
     } else {
         let road = scenario.road(pc.tyre.radius_m)?;
