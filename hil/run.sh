@@ -2,21 +2,25 @@
 # HIL run: hpsd and hps-plant close the loop over SocketCAN on vcan0.
 #
 #   hil/run.sh [--vm|--host] [--kill-plant-at S] SCENARIO --out DIR
-#   hil/run.sh [--vm|--host] --faults --out DIR
+#   hil/run.sh [--vm|--host] --faults [--car full] --out DIR
 #
 # --host   use this machine's vcan0 (created when root and the kernel has vcan)
 # --vm     boot a QEMU VM with Debian's kernel, where vcan exists (hil/vm/)
 # neither  the host when it can, else the VM
 # --kill-plant-at S   SIGKILL hps-plant S seconds into the run (fail-safe test)
 # --controller FILE   hpsd's configuration for the run instead of
-#                     config/hpsd.toml (staged as DIR/in/config/hpsd.toml; the
-#                     plant's metrics use its stroke setpoint too)
+#                     config/hpsd.toml, or config/hpsd-fullcar.toml for a
+#                     full-car scenario (car = "full": the four-corner core
+#                     on CAN FD); staged as DIR/in/config/hpsd.toml; the
+#                     plant's metrics use its stroke setpoint too
 # --rt-priority N     run hpsd's cycle at SCHED_FIFO N and the plant at N-1
 #                     (default 50 in the VM, a dedicated bench; off on the host)
 # --baseline S        first run hpsd alone for S seconds (DIR/baseline.log): the
 #                     rate this machine gives it without the plant
 # --faults            the fault-injection suite (hil/faults.sh) on a flat road:
 #                     writes DIR/faults.json, one entry per case
+# --car full          with --faults: the full car's session instead (the
+#                     four-corner core on CAN FD, faults-fullcar.toml)
 # --kernel K          the VM's Debian kernel: rt (default; linux-image-rt-amd64,
 #                     PREEMPT_RT, what a car's computer runs) or stock
 #                     (linux-image-amd64, whose occasional ~0.5 ms kernel
@@ -32,11 +36,11 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
 
 usage() {
-    sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '2,33p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
-mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller=""
+mode=auto kill_at="" scenario="" out="" rt_prio="" baseline="" faults=0 controller="" fault_car=quarter
 vm_clock=${HPS_VM_CLOCK:-virtual}
 kernel=rt
 while [ $# -gt 0 ]; do
@@ -48,6 +52,7 @@ while [ $# -gt 0 ]; do
         --rt-priority) rt_prio=${2:?--rt-priority needs 2..99}; shift ;;
         --baseline) baseline=${2:?--baseline needs seconds}; shift ;;
         --faults) faults=1 ;;
+        --car) fault_car=${2:?--car needs quarter or full}; shift ;;
         --vm-clock) vm_clock=${2:?--vm-clock needs virtual or host}; shift ;;
         --kernel) kernel=${2:?--kernel needs rt or stock}; shift ;;
         --out) out=${2:?--out needs a directory}; shift ;;
@@ -65,7 +70,13 @@ case $kernel in
 esac
 if [ "$faults" -eq 1 ]; then
     [ -z "$scenario" ] || { echo "hil/run.sh: --faults takes no SCENARIO" >&2; usage; }
-    scenario="$root/config/scenarios/faults.toml"
+    case $fault_car in
+        quarter) scenario="$root/config/scenarios/faults.toml" ;;
+        full) scenario="$root/config/scenarios/faults-fullcar.toml" ;;
+        *) echo "hil/run.sh: --car $fault_car: use quarter or full" >&2; exit 2 ;;
+    esac
+elif [ "$fault_car" != quarter ]; then
+    echo "hil/run.sh: --car goes with --faults (a scenario says its car itself)" >&2; exit 2
 fi
 [ -n "$scenario" ] || { echo "hil/run.sh: no SCENARIO given" >&2; usage; }
 [ -f "$scenario" ] || { echo "hil/run.sh: scenario file $scenario not found" >&2; exit 2; }
@@ -105,6 +116,11 @@ need_tools() {
 echo "hil/run.sh: building release binaries"
 (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
 bin="$root/target/release"
+car=$("$bin/hps-sim" --print-car "$scenario")
+if [ "$car" = full ] && [ -z "$controller" ]; then
+    controller="$root/config/hpsd-fullcar.toml"
+    echo "hil/run.sh: a full-car scenario: hpsd runs config/hpsd-fullcar.toml (CAN FD, corners 0-3)"
+fi
 if [ -n "$controller" ] && ! "$bin/hpsd" --check-config "$controller" >/dev/null; then
     echo "hil/run.sh: $controller is not a valid hpsd configuration" >&2
     exit 2
@@ -154,7 +170,7 @@ case $mode in
         if [ "$faults" -eq 1 ]; then
             cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
-sh /share/in/faults.sh /share/bin /share/in/config /share vcan0
+sh /share/in/faults.sh /share/bin /share/in/config /share vcan0 $fault_car
 GUEST
         else
             cat > "$out/guest.sh" <<GUEST
