@@ -5,7 +5,9 @@
 //! allowed: [`RawConfig`] mirrors the file one to one, [`Config::from_toml_str`]
 //! parses it and checks every value against its range. A [`ConfigError`]
 //! prints as one line, suitable for a terminal or the journal.
-use crate::control::carctl::{CarControlConfig, CarStrategy, ModalSkyhook, WarpParams};
+use crate::control::carctl::{
+    CarControlConfig, CarStrategy, ModalLowpass, ModalSkyhook, WarpParams,
+};
 use crate::control::feedforward::{BodyParams, FeedForwardParams, StrutModel};
 use crate::control::modal::CarGeometry;
 use crate::control::pid::PidGains;
@@ -306,6 +308,8 @@ pub struct RawCar {
     pub roll: PidGains,
     /// Pitch levelling PID, spool per corner metre.
     pub pitch: PidGains,
+    /// Low-pass on the modal strokes of `levelling`, s per mode.
+    pub level_lowpass: ModalLowpass,
     /// The warp loop.
     pub warp: WarpParams,
     /// The vehicle-dynamics input of the feed-forward.
@@ -317,15 +321,20 @@ pub struct RawCar {
 impl Default for RawCar {
     fn default() -> Self {
         let c = CarControlConfig::default();
+        let (strategy, skyhook) = match c.strategy {
+            CarStrategy::Levelling => ("levelling", ModalSkyhook::default()),
+            CarStrategy::Skyhook(s) => ("skyhook", s),
+        };
         Self {
-            strategy: "levelling".into(),
+            strategy: strategy.into(),
             ff_rate_gain: c.ff_rate_gain,
             heave: c.heave,
             roll: c.roll,
             pitch: c.pitch,
+            level_lowpass: c.level_lowpass,
             warp: c.warp,
             feedforward: c.feedforward,
-            skyhook: ModalSkyhook::default(),
+            skyhook,
         }
     }
 }
@@ -809,6 +818,14 @@ fn validate_car(
     check_skyhook(o, "car.skyhook.heave", &c.skyhook.heave)?;
     check_skyhook(o, "car.skyhook.roll", &c.skyhook.roll)?;
     check_skyhook(o, "car.skyhook.pitch", &c.skyhook.pitch)?;
+    let l = &c.level_lowpass;
+    for (k, v) in [
+        ("car.level_lowpass.heave_s", l.heave_s),
+        ("car.level_lowpass.roll_s", l.roll_s),
+        ("car.level_lowpass.pitch_s", l.pitch_s),
+    ] {
+        range(o, k, v, 0.0, 10.0, false, "s (0: no filter)")?;
+    }
     let w = &c.warp;
     range(
         o,
@@ -929,6 +946,7 @@ fn validate_car(
         heave: c.heave,
         roll: c.roll,
         pitch: c.pitch,
+        level_lowpass: *l,
         warp: *w,
         feedforward: *f,
         ff_rate_gain: c.ff_rate_gain,
@@ -1454,15 +1472,21 @@ mod tests {
     #[test]
     fn car_sections_are_read_and_range_checked() {
         let c = Config::from_toml_str(
-            "[vehicle]\na_m = 1.2\nb_m = 1.5\n[car]\nstrategy = \"skyhook\"\n\
-             [car.roll]\nkp = 30.0\n[car.warp]\ntime_constant_s = 2.0\n",
+            "[vehicle]\na_m = 1.2\nb_m = 1.5\n[car]\nstrategy = \"levelling\"\n\
+             [car.roll]\nkp = 30.0\n[car.level_lowpass]\nroll_s = 0.5\n\
+             [car.warp]\ntime_constant_s = 2.0\n",
             "t.toml",
         )
         .unwrap();
         assert_eq!((c.car.geometry.a_m, c.car.geometry.b_m), (1.2, 1.5));
         assert_eq!(c.car.roll.kp, 30.0);
+        assert_eq!(c.car.level_lowpass.roll_s, 0.5);
+        assert_eq!(c.car.level_lowpass.heave_s, 0.2);
         assert_eq!(c.car.warp.time_constant_s, 2.0);
-        assert!(matches!(c.car.strategy, CarStrategy::Skyhook(_)));
+        assert_eq!(c.car.strategy, CarStrategy::Levelling);
+        // The default: skyhook per mode.
+        let d = Config::from_toml_str("", "t.toml").unwrap();
+        assert!(matches!(d.car.strategy, CarStrategy::Skyhook(_)));
         let bad = [
             (
                 "[vehicle]\ntrack_rear_m = 0.0\n",
@@ -1483,6 +1507,10 @@ mod tests {
             (
                 "[car.feedforward]\ntimeout_s = 0.0\n",
                 "t.toml: car.feedforward.timeout_s = 0 is not allowed: greater than 0, at most 1 s",
+            ),
+            (
+                "[car.level_lowpass]\npitch_s = -0.1\n",
+                "t.toml: car.level_lowpass.pitch_s = -0.1 is not allowed: 0 to 10 s (0: no filter)",
             ),
             (
                 "[car]\nstrategy = \"lqr\"\n",

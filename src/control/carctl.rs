@@ -43,11 +43,71 @@
 //! feed-forward's weight, which ramps out when the vehicle-dynamics input is
 //! lost or implausible; levelling goes on.
 //!
+//! # Levelling bandwidth: why the levelling sees low-passed strokes
+//! The valve is a flow source into the gas spring: below the body modes the
+//! stroke integrates the spool, `s(jω) ≈ K_k·u/(jω)`, with `K_k` the stroke
+//! rate per unit spool of mode k: the valve's flow over the bore (0.59 m/s
+//! per unit spool at the static point, `G/k_strut` with `G ≈ 7.6 kN/s` from
+//! [`StrutModel::force_rate_per_spool`] and the strut's 12.9 kN/m) for heave
+//! and pitch, and 36 % of that (0.21 m/s) for roll, whose stroke the anti-roll
+//! bars (23 kN/m a corner against the strut's 12.9) resist. A PI of gain
+//! `kp` crosses over at `kp·K_k`. Above the crossover sit the body modes
+//! (heave 1.0 Hz, pitch 1.15 Hz, roll 2.0 Hz with the tyres in series),
+//! where the phase of stroke over spool falls by another 180°.
+//!
+//! The first tuning (heave kp 4.6 / ki 2, roll 20 / 20, pitch 6 / 2, on the
+//! raw strokes) put the roll loop right under its mode: measured on the
+//! plant (`hil/tests/fullcar_ride.rs`, a sinusoid injected along the mode on
+//! the class C road with both tracks equal, so only the injection rolls),
+//! its gain stays at 1.15–1.37 from 1 to 2.2 Hz, and at 2.4 Hz it is 0.88
+//! at −177°: gain margin 1.2, phase margin 9° at a crossover of 2.3 Hz. On a flat road at 0.02 spool the seals stick (the
+//! seal friction's 40 N over its 5 mm/s tanh scale is 8 kN·s/m of damping
+//! at tiny strokes) and damp the roll mode: |L| = 0.16 at 2.2 Hz, stable.
+//! A rough road keeps the seals sliding and the dampers past their blow-off
+//! (where the damping coefficient is about a fifth of the bleed orifice's:
+//! `K_bo` 8.3e-10 against `g_o` 2.3e-10 m³/(s·Pa)): the roll mode's damping falls,
+//! its resonance lifts the loop gain above 1 where the phase is −180°, and
+//! the oscillation grows until the spools saturate at ±1, whose describing
+//! function brings the loop gain back to 1: the 2.2 Hz limit cycle of the
+//! class C two-track road (7.9° peak roll, struts on their stops). Runs with
+//! each part switched off on that road: roll levelling off, 0.46° peak roll
+//! (stable); the feed-forward off (no a_y, a_x on a straight road) or the
+//! supervisor's rate limit off (200 /s, far above the cycle's 2π·2.2 ≈ 14 /s),
+//! the same 7.86°; the sensor noise off, 7.86°; warp loop off, 8.3°; heave
+//! or pitch levelling off, 1.0° and 8.4°. The low-pass alone with the old
+//! gains is stable (0.69°) but leaves the seat Wk 8 % above the passive
+//! car's: the gains had to come down as well. The heave and pitch loops at kp 4.6 and 6 were stable but
+//! had gain margins of about 2 at their modes, and acting on the road's
+//! stroke content they cost 26 % of seat Wk even with roll off.
+//!
+//! The design now: a levelling loop only needs the mean ride height and slow
+//! loads (payload, fuel); manoeuvre transients are the feed-forward's. Each
+//! PI sees its modal stroke through a first-order low-pass (0.2 s heave and
+//! pitch, 0.15 s roll: [`ModalLowpass`] for `Levelling`,
+//! [`SkyhookParams::stroke_lowpass_s`] for `Skyhook`) and crosses over well
+//! below its mode: `kp = ω_c/K_k` for 0.25 Hz (heave, pitch: kp 2.7) and
+//! 0.37 Hz (roll: kp 11), the PI zero `ki/kp` a quarter of `ω_c` below.
+//! The integrator, the filter's lag at the crossover (17–19°) and the PI
+//! zero's (13°) leave about 60° by the model; measured on the plant with
+//! the skyhook per mode closed: heave and pitch cross over at 0.26 Hz with
+//! 45° phase margin and gain margins 3.9 and 4.4 (at 0.75 Hz); roll at
+//! 0.55 Hz with 47° and gain margin 3.5 (at 1.47 Hz) on the class C road;
+//! the levelling alone, roll 0.42 Hz, 63°, gain margin 3.2. The integrators
+//! are conditional ([`Pid`]): they do not wind while a mode's own output is
+//! at its limit (a corner clamped by the sum of the modes is not fed back;
+//! on the class C road the largest spool is 0.53).
+//!
 //! # Comfort per mode
-//! [`CarStrategy::Skyhook`] runs [`super::strategy`]'s skyhook on each of
-//! heave, roll and pitch: the modal body acceleration (from the four body
-//! accelerometers, same transform) gives the skyhook term, and that mode's
-//! levelling PID acts on its low-passed modal stroke.
+//! [`CarStrategy::Skyhook`] (the default) runs [`super::strategy`]'s skyhook
+//! on each of heave, roll and pitch: the modal body acceleration (from the
+//! four body accelerometers, same transform) gives the skyhook term, and that
+//! mode's levelling PID acts on its low-passed modal stroke. The valve being
+//! an integrator, the acceleration term is a skyhook damper of
+//! `accel_gain·G ≈ 0.12·7.6 kN/s ≈ 0.9 kN·s/m` a corner. On the class C
+//! two-track road it takes the seat Wk 4 % below the passive car's (the
+//! levelling alone: 4 % above it, the valve-neutral car's 2.6 % plus the
+//! levelling's slow road following), each wheel's dynamic tyre load within
+//! 1.4 % of the passive car's.
 //!
 //! Must not: read clocks, allocate, log, or know about frames (that is the
 //! frame core's business).
@@ -101,12 +161,44 @@ pub struct ModalSkyhook {
 }
 
 impl Default for ModalSkyhook {
+    /// The quarter car's skyhook on every mode; roll's levelling sees its
+    /// stroke through a faster filter (0.15 s), its crossover being higher
+    /// (see the module doc).
     fn default() -> Self {
         let p = SkyhookParams::default();
         Self {
             heave: p,
-            roll: p,
+            roll: SkyhookParams {
+                stroke_lowpass_s: 0.15,
+                ..p
+            },
             pitch: p,
+        }
+    }
+}
+
+/// Time constants of the first-order low-pass on each modal stroke the
+/// levelling PIDs of [`CarStrategy::Levelling`] see, s (0: none). The
+/// skyhook strategy has its own per mode ([`SkyhookParams::stroke_lowpass_s`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModalLowpass {
+    /// Heave, s.
+    pub heave_s: f64,
+    /// Roll, s.
+    pub roll_s: f64,
+    /// Pitch, s.
+    pub pitch_s: f64,
+}
+
+impl Default for ModalLowpass {
+    /// The skyhook strategy's defaults: 0.2 s on heave and pitch, 0.15 s on roll.
+    fn default() -> Self {
+        let s = ModalSkyhook::default();
+        Self {
+            heave_s: s.heave.stroke_lowpass_s,
+            roll_s: s.roll.stroke_lowpass_s,
+            pitch_s: s.pitch.stroke_lowpass_s,
         }
     }
 }
@@ -114,7 +206,8 @@ impl Default for ModalSkyhook {
 /// What the command is made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CarStrategy {
-    /// Modal levelling (plus feed-forward and warp).
+    /// Modal levelling on the low-passed modal strokes ([`ModalLowpass`]),
+    /// plus feed-forward and warp.
     Levelling,
     /// Skyhook per mode, levelling on the low-passed modal strokes.
     Skyhook(ModalSkyhook),
@@ -159,6 +252,9 @@ pub struct CarControlConfig {
     pub roll: PidGains,
     /// Levelling PID of pitch (spool per corner metre).
     pub pitch: PidGains,
+    /// Low-pass on the modal strokes the levelling PIDs see (strategy
+    /// `Levelling`).
+    pub level_lowpass: ModalLowpass,
     /// Warp loop.
     pub warp: WarpParams,
     /// Feed-forward input handling.
@@ -170,10 +266,12 @@ pub struct CarControlConfig {
 }
 
 impl Default for CarControlConfig {
+    /// The tuning of the module doc: crossovers 0.25 Hz (heave, pitch) and
+    /// 0.37 Hz (roll), the PI zeros a quarter of that below, skyhook per mode.
     fn default() -> Self {
         let level = PidGains {
-            kp: 4.6,
-            ki: 2.0,
+            kp: 2.7,
+            ki: 1.0,
             ..PidGains::default()
         };
         Self {
@@ -183,19 +281,16 @@ impl Default for CarControlConfig {
             setpoint_m: 0.0,
             heave: level,
             roll: PidGains {
-                kp: 20.0,
-                ki: 20.0,
+                kp: 11.0,
+                ki: 6.0,
                 ..PidGains::default()
             },
-            pitch: PidGains {
-                kp: 6.0,
-                ki: 2.0,
-                ..PidGains::default()
-            },
+            pitch: level,
+            level_lowpass: ModalLowpass::default(),
             warp: WarpParams::default(),
             feedforward: FeedForwardParams::default(),
             ff_rate_gain: 1.0,
-            strategy: CarStrategy::Levelling,
+            strategy: CarStrategy::Skyhook(ModalSkyhook::default()),
         }
     }
 }
@@ -213,6 +308,9 @@ pub struct CarOutput {
     pub setpoints: Modes,
     /// The modal command (spool per mode, warp included).
     pub command: Modes,
+    /// The levelling PIDs' share of `command` (heave, roll, pitch; warp 0):
+    /// `command` less the skyhook terms and the warp loop.
+    pub command_level: Modes,
     /// Filtered warp force, N (NaN before valid pressures).
     pub warp_force_n: f64,
     /// The feed-forward input's state and weight.
@@ -226,6 +324,8 @@ pub struct CarController {
     t: ModalTransform,
     lt: LoadTransfer,
     pids: [Pid; 3],
+    /// The low-passed modal strokes of the levelling strategy, m.
+    level_lp_m: [Option<f64>; 3],
     sky: [SkyhookState; 3],
     ff: FeedForward,
     warp_force_n: Option<f64>,
@@ -245,6 +345,7 @@ impl CarController {
         let warp_target_n = t.forces_to_modes(&loads).warp_n;
         let mut c = Self {
             pids: [Pid::new(cfg.heave), Pid::new(cfg.roll), Pid::new(cfg.pitch)],
+            level_lp_m: [None; 3],
             sky: [SkyhookState::default(); 3],
             ff: FeedForward::new(cfg.feedforward),
             warp_force_n: None,
@@ -316,6 +417,7 @@ impl CarController {
         self.ff.set_params(new.feedforward);
         if new.strategy != self.cfg.strategy {
             self.sky = [SkyhookState::default(); 3];
+            self.level_lp_m = [None; 3];
         }
         self.cfg = new;
         self.warp_gain_per_n = self.derive_warp_gain();
@@ -327,6 +429,7 @@ impl CarController {
             p.reset();
         }
         self.sky = [SkyhookState::default(); 3];
+        self.level_lp_m = [None; 3];
         self.warp_force_n = None;
     }
 
@@ -352,10 +455,19 @@ impl CarController {
         let sp = [setpoints.heave, setpoints.roll, setpoints.pitch];
         let ms = [modes.heave, modes.roll, modes.pitch];
         let mut cmd = [0.0; 3];
+        let mut level_cmd = [0.0; 3];
         match self.cfg.strategy {
             CarStrategy::Levelling => {
+                let l = self.cfg.level_lowpass;
+                let tau = [l.heave_s, l.roll_s, l.pitch_s];
                 for k in 0..3 {
-                    cmd[k] = self.pids[k].step(sp[k], ms[k], dt_s);
+                    let lp = match self.level_lp_m[k] {
+                        Some(prev) => prev + dt_s / (tau[k] + dt_s).max(1e-12) * (ms[k] - prev),
+                        None => ms[k],
+                    };
+                    self.level_lp_m[k] = Some(lp);
+                    level_cmd[k] = self.pids[k].step(sp[k], lp, dt_s);
+                    cmd[k] = level_cmd[k];
                 }
             }
             CarStrategy::Skyhook(p) => {
@@ -365,7 +477,8 @@ impl CarController {
                 let params = [p.heave, p.roll, p.pitch];
                 for k in 0..3 {
                     let (lp, sky) = self.sky[k].update(&params[k], ms[k], am[k], dt_s);
-                    cmd[k] = self.pids[k].step(sp[k], lp, dt_s) + sky;
+                    level_cmd[k] = self.pids[k].step(sp[k], lp, dt_s);
+                    cmd[k] = level_cmd[k] + sky;
                 }
             }
         }
@@ -433,6 +546,12 @@ impl CarController {
             modes,
             setpoints,
             command,
+            command_level: Modes {
+                heave: level_cmd[0],
+                roll: level_cmd[1],
+                pitch: level_cmd[2],
+                warp: 0.0,
+            },
             warp_force_n: self.warp_force_n.unwrap_or(f64::NAN),
             ff,
         }
@@ -462,17 +581,57 @@ mod tests {
 
     #[test]
     fn a_heave_error_commands_all_corners_alike_and_no_warp() {
-        let mut c = CarController::new(CarControlConfig::default()).unwrap();
+        let cfg = CarControlConfig::default();
+        let mut c = CarController::new(cfg).unwrap();
         let out = c.step(0.0, 1e-3, &level_inputs([0.01; 4]));
         assert!((out.modes.heave - 0.01).abs() < 1e-15);
-        // P alone: −4.6 per m · 10 mm, plus one step of integral.
+        // P on 10 mm (the filter starts at the first stroke), plus one step
+        // of integral; the body does not accelerate: no skyhook term.
+        let expect = -(cfg.heave.kp * 0.01 + cfg.heave.ki * 0.01 * 1e-3);
         for u in out.spool {
             assert!(
-                (u - out.spool[0]).abs() < 1e-15 && u < -0.046 && u > -0.0461,
-                "{u}"
+                (u - out.spool[0]).abs() < 1e-15 && (u - expect).abs() < 1e-12,
+                "{u} vs {expect}"
             );
         }
         assert_eq!(out.command.warp, 0.0);
+        assert_eq!(out.command_level.heave, out.command.heave);
+    }
+
+    #[test]
+    fn levelling_sees_the_modal_strokes_low_passed() {
+        // A roll stroke step of 10 mm after rest: the roll PI sees
+        // 10 mm·dt/(τ + dt) at once, and the filter's response after.
+        let cfg = CarControlConfig {
+            strategy: CarStrategy::Levelling,
+            ..CarControlConfig::default()
+        };
+        let tau = cfg.level_lowpass.roll_s;
+        let mut c = CarController::new(cfg).unwrap();
+        c.step(0.0, 1e-3, &level_inputs([0.0; 4]));
+        let r = 0.01;
+        let out = c.step(1e-3, 1e-3, &level_inputs([r, -r, r, -r]));
+        assert!((out.modes.roll - r).abs() < 1e-15);
+        let seen = r * 1e-3 / (tau + 1e-3);
+        let expect = -(cfg.roll.kp * seen + cfg.roll.ki * seen * 1e-3);
+        assert!(
+            (out.command.roll - expect).abs() < 1e-12,
+            "{} vs {expect}",
+            out.command.roll
+        );
+        // One time constant later the PI sees 1 − 1/e of it.
+        let mut out = out;
+        let n = (tau / 1e-3).round() as usize;
+        for k in 0..n - 1 {
+            out = c.step((k + 2) as f64 * 1e-3, 1e-3, &level_inputs([r, -r, r, -r]));
+        }
+        let p_share = out.command.roll - c.pids()[1].integral();
+        let seen = -p_share / cfg.roll.kp;
+        assert!((seen / r - (1.0 - (-1.0f64).exp())).abs() < 0.01, "{seen}");
+        // A heave the PIs do not see unfiltered either, and reset forgets.
+        c.reset();
+        let out = c.step(1.0, 1e-3, &level_inputs([0.0; 4]));
+        assert_eq!(out.command.roll, 0.0);
     }
 
     #[test]

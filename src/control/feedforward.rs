@@ -54,7 +54,7 @@
 //! orifice's instant share overshoots the force (a fast filter, 10 ms, left
 //! 19 % of the passive step-steer roll). On the plant the best lag is about
 //! half of `τ_o` (0.04–0.06 s: 3.5 % step-steer roll, 3.9 % braking pitch;
-//! 0.1 s: 15 % and 10 %), since the stroke is not held exactly (the roll
+//! 0.1 s: 15 % and 10 %, with the first, faster levelling gains), since the stroke is not held exactly (the roll
 //! loop's P share and the spool's lag act as well): the default is 0.05 s,
 //! tuned in `hil/tests/fullcar_control.rs`. Whatever the law misses is a
 //! stroke error the levelling loops remove.
