@@ -55,15 +55,8 @@ fn class_c() -> Scenario {
     Scenario::load(&repo().join("config/scenarios/iso8608-c-20ms-two-track.toml")).unwrap()
 }
 
-/// The class C scenario on a class B road (same seed, speed, duration).
 fn class_b() -> Scenario {
-    let mut s = class_c();
-    match &mut s.road {
-        RoadSpec::Iso8608TwoTrack { class, .. } => *class = "B".into(),
-        r => panic!("{r:?}"),
-    }
-    s.name = "iso8608-b-20ms-two-track".into();
-    s
+    Scenario::load(&repo().join("config/scenarios/iso8608-b-20ms-two-track.toml")).unwrap()
 }
 
 fn run(s: &Scenario, cfg: &Config, variant: Variant) -> FullRunResult {
