@@ -22,8 +22,6 @@
 use hps::control::carctl::{CarControlConfig, CarController, CarInputs};
 use hps::control::feedforward::{VehicleDynamics, VehicleSample};
 use hps::control::pid::{Pid, PidGains};
-use hps::control::supervisor::{SensorHealth, Supervisor, SupervisorConfig};
-use hps::protocol::ControllerState;
 use hps_hil::manoeuvre::{Manoeuvre, G_M_S2};
 use hps_hil::model::{FullCar, FullInputs, FullPlant, FullTruth, PassiveFullCar, PlantParams};
 
@@ -34,9 +32,8 @@ const T0: f64 = 1.0;
 /// 80 km/h.
 const SPEED_M_S: f64 = 80.0 / 3.6;
 
-fn q(v: f64, lsb: f64) -> f64 {
-    (v / lsb).round() * lsb
-}
+mod car_loop;
+use car_loop::q;
 
 /// What one run recorded, per step.
 #[derive(Default)]
@@ -135,8 +132,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
             Control::Car(_) => PidGains::default(),
         })
     });
-    let sup_cfg = SupervisorConfig::default();
-    let mut gates: [Supervisor; 4] = std::array::from_fn(|_| Supervisor::new(sup_cfg));
+    let mut gates = car_loop::Gates::new();
     let mut inp = CarInputs::default();
     let mut tr = Trace::default();
     let n = (d.duration_s / DT).round() as usize;
@@ -144,17 +140,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
     for k in 0..n {
         let t = k as f64 * DT;
         // The sensors' frames of this instant.
-        for (i, c) in truth.corner.iter().enumerate() {
-            let s = &mut inp.corners[i];
-            s.stroke_m = q(c.stroke_m + d.stroke_bias_m[i], 1e-5);
-            s.body_accel_m_s2 = q(c.a_s_m_s2, 1e-3);
-            s.wheel_accel_m_s2 = q(c.a_u_m_s2, 1e-2);
-            if k % 10 == 0 {
-                s.p_b_pa = q(c.p_b_pa, 1e3);
-                s.p_a_pa = q(c.p_a_pa, 1e3);
-                s.pressures_valid = true;
-            }
-        }
+        car_loop::sense(&mut inp, &truth, k, &d.stroke_bias_m);
         if k % 10 == 0 {
             let m = d.manoeuvre;
             let (a_x, a_y) = m.map_or((0.0, 0.0), |m| m.accel_m_s2(t));
@@ -175,17 +161,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
                 std::array::from_fn(|i| corner_pids[i].step(0.0, inp.corners[i].stroke_m, DT))
             }
         };
-        let health = SensorHealth {
-            last_valid_s: Some(t),
-            consecutive_valid: k as u32 + 1,
-            last_invalid: false,
-        };
-        let mut spool = [0.0; 4];
-        for (i, g) in gates.iter_mut().enumerate() {
-            if g.update(t, &health) == ControllerState::Active {
-                spool[i] = g.gate(requested[i], DT).spool;
-            }
-        }
+        let spool = gates.apply(t, k, DT, &requested);
         car.step(
             DT,
             &FullInputs {

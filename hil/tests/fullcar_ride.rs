@@ -28,8 +28,6 @@ use hps::config::Config;
 use hps::control::carctl::{CarControlConfig, CarController, CarInputs, CarStrategy, ModalLowpass};
 use hps::control::modal::Modes;
 use hps::control::pid::PidGains;
-use hps::control::supervisor::{SensorHealth, Supervisor, SupervisorConfig};
-use hps::protocol::ControllerState;
 use hps_hil::fullsim::{self, FullRunResult, VehicleMetrics};
 use hps_hil::model::{FullCar, FullInputs, FullPlant, PlantParams};
 use hps_hil::road::{RoadSpec, TwoTrackRoad};
@@ -192,9 +190,7 @@ fn class_b_two_track_ride_is_no_worse_than_the_passive_cars() {
 
 // ------------------------------------------------------ loop margins ----
 
-fn q(v: f64, lsb: f64) -> f64 {
-    (v / lsb).round() * lsb
-}
+mod car_loop;
 
 /// `L(jω)` of mode `mode` (0 heave, 1 roll, 2 pitch) at `f_hz`: the
 /// controller `cfg` closed around the full-car plant at 1 kHz (strokes
@@ -215,8 +211,7 @@ fn loop_gain(
     let t_end = settle_s + periods / f_hz;
     let mut car = FullCar::new(&PlantParams::default()).unwrap();
     let mut ctl = CarController::new(*cfg).unwrap();
-    let mut gates: [Supervisor; 4] =
-        std::array::from_fn(|_| Supervisor::new(SupervisorConfig::default()));
+    let mut gates = car_loop::Gates::new();
     let pattern = {
         let mut m = [0.0; 4];
         m[mode] = 1.0;
@@ -230,17 +225,7 @@ fn loop_gain(
     let n = (t_end / DT).round() as usize;
     for k in 0..n {
         let t = k as f64 * DT;
-        for (i, c) in truth.corner.iter().enumerate() {
-            let s = &mut inp.corners[i];
-            s.stroke_m = q(c.stroke_m, 1e-5);
-            s.body_accel_m_s2 = q(c.a_s_m_s2, 1e-3);
-            s.wheel_accel_m_s2 = q(c.a_u_m_s2, 1e-2);
-            if k % 10 == 0 {
-                s.p_b_pa = q(c.p_b_pa, 1e3);
-                s.p_a_pa = q(c.p_a_pa, 1e3);
-                s.pressures_valid = true;
-            }
-        }
+        car_loop::sense(&mut inp, &truth, k, &[0.0; 4]);
         let out = ctl.step(t, DT, &inp);
         let u = out.command_level.to_array()[mode];
         let d = if t >= 0.5 {
@@ -248,17 +233,8 @@ fn loop_gain(
         } else {
             0.0
         };
-        let health = SensorHealth {
-            last_valid_s: Some(t),
-            consecutive_valid: k as u32 + 1,
-            last_invalid: false,
-        };
-        let mut spool = [0.0; 4];
-        for (i, g) in gates.iter_mut().enumerate() {
-            if g.update(t, &health) == ControllerState::Active {
-                spool[i] = g.gate(out.spool[i] + d * pattern[i], DT).spool;
-            }
-        }
+        let requested: [f64; 4] = std::array::from_fn(|i| out.spool[i] + d * pattern[i]);
+        let spool = gates.apply(t, k, DT, &requested);
         let r = road.map(|r| r.at(t + 0.5 * DT));
         car.step(
             DT,
