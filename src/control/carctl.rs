@@ -94,8 +94,10 @@
 //! 0.55 Hz with 47° and gain margin 3.5 (at 1.47 Hz) on the class C road;
 //! the levelling alone, roll 0.42 Hz, 63°, gain margin 3.2. The integrators
 //! are conditional ([`Pid`]): they do not wind while a mode's own output is
-//! at its limit (a corner clamped by the sum of the modes is not fed back;
-//! on the class C road the largest spool is 0.53).
+//! at its limit, nor ([`Pid::step_held`]) the way that would push a corner
+//! clamped at the last step (the sum of the modes and the feed-forward
+//! beyond ±1) further into its clamp. On the class C road the largest spool
+//! is 0.53; the clamp is for what the road or a fault may still bring.
 //!
 //! # Comfort per mode
 //! [`CarStrategy::Skyhook`] (the default) runs [`super::strategy`]'s skyhook
@@ -115,7 +117,7 @@ use super::feedforward::{
     BodyParams, FeedForward, FeedForwardParams, FfOutput, LoadTransfer, StrutModel, VehicleSample,
 };
 use super::modal::{CarGeometry, ModalError, ModalTransform, Modes, CORNERS};
-use super::pid::{Pid, PidGains};
+use super::pid::{Hold, Pid, PidGains};
 use super::strategy::{SkyhookParams, SkyhookState};
 use serde::{Deserialize, Serialize};
 
@@ -326,6 +328,11 @@ pub struct CarController {
     pids: [Pid; 3],
     /// The low-passed modal strokes of the levelling strategy, m.
     level_lp_m: [Option<f64>; 3],
+    /// Each corner's spool beyond its clamp at the last step (request −
+    /// applied; 0 inside), for the modal integrators' anti-windup.
+    corner_excess: [f64; CORNERS],
+    /// The corner pattern of one unit of heave, roll and pitch command.
+    patterns: [[f64; CORNERS]; 3],
     sky: [SkyhookState; 3],
     ff: FeedForward,
     warp_force_n: Option<f64>,
@@ -346,6 +353,12 @@ impl CarController {
         let mut c = Self {
             pids: [Pid::new(cfg.heave), Pid::new(cfg.roll), Pid::new(cfg.pitch)],
             level_lp_m: [None; 3],
+            corner_excess: [0.0; CORNERS],
+            patterns: std::array::from_fn(|k| {
+                let mut m = [0.0; CORNERS];
+                m[k] = 1.0;
+                t.to_corners(&Modes::from_array(m))
+            }),
             sky: [SkyhookState::default(); 3],
             ff: FeedForward::new(cfg.feedforward),
             warp_force_n: None,
@@ -430,7 +443,20 @@ impl CarController {
         }
         self.sky = [SkyhookState::default(); 3];
         self.level_lp_m = [None; 3];
+        self.corner_excess = [0.0; CORNERS];
         self.warp_force_n = None;
+    }
+
+    /// Anti-windup of mode `k`: its integrator may not move the way that
+    /// pushes a corner clamped at the last step further into its clamp.
+    fn hold(&self, k: usize) -> Hold {
+        let mut h = Hold::default();
+        for (x, g) in self.corner_excess.iter().zip(&self.patterns[k]) {
+            let push = x * g;
+            h.rise |= push > 0.0;
+            h.fall |= push < 0.0;
+        }
+        h
     }
 
     /// One control instant at `now_s`, `dt_s` after the previous.
@@ -466,7 +492,8 @@ impl CarController {
                         None => ms[k],
                     };
                     self.level_lp_m[k] = Some(lp);
-                    level_cmd[k] = self.pids[k].step(sp[k], lp, dt_s);
+                    let hold = self.hold(k);
+                    level_cmd[k] = self.pids[k].step_held(sp[k], lp, dt_s, hold);
                     cmd[k] = level_cmd[k];
                 }
             }
@@ -477,7 +504,8 @@ impl CarController {
                 let params = [p.heave, p.roll, p.pitch];
                 for k in 0..3 {
                     let (lp, sky) = self.sky[k].update(&params[k], ms[k], am[k], dt_s);
-                    level_cmd[k] = self.pids[k].step(sp[k], lp, dt_s);
+                    let hold = self.hold(k);
+                    level_cmd[k] = self.pids[k].step_held(sp[k], lp, dt_s, hold);
                     cmd[k] = level_cmd[k] + sky;
                 }
             }
@@ -539,7 +567,9 @@ impl CarController {
                 0.0
             }
         });
-        let spool = std::array::from_fn(|i| (level[i] + spool_ff[i]).clamp(-1.0, 1.0));
+        let request: [f64; CORNERS] = std::array::from_fn(|i| level[i] + spool_ff[i]);
+        let spool = request.map(|u| u.clamp(-1.0, 1.0));
+        self.corner_excess = std::array::from_fn(|i| request[i] - spool[i]);
         CarOutput {
             spool,
             spool_ff,
@@ -632,6 +662,44 @@ mod tests {
         c.reset();
         let out = c.step(1.0, 1e-3, &level_inputs([0.0; 4]));
         assert_eq!(out.command.roll, 0.0);
+    }
+
+    #[test]
+    fn integrators_do_not_wind_against_a_clamped_corner() {
+        // Heave and roll each ask 0.6 of spool (within their own limits):
+        // the left corners are asked 1.2 and clamped at 1, the right ones 0.
+        let cfg = CarControlConfig {
+            strategy: CarStrategy::Levelling,
+            ..CarControlConfig::default()
+        };
+        let (h, r) = (-0.6 / cfg.heave.kp, -0.6 / cfg.roll.kp);
+        let inp = level_inputs([h + r, h - r, h + r, h - r]);
+        let mut c = CarController::new(cfg).unwrap();
+        let mut out = c.step(0.0, 1e-3, &inp);
+        for k in 1..2000 {
+            out = c.step(k as f64 * 1e-3, 1e-3, &inp);
+        }
+        assert_eq!(out.spool[0], 1.0);
+        assert_eq!(out.spool[2], 1.0);
+        // One step of integral (before the clamp was seen), no more.
+        let one = |g: &PidGains, e: f64| g.ki * e * 1e-3;
+        assert!(
+            (c.pids()[0].integral() - one(&cfg.heave, -h)).abs() < 1e-12,
+            "{}",
+            c.pids()[0].integral()
+        );
+        assert!(
+            (c.pids()[1].integral() - one(&cfg.roll, -r)).abs() < 1e-12,
+            "{}",
+            c.pids()[1].integral()
+        );
+        // Without the clamp the same errors integrate.
+        let small = level_inputs([0.1 * (h + r), 0.1 * (h - r), 0.1 * (h + r), 0.1 * (h - r)]);
+        let mut c = CarController::new(cfg).unwrap();
+        for k in 0..2000 {
+            c.step(k as f64 * 1e-3, 1e-3, &small);
+        }
+        assert!(c.pids()[0].integral() > 1000.0 * one(&cfg.heave, -0.1 * h));
     }
 
     #[test]

@@ -18,8 +18,10 @@
 //! measurement (no kick on setpoint changes); it and the setpoint rate of `ff1`
 //! go through the same first-order filter (`derivative_filter_s`). The
 //! integrator only integrates while that does not push a saturated output
-//! further into saturation (conditional integration); every clamped step sets
-//! the saturation flag and adds one to the saturation count.
+//! further into saturation (conditional integration), nor while a saturation
+//! downstream says so ([`Pid::step_held`]: the four-corner controller's modal
+//! PIDs feed clamped corners); every clamped step sets the saturation flag and
+//! adds one to the saturation count.
 //!
 //! The integrator is kept as its contribution to the output (`ki·∫e`), so a
 //! change of `ki` does not bump the output. A change of the other terms
@@ -147,6 +149,16 @@ impl Signals {
     }
 }
 
+/// Which way the integrator must not move this step (anti-windup against a
+/// saturation after the PID's own clamp).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Hold {
+    /// The integrator may not rise.
+    pub rise: bool,
+    /// The integrator may not fall.
+    pub fall: bool,
+}
+
 /// PID state.
 #[derive(Debug, Clone)]
 pub struct Pid {
@@ -220,6 +232,14 @@ impl Pid {
 
     /// One step: returns the clamped output. `dt_s` must be > 0.
     pub fn step(&mut self, setpoint: f64, measurement: f64, dt_s: f64) -> f64 {
+        self.step_held(setpoint, measurement, dt_s, Hold::default())
+    }
+
+    /// One step, as [`Pid::step`], with anti-windup against a saturation
+    /// downstream: the integrator may not rise with `hold.rise`, nor fall
+    /// with `hold.fall` (e.g. when that would push a clamped actuator this
+    /// output feeds further into its clamp).
+    pub fn step_held(&mut self, setpoint: f64, measurement: f64, dt_s: f64, hold: Hold) -> f64 {
         let g = self.gains;
         let alpha = dt_s / (g.derivative_filter_s + dt_s);
 
@@ -248,7 +268,10 @@ impl Pid {
         let unclamped = rest + candidate;
         // Conditional integration: keep the new integral unless the output is
         // saturated and integrating would push it further out.
-        let winding = unclamped.abs() > out_limit && (candidate - self.integral) * unclamped > 0.0;
+        let step = candidate - self.integral;
+        let winding = (unclamped.abs() > out_limit && step * unclamped > 0.0)
+            || (hold.rise && step > 0.0)
+            || (hold.fall && step < 0.0);
         if !winding {
             self.integral = candidate;
         }
@@ -275,6 +298,31 @@ mod tests {
             pid.step(0.0, -0.01, 1e-3);
         }
         assert!((pid.integral() - 0.02).abs() < 1e-9, "{}", pid.integral());
+    }
+
+    #[test]
+    fn a_hold_stops_the_integrator_one_way_only() {
+        let mut pid = Pid::new(PidGains::default());
+        let rise = Hold {
+            rise: true,
+            fall: false,
+        };
+        // 10 mm low: the integral would rise; held, it stays, P acts.
+        let u = pid.step_held(0.0, -0.01, 1e-3, rise);
+        assert_eq!(pid.integral(), 0.0);
+        assert!((u - 0.046).abs() < 1e-15, "{u}");
+        // 10 mm high: it may fall.
+        pid.step_held(0.0, 0.01, 1e-3, rise);
+        assert!((pid.integral() + 2e-5).abs() < 1e-15, "{}", pid.integral());
+        let both = Hold {
+            rise: true,
+            fall: true,
+        };
+        pid.step_held(0.0, 0.01, 1e-3, both);
+        assert!((pid.integral() + 2e-5).abs() < 1e-15, "{}", pid.integral());
+        // No hold: as step.
+        pid.step_held(0.0, 0.01, 1e-3, Hold::default());
+        assert!((pid.integral() + 4e-5).abs() < 1e-15, "{}", pid.integral());
     }
 
     #[test]
