@@ -60,13 +60,14 @@
 //! plant (`hil/tests/fullcar_ride.rs`, a sinusoid injected along the mode on
 //! the class C road with both tracks equal, so only the injection rolls),
 //! its gain stays at 1.15–1.37 from 1 to 2.2 Hz, and at 2.4 Hz it is 0.88
-//! at −177°: gain margin 1.2, phase margin 9° at a crossover of 2.3 Hz. On a flat road at 0.02 spool the seals stick (the
-//! seal friction's 40 N over its 5 mm/s tanh scale is 8 kN·s/m of damping
-//! at tiny strokes) and damp the roll mode: |L| = 0.16 at 2.2 Hz, stable.
+//! at −177°: gain margin 1.2, phase margin 9° at a crossover of 2.3 Hz. On
+//! a flat road at 0.02 spool the seals stick (the seal friction's 40 N over
+//! its 5 mm/s tanh scale is 8 kN·s/m of damping at tiny strokes) and damp
+//! the roll mode: |L| = 0.16 at 2.2 Hz, stable.
 //! A rough road keeps the seals sliding and the dampers past their blow-off
 //! (where the damping coefficient is about a fifth of the bleed orifice's:
-//! `K_bo` 8.3e-10 against `g_o` 2.3e-10 m³/(s·Pa)): the roll mode's damping falls,
-//! its resonance lifts the loop gain above 1 where the phase is −180°, and
+//! `K_bo` 8.3e-10 against `g_o` 2.3e-10 m³/(s·Pa)): the roll mode's damping
+//! falls, its resonance lifts the loop gain above 1 where the phase is −180°, and
 //! the oscillation grows until the spools saturate at ±1, whose describing
 //! function brings the loop gain back to 1: the 2.2 Hz limit cycle of the
 //! class C two-track road (7.9° peak roll, struts on their stops). Runs with
@@ -76,9 +77,11 @@
 //! the same 7.86°; the sensor noise off, 7.86°; warp loop off, 8.3°; heave
 //! or pitch levelling off, 1.0° and 8.4°. The low-pass alone with the old
 //! gains is stable (0.69°) but leaves the seat Wk 8 % above the passive
-//! car's: the gains had to come down as well. The heave and pitch loops at kp 4.6 and 6 were stable but
-//! had gain margins of about 2 at their modes, and acting on the road's
-//! stroke content they cost 26 % of seat Wk even with roll off.
+//! car's: the gains had to come down as well. The heave and pitch loops at
+//! kp 4.6 and 6 were stable but thin (measured on a flat road at 0.1 spool:
+//! gain 0.8–0.9 from 0.8 to 1.2 Hz, gain margins 2.2 and 2.0 at 1.4 and
+//! 1.6 Hz), and acting on the road's stroke content they cost 26 % of seat
+//! Wk even with roll off.
 //!
 //! The design now: a levelling loop only needs the mean ride height and slow
 //! loads (payload, fuel); manoeuvre transients are the feed-forward's. Each
@@ -90,9 +93,11 @@
 //! The integrator, the filter's lag at the crossover (17–19°) and the PI
 //! zero's (13°) leave about 60° by the model; measured on the plant with
 //! the skyhook per mode closed: heave and pitch cross over at 0.26 Hz with
-//! 45° phase margin and gain margins 3.9 and 4.4 (at 0.75 Hz); roll at
-//! 0.55 Hz with 47° and gain margin 3.5 (at 1.47 Hz) on the class C road;
-//! the levelling alone, roll 0.42 Hz, 63°, gain margin 3.2. The integrators
+//! 45° phase margin and gain margins 3.9 and 4.4 (at 0.75 and 0.78 Hz);
+//! roll at 0.55 Hz with 47° and gain margin 3.5 (at 1.47 Hz) on the class C
+//! road (its low-frequency stroke rate is above the static 0.21 m/s: the
+//! bars' share falls once the tyres and wheels move); the levelling alone,
+//! roll 0.42 Hz, 63°, gain margin 3.2 (at 1.87 Hz). The integrators
 //! are conditional ([`Pid`]): they do not wind while a mode's own output is
 //! at its limit, nor ([`Pid::step_held`]) the way that would push a corner
 //! clamped at the last step (the sum of the modes and the feed-forward
