@@ -95,9 +95,10 @@
 //! the skyhook per mode closed: heave and pitch cross over at 0.26 Hz with
 //! 45° phase margin and gain margins 3.9 and 4.4 (at 0.75 and 0.78 Hz);
 //! roll at 0.55 Hz with 47° and gain margin 3.5 (at 1.47 Hz) on the class C
-//! road (its low-frequency stroke rate is above the static 0.21 m/s: the
-//! bars' share falls once the tyres and wheels move); the levelling alone,
-//! roll 0.42 Hz, 63°, gain margin 3.2 (at 1.87 Hz). The integrators
+//! road (the skyhook terms inside the loop raise the gain it sees, 0.38 m/s
+//! per unit spool at 0.2 Hz against the model's 0.21); the levelling alone,
+//! roll 0.42 Hz (0.25 m/s per unit spool at 0.2 Hz, near the design's
+//! 0.37 Hz), 63°, gain margin 3.2 (at 1.87 Hz). The integrators
 //! are conditional ([`Pid`]): they do not wind while a mode's own output is
 //! at its limit, nor ([`Pid::step_held`]) the way that would push a corner
 //! clamped at the last step (the sum of the modes and the feed-forward
