@@ -22,7 +22,7 @@ pub fn sense(inp: &mut CarInputs, truth: &FullTruth, k: usize, stroke_bias_m: &[
         s.stroke_m = q(c.stroke_m + stroke_bias_m[i], 1e-5);
         s.body_accel_m_s2 = q(c.a_s_m_s2, 1e-3);
         s.wheel_accel_m_s2 = q(c.a_u_m_s2, 1e-2);
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             s.p_b_pa = q(c.p_b_pa, 1e3);
             s.p_a_pa = q(c.p_a_pa, 1e3);
             s.pressures_valid = true;
