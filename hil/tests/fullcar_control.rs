@@ -146,6 +146,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
             let (a_x, a_y) = m.map_or((0.0, 0.0), |m| m.accel_m_s2(t));
             inp.vehicle = Some(VehicleSample {
                 rx_s: t,
+                sample_s: t,
                 dynamics: VehicleDynamics {
                     a_x_m_s2: q(a_x, 1e-3),
                     a_y_m_s2: q(a_y, 1e-3),

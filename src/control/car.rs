@@ -33,8 +33,8 @@ use super::shared::{CycleBook, LiveReasons};
 use super::supervisor::{SensorHealth, Supervisor};
 use super::{CoreConfig, CycleCore, CycleOut, RxCounters, SensorSample};
 use crate::protocol::{
-    self, AliveCounter, ControllerState, Corner, CornerFaults, E2eRx, Faults, Frame, FullCarStatus,
-    Message, MessageKind, ValveCommand,
+    self, e2e::COUNTER_MODULUS, AliveCounter, ControllerState, Corner, CornerFaults, E2eRx, Faults,
+    Frame, FullCarStatus, Message, MessageKind, ValveCommand,
 };
 
 /// What one control instant of the car produced.
@@ -73,6 +73,9 @@ pub struct CarCore {
     pressures: [(f64, f64); CORNERS],
     last_pressure_s: [Option<f64>; CORNERS],
     vehicle: Option<VehicleSample>,
+    /// The last accepted vehicle-dynamics frame: its counter, sample time
+    /// and receive time (see [`VehicleSample::sample_s`]).
+    vehicle_clock: Option<(u8, f64, f64)>,
     last_spool: [f64; CORNERS],
     last_output: Option<CarOutput>,
     prev_tick_s: Option<f64>,
@@ -125,6 +128,7 @@ impl CarCore {
             pressures: std::array::from_fn(|i| (s.p_b_static_pa(loads[i]), s.p_a_static_pa)),
             last_pressure_s: [None; CORNERS],
             vehicle: None,
+            vehicle_clock: None,
             last_spool: [0.0; CORNERS],
             last_output: None,
             prev_tick_s: None,
@@ -278,8 +282,10 @@ impl CarCore {
                     return;
                 }
                 self.book.counters.ok += 1;
+                let sample_s = self.vehicle_sample_time(rx_time_s, decoded.counter);
                 self.vehicle = Some(VehicleSample {
                     rx_s: rx_time_s,
+                    sample_s,
                     dynamics: super::feedforward::VehicleDynamics {
                         a_x_m_s2: v.a_x_m_s2,
                         a_y_m_s2: v.a_y_m_s2,
@@ -301,6 +307,31 @@ impl CarCore {
             }
             _ => {}
         }
+    }
+
+    /// The sample time of an accepted vehicle-dynamics frame received at
+    /// `rx_s` with alive counter `counter`: the previous one's plus the
+    /// counter steps times the frame's cycle time, while those account for
+    /// the receive gap within one cycle (an unbroken run); otherwise the
+    /// previous one's plus the receive gap (the first frame: its receive
+    /// time).
+    fn vehicle_sample_time(&mut self, rx_s: f64, counter: u8) -> f64 {
+        let cycle_s =
+            f64::from(protocol::message_spec(MessageKind::VehicleDynamics).cycle_time_ms) * 1e-3;
+        let sample_s = match self.vehicle_clock {
+            Some((c, t, rx)) => {
+                let steps = f64::from((counter + COUNTER_MODULUS - c) % COUNTER_MODULUS);
+                let gap_s = rx_s - rx;
+                if (gap_s - steps * cycle_s).abs() <= cycle_s {
+                    t + steps * cycle_s
+                } else {
+                    t + gap_s
+                }
+            }
+            None => rx_s,
+        };
+        self.vehicle_clock = Some((counter, sample_s, rx_s));
+        sample_s
     }
 
     /// One control instant at `now_s`.
@@ -575,6 +606,27 @@ mod tests {
                 c.tick(t + 2e-4)
             })
             .collect()
+    }
+
+    #[test]
+    fn vehicle_samples_are_timed_by_their_counters_not_their_arrival() {
+        let mut c = core();
+        // 100 Hz frames arriving with jitter, one lost: the sample times step
+        // by whole cycles.
+        let rx = [(0u8, 1.0), (1, 1.0103), (3, 1.0298), (4, 1.0391)];
+        let mut got = Vec::new();
+        for (counter, t) in rx {
+            c.on_frame(t, &vehicle(1.0, counter));
+            got.push(c.vehicle.expect("accepted").sample_s);
+        }
+        for (g, want) in got.iter().zip([1.0, 1.01, 1.03, 1.04]) {
+            assert!((g - want).abs() < 1e-12, "{got:?}");
+        }
+        // A gap the counters do not account for (170 ms, one step): the
+        // receive gap is taken for that frame.
+        c.on_frame(1.2091, &vehicle(1.0, 5));
+        let s = c.vehicle.unwrap().sample_s;
+        assert!((s - (1.04 + 0.17)).abs() < 1e-12, "{s}");
     }
 
     #[test]

@@ -781,6 +781,7 @@ mod tests {
                 let a_y = 20.0 * (t - 0.6).max(0.0);
                 inp.vehicle = Some(VehicleSample {
                     rx_s: t,
+                    sample_s: t,
                     dynamics: VehicleDynamics {
                         a_y_m_s2: a_y,
                         yaw_rate_rad_s: a_y / 22.0,

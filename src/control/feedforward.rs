@@ -87,6 +87,12 @@ pub struct VehicleSample {
     /// Receive time on the controller's clock, s. A sample with the same
     /// time as the previous one is the same sample.
     pub rx_s: f64,
+    /// When the sender sampled it, s, on the controller's clock: the core
+    /// counts the frame's alive-counter steps times its cycle time from the
+    /// first frame of an unbroken run. Rates and jerk are judged over sample
+    /// times, so the transport's jitter does not enter them (a frame held up
+    /// 0.2 ms in a 10 ms cycle would otherwise move `d a/dt` by 2 %).
+    pub sample_s: f64,
     /// The values.
     pub dynamics: VehicleDynamics,
     /// Every value's valid bit was set.
@@ -202,7 +208,7 @@ pub struct FeedForward {
     p: FeedForwardParams,
     /// Last sample seen (good or not), by receive time.
     last_rx_s: Option<f64>,
-    /// Last good sample: time and values.
+    /// Last good sample: sample time and values.
     good: Option<(f64, VehicleDynamics)>,
     raw_rate: [f64; 2],
     rate: [f64; 2],
@@ -249,6 +255,7 @@ impl FeedForward {
             d.yaw_rate_rad_s,
             d.speed_m_s,
             s.rx_s,
+            s.sample_s,
         ]
         .iter()
         .all(|v| v.is_finite())
@@ -268,7 +275,7 @@ impl FeedForward {
             }
         }
         if let Some((t, g)) = self.good {
-            let dt = s.rx_s - t;
+            let dt = s.sample_s - t;
             if dt > 0.0 {
                 let jerk = (d.a_y_m_s2 - g.a_y_m_s2)
                     .abs()
@@ -293,13 +300,13 @@ impl FeedForward {
                     let d = s.dynamics;
                     self.raw_rate = match self.good {
                         // Rates only between consecutive good samples.
-                        Some((t, g)) if self.good_in_row > 0 && s.rx_s > t => [
-                            (d.a_y_m_s2 - g.a_y_m_s2) / (s.rx_s - t),
-                            (d.a_x_m_s2 - g.a_x_m_s2) / (s.rx_s - t),
+                        Some((t, g)) if self.good_in_row > 0 && s.sample_s > t => [
+                            (d.a_y_m_s2 - g.a_y_m_s2) / (s.sample_s - t),
+                            (d.a_x_m_s2 - g.a_x_m_s2) / (s.sample_s - t),
                         ],
                         _ => [0.0; 2],
                     };
-                    self.good = Some((s.rx_s, d));
+                    self.good = Some((s.sample_s, d));
                     self.good_in_row = self.good_in_row.saturating_add(1);
                     self.status = if self.good_in_row >= self.p.resume_samples {
                         FfStatus::Active
@@ -600,6 +607,7 @@ mod tests {
         let v = 22.0;
         VehicleSample {
             rx_s: t,
+            sample_s: t,
             dynamics: VehicleDynamics {
                 a_x_m_s2: a_x,
                 a_y_m_s2: a_y,
@@ -723,6 +731,7 @@ mod tests {
                 1e-3,
                 Some(&VehicleSample {
                     rx_s: 1.0,
+                    sample_s: 1.0,
                     dynamics: d,
                     valid: true,
                 }),
@@ -736,6 +745,7 @@ mod tests {
         assert_eq!(o.status, FfStatus::Active);
         let parked = VehicleSample {
             rx_s: 0.1,
+            sample_s: 0.1,
             dynamics: VehicleDynamics {
                 a_y_m_s2: 0.5,
                 speed_m_s: 1.0,
