@@ -4,9 +4,8 @@
 //! ([`road`]), the ride metrics of ISO 2631-1 ([`metrics`]), the scenarios
 //! ([`scenario`]), and the two processes built on them: `hps-plant` (the plant
 //! in real time on a CAN bus) and `hps-sim` (plant and controller in lockstep,
-//! offline). [`manoeuvre`] gives the design note's a_y/a_x manoeuvres as
-//! functions of time (for the controller's tests); a scenario file's
-//! manoeuvres are data ([`scenario::manoeuvre`]). [`fullsim`] runs the full
+//! offline). A full-car scenario's manoeuvre (a_y, a_x over time) is data in
+//! its file ([`scenario::manoeuvre`]). [`fullsim`] runs the full
 //! car offline. [`plots`] draws the figures of a scenario's runs as SVG;
 //! [`phase`] puts the HIL plant's samples half a period before the
 //! controller's ticks; [`rtplant`] is the HIL plant's real-time loop on a
@@ -14,7 +13,6 @@
 pub mod bench;
 pub mod cli;
 pub mod fullsim;
-pub mod manoeuvre;
 pub mod metrics;
 pub mod model;
 pub mod output;

@@ -22,8 +22,8 @@
 use hps::control::carctl::{CarControlConfig, CarController, CarInputs};
 use hps::control::feedforward::{VehicleDynamics, VehicleSample};
 use hps::control::pid::{Pid, PidGains};
-use hps_hil::manoeuvre::{Manoeuvre, G_M_S2};
 use hps_hil::model::{FullCar, FullInputs, FullPlant, FullTruth, PassiveFullCar, PlantParams};
+use hps_hil::scenario::{manoeuvre::Manoeuvre as Profiles, Scenario};
 
 const DT: f64 = 1e-3;
 /// The manoeuvres start after the controller has run this long (the
@@ -31,6 +31,60 @@ const DT: f64 = 1e-3;
 const T0: f64 = 1.0;
 /// 80 km/h.
 const SPEED_M_S: f64 = 80.0 / 3.6;
+/// g as the scenario files' manoeuvres are written in, m/s².
+const G_M_S2: f64 = 9.81;
+
+/// A design-note manoeuvre as its scenario file (`config/scenarios/NAME.toml`)
+/// writes it, moved in time to start at [`T0`].
+#[derive(Debug, Clone)]
+struct Manoeuvre {
+    profiles: Profiles,
+    /// File time minus test time, s.
+    shift_s: f64,
+}
+
+impl Manoeuvre {
+    fn load(name: &str) -> Self {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../config/scenarios")
+            .join(format!("{name}.toml"));
+        let profiles = Scenario::load(&path).unwrap().manoeuvre;
+        assert!(
+            profiles.end_s() > profiles.start_s(),
+            "{name}: no manoeuvre"
+        );
+        let shift_s = profiles.start_s() - T0;
+        Manoeuvre { profiles, shift_s }
+    }
+    fn ramp_steer() -> Self {
+        Self::load("ramp-steer")
+    }
+    fn step_steer() -> Self {
+        Self::load("step-steer")
+    }
+    fn braking() -> Self {
+        Self::load("braking")
+    }
+    fn double_lane_change() -> Self {
+        Self::load("double-lane-change")
+    }
+    /// `(a_x, a_y)` at `t_s`, m/s².
+    fn accel_m_s2(&self, t_s: f64) -> (f64, f64) {
+        let t = t_s + self.shift_s;
+        (
+            self.profiles.a_x_g(t) * G_M_S2,
+            self.profiles.a_y_g(t) * G_M_S2,
+        )
+    }
+    /// The yaw rate of steady cornering at `speed_m_s`, rad/s.
+    fn yaw_rate_rad_s(&self, t_s: f64, speed_m_s: f64) -> f64 {
+        self.accel_m_s2(t_s).1 / speed_m_s
+    }
+    /// When the last profile reaches its final level, s.
+    fn end_s(&self) -> f64 {
+        self.profiles.end_s() - self.shift_s
+    }
+}
 
 mod car_loop;
 use car_loop::q;
@@ -85,7 +139,10 @@ enum Control {
 
 impl Drive {
     fn inputs(&self, t: f64) -> FullInputs {
-        let (a_x, a_y) = self.manoeuvre.map_or((0.0, 0.0), |m| m.accel_m_s2(t));
+        let (a_x, a_y) = self
+            .manoeuvre
+            .as_ref()
+            .map_or((0.0, 0.0), |m| m.accel_m_s2(t));
         let (payload_n, payload_x_m) = match self.payload {
             Some((at, n, x)) if t >= at => (n, x),
             _ => (0.0, 0.0),
@@ -142,7 +199,7 @@ fn run_loop(d: &Drive, control: Control) -> Trace {
         // The sensors' frames of this instant.
         car_loop::sense(&mut inp, &truth, k, &d.stroke_bias_m);
         if k % 10 == 0 {
-            let m = d.manoeuvre;
+            let m = d.manoeuvre.as_ref();
             let (a_x, a_y) = m.map_or((0.0, 0.0), |m| m.accel_m_s2(t));
             inp.vehicle = Some(VehicleSample {
                 rx_s: t,
@@ -199,9 +256,9 @@ fn roll_gradient_deg_per_g(tr: &Trace, m: &Manoeuvre) -> f64 {
 
 #[test]
 fn ramp_steer_roll_gradient_is_at_most_a_tenth_of_the_passive_cars() {
-    let m = Manoeuvre::ramp_steer(T0);
+    let m = Manoeuvre::ramp_steer();
     let d = Drive {
-        manoeuvre: Some(m),
+        manoeuvre: Some(m.clone()),
         payload: None,
         stroke_bias_m: [0.0; 4],
         params: PlantParams::default(),
@@ -221,9 +278,9 @@ fn ramp_steer_roll_gradient_is_at_most_a_tenth_of_the_passive_cars() {
 
 #[test]
 fn step_steer_peak_roll_is_at_most_30_percent_of_the_passive_cars() {
-    let m = Manoeuvre::step_steer(T0);
+    let m = Manoeuvre::step_steer();
     let d = Drive {
-        manoeuvre: Some(m),
+        manoeuvre: Some(m.clone()),
         payload: None,
         stroke_bias_m: [0.0; 4],
         params: PlantParams::default(),
@@ -271,9 +328,9 @@ fn step_steer_peak_roll_is_at_most_30_percent_of_the_passive_cars() {
 
 #[test]
 fn braking_peak_pitch_is_at_most_a_tenth_of_the_passive_cars() {
-    let m = Manoeuvre::braking(T0);
+    let m = Manoeuvre::braking();
     let d = Drive {
-        manoeuvre: Some(m),
+        manoeuvre: Some(m.clone()),
         payload: None,
         stroke_bias_m: [0.0; 4],
         params: PlantParams::default(),
@@ -292,9 +349,9 @@ fn braking_peak_pitch_is_at_most_a_tenth_of_the_passive_cars() {
 
 #[test]
 fn double_lane_change_peak_roll_is_at_most_a_fifth_of_the_passive_cars() {
-    let m = Manoeuvre::double_lane_change(T0);
+    let m = Manoeuvre::double_lane_change();
     let d = Drive {
-        manoeuvre: Some(m),
+        manoeuvre: Some(m.clone()),
         payload: None,
         stroke_bias_m: [0.0; 4],
         params: PlantParams::default(),
@@ -453,17 +510,17 @@ fn the_goals_hold_on_a_heavier_car_with_softer_spheres_than_the_controller_knows
     params.accumulator_a.precharge_pa *= 0.9;
     let cfg = controller_config();
     for (name, m, goal, roll) in [
-        ("step steer", Manoeuvre::step_steer(T0), 0.30, true),
-        ("braking", Manoeuvre::braking(T0), 0.10, false),
+        ("step steer", Manoeuvre::step_steer(), 0.30, true),
+        ("braking", Manoeuvre::braking(), 0.10, false),
         (
             "double lane change",
-            Manoeuvre::double_lane_change(T0),
+            Manoeuvre::double_lane_change(),
             0.20,
             true,
         ),
     ] {
         let d = Drive {
-            manoeuvre: Some(m),
+            manoeuvre: Some(m.clone()),
             payload: None,
             duration_s: m.end_s() + 0.5,
             stroke_bias_m: [0.0; 4],
@@ -498,7 +555,7 @@ fn car_core_on_fd_frames_levels_the_step_steer_and_drops_all_valves_for_one_bad_
         self, AliveCounter, CornerFaults, CornerSample, Message, SensorGroup, ValveMode,
         VehicleDynamics as WireDynamics,
     };
-    let m = Manoeuvre::step_steer(T0);
+    let m = Manoeuvre::step_steer();
     let p = PlantParams::default();
     let mut car = FullCar::new(&p).unwrap();
     let mut core = CarCore::new(CoreConfig::default(), controller_config()).unwrap();
@@ -576,7 +633,7 @@ fn car_core_on_fd_frames_levels_the_step_steer_and_drops_all_valves_for_one_bad_
             &FullInputs {
                 spool_cmd: std::array::from_fn(|i| cmds[i].spool),
                 ..Drive {
-                    manoeuvre: Some(m),
+                    manoeuvre: Some(m.clone()),
                     payload: None,
                     duration_s: 0.0,
                     stroke_bias_m: [0.0; 4],
@@ -591,7 +648,7 @@ fn car_core_on_fd_frames_levels_the_step_steer_and_drops_all_valves_for_one_bad_
     // RR's last valid frame came one period before the dropout.
     let latency = neutral_at - (bad_from - DT);
     let passive = run_passive(&Drive {
-        manoeuvre: Some(m),
+        manoeuvre: Some(m.clone()),
         payload: None,
         duration_s: m.end_s() + 0.5,
         stroke_bias_m: [0.0; 4],

@@ -356,6 +356,12 @@ impl Profile {
         }
     }
 
+    /// When the profile leaves its level before the first piece, s (0 for
+    /// an empty one).
+    pub fn start_s(&self) -> f64 {
+        self.pieces.first().map_or(0.0, |p| p.t0_s)
+    }
+
     /// When the profile reaches its final level, s (0 for an empty one).
     pub fn end_s(&self) -> f64 {
         self.pieces.last().map_or(0.0, |p| p.t1_s)
@@ -410,6 +416,25 @@ impl Manoeuvre {
     /// Longitudinal acceleration at `t_s`, g.
     pub fn a_x_g(&self, t_s: f64) -> f64 {
         self.a_x.as_ref().map_or(0.0, |p| p.at_g(t_s))
+    }
+
+    /// The earliest start of either profile, s (0 without a profile).
+    pub fn start_s(&self) -> f64 {
+        [&self.a_y, &self.a_x]
+            .into_iter()
+            .flatten()
+            .map(Profile::start_s)
+            .reduce(f64::min)
+            .unwrap_or(0.0)
+    }
+
+    /// The latest end of either profile, s (0 without a profile).
+    pub fn end_s(&self) -> f64 {
+        [&self.a_y, &self.a_x]
+            .into_iter()
+            .flatten()
+            .map(Profile::end_s)
+            .fold(0.0, f64::max)
     }
 }
 
