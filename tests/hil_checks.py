@@ -6,7 +6,7 @@
   hil_checks.py agree DIR SIM_REPORT [--tol F]  HIL vs hps-sim (setpoint, Wk rms, peak stroke)
   hil_checks.py fullcar-run DIR                 the full car on CAN FD: FD rates, the independent
                                                 E2E receiver, overruns, the plant's counters, lockstep
-  hil_checks.py fullcar-agree DIR SIM_REPORT    full-car HIL vs hps-sim (peak roll, seat Wk), 5 %
+  hil_checks.py fullcar-agree DIR SIM_REPORT    full-car HIL vs hps-sim (peak roll, seat Wk), 1e-3
   hil_checks.py failsafe DIR [--limit S]        neutral after the plant was killed
   hil_checks.py dbc-decode DBC LOG...           every frame decodes with cantools
 
@@ -338,7 +338,7 @@ def main():
     fg.add_argument("dir")
     fg.add_argument("sim_report")
     fg.add_argument("--variant", default="active")
-    fg.add_argument("--tol", type=float, default=0.05)
+    fg.add_argument("--tol", type=float, default=1e-3)
     f = sub.add_parser("failsafe")
     f.add_argument("dir")
     f.add_argument("--limit", type=float, default=0.020)
