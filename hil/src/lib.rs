@@ -9,8 +9,10 @@
 //! car offline. [`plots`] draws the figures of a scenario's runs as SVG;
 //! [`phase`] puts the HIL plant's samples half a period before the
 //! controller's ticks; [`rtplant`] is the HIL plant's real-time loop on a
-//! CAN socket, for either car.
+//! CAN socket, for either car. [`bound`] computes the best ride/road-holding
+//! trade-off of an ideal force actuator on an ISO 8608 road (H2 norms, LQR).
 pub mod bench;
+pub mod bound;
 pub mod cli;
 pub mod fullsim;
 pub mod metrics;

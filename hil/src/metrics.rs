@@ -15,7 +15,7 @@ mod psd;
 mod wk;
 
 pub use psd::welch_psd;
-pub use wk::{wk_gain, WkFilter};
+pub use wk::{wk_gain, wk_sections, WkFilter};
 
 /// Window of the running RMS behind MTVV (ISO 2631-1 §6.3.2), s.
 pub const MTVV_WINDOW_S: f64 = 1.0;

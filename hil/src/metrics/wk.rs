@@ -71,6 +71,13 @@ fn sections() -> [Analog; 4] {
     ]
 }
 
+/// The four analogue sections of Wk, `(numerator, denominator)` as
+/// `[c0, c1, c2]` of `c0 s² + c1 s + c2`, in the order `H_h, H_l, H_t, H_s`
+/// (for a continuous state-space realisation, [`crate::bound`]).
+pub fn wk_sections() -> [([f64; 3], [f64; 3]); 4] {
+    sections().map(|s| (s.b, s.a))
+}
+
 /// |p(jω)| for p(s) = c0 s² + c1 s + c2.
 fn quad_mag(c: &[f64; 3], w: f64) -> f64 {
     (c[2] - c[0] * w * w).hypot(c[1] * w)
