@@ -656,14 +656,59 @@ pub fn front_wk_at_dtl(front: &[FrontPoint], dtl: f64) -> Option<f64> {
     })
 }
 
-/// Weights on stroke the front search tries, 1/m² (0: stroke free).
+/// Weights on stroke of the sweep, 1/m² (0: stroke free).
 pub const RHO_S_GRID: [f64; 6] = [0.0, 1e1, 1e2, 1e3, 1e4, 1e5];
 
+/// The LQR point whose DTL is `dtl` (within 1e-4 relative) at stroke weight
+/// `rho_s` and control weight `r`: `ρ_t` bisected on a log scale from 1e-4
+/// to 1e6 (the DTL falls as `ρ_t` grows). None if that range cannot reach it.
+pub fn at_dtl(
+    sys: &Augmented,
+    dtl: f64,
+    rho_s: f64,
+    r: f64,
+) -> Result<Option<FrontPoint>, BoundError> {
+    let at = |log_rho_t: f64| -> Result<FrontPoint, BoundError> {
+        let weights = Weights {
+            rho_a: 1.0,
+            rho_t: 10f64.powf(log_rho_t),
+            rho_s,
+            r,
+        };
+        let k = sys.lqr(&weights)?;
+        Ok(FrontPoint {
+            weights,
+            h2: sys.h2(Some(&k))?,
+        })
+    };
+    let (mut lo, mut hi) = (-4.0, 6.0);
+    let (p_lo, p_hi) = (at(lo)?, at(hi)?);
+    if !(p_hi.h2.dtl_rms <= dtl && dtl <= p_lo.h2.dtl_rms) {
+        return Ok(None);
+    }
+    let mut p = p_lo;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        p = at(mid)?;
+        if (p.h2.dtl_rms / dtl - 1.0).abs() < 1e-4 {
+            break;
+        }
+        if p.h2.dtl_rms > dtl {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Some(p))
+}
+
 /// The best LQR point at a dynamic tyre load of `dtl` with the stroke rms at
-/// most `stroke_limit_m`: for each `ρ_s` of [`RHO_S_GRID`], `ρ_t` bisected
-/// (on a log scale, 1e-4 to 1e6) until the closed loop's DTL is `dtl`
-/// within 1e-4 relative, control weight `r`; the lowest Wk rms of those
-/// within the stroke limit. None if no weight reaches that DTL within it.
+/// most `stroke_limit_m`, control weight `r`: without a stroke weight if
+/// that is within the limit, else with `ρ_s` bisected (log scale, 1e-2 to
+/// 1e8 1/m²) until the stroke rms is at the limit, each trial at the DTL by
+/// [`at_dtl`]; the lowest Wk rms of the feasible trials. Every point
+/// returned is a real closed loop, so a search that misses the optimum only
+/// makes the bound weaker, never unachievable. None if no trial is feasible.
 pub fn best_at_dtl(
     sys: &Augmented,
     dtl: f64,
@@ -671,43 +716,36 @@ pub fn best_at_dtl(
     r: f64,
 ) -> Result<Option<FrontPoint>, BoundError> {
     let mut best: Option<FrontPoint> = None;
-    for rho_s in RHO_S_GRID {
-        let at = |log_rho_t: f64| -> Result<FrontPoint, BoundError> {
-            let weights = Weights {
-                rho_a: 1.0,
-                rho_t: 10f64.powf(log_rho_t),
-                rho_s,
-                r,
-            };
-            let k = sys.lqr(&weights)?;
-            Ok(FrontPoint {
-                weights,
-                h2: sys.h2(Some(&k))?,
-            })
-        };
-        let (mut lo, mut hi) = (-4.0, 6.0);
-        let (p_lo, p_hi) = (at(lo)?, at(hi)?);
-        // DTL falls as ρ_t grows.
-        if !(p_hi.h2.dtl_rms <= dtl && dtl <= p_lo.h2.dtl_rms) {
-            continue;
-        }
-        let mut p = p_lo;
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            p = at(mid)?;
-            if (p.h2.dtl_rms / dtl - 1.0).abs() < 1e-4 {
-                break;
-            }
-            if p.h2.dtl_rms > dtl {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+    let mut keep = |p: FrontPoint| {
         if p.h2.stroke_rms_m <= stroke_limit_m
             && best.is_none_or(|b| p.h2.wk_rms_m_s2 < b.h2.wk_rms_m_s2)
         {
             best = Some(p);
+        }
+    };
+    match at_dtl(sys, dtl, 0.0, r)? {
+        Some(p) if p.h2.stroke_rms_m <= stroke_limit_m => return Ok(Some(p)),
+        Some(p) => keep(p),
+        None => {}
+    }
+    let (mut lo, mut hi) = (-2.0f64, 8.0f64);
+    for _ in 0..24 {
+        let mid = 0.5 * (lo + hi);
+        match at_dtl(sys, dtl, 10f64.powf(mid), r)? {
+            Some(p) => {
+                let over = p.h2.stroke_rms_m > stroke_limit_m;
+                keep(p);
+                if (p.h2.stroke_rms_m / stroke_limit_m - 1.0).abs() < 1e-4 {
+                    break;
+                }
+                if over {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            // The DTL is out of reach at this stroke weight: weigh stroke less.
+            None => hi = mid,
         }
     }
     Ok(best)

@@ -24,6 +24,9 @@
 //! keeping the minimum and the maximum of each bucket ([`decimate`]), which
 //! keeps the peaks while a 30 s run at 1 kHz stays a small file.
 //!
+//! The bound's figure (Wk rms against DTL, the LQR front and the cars) is
+//! [`write_bound_plot`]'s.
+//!
 //! The full car's figures (roll against a_y, roll and pitch, the four
 //! strokes, the comparison) are [`write_full_plots`]'s.
 //!
@@ -38,7 +41,10 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+mod bound;
 mod fullcar;
+
+pub use bound::{write_bound_plot, LabelledPoint};
 
 pub use fullcar::{write_full_plots, FullRunPlot, FULL_FIGURES};
 

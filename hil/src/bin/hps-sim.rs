@@ -6,6 +6,9 @@
 //! encoded frames it would get from the bus, as fast as the machine allows.
 //! Writes `DIR/<variant>.csv` and `DIR/report.json` and prints a metrics table.
 //!
+//! `hps-sim bound SCENARIO` computes the ideal force actuator's bound on the
+//! scenario's ISO 8608 road instead (`bound.rs` beside this file).
+//!
 //! A full-car scenario (`car = "full"`) runs the full car instead: the
 //! passive car, the hydropneumatic one with its valves neutral, and under
 //! hpsd's four-corner core (`active`, on the CAN FD frames), on the
@@ -79,7 +82,19 @@ impl From<VariantArg> for Variant {
     }
 }
 
+#[path = "hps-sim/bound.rs"]
+mod bound;
+
 fn main() -> std::process::ExitCode {
+    let mut argv = std::env::args();
+    if std::env::args().nth(1).as_deref() == Some("bound") {
+        let name = argv.next().unwrap_or_default();
+        argv.next();
+        return hps_hil::cli::exit_code(
+            "hps-sim bound",
+            bound::run(std::iter::once(format!("{name} bound")).chain(argv)),
+        );
+    }
     hps_hil::cli::exit_code("hps-sim", run())
 }
 

@@ -1,0 +1,248 @@
+//! `hps-sim bound SCENARIO`: the ideal-actuator bound on the scenario's
+//! ISO 8608 road ([`hps_hil::bound`]), with the project's cars on it.
+//!
+//! Writes `DIR/bound.json` (the fronts, the passive car's H2 point, every
+//! variant's simulated point and its distance from the bound at its own DTL
+//! and stroke), `DIR/bound.csv` (the front's points) and `DIR/bound.svg`
+//! (Wk rms against DTL), and prints a table.
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use hps::config::Config;
+use hps_hil::bound::{
+    best_at_dtl, logspace, pareto, sweep, sweep_weights, Augmented, FrontPoint, H2Point,
+    QuarterCar, RoadInput, RHO_S_GRID,
+};
+use hps_hil::model::params::PlantParams;
+use hps_hil::plots;
+use hps_hil::road::{iso8608_gd0_m3, RoadSpec};
+use hps_hil::scenario::{Car, Scenario};
+use hps_hil::sim;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hps-sim bound",
+    about = "The ideal force actuator's bound (LQR, H2 on the ISO 8608 road) with the project's cars on it"
+)]
+pub struct BoundArgs {
+    /// Scenario file (TOML) with an ISO 8608 road, e.g. config/scenarios/iso8608-c-20ms.toml.
+    scenario: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "out/bound")]
+    out: PathBuf,
+    /// hpsd configuration (for the simulated controlled variants).
+    #[arg(long, default_value = "config/hpsd.toml")]
+    config: PathBuf,
+    /// Plant parameters.
+    #[arg(long, default_value = "config/plant.toml")]
+    plant: PathBuf,
+    /// Simulated duration of the variants' runs, s (default: the scenario's).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Stroke rms limit of the plotted front, m (default: a sixth of the
+    /// stroke range, three standard deviations to either stop).
+    #[arg(long)]
+    stroke_limit_m: Option<f64>,
+    /// Control weight r on (F / static tyre load)² of the LQR sweep.
+    #[arg(long, default_value_t = 1e-4)]
+    r: f64,
+    /// Tyre weights of the sweep: this many from 1e-2 to 1e4 (log).
+    #[arg(long, default_value_t = 31)]
+    rho_t_points: usize,
+}
+
+fn point_json(p: &H2Point) -> serde_json::Value {
+    json!({
+        "wk_rms_m_s2": p.wk_rms_m_s2,
+        "dtl_rms": p.dtl_rms,
+        "stroke_rms_m": p.stroke_rms_m,
+        "force_rms_n": p.force_rms_n,
+    })
+}
+
+fn front_json(f: &FrontPoint) -> serde_json::Value {
+    let mut v = point_json(&f.h2);
+    v["rho_a_s4_m2"] = json!(f.weights.rho_a);
+    v["rho_t"] = json!(f.weights.rho_t);
+    v["rho_s_1_m2"] = json!(f.weights.rho_s);
+    v["r"] = json!(f.weights.r);
+    v
+}
+
+/// Run `hps-sim bound` with `argv` (its own name first).
+pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
+    let args = BoundArgs::parse_from(argv);
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if scenario.car != Car::Quarter {
+        bail!(
+            "bound: {} is a full-car scenario; the bound is the quarter car's",
+            args.scenario.display()
+        );
+    }
+    let RoadSpec::Iso8608 { class, .. } = &scenario.road else {
+        bail!(
+            "bound: the road of {} is `{}`, not `iso8608`; the bound needs an ISO 8608 road (its PSD)",
+            args.scenario.display(),
+            scenario.road.kind()
+        );
+    };
+    let class = class.clone();
+    if !(scenario.speed_m_s.is_finite() && scenario.speed_m_s > 0.0) {
+        bail!(
+            "bound: the speed of {} is {} m/s; the bound needs a speed > 0",
+            args.scenario.display(),
+            scenario.speed_m_s
+        );
+    }
+    let pc = PlantParams::load(&args.plant)?;
+    let cfg = Config::load(&args.config)?;
+    let input = RoadInput::new(iso8608_gd0_m3(&class)?, scenario.speed_m_s)?;
+    let linear = QuarterCar::passive(&pc);
+    let car = linear.with_coulomb(pc.friction.f_c_n, pc.friction.v_eps_m_s, &input)?;
+    let passive_h2 = Augmented::new(&car, &input).h2(None)?;
+    // The LQR's plant: F is free, so the open loop's spring and damper only
+    // make K = 0 stabilising; the front does not depend on them.
+    let sys = Augmented::new(&linear, &input);
+    let stroke_limit_m = args
+        .stroke_limit_m
+        .unwrap_or((pc.stops.s_max_m - pc.stops.s_min_m) / 6.0);
+    let weights = sweep_weights(
+        &logspace(1e-2, 1e4, args.rho_t_points.max(2)),
+        &RHO_S_GRID,
+        &[args.r],
+    );
+    let pts = sweep(&sys, &weights)?;
+    let front = pareto(&pts, true);
+    let within: Vec<FrontPoint> = pts
+        .iter()
+        .filter(|p| p.h2.stroke_rms_m <= stroke_limit_m)
+        .copied()
+        .collect();
+    let front_limited = pareto(&within, false);
+
+    if let Some(d) = args.duration_s {
+        scenario.duration_s = d;
+    }
+    let road = scenario.road(pc.tyre.radius_m)?;
+    let mut variants = Vec::new();
+    let mut table = String::new();
+    writeln!(
+        table,
+        "{:<22} {:>10} {:>8} {:>10} {:>12} {:>9}",
+        "car", "Wk m/s²", "DTL", "stroke mm", "bound Wk", "above %"
+    )?;
+    let row = |name: &str, p: &H2Point, table: &mut String| -> Result<serde_json::Value> {
+        let at = best_at_dtl(&sys, p.dtl_rms, p.stroke_rms_m, args.r)?;
+        let above = at.map(|a| (p.wk_rms_m_s2 / a.h2.wk_rms_m_s2 - 1.0) * 100.0);
+        writeln!(
+            table,
+            "{:<22} {:>10.4} {:>8.4} {:>10.2} {:>12} {:>9}",
+            name,
+            p.wk_rms_m_s2,
+            p.dtl_rms,
+            p.stroke_rms_m * 1e3,
+            at.map_or("-".into(), |a| format!("{:.4}", a.h2.wk_rms_m_s2)),
+            above.map_or("-".into(), |v| format!("{v:.0}")),
+        )?;
+        Ok(json!({
+            "name": name,
+            "point": point_json(p),
+            "bound_at_dtl_and_stroke": at.as_ref().map(front_json),
+            "wk_above_bound_pct": above,
+        }))
+    };
+    let passive_entry = row("passive (H2, linear)", &passive_h2, &mut table)?;
+    for &v in &scenario.variants {
+        let r = sim::run(&scenario, &road, &pc, &cfg, v)
+            .with_context(|| format!("simulating {}", v.name()))?;
+        let p = H2Point {
+            wk_rms_m_s2: r.metrics.wk_rms_m_s2,
+            dtl_rms: r.metrics.dtl_rms,
+            stroke_rms_m: r.metrics.stroke_rms_m,
+            force_rms_n: f64::NAN,
+        };
+        let mut e = row(v.name(), &p, &mut table)?;
+        e["simulated_s"] = json!(scenario.duration_s);
+        e["point"]["force_rms_n"] = serde_json::Value::Null;
+        variants.push((v.name(), p, e));
+    }
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let report = json!({
+        "scenario": scenario.name,
+        "road": {
+            "class": class,
+            "gd0_m3": input.gd0_m3,
+            "speed_m_s": input.speed_m_s,
+            "velocity_intensity_m2_s": input.velocity_intensity_m2_s(),
+        },
+        "equivalent_damping_n_s_m": car.c_n_s_m,
+        "stroke_limit_m": stroke_limit_m,
+        "front": front.iter().map(front_json).collect::<Vec<_>>(),
+        "front_within_stroke_limit": front_limited.iter().map(front_json).collect::<Vec<_>>(),
+        "passive_h2": passive_entry,
+        "variants": variants.iter().map(|v| v.2.clone()).collect::<Vec<_>>(),
+    });
+    let json_path = args.out.join("bound.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    let mut csv = String::from(
+        "wk_rms_m_s2,dtl_rms,stroke_rms_m,force_rms_n,rho_a_s4_m2,rho_t,rho_s_1_m2,r,within_stroke_limit\n",
+    );
+    for f in &front {
+        writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{}",
+            f.h2.wk_rms_m_s2,
+            f.h2.dtl_rms,
+            f.h2.stroke_rms_m,
+            f.h2.force_rms_n,
+            f.weights.rho_a,
+            f.weights.rho_t,
+            f.weights.rho_s,
+            f.weights.r,
+            f.h2.stroke_rms_m <= stroke_limit_m
+        )?;
+    }
+    let csv_path = args.out.join("bound.csv");
+    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+    let label = format!("LQR bound, stroke rms ≤ {:.0} mm", stroke_limit_m * 1e3);
+    let line: Vec<(f64, f64)> = front_limited
+        .iter()
+        .map(|f| (f.h2.dtl_rms, f.h2.wk_rms_m_s2))
+        .collect();
+    let mut points: Vec<plots::LabelledPoint<'_>> =
+        vec![("passive (H2)", passive_h2.dtl_rms, passive_h2.wk_rms_m_s2)];
+    points.extend(variants.iter().map(|v| (v.0, v.1.dtl_rms, v.1.wk_rms_m_s2)));
+    let svg_path = args.out.join("bound.svg");
+    plots::write_bound_plot(
+        &svg_path,
+        &format!(
+            "{}: ideal actuator bound, class {class} at {} m/s",
+            scenario.name, scenario.speed_m_s
+        ),
+        &[(label.as_str(), line)],
+        &points,
+    )?;
+    println!(
+        "bound on {} (class {class}, {} m/s; W = {:.4e} m²/s), front {} points, {} within stroke rms {:.0} mm",
+        scenario.name,
+        scenario.speed_m_s,
+        input.velocity_intensity_m2_s(),
+        front.len(),
+        front_limited.len(),
+        stroke_limit_m * 1e3
+    );
+    print!("{table}");
+    println!(
+        "(bound Wk: the LQR's at the car's DTL with no more stroke rms; variants simulated {} s)",
+        scenario.duration_s
+    );
+    for p in [&json_path, &csv_path, &svg_path] {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
