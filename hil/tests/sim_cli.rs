@@ -363,3 +363,67 @@ fn full_car_variants_the_car_cannot_run_are_one_line_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn bound_writes_json_csv_svg_and_rejects_a_road_that_is_not_iso8608() {
+    let out = tmp("bound");
+    let o = sim_ok(&[
+        "bound",
+        "config/scenarios/iso8608-c-20ms.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--duration-s",
+        "4",
+        "--rho-t-points",
+        "7",
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("hydro-skyhook"), "{stdout}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("bound.json")).unwrap()).unwrap();
+    let front = j["front"].as_array().unwrap();
+    assert!(front.len() >= 3, "{front:?}");
+    for key in [
+        "wk_rms_m_s2",
+        "dtl_rms",
+        "stroke_rms_m",
+        "force_rms_n",
+        "rho_t",
+        "r",
+    ] {
+        assert!(
+            front[0][key].is_f64(),
+            "front point without {key}: {}",
+            front[0]
+        );
+    }
+    let passive = &j["passive_h2"];
+    let bound_wk = passive["bound_at_dtl_and_stroke"]["wk_rms_m_s2"]
+        .as_f64()
+        .unwrap();
+    assert!(bound_wk < passive["point"]["wk_rms_m_s2"].as_f64().unwrap());
+    let names: Vec<&str> = j["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["passive", "hydro-neutral", "hydro-pid", "hydro-skyhook"]
+    );
+    let csv = std::fs::read_to_string(out.join("bound.csv")).unwrap();
+    assert!(csv.starts_with("wk_rms_m_s2,dtl_rms,stroke_rms_m"), "{csv}");
+    assert_eq!(csv.lines().count(), front.len() + 1);
+    let svg = std::fs::read_to_string(out.join("bound.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("hydro-pid"));
+
+    let o = sim(&[
+        "bound",
+        "config/scenarios/paper.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = one_line_error(&o);
+    assert!(err.contains("not `iso8608`"), "{err}");
+}

@@ -210,13 +210,18 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
     let csv_path = args.out.join("bound.csv");
     std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
     let label = format!("LQR bound, stroke rms ≤ {:.0} mm", stroke_limit_m * 1e3);
-    let line: Vec<(f64, f64)> = front_limited
-        .iter()
-        .map(|f| (f.h2.dtl_rms, f.h2.wk_rms_m_s2))
-        .collect();
     let mut points: Vec<plots::LabelledPoint<'_>> =
         vec![("passive (H2)", passive_h2.dtl_rms, passive_h2.wk_rms_m_s2)];
     points.extend(variants.iter().map(|v| (v.0, v.1.dtl_rms, v.1.wk_rms_m_s2)));
+    // The figure shows the front around the cars: up to twice their largest
+    // DTL and Wk rms (the CSV and JSON have all of it).
+    let dtl_max = 2.0 * points.iter().map(|p| p.1).fold(0.0, f64::max);
+    let wk_max = 2.0 * points.iter().map(|p| p.2).fold(0.0, f64::max);
+    let line: Vec<(f64, f64)> = front_limited
+        .iter()
+        .map(|f| (f.h2.dtl_rms, f.h2.wk_rms_m_s2))
+        .filter(|&(d, w)| d <= dtl_max && w <= wk_max)
+        .collect();
     let svg_path = args.out.join("bound.svg");
     plots::write_bound_plot(
         &svg_path,
