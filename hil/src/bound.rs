@@ -554,7 +554,7 @@ pub fn care(
     let res = a.transpose() * &x + &x * a - &xb * xb.transpose() / r + q;
     let scale = (a.transpose() * &x).norm() + q.norm() + (&xb * xb.transpose() / r).norm();
     let residual = if scale > 0.0 { res.norm() / scale } else { 0.0 };
-    if !(residual < 1e-8) {
+    if residual.is_nan() || residual >= 1e-8 {
         return Err(BoundError::Riccati {
             iterations,
             residual,
