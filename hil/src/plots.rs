@@ -35,6 +35,7 @@
 use crate::bench::Record;
 use crate::metrics::RideMetrics;
 use crate::model::Truth;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -107,6 +108,8 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 type FigResult = Result<bool, BoxError>;
 type Pt = (f64, f64);
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+type XyChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 /// How a compared metric is read, in the unit of its label.
 type MetricFn = fn(&RideMetrics) -> f64;
 
@@ -423,14 +426,14 @@ fn time_panel(
 }
 
 /// A plot of `lines` on `area` with a grid and the axes described.
-fn xy_panel(
-    area: &Area<'_>,
+/// An x-y chart on `area` with the project's mesh style and axis labels.
+fn xy_chart<'a, 'b>(
+    area: &'a Area<'b>,
     x: Range<f64>,
     y: Range<f64>,
     x_desc: &str,
     y_desc: &str,
-    lines: &[&Line],
-) -> Result<(), BoxError> {
+) -> Result<XyChart<'a, 'b>, BoxError> {
     let mut chart = ChartBuilder::on(area)
         .margin(MARGIN)
         .margin_top(4)
@@ -447,6 +450,18 @@ fn xy_panel(
         .light_line_style(BLACK.mix(0.06))
         .max_light_lines(4)
         .draw()?;
+    Ok(chart)
+}
+
+fn xy_panel(
+    area: &Area<'_>,
+    x: Range<f64>,
+    y: Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+    lines: &[&Line],
+) -> Result<(), BoxError> {
+    let mut chart = xy_chart(area, x, y, x_desc, y_desc)?;
     for line in lines {
         for seg in &line.segs {
             chart.draw_series(LineSeries::new(

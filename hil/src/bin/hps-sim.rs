@@ -37,12 +37,8 @@ struct Args {
     /// Output directory.
     #[arg(long, default_value = "out/sim")]
     out: PathBuf,
-    /// hpsd configuration (controller gains, supervisor).
-    #[arg(long, default_value = "config/hpsd.toml")]
-    config: PathBuf,
-    /// Plant parameters.
-    #[arg(long, default_value = "config/plant.toml")]
-    plant: PathBuf,
+    #[command(flatten)]
+    files: InputFiles,
     /// Plant parameters overriding --plant.
     #[arg(long)]
     params: Option<PathBuf>,
@@ -59,6 +55,17 @@ struct Args {
     /// Print the scenario's car (`quarter` or `full`) and exit.
     #[arg(long)]
     print_car: bool,
+}
+
+/// The controller configuration and plant parameters (also `hps-sim bound`'s).
+#[derive(clap::Args, Debug)]
+struct InputFiles {
+    /// hpsd configuration (controller gains, supervisor).
+    #[arg(long, default_value = "config/hpsd.toml")]
+    config: PathBuf,
+    /// Plant parameters.
+    #[arg(long, default_value = "config/plant.toml")]
+    plant: PathBuf,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -121,9 +128,9 @@ fn run() -> Result<()> {
             std::fs::canonicalize(csv).with_context(|| format!("road CSV {}", csv.display()))?;
         scenario.road = RoadSpec::Csv { path: abs };
     }
-    let plant_path = args.params.as_ref().unwrap_or(&args.plant);
+    let plant_path = args.params.as_ref().unwrap_or(&args.files.plant);
     let pc = PlantParams::load(plant_path)?;
-    let cfg = Config::load(&args.config)?;
+    let cfg = Config::load(&args.files.config)?;
     let variants: Vec<Variant> = if args.variants.is_empty() {
         scenario.variants.clone()
     } else {

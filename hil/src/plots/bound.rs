@@ -1,9 +1,7 @@
 //! The bound's figure: Wk-weighted rms body acceleration against dynamic
 //! tyre load, the LQR actuator front as a line and the project's cars as
 //! labelled points ([`write_bound_plot`]).
-use super::{
-    canvas, colour, padded, text_font, BoxError, PlotError, Pt, MARGIN, X_LABEL_AREA, Y_LABEL_AREA,
-};
+use super::{canvas, colour, extent, padded, text_font, xy_chart, BoxError, PlotError, Pt};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -31,37 +29,21 @@ fn draw(
     points: &[LabelledPoint<'_>],
 ) -> Result<(), BoxError> {
     let (root, body) = canvas(path, 800, title)?;
-    let all_x = fronts
+    let all: Vec<Pt> = fronts
         .iter()
-        .flat_map(|f| f.1.iter().map(|p| p.0))
-        .chain(points.iter().map(|p| p.1))
-        .filter(|v| v.is_finite());
-    let (x_lo, x_hi) = all_x.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
-    let all_y = fronts
-        .iter()
-        .flat_map(|f| f.1.iter().map(|p| p.1))
-        .chain(points.iter().map(|p| p.2))
-        .filter(|v| v.is_finite());
-    let (y_lo, y_hi) = all_y.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
-    let mut chart = ChartBuilder::on(&body)
-        .margin(MARGIN)
-        .x_label_area_size(X_LABEL_AREA)
-        .y_label_area_size(Y_LABEL_AREA)
-        .build_cartesian_2d(padded(x_lo.min(0.0), x_hi), padded(y_lo.min(0.0), y_hi))?;
-    chart
-        .configure_mesh()
-        .x_desc("dynamic tyre load rms / static load")
-        .y_desc("Wk-weighted rms body acceleration (m/s²)")
-        .label_style(text_font())
-        .axis_desc_style(text_font())
-        .bold_line_style(BLACK.mix(0.2))
-        .light_line_style(BLACK.mix(0.06))
-        .max_light_lines(4)
-        .draw()?;
+        .flat_map(|f| f.1.iter().copied())
+        .chain(points.iter().map(|p| (p.1, p.2)))
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let (x_lo, x_hi) = extent(all.iter(), |p| p.0);
+    let (y_lo, y_hi) = extent(all.iter(), |p| p.1);
+    let mut chart = xy_chart(
+        &body,
+        padded(x_lo.min(0.0), x_hi),
+        padded(y_lo.min(0.0), y_hi),
+        "dynamic tyre load rms / static load",
+        "Wk-weighted rms body acceleration (m/s²)",
+    )?;
     for (i, (label, pts)) in fronts.iter().enumerate() {
         let c = colour(i);
         chart

@@ -32,12 +32,8 @@ pub struct BoundArgs {
     /// Output directory.
     #[arg(long, default_value = "out/bound")]
     out: PathBuf,
-    /// hpsd configuration (for the simulated controlled variants).
-    #[arg(long, default_value = "config/hpsd.toml")]
-    config: PathBuf,
-    /// Plant parameters.
-    #[arg(long, default_value = "config/plant.toml")]
-    plant: PathBuf,
+    #[command(flatten)]
+    files: super::InputFiles,
     /// Simulated duration of the variants' runs, s (default: the scenario's).
     #[arg(long)]
     duration_s: Option<f64>,
@@ -96,8 +92,8 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
             scenario.speed_m_s
         );
     }
-    let pc = PlantParams::load(&args.plant)?;
-    let cfg = Config::load(&args.config)?;
+    let pc = PlantParams::load(&args.files.plant)?;
+    let cfg = Config::load(&args.files.config)?;
     let input = RoadInput::new(iso8608_gd0_m3(&class)?, scenario.speed_m_s)?;
     let linear = QuarterCar::passive(&pc);
     let car = linear.with_coulomb(pc.friction.f_c_n, pc.friction.v_eps_m_s, &input)?;
