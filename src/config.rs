@@ -9,6 +9,7 @@ use crate::control::carctl::{
     CarControlConfig, CarStrategy, ModalLowpass, ModalSkyhook, WarpParams,
 };
 use crate::control::feedforward::{BodyParams, FeedForwardParams, StrutModel};
+use crate::control::lqg::LqgGains;
 use crate::control::modal::CarGeometry;
 use crate::control::pid::PidGains;
 use crate::control::strategy::{SkyhookParams, Strategy};
@@ -18,6 +19,7 @@ use crate::protocol::budget::{Budget, BudgetInput, FdBudget, FdBudgetInput, FdRa
 use crate::protocol::Corner;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// A configuration error. Its `Display` is one line naming file and key.
 #[derive(Debug, thiserror::Error)]
@@ -146,6 +148,8 @@ pub struct RawControl {
     pub pid: PidGains,
     /// Skyhook tuning (used by `strategy = "skyhook"`).
     pub skyhook: SkyhookParams,
+    /// LQG design (used by `strategy = "lqg"`).
+    pub lqg: RawLqg,
 }
 
 impl Default for RawControl {
@@ -155,8 +159,19 @@ impl Default for RawControl {
             strategy: "levelling".into(),
             pid: PidGains::default(),
             skyhook: SkyhookParams::default(),
+            lqg: RawLqg::default(),
         }
     }
+}
+
+/// `[control.lqg]`: where the LQG design is.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawLqg {
+    /// The gains file written by `hps-tune design` (relative paths are
+    /// relative to the config file's directory). Reloaded with the config on
+    /// SIGHUP.
+    pub gains_file: String,
 }
 
 /// `[supervisor]`: the fail-safe.
@@ -409,6 +424,9 @@ pub struct Config {
     pub four_corners: bool,
     /// Log level.
     pub log_level: String,
+    /// The LQG design, loaded and checked (`Some` exactly when
+    /// `control.strategy = "lqg"`).
+    pub lqg: Option<Arc<LqgGains>>,
     /// The raw form it came from (printed by `--check-config`).
     pub raw: RawConfig,
 }
@@ -994,11 +1012,18 @@ impl Config {
             path: path.to_path_buf(),
             error,
         })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml_str_in(&text, &path.display().to_string(), base)
     }
 
-    /// Parse and validate TOML text; `origin` names it in errors.
+    /// Parse and validate TOML text; `origin` names it in errors; files it
+    /// names (the LQG gains) are relative to the working directory.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        Self::from_toml_str_in(text, origin, Path::new("."))
+    }
+
+    /// [`Config::from_toml_str`] with the files it names relative to `base`.
+    pub fn from_toml_str_in(text: &str, origin: &str, base: &Path) -> Result<Config, ConfigError> {
         let raw: RawConfig = toml::from_str(text).map_err(|e| {
             let offset = e.span().map_or(0, |s| s.start);
             let (line, column) = line_col(text, offset);
@@ -1027,11 +1052,17 @@ impl Config {
                 message,
             }
         })?;
-        Self::validate(raw, origin)
+        Self::validate_in(raw, origin, base)
     }
 
-    /// Check every value of a parsed file against its range.
+    /// Check every value of a parsed file against its range (files it names
+    /// relative to the working directory).
     pub fn validate(raw: RawConfig, origin: &str) -> Result<Config, ConfigError> {
+        Self::validate_in(raw, origin, Path::new("."))
+    }
+
+    /// [`Config::validate`] with the files it names relative to `base`.
+    pub fn validate_in(raw: RawConfig, origin: &str, base: &Path) -> Result<Config, ConfigError> {
         let o = origin;
         let iface = &raw.can.interface;
         if iface.is_empty() || iface.len() > 15 || iface.contains(['/', ' ']) {
@@ -1134,15 +1165,49 @@ impl Config {
         let strategy = match c.strategy.as_str() {
             "levelling" => Strategy::Levelling,
             "skyhook" => Strategy::Skyhook(c.skyhook),
+            "lqg" => Strategy::Lqg,
             _ => {
                 return Err(ConfigError::Invalid {
                     origin: o.into(),
                     key: "control.strategy".into(),
                     value: format!("{:?}", c.strategy),
                     allowed:
-                        "\"levelling\" (the paper's PID on the stroke) or \"skyhook\" (comfort)"
+                        "\"levelling\" (the paper's PID on the stroke), \"skyhook\" (comfort) or \"lqg\" (Kalman filter and state feedback from control.lqg.gains_file)"
                             .into(),
                 })
+            }
+        };
+        let lqg = match (strategy, c.lqg.gains_file.as_str()) {
+            (Strategy::Lqg, "") => {
+                return Err(ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "control.lqg.gains_file".into(),
+                    value: "\"\"".into(),
+                    allowed: "the gains file of strategy = \"lqg\" (written by hps-tune design)"
+                        .into(),
+                })
+            }
+            (_, "") => None,
+            (_, file) => {
+                let path = base.join(file);
+                let g = LqgGains::load(&path).map_err(|e| ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "control.lqg.gains_file".into(),
+                    value: format!("{file:?}"),
+                    allowed: format!("a valid gains file ({e})"),
+                })?;
+                if (g.dt_s - period_s).abs() > 1e-9 * period_s {
+                    return Err(ConfigError::Invalid {
+                        origin: o.into(),
+                        key: "control.lqg.gains_file".into(),
+                        value: format!("{file:?}"),
+                        allowed: format!(
+                            "a design for the control period {period_s} s (cycle.rate_hz); this one is for {} s",
+                            g.dt_s
+                        ),
+                    });
+                }
+                Some(Arc::new(g))
             }
         };
         check_skyhook(o, "control.skyhook", &c.skyhook)?;
@@ -1301,6 +1366,14 @@ impl Config {
                 })
             }
         };
+        if four_corners && core.strategy == Strategy::Lqg {
+            return Err(ConfigError::Invalid {
+                origin: o.into(),
+                key: "control.strategy".into(),
+                value: "\"lqg\"".into(),
+                allowed: "\"lqg\" with one corner (can.corners = []); the whole car's strategy is car.strategy".into(),
+            });
+        }
         Ok(Config {
             car,
             four_corners,
@@ -1318,6 +1391,7 @@ impl Config {
             },
             core,
             log_level: raw.log.level.clone(),
+            lqg,
             raw,
         })
     }

@@ -74,7 +74,10 @@ fn run(args: Args) -> Result<ExitCode> {
     let core: Box<dyn CycleCore + Send> = if cfg.four_corners {
         Box::new(CarCore::new(cfg.core, cfg.car)?)
     } else {
-        Box::new(Core::new(cfg.core))
+        match &cfg.lqg {
+            Some(g) => Box::new(Core::with_lqg(cfg.core, g)),
+            None => Box::new(Core::new(cfg.core)),
+        }
     };
     tracing::info!(
         interface = %cfg.interface,
@@ -156,7 +159,7 @@ fn load(args: &Args) -> Result<Config, hps::config::ConfigError> {
 fn reload(
     args: &Args,
     running: &mut Config,
-    to_cycle: &std::sync::mpsc::SyncSender<hps::control::CoreConfig>,
+    to_cycle: &std::sync::mpsc::SyncSender<hps::rt::daemon::Tunables>,
 ) {
     let path: &Path = &args.config;
     let new = match load(args) {
@@ -178,10 +181,15 @@ fn reload(
         tracing::info!(path = %path.display(), "SIGHUP: no tunable changed");
         return;
     }
-    match to_cycle.try_send(plan.core) {
+    let tunables = hps::rt::daemon::Tunables {
+        core: plan.core,
+        lqg: plan.lqg.clone(),
+    };
+    match to_cycle.try_send(tunables) {
         Ok(()) => {
             tracing::info!(path = %path.display(), changed = ?plan.changed, "SIGHUP: new tunables handed to the cycle");
             running.core = plan.core;
+            running.lqg = plan.lqg;
         }
         Err(e) => {
             tracing::warn!(path = %path.display(), "SIGHUP: the cycle has not taken the previous configuration yet ({e}); send SIGHUP again");

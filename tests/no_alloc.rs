@@ -1,10 +1,11 @@
 //! The steady-state cycle allocates nothing: a counting global allocator
 //! (counting only on the thread that asks, so the test harness's own threads
 //! do not disturb it) around `Core::on_frame` + `Core::tick` for 10 000
-//! cycles, the full car's CAN FD frames through `encode` and `decode`,
+//! cycles (each strategy, the LQG with the shipped gains file), the full car's CAN FD frames through `encode` and `decode`,
 //! `Histogram::record` and `Ticker::wait`.
 //!
 //! Its own integration-test binary, because the allocator is global.
+use hps::control::lqg::LqgGains;
 use hps::control::strategy::{SkyhookParams, Strategy};
 use hps::control::{Core, CoreConfig};
 use hps::protocol::{
@@ -77,10 +78,17 @@ fn the_counter_sees_an_allocation() {
 }
 
 fn core_does_not_allocate(strategy: Strategy) {
-    let mut core = Core::new(CoreConfig {
+    let cfg = CoreConfig {
         strategy,
         ..CoreConfig::default()
-    });
+    };
+    let mut core = match strategy {
+        Strategy::Lqg => {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
+            Core::with_lqg(cfg, &LqgGains::load(std::path::Path::new(path)).unwrap())
+        }
+        _ => Core::new(cfg),
+    };
     let mut tx = [AliveCounter::default(), AliveCounter::default()];
     // Warm-up: one pass through every state once.
     cycles(&mut core, &mut tx, 0, 2_100);
@@ -101,6 +109,11 @@ fn core_on_frame_and_tick_do_not_allocate_levelling() {
 #[test]
 fn core_on_frame_and_tick_do_not_allocate_skyhook() {
     core_does_not_allocate(Strategy::Skyhook(SkyhookParams::default()));
+}
+
+#[test]
+fn core_on_frame_and_tick_do_not_allocate_lqg() {
+    core_does_not_allocate(Strategy::Lqg);
 }
 
 #[test]

@@ -172,7 +172,7 @@ impl QuarterCar {
 }
 
 /// `E[tanh(v/ε)·v] / σ²` for `v ~ N(0, σ²)`, 1/(m/s) (Simpson on ±8σ).
-fn gaussian_tanh_gain(sigma: f64, eps: f64) -> f64 {
+pub(crate) fn gaussian_tanh_gain(sigma: f64, eps: f64) -> f64 {
     if sigma <= 0.0 {
         return 1.0 / eps;
     }

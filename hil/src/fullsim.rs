@@ -394,7 +394,7 @@ pub fn run(
     let mut core = match variant {
         Variant::Passive | Variant::HydroNeutral => None,
         Variant::Active => Some(CarCore::new(controller.core, controller.car)?),
-        Variant::HydroPid | Variant::HydroSkyhook => {
+        Variant::HydroPid | Variant::HydroSkyhook | Variant::HydroLqg => {
             return Err(FullSimError::Variant(variant.name()))
         }
     };

@@ -15,6 +15,7 @@ pub mod bench;
 pub mod bound;
 pub mod cli;
 pub mod fullsim;
+pub mod lqg;
 pub mod metrics;
 pub mod model;
 pub mod output;

@@ -16,9 +16,11 @@ pub fn build(
 ) -> Result<Box<dyn Plant + Send>, ParamError> {
     Ok(match variant {
         Variant::Passive => Box::new(PassiveCar::new(p, body_offset_m)?),
-        Variant::HydroNeutral | Variant::HydroPid | Variant::HydroSkyhook | Variant::Active => {
-            Box::new(HydroCar::new(p, body_offset_m)?)
-        }
+        Variant::HydroNeutral
+        | Variant::HydroPid
+        | Variant::HydroSkyhook
+        | Variant::HydroLqg
+        | Variant::Active => Box::new(HydroCar::new(p, body_offset_m)?),
     })
 }
 
@@ -31,8 +33,10 @@ pub fn build_full(
 ) -> Result<Box<dyn FullPlant + Send>, ParamError> {
     Ok(match variant {
         Variant::Passive => Box::new(PassiveFullCar::new(p)?),
-        Variant::HydroNeutral | Variant::HydroPid | Variant::HydroSkyhook | Variant::Active => {
-            Box::new(FullCar::new(p)?)
-        }
+        Variant::HydroNeutral
+        | Variant::HydroPid
+        | Variant::HydroSkyhook
+        | Variant::HydroLqg
+        | Variant::Active => Box::new(FullCar::new(p)?),
     })
 }

@@ -136,6 +136,9 @@ pub enum Variant {
     HydroPid,
     /// Hydropneumatic strut with the skyhook comfort strategy through hpsd's core.
     HydroSkyhook,
+    /// Hydropneumatic strut with the LQG strategy through hpsd's core (the
+    /// gains file of the controller config's `control.lqg.gains_file`).
+    HydroLqg,
     /// Full car: the hydropneumatic car under hpsd's four-corner controller
     /// core (`CarCore`, on the CAN FD frames).
     Active,
@@ -149,6 +152,7 @@ impl Variant {
             Variant::HydroNeutral => "hydro-neutral",
             Variant::HydroPid => "hydro-pid",
             Variant::HydroSkyhook => "hydro-skyhook",
+            Variant::HydroLqg => "hydro-lqg",
             Variant::Active => "active",
         }
     }
@@ -157,7 +161,7 @@ impl Variant {
     pub fn controlled(self) -> bool {
         matches!(
             self,
-            Variant::HydroPid | Variant::HydroSkyhook | Variant::Active
+            Variant::HydroPid | Variant::HydroSkyhook | Variant::HydroLqg | Variant::Active
         )
     }
 

@@ -19,6 +19,17 @@ use hps::control::strategy::Strategy;
 use hps::control::{Core, CoreConfig};
 use std::time::Instant;
 
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The plant parameters are refused.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// `hydro-lqg` without a design.
+    #[error("variant hydro-lqg needs an LQG design: set control.lqg.gains_file in the controller config (hps-tune design writes one)")]
+    NoLqgGains,
+}
+
 /// What one variant's run produced.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -58,6 +69,7 @@ pub fn core_config(controller: &Config, variant: Variant) -> CoreConfig {
     match variant {
         Variant::HydroPid => c.strategy = Strategy::Levelling,
         Variant::HydroSkyhook => c.strategy = Strategy::Skyhook(controller.raw.control.skyhook),
+        Variant::HydroLqg => c.strategy = Strategy::Lqg,
         Variant::Passive | Variant::HydroNeutral | Variant::Active => {}
     }
     c
@@ -71,7 +83,7 @@ pub fn run(
     params: &PlantParams,
     controller: &Config,
     variant: Variant,
-) -> Result<RunResult, ParamError> {
+) -> Result<RunResult, SimError> {
     let core_cfg = &core_config(controller, variant);
     let plant = plants::build(variant, params, scenario.initial.body_offset_m)?;
     let static_state = plant.static_state();
@@ -83,7 +95,13 @@ pub fn run(
         params.bench,
         params.sensors,
     );
-    let mut core = variant.controlled().then(|| Core::new(*core_cfg));
+    if variant == Variant::HydroLqg && controller.lqg.is_none() {
+        return Err(SimError::NoLqgGains);
+    }
+    let mut core = variant.controlled().then(|| match &controller.lqg {
+        Some(g) => Core::with_lqg(*core_cfg, g),
+        None => Core::new(*core_cfg),
+    });
     let wall = Instant::now();
     while !bench.done() {
         let out = bench.advance();

@@ -113,7 +113,8 @@ fn controller_config() -> CarControlConfig {
     if let Ok(extra) = std::env::var("HPS_TUNE") {
         text = format!("{text}\n{extra}\n");
     }
-    hps::config::Config::from_toml_str(&text, "config/hpsd.toml")
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config"));
+    hps::config::Config::from_toml_str_in(&text, "config/hpsd.toml", dir)
         .unwrap()
         .car
 }

@@ -534,6 +534,7 @@ impl CycleCore for CarCore {
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         CarCore::reconfigure(self, cfg)
     }
+    fn set_lqg_gains(&mut self, _gains: &crate::control::lqg::LqgGains) {}
 }
 
 #[cfg(test)]

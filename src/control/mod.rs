@@ -11,6 +11,7 @@ pub mod car;
 pub mod carctl;
 pub mod faults;
 pub mod feedforward;
+pub mod lqg;
 pub mod modal;
 pub mod pid;
 mod rx;
@@ -23,6 +24,7 @@ use crate::protocol::{
     MessageKind, ValveCommand,
 };
 use faults::{FaultEvent, FaultMemory};
+use lqg::{LqgGains, LqgInput, LqgState};
 use pid::{Pid, PidGains};
 use rx::{CornerRx, RideRx, RxBook, StrokeLimits};
 use shared::{CycleBook, LiveReasons};
@@ -163,6 +165,14 @@ pub struct Core {
     book: RxBook,
     sensor: CornerRx,
     last_pressure_s: Option<f64>,
+    /// Latest valid chamber pressures `(p_B, p_A)`, Pa.
+    pressures_pa: (f64, f64),
+    /// A valid sensor / pressure frame arrived since the last tick.
+    sensor_fresh: bool,
+    pressure_fresh: bool,
+    /// The LQG design (`strategy = "lqg"`), boxed once at start or reload.
+    lqg_gains: Option<Box<LqgGains>>,
+    lqg: LqgState,
     prev_tick_s: Option<f64>,
     cyc: CycleBook,
 }
@@ -182,10 +192,41 @@ impl Core {
             book: RxBook::default(),
             sensor: CornerRx::default(),
             last_pressure_s: None,
+            pressures_pa: (0.0, 0.0),
+            sensor_fresh: false,
+            pressure_fresh: false,
+            lqg_gains: None,
+            lqg: LqgState::default(),
             prev_tick_s: None,
             cyc: CycleBook::new(cfg.fault_clear_s),
             cfg,
         }
+    }
+
+    /// A core with the LQG design `gains` loaded (what `strategy = "lqg"`
+    /// runs; other strategies ignore it).
+    pub fn with_lqg(cfg: CoreConfig, gains: &LqgGains) -> Self {
+        let mut core = Self::new(cfg);
+        core.set_lqg_gains(gains);
+        core
+    }
+
+    /// New LQG gains at a cycle boundary, bumpless: the estimate is kept and
+    /// the stroke integral set so the command carries on from where it was
+    /// (see [`LqgState::retune`]). Allocates only on the first call.
+    pub fn set_lqg_gains(&mut self, gains: &LqgGains) {
+        match self.lqg_gains.as_mut() {
+            Some(old) => {
+                self.lqg.retune(old, gains);
+                (**old).clone_from(gains);
+            }
+            None => self.lqg_gains = Some(Box::new(gains.clone())),
+        }
+    }
+
+    /// The LQG filter (estimate and integral).
+    pub fn lqg_state(&self) -> &LqgState {
+        &self.lqg
     }
 
     /// The configuration in use.
@@ -263,6 +304,7 @@ impl Core {
         self.cyc.memory.set_clear_after_s(new.fault_clear_s);
         if new.strategy != self.cfg.strategy {
             self.skyhook.reset();
+            self.lqg.reset();
         }
         self.cfg = new;
     }
@@ -314,6 +356,7 @@ impl Core {
                     .is_ok()
                 {
                     self.book.counters.ok += 1;
+                    self.sensor_fresh = true;
                 }
             }
             Message::StrutPressures(c, p) if c == corner => {
@@ -327,6 +370,8 @@ impl Core {
                 self.book.counters.ok += 1;
                 if p.p_a_valid && p.p_b_valid {
                     self.last_pressure_s = Some(rx_time_s);
+                    self.pressures_pa = (p.p_b_pa, p.p_a_pa);
+                    self.pressure_fresh = true;
                 }
             }
             Message::RideRequest(r) => {
@@ -385,6 +430,7 @@ impl Core {
             if before != ControllerState::Active {
                 self.pid.reset();
                 self.skyhook.reset();
+                self.lqg.reset();
             }
             let offset = self.ride.offset_m(now_s, self.cfg.ride_request_timeout_s);
             let setpoint = self.cfg.setpoint_m + offset;
@@ -399,15 +445,43 @@ impl Core {
                     );
                     self.pid.step(setpoint, stroke, dt_s) + sky
                 }
+                Strategy::Lqg => match self.lqg_gains.as_deref() {
+                    Some(g) => {
+                        let s = &self.sensor.sample;
+                        let input = LqgInput {
+                            stroke_error_m: s.stroke_m - setpoint,
+                            body_accel_m_s2: s.body_accel_m_s2,
+                            wheel_accel_m_s2: s.wheel_accel_m_s2,
+                            p_b_pa: self.pressures_pa.0,
+                            p_a_pa: self.pressures_pa.1,
+                            sensors_fresh: self.sensor_fresh,
+                            pressures_fresh: self.pressure_fresh,
+                        };
+                        self.lqg.update(g, &input)
+                    }
+                    // No design loaded (config refuses this): valve neutral.
+                    None => 0.0,
+                },
             }
         } else {
             0.0
         };
+        self.sensor_fresh = false;
+        self.pressure_fresh = false;
         if state != before {
             // A state change is on the bus at once, not at the next period.
             self.cyc.status_now(now_s);
         }
         let command = self.supervisor.gate(requested, dt_s);
+        if let (Strategy::Lqg, ControllerState::Active, Some(g)) =
+            (self.cfg.strategy, state, self.lqg_gains.as_deref())
+        {
+            let sent = match command.mode {
+                protocol::ValveMode::Active => command.spool,
+                protocol::ValveMode::Neutral => 0.0,
+            };
+            self.lqg.commit(g, sent);
+        }
         self.emit(now_s, command)
     }
 
@@ -489,6 +563,10 @@ pub trait CycleCore {
     fn last_sensor_rx_s(&self) -> Option<f64>;
     /// New shared tunables at a cycle boundary, bumpless.
     fn reconfigure(&mut self, cfg: &CoreConfig);
+    /// A new LQG design at a cycle boundary, bumpless (the one-corner core;
+    /// the configuration refuses `strategy = "lqg"` for the whole car, whose
+    /// core has no LQG and ignores it).
+    fn set_lqg_gains(&mut self, gains: &LqgGains);
 }
 
 impl From<Tick> for CycleOut {
@@ -541,6 +619,9 @@ impl CycleCore for Core {
     }
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         Core::reconfigure(self, cfg)
+    }
+    fn set_lqg_gains(&mut self, gains: &LqgGains) {
+        Core::set_lqg_gains(self, gains)
     }
 }
 
@@ -778,6 +859,67 @@ mod tests {
             "{:?} vs {:?}",
             t2.command,
             t.command
+        );
+    }
+
+    fn shipped_lqg() -> LqgGains {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
+        LqgGains::load(std::path::Path::new(path)).unwrap()
+    }
+
+    fn lqg_core() -> Core {
+        Core::with_lqg(
+            CoreConfig {
+                strategy: Strategy::Lqg,
+                ..CoreConfig::default()
+            },
+            &shipped_lqg(),
+        )
+    }
+
+    #[test]
+    fn lqg_levels_a_low_stroke_and_fails_safe_like_the_pid() {
+        let mut core = lqg_core();
+        let mut tx = AliveCounter::default();
+        // The body sits 10 mm low and still: the filter sees it and the
+        // integral raises it (a positive, growing command).
+        let first = run(&mut core, &mut tx, 0.0, 50, -0.01);
+        assert_eq!(first.state, ControllerState::Active);
+        let later = run(&mut core, &mut tx, 0.05, 500, -0.01);
+        assert!(later.command.spool > 0.0, "{:?}", later.command);
+        assert!(core.lqg_state().integral_m_s() < 0.0);
+        // Sensors stop: neutral within the timeout, whatever the filter says.
+        let t = (1..=100)
+            .map(|k| core.tick(0.55 + k as f64 * 1e-3))
+            .find(|t| t.state == ControllerState::FailSafe)
+            .expect("FailSafe after the sensors stop");
+        assert_eq!(t.command.mode, crate::protocol::ValveMode::Neutral);
+    }
+
+    #[test]
+    fn new_lqg_gains_are_bumpless() {
+        let mut core = lqg_core();
+        let mut tx = AliveCounter::default();
+        run(&mut core, &mut tx, 0.0, 300, -0.01);
+        // The same core with the new gains and without them, one period on.
+        let mut same = core.clone();
+        let mut tx_same = tx;
+        let mut g = shipped_lqg();
+        g.k_integral *= 2.0;
+        for v in g.k.iter_mut() {
+            *v *= 1.2;
+        }
+        // What switching without the integral's correction would request.
+        let x = core.lqg_state().estimate();
+        let jump = -((g.k - shipped_lqg().k) * x)[(0, 0)]
+            - (g.k_integral - shipped_lqg().k_integral) * core.lqg_state().integral_m_s();
+        assert!(jump.abs() > 0.02, "the change is a real one: {jump}");
+        core.set_lqg_gains(&g);
+        let t = run(&mut core, &mut tx, 0.3, 1, -0.01).command.spool;
+        let u = run(&mut same, &mut tx_same, 0.3, 1, -0.01).command.spool;
+        assert!(
+            (t - u).abs() < 0.05 * jump.abs(),
+            "with new gains {t}, without {u}, an unmatched switch jumps {jump}"
         );
     }
 

@@ -11,6 +11,7 @@
 //!   source in series with the gas spring, so the strut force responds to the
 //!   *integral* of the command: the `k_a` term acts as a skyhook damper, the
 //!   `k_v` term as a skyhook spring.
+//! - **LQG** (model-based comfort with levelling): see [`super::lqg`].
 use serde::{Deserialize, Serialize};
 
 /// Skyhook tuning.
@@ -49,6 +50,8 @@ pub enum Strategy {
     Levelling,
     /// Skyhook comfort with slow levelling.
     Skyhook(SkyhookParams),
+    /// Kalman filter and state feedback from a gains file ([`super::lqg`]).
+    Lqg,
 }
 
 /// Filters of the skyhook strategy.

@@ -34,11 +34,13 @@ use super::realtime;
 use super::stats::Histogram;
 use crate::config::Config;
 use crate::control::faults::FaultEvent;
+use crate::control::lqg::LqgGains;
 use crate::control::supervisor::SupervisorConfig;
 use crate::control::{CoreConfig, CycleCore};
 use crate::protocol::ControllerState;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Receiver;
+use std::sync::Arc;
 
 /// Shortest time between two attempts to reopen a lost bus, ns.
 pub const REOPEN_INTERVAL_NS: i64 = 100_000_000;
@@ -222,7 +224,7 @@ pub fn run_cycle(
     bus: CanBus,
     stop: &AtomicBool,
     dump: &AtomicBool,
-    reload: &Receiver<CoreConfig>,
+    reload: &Receiver<Tunables>,
 ) -> CycleStats {
     for w in realtime::apply(&cfg.realtime) {
         tracing::warn!("{w}");
@@ -243,8 +245,11 @@ pub fn run_cycle(
     loop {
         let wake = ticker.wait();
         if let Ok(new) = reload.try_recv() {
-            core.reconfigure(&new);
-            let c = &new;
+            core.reconfigure(&new.core);
+            if let Some(g) = &new.lqg {
+                core.set_lqg_gains(g);
+            }
+            let c = &new.core;
             tracing::info!(
                 kp = c.pid.kp,
                 ki = c.pid.ki,
@@ -412,11 +417,23 @@ fn log_fault_event(e: &FaultEvent) {
     }
 }
 
+/// What the SIGHUP handler hands to the cycle: the core's tunables and the
+/// LQG design, applied together at a cycle boundary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tunables {
+    /// The core's tunables.
+    pub core: CoreConfig,
+    /// The LQG design (`strategy = "lqg"`).
+    pub lqg: Option<Arc<LqgGains>>,
+}
+
 /// What a re-read configuration changes in the running daemon.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reload {
     /// The tunables to hand to the cycle ([`CycleCore::reconfigure`]).
     pub core: CoreConfig,
+    /// The LQG design to hand to the cycle ([`CycleCore::set_lqg_gains`]).
+    pub lqg: Option<Arc<LqgGains>>,
     /// Names of the tunables that differ from the running ones.
     pub changed: Vec<&'static str>,
     /// Names of the settings that differ but need a restart (kept as running).
@@ -435,6 +452,7 @@ impl Reload {
         };
         tunable("control.pid", a.pid != b.pid);
         tunable("control.strategy", a.strategy != b.strategy);
+        tunable("control.lqg", running.lqg != new.lqg);
         tunable("control.setpoint", a.setpoint_m != b.setpoint_m);
         // The whole supervisor tuning but its period, which follows the rate.
         let sb = SupervisorConfig {
@@ -485,6 +503,7 @@ impl Reload {
         core.max_counter_jump = a.max_counter_jump;
         Reload {
             core,
+            lqg: new.lqg.clone(),
             changed,
             needs_restart,
         }
@@ -499,7 +518,8 @@ mod tests {
         let text =
             std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/hpsd.toml"))
                 .unwrap();
-        Config::from_toml_str(&format!("{text}\n{extra}"), "test").unwrap()
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/config"));
+        Config::from_toml_str_in(&format!("{text}\n{extra}"), "test", dir).unwrap()
     }
 
     #[test]
@@ -528,6 +548,23 @@ mod tests {
         let same = Reload::plan(&running, &running.clone());
         assert!(same.changed.is_empty() && same.needs_restart.is_empty());
         assert_eq!(same.core, running.core);
+    }
+
+    #[test]
+    fn a_new_lqg_design_is_a_tunable_that_reaches_the_cycle() {
+        let running = cfg("");
+        assert!(
+            running.lqg.is_some(),
+            "the shipped config names a gains file"
+        );
+        let mut new = running.clone();
+        let mut g = (**new.lqg.as_ref().unwrap()).clone();
+        g.k_integral *= 1.5;
+        new.lqg = Some(Arc::new(g.clone()));
+        let r = Reload::plan(&running, &new);
+        assert_eq!(r.changed, ["control.lqg"]);
+        assert_eq!(r.lqg.as_deref(), Some(&g));
+        assert!(Reload::plan(&running, &running.clone()).changed.is_empty());
     }
 
     #[test]

@@ -74,6 +74,7 @@ enum VariantArg {
     HydroNeutral,
     HydroPid,
     HydroSkyhook,
+    HydroLqg,
     Active,
 }
 
@@ -84,6 +85,7 @@ impl From<VariantArg> for Variant {
             VariantArg::HydroNeutral => Variant::HydroNeutral,
             VariantArg::HydroPid => Variant::HydroPid,
             VariantArg::HydroSkyhook => Variant::HydroSkyhook,
+            VariantArg::HydroLqg => Variant::HydroLqg,
             VariantArg::Active => Variant::Active,
         }
     }

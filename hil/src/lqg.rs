@@ -1,0 +1,1030 @@
+//! The LQG design for hpsd's `strategy = "lqg"`: the quarter car of the
+//! plant file linearised with its valve, gas springs and oil columns, a
+//! periodic Kalman filter on the bus signals and an LQR with Wk in its cost,
+//! written to the gains file hpsd loads ([`hps::control::lqg`]). Pure: no
+//! I/O (the CLI writes the file).
+//!
+//! # The linear model (continuous, SI, deviations from the static state)
+//! States in the order of [`hps::control::lqg::STATE_NAMES`]: stroke `s`,
+//! body velocity `v_s`, tyre deflection `δ` (compression +), wheel velocity
+//! `v_u`, chamber pressures `p_B`, `p_A`, gas pressures `p_gB`, `p_gA`,
+//! spool `x` and its rate, a load `d` on the body (down +; a payload, a
+//! model error), and the eight states of the ISO 2631-1 Wk filter driven by
+//! the body acceleration. With `ṡ = v_s − v_u` and
+//! `F = A_B p_B − A_A p_A − c_f ṡ`:
+//! ```text
+//! m_s v̇_s = F − d                 δ̇ = w − v_u
+//! m_u v̇_u = −F + k_t δ + c_t (w − v_u)
+//! ṗ_B  = β/V_B0 · ( K_B x − g_B (p_B − p_gB) − A_B ṡ − λ_B p_B)
+//! ṗ_A  = β/V_A0 · (−K_A x − g_A (p_A − p_gA) + A_A ṡ − λ_A p_A)
+//! ṗ_gB = κ_B g_B (p_B − p_gB)      ṗ_gA = κ_A g_A (p_A − p_gA)
+//! ẍ    = ω_v² (u − x) − 2 ζ_v ω_v ẋ
+//! ```
+//! - `g` is the manifold's bleed conductance at zero drop,
+//!   `C_d A_0 √(2/ρ) / √Δp_tr` (the blow-off is closed below its crack);
+//!   `κ = n p_s / V_gs` the gas spring's pressure per volume at the static
+//!   state; `K_B`, `K_A` the valve's flow gains per unit spool, the mean of
+//!   the two spool directions' `K_v φ(Δp)` at the static pressures.
+//! - `c_f` is the seal friction's viscous part plus the Coulomb part by
+//!   Gaussian equivalent linearisation at the design's stroke-rate rms.
+//! - `λ` is a small fictitious leak (time constant [`DesignOptions::leak_tau_s`],
+//!   default 30 s). Without it the two chambers' oil contents are two pure
+//!   integrators driven by one spool, so one combination of them (oil moved
+//!   from one side to the other at constant force) can be neither steered
+//!   nor, without pressures, seen, and no Riccati equation has a stabilising
+//!   solution. The leak makes that mode slowly stable; the stroke integral
+//!   does the levelling.
+//! - The road enters as white velocity `w` of the intensity of the design
+//!   road (ISO 8608 class and speed, as in [`crate::bound`]).
+//!
+//! The model is discretised at the control period by the matrix exponential
+//! (zero-order hold on `u`), the process noise by Van Loan's method.
+//!
+//! # The filter
+//! Measurements: stroke, body and wheel acceleration every period, chamber
+//! pressures every `pressure_every` periods (the 100 Hz pressure frame of
+//! the one-corner bus). The Kalman gains are the periodic steady state of
+//! the Riccati recursion over that schedule ([`periodic_kalman`]), one gain
+//! per phase. Noise: the sensors' noise and quantisation (white), the road,
+//! a random-walk load, and white flow errors on both chambers (the valve's
+//! direction-dependent gains and the orifices' nonlinearity).
+//!
+//! # The regulator
+//! The discrete LQR ([`dare`], solved by the structure-preserving doubling
+//! algorithm and checked by its residual) of the model without the load
+//! state, augmented with the stroke integral `z⁺ = z + dt·s`, minimising
+//! `Σ ρ_wk a_w² + ρ_a z̈_s² + ρ_dtl (k_t δ / F_static)² + ρ_s s² + ρ_z z² + r u²`
+//! (`a_w` the Wk-weighted and `z̈_s` the plain body acceleration).
+use crate::bound::{gaussian_tanh_gain, wk_state_space, RoadInput};
+use crate::model::params::PlantParams;
+use hps::control::lqg::{self as rt, LqgGains, NX, NY};
+use nalgebra::{DMatrix, DVector, SMatrix};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// What can go wrong in a design.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignError {
+    /// The plant cannot be designed for.
+    #[error("the LQG design needs {0}")]
+    Plant(&'static str),
+    /// A design option is out of range.
+    #[error("design option {key} = {value}: {allowed}")]
+    Option {
+        /// The option.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+    /// A Riccati iteration did not converge.
+    #[error("the {0} Riccati equation did not converge")]
+    NoConvergence(&'static str),
+    /// A solution failed its check.
+    #[error("the {what} failed its check: {detail}")]
+    Check {
+        /// What was checked.
+        what: &'static str,
+        /// How it failed.
+        detail: String,
+    },
+    /// No design option of this name.
+    #[error("no design option {0:?} (options: rho_wk, rho_accel, rho_dtl, rho_stroke, rho_integral, r_spool, road_gd0_m3, speed_m_s, load_intensity_n2_s, flow_intensity_m6_s, stroke_rate_rms_m_s, leak_tau_s, integral_limit_m_s)")]
+    UnknownOption(String),
+    /// The result did not pass hpsd's own validation.
+    #[error("hpsd refuses the design: {0}")]
+    Refused(String),
+}
+
+/// The design weights and noise assumptions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DesignOptions {
+    /// Weight on the Wk-weighted body acceleration, 1/(m/s²)².
+    pub rho_wk: f64,
+    /// Weight on the unweighted body acceleration, 1/(m/s²)² (keeps the
+    /// peaks down that Wk does not see).
+    pub rho_accel: f64,
+    /// Weight on the dynamic tyre load (fraction of the static load).
+    pub rho_dtl: f64,
+    /// Weight on the stroke, 1/m².
+    pub rho_stroke: f64,
+    /// Weight on the stroke integral, 1/(m·s)².
+    pub rho_integral: f64,
+    /// Weight on the spool command.
+    pub r_spool: f64,
+    /// ISO 8608 `G_d(n0)` of the design road, m³ (class C: 256e-6).
+    pub road_gd0_m3: f64,
+    /// Speed of the design road, m/s.
+    pub speed_m_s: f64,
+    /// Random-walk intensity of the load on the body, N²/s.
+    pub load_intensity_n2_s: f64,
+    /// White flow-error intensity on each chamber, (m³/s)²·s.
+    pub flow_intensity_m6_s: f64,
+    /// Stroke-rate rms for the Coulomb friction's equivalent damping, m/s.
+    pub stroke_rate_rms_m_s: f64,
+    /// Time constant of the fictitious leak that makes the oil-transfer
+    /// mode stable, s.
+    pub leak_tau_s: f64,
+    /// Largest stroke integral, m·s (anti-windup clamp).
+    pub integral_limit_m_s: f64,
+}
+
+impl Default for DesignOptions {
+    fn default() -> Self {
+        Self {
+            rho_wk: 1.0,
+            rho_accel: 0.0,
+            rho_dtl: 20.0,
+            rho_stroke: 2000.0,
+            rho_integral: 2000.0,
+            r_spool: 0.02,
+            road_gd0_m3: 256e-6,
+            speed_m_s: 20.0,
+            load_intensity_n2_s: 1e5,
+            flow_intensity_m6_s: 1e-11,
+            stroke_rate_rms_m_s: 0.1,
+            leak_tau_s: 30.0,
+            integral_limit_m_s: 0.5,
+        }
+    }
+}
+
+impl DesignOptions {
+    fn check(&self) -> Result<(), DesignError> {
+        let pos = |key, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(DesignError::Option {
+                    key,
+                    value,
+                    allowed: "must be above 0",
+                })
+            }
+        };
+        let nonneg = |key, value: f64| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(DesignError::Option {
+                    key,
+                    value,
+                    allowed: "must be 0 or more",
+                })
+            }
+        };
+        pos("rho_wk", self.rho_wk)?;
+        nonneg("rho_accel", self.rho_accel)?;
+        nonneg("rho_dtl", self.rho_dtl)?;
+        nonneg("rho_stroke", self.rho_stroke)?;
+        pos("rho_integral", self.rho_integral)?;
+        pos("r_spool", self.r_spool)?;
+        pos("road_gd0_m3", self.road_gd0_m3)?;
+        pos("speed_m_s", self.speed_m_s)?;
+        pos("load_intensity_n2_s", self.load_intensity_n2_s)?;
+        pos("flow_intensity_m6_s", self.flow_intensity_m6_s)?;
+        pos("stroke_rate_rms_m_s", self.stroke_rate_rms_m_s)?;
+        pos("leak_tau_s", self.leak_tau_s)?;
+        nonneg("integral_limit_m_s", self.integral_limit_m_s)
+    }
+
+    /// Set the option `name` (as in [`DesignOptions::entries`]).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), DesignError> {
+        let slot = match name {
+            "rho_wk" => &mut self.rho_wk,
+            "rho_accel" => &mut self.rho_accel,
+            "rho_dtl" => &mut self.rho_dtl,
+            "rho_stroke" => &mut self.rho_stroke,
+            "rho_integral" => &mut self.rho_integral,
+            "r_spool" => &mut self.r_spool,
+            "road_gd0_m3" => &mut self.road_gd0_m3,
+            "speed_m_s" => &mut self.speed_m_s,
+            "load_intensity_n2_s" => &mut self.load_intensity_n2_s,
+            "flow_intensity_m6_s" => &mut self.flow_intensity_m6_s,
+            "stroke_rate_rms_m_s" => &mut self.stroke_rate_rms_m_s,
+            "leak_tau_s" => &mut self.leak_tau_s,
+            "integral_limit_m_s" => &mut self.integral_limit_m_s,
+            _ => return Err(DesignError::UnknownOption(name.to_string())),
+        };
+        *slot = value;
+        self.check()
+    }
+
+    /// The options as `(name, value)` pairs (the gains file's `[design]`).
+    pub fn entries(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("rho_wk", self.rho_wk),
+            ("rho_accel", self.rho_accel),
+            ("rho_dtl", self.rho_dtl),
+            ("rho_stroke", self.rho_stroke),
+            ("rho_integral", self.rho_integral),
+            ("r_spool", self.r_spool),
+            ("road_gd0_m3", self.road_gd0_m3),
+            ("speed_m_s", self.speed_m_s),
+            ("load_intensity_n2_s", self.load_intensity_n2_s),
+            ("flow_intensity_m6_s", self.flow_intensity_m6_s),
+            ("stroke_rate_rms_m_s", self.stroke_rate_rms_m_s),
+            ("leak_tau_s", self.leak_tau_s),
+            ("integral_limit_m_s", self.integral_limit_m_s),
+        ]
+    }
+}
+
+/// State indices of the model.
+pub mod idx {
+    /// Stroke.
+    pub const S: usize = 0;
+    /// Body velocity.
+    pub const VS: usize = 1;
+    /// Tyre deflection.
+    pub const DELTA: usize = 2;
+    /// Wheel velocity.
+    pub const VU: usize = 3;
+    /// Chamber B pressure.
+    pub const PB: usize = 4;
+    /// Chamber A pressure.
+    pub const PA: usize = 5;
+    /// Gas pressure B.
+    pub const PGB: usize = 6;
+    /// Gas pressure A.
+    pub const PGA: usize = 7;
+    /// Spool.
+    pub const X: usize = 8;
+    /// Spool rate.
+    pub const XD: usize = 9;
+    /// Load.
+    pub const D: usize = hps::control::lqg::LOAD_STATE;
+    /// First Wk state.
+    pub const WK: usize = 11;
+}
+
+/// The continuous linear model.
+#[derive(Debug, Clone)]
+pub struct LinearModel {
+    /// n×n.
+    pub a: DMatrix<f64>,
+    /// Spool command column.
+    pub b_u: DMatrix<f64>,
+    /// Noise inputs: road velocity (m/s), load rate (N/s), flow errors on
+    /// B and A (m³/s).
+    pub g: DMatrix<f64>,
+    /// Measurements (NY×n).
+    pub c: DMatrix<f64>,
+    /// Wk-weighted body acceleration row.
+    pub c_wk: DMatrix<f64>,
+    /// Dynamic tyre load row (fraction of static load).
+    pub c_dtl: DMatrix<f64>,
+    /// Static chamber pressures `(p_B, p_A)`, Pa.
+    pub p_static_pa: (f64, f64),
+    /// Static tyre load, N.
+    pub f_static_n: f64,
+}
+
+impl LinearModel {
+    /// Linearise the quarter car of `p` (see the module doc).
+    pub fn new(p: &PlantParams, o: &DesignOptions) -> Result<LinearModel, DesignError> {
+        use idx::*;
+        if !p.rod_accumulator {
+            return Err(DesignError::Plant(
+                "the rod-side accumulator (rod_accumulator = true): with chamber A trapped the strut locks on its oil column",
+            ));
+        }
+        let wk = wk_state_space();
+        let nw = wk.a.nrows();
+        assert_eq!(WK + nw, NX, "the Wk filter has {nw} states");
+        let n = NX;
+        let (ms, mu) = (p.vehicle.m_s_kg, p.vehicle.m_u_kg);
+        let (kt, ct) = (p.tyre.k_t_n_m, p.tyre.c_t_n_s_m);
+        let cy = &p.cylinder;
+        let (ab, aa) = (cy.area_b_m2, cy.area_a_m2);
+        let beta = p.oil.bulk_modulus_pa;
+        let (pbs, pas) = p.static_pressures_pa();
+        let cond = |o: &crate::model::params::Orifice| {
+            o.c_d * o.area_m2 * (2.0 / p.oil.density_kg_m3).sqrt() / o.dp_transition_pa.sqrt()
+        };
+        let (gb, ga) = (cond(&p.orifice_b), cond(&p.orifice_a));
+        let kappa = |acc: &crate::model::params::Accumulator, ps: f64| {
+            let vgs = acc.precharge_pa * acc.volume_m3 / ps;
+            acc.polytropic_n * ps / vgs
+        };
+        let (kb, ka) = (kappa(&p.accumulator_b, pbs), kappa(&p.accumulator_a, pas));
+        let v = &p.valve;
+        let kv = v.q_nominal_m3_s / v.dp_nominal_pa.sqrt();
+        let phi = |dp: f64| crate::model::elements::phi(dp, v.dp_transition_pa).0;
+        let k_b = kv * 0.5 * (phi(v.supply_pa - pbs) + phi(pbs - v.reservoir_pa));
+        let k_a = kv * 0.5 * (phi(pas - v.reservoir_pa) + phi(v.supply_pa - pas));
+        let f = &p.friction;
+        let cf = f.f_v_n_s_m + f.f_c_n * gaussian_tanh_gain(o.stroke_rate_rms_m_s, f.v_eps_m_s);
+        let (lb, la) = (1.0 / (kb * o.leak_tau_s), 1.0 / (ka * o.leak_tau_s));
+        let (eb, ea) = (beta / cy.volume_b0_m3, beta / cy.volume_a0_m3);
+
+        let mut a = DMatrix::zeros(n, n);
+        // Force row (per unit of each state): F = A_B p_B − A_A p_A − c_f (v_s − v_u).
+        let mut force = DMatrix::zeros(1, n);
+        force[(0, PB)] = ab;
+        force[(0, PA)] = -aa;
+        force[(0, VS)] = -cf;
+        force[(0, VU)] = cf;
+        a[(S, VS)] = 1.0;
+        a[(S, VU)] = -1.0;
+        for j in 0..n {
+            a[(VS, j)] = force[(0, j)] / ms;
+            a[(VU, j)] = -force[(0, j)] / mu;
+        }
+        a[(VS, D)] -= 1.0 / ms;
+        a[(DELTA, VU)] = -1.0;
+        a[(VU, DELTA)] += kt / mu;
+        a[(VU, VU)] -= ct / mu;
+        // Chamber B.
+        a[(PB, X)] = eb * k_b;
+        a[(PB, PB)] = -eb * (gb + lb);
+        a[(PB, PGB)] = eb * gb;
+        a[(PB, VS)] = -eb * ab;
+        a[(PB, VU)] = eb * ab;
+        // Chamber A.
+        a[(PA, X)] = -ea * k_a;
+        a[(PA, PA)] = -ea * (ga + la);
+        a[(PA, PGA)] = ea * ga;
+        a[(PA, VS)] = ea * aa;
+        a[(PA, VU)] = -ea * aa;
+        // Gas springs.
+        a[(PGB, PB)] = kb * gb;
+        a[(PGB, PGB)] = -kb * gb;
+        a[(PGA, PA)] = ka * ga;
+        a[(PGA, PGA)] = -ka * ga;
+        // Spool.
+        let (w, z) = (v.omega_rad_s, v.zeta);
+        a[(X, XD)] = 1.0;
+        a[(XD, X)] = -w * w;
+        a[(XD, XD)] = -2.0 * z * w;
+        let mut b_u = DMatrix::zeros(n, 1);
+        b_u[(XD, 0)] = w * w;
+        // Wk driven by the body acceleration (row VS).
+        let acc_row = a.rows(VS, 1).clone_owned();
+        for i in 0..nw {
+            for j in 0..nw {
+                a[(WK + i, WK + j)] = wk.a[(i, j)];
+            }
+            for j in 0..n {
+                a[(WK + i, j)] += wk.b[(i, 0)] * acc_row[(0, j)];
+            }
+        }
+        // Noise inputs.
+        let mut g = DMatrix::zeros(n, 4);
+        g[(DELTA, 0)] = 1.0;
+        g[(VU, 0)] = ct / mu;
+        g[(D, 1)] = 1.0;
+        g[(PB, 2)] = eb;
+        g[(PA, 3)] = ea;
+        // Measurements.
+        let mut c = DMatrix::zeros(NY, n);
+        c[(0, S)] = 1.0;
+        c.row_mut(1).copy_from(&a.row(VS));
+        c.row_mut(2).copy_from(&a.row(VU));
+        c[(3, PB)] = 1.0;
+        c[(4, PA)] = 1.0;
+        let mut c_wk = DMatrix::zeros(1, n);
+        for i in 0..nw {
+            c_wk[(0, WK + i)] = wk.c[(0, i)];
+        }
+        let f_static_n = (ms + mu) * p.vehicle.g_m_s2;
+        let mut c_dtl = DMatrix::zeros(1, n);
+        c_dtl[(0, DELTA)] = kt / f_static_n;
+        Ok(LinearModel {
+            a,
+            b_u,
+            g,
+            c,
+            c_wk,
+            c_dtl,
+            p_static_pa: (pbs, pas),
+            f_static_n,
+        })
+    }
+}
+
+/// Matrix exponential of `[A B; 0 0]·dt`: `(Φ, Γ)` of the zero-order hold.
+pub fn c2d(a: &DMatrix<f64>, b: &DMatrix<f64>, dt_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut big = DMatrix::zeros(n + m, n + m);
+    big.view_mut((0, 0), (n, n)).copy_from(&(a * dt_s));
+    big.view_mut((0, n), (n, m)).copy_from(&(b * dt_s));
+    let e = big.exp();
+    (
+        e.view((0, 0), (n, n)).clone_owned(),
+        e.view((0, n), (n, m)).clone_owned(),
+    )
+}
+
+/// Van Loan: the discrete process-noise covariance `∫₀^dt e^{Aτ} Q e^{Aᵀτ} dτ`
+/// of the continuous intensity `Q`.
+pub fn van_loan(a: &DMatrix<f64>, q: &DMatrix<f64>, dt_s: f64) -> DMatrix<f64> {
+    let n = a.nrows();
+    let mut big = DMatrix::zeros(2 * n, 2 * n);
+    big.view_mut((0, 0), (n, n)).copy_from(&(-a * dt_s));
+    big.view_mut((0, n), (n, n)).copy_from(&(q * dt_s));
+    big.view_mut((n, n), (n, n))
+        .copy_from(&(a.transpose() * dt_s));
+    let e = big.exp();
+    let phi_t = e.view((n, n), (n, n)).clone_owned();
+    let m12 = e.view((0, n), (n, n)).clone_owned();
+    let qd = phi_t.transpose() * m12;
+    (&qd + qd.transpose()) * 0.5
+}
+
+/// The stabilising solution `X` of the discrete algebraic Riccati equation
+/// `X = AᵀXA − AᵀXB (R + BᵀXB)⁻¹ BᵀXA + Q` by the structure-preserving
+/// doubling algorithm (`A₀ = A`, `G₀ = B R⁻¹ Bᵀ`, `H₀ = Q`; quadratic
+/// convergence), with its relative residual checked below 1e-8.
+pub fn dare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    what: &'static str,
+) -> Result<DMatrix<f64>, DesignError> {
+    let n = a.nrows();
+    let r_inv = r.clone().try_inverse().ok_or(DesignError::Check {
+        what,
+        detail: "R is singular".into(),
+    })?;
+    let mut ak = a.clone();
+    let mut gk = b * &r_inv * b.transpose();
+    let mut hk = q.clone();
+    let eye = DMatrix::<f64>::identity(n, n);
+    let mut converged = false;
+    for _ in 0..200 {
+        let w = (&eye + &gk * &hk).lu();
+        let w_a = w.solve(&ak).ok_or(DesignError::NoConvergence(what))?;
+        let w_g = w.solve(&gk).ok_or(DesignError::NoConvergence(what))?;
+        let h_next = &hk + ak.transpose() * &hk * &w_a;
+        let g_next = &gk + &ak * &w_g * ak.transpose();
+        let a_next = &ak * &w_a;
+        let change = (&h_next - &hk).norm() / h_next.norm().max(f64::MIN_POSITIVE);
+        hk = (&h_next + h_next.transpose()) * 0.5;
+        gk = (&g_next + g_next.transpose()) * 0.5;
+        ak = a_next;
+        if !hk.iter().all(|v| v.is_finite()) {
+            return Err(DesignError::NoConvergence(what));
+        }
+        if change < 1e-14 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(DesignError::NoConvergence(what));
+    }
+    let x = hk;
+    let s = r + b.transpose() * &x * b;
+    let s_inv = s.try_inverse().ok_or(DesignError::NoConvergence(what))?;
+    let res =
+        a.transpose() * &x * a - a.transpose() * &x * b * &s_inv * b.transpose() * &x * a + q - &x;
+    let rel = res.norm() / x.norm().max(f64::MIN_POSITIVE);
+    if rel.is_nan() || rel >= 1e-8 {
+        return Err(DesignError::Check {
+            what,
+            detail: format!("relative residual {rel:.3e}"),
+        });
+    }
+    Ok(x)
+}
+
+/// The periodic steady-state Kalman gains of `x⁺ = A x + w` (`cov w = Q`),
+/// `y = C x + v` (`cov v = R`), where the rows `slow` of `y` are measured
+/// only at phase 0 of every `period` steps: gains `L_j` of the measurement
+/// update (`x̂ += L_j (y − C x̂)`, rows not measured at phase `j` have zero
+/// columns). Iterates the Riccati recursion from the every-step steady state
+/// until the phase-0 prior changes by less than 1e-12 relative.
+pub fn periodic_kalman(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    slow: std::ops::Range<usize>,
+    period: usize,
+) -> Result<Vec<DMatrix<f64>>, DesignError> {
+    let n = a.nrows();
+    let ny = c.nrows();
+    let eye = DMatrix::<f64>::identity(n, n);
+    // Start from the every-step filter (the dual DARE).
+    let mut p = dare(&a.transpose(), &c.transpose(), q, r, "estimator")?;
+    let gain = |p: &DMatrix<f64>, phase: usize| -> Result<DMatrix<f64>, DesignError> {
+        let rows: Vec<usize> = (0..ny)
+            .filter(|i| phase == 0 || !slow.contains(i))
+            .collect();
+        let cj = c.select_rows(&rows);
+        let rj = r.select_rows(&rows).select_columns(&rows);
+        let s = &cj * p * cj.transpose() + rj;
+        let s_inv = s.try_inverse().ok_or(DesignError::Check {
+            what: "estimator",
+            detail: "singular innovation covariance".into(),
+        })?;
+        let lj = p * cj.transpose() * s_inv;
+        let mut full = DMatrix::zeros(n, ny);
+        for (k, &i) in rows.iter().enumerate() {
+            full.set_column(i, &lj.column(k));
+        }
+        Ok(full)
+    };
+    for _ in 0..100_000 {
+        let start = p.clone();
+        for phase in 0..period {
+            let l = gain(&p, phase)?;
+            // Joseph form with the full C and R: unmeasured rows have zero gain.
+            let ikc = &eye - &l * c;
+            let post = &ikc * &p * ikc.transpose() + &l * r * l.transpose();
+            p = a * post * a.transpose() + q;
+            p = (&p + p.transpose()) * 0.5;
+        }
+        let change = (&p - &start).norm() / p.norm();
+        if !change.is_finite() {
+            return Err(DesignError::NoConvergence("periodic estimator"));
+        }
+        if change < 1e-12 {
+            return (0..period)
+                .map(|j| {
+                    let mut pj = p.clone();
+                    for phase in 0..j {
+                        let l = gain(&pj, phase)?;
+                        let ikc = &eye - &l * c;
+                        let post = &ikc * &pj * ikc.transpose() + &l * r * l.transpose();
+                        pj = a * post * a.transpose() + q;
+                    }
+                    gain(&pj, j)
+                })
+                .collect();
+        }
+    }
+    Err(DesignError::NoConvergence("periodic estimator"))
+}
+
+/// A finished design: the gains hpsd loads and what the linear model
+/// predicts for them.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The gains.
+    pub gains: LqgGains,
+    /// The options it was made with.
+    pub options: DesignOptions,
+    /// Predicted closed-loop figures on the design road (linear model).
+    pub predicted: Predicted,
+}
+
+/// What the linear closed loop predicts on the design road.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Predicted {
+    /// Wk-weighted body acceleration rms, m/s².
+    pub wk_rms_m_s2: f64,
+    /// Dynamic tyre load rms / static load.
+    pub dtl_rms: f64,
+    /// Stroke rms, m.
+    pub stroke_rms_m: f64,
+    /// Spool command rms.
+    pub spool_rms: f64,
+}
+
+fn design_scales(n: usize) -> DVector<f64> {
+    use idx::*;
+    let mut s = DVector::from_element(n, 1.0);
+    s[S] = 0.01;
+    s[VS] = 0.1;
+    s[DELTA] = 1e-3;
+    s[VU] = 0.3;
+    for i in [PB, PA, PGB, PGA] {
+        s[i] = 1e5;
+    }
+    s[X] = 0.1;
+    s[XD] = 50.0;
+    s[D] = 100.0;
+    s
+}
+
+/// Design the LQG of the quarter car of `p` at the control period `dt_s`
+/// with the pressure frame every `pressure_every` periods.
+pub fn design(
+    p: &PlantParams,
+    o: &DesignOptions,
+    dt_s: f64,
+    pressure_every: usize,
+) -> Result<Design, DesignError> {
+    o.check()?;
+    if !(1..=rt::MAX_PHASES).contains(&pressure_every) {
+        return Err(DesignError::Option {
+            key: "pressure_every",
+            value: pressure_every as f64,
+            allowed: "must be 1 to 16 periods",
+        });
+    }
+    let m = LinearModel::new(p, o)?;
+    let n = NX;
+    // Scale the states (and outputs) for the numerics: x = T x̃.
+    let t = design_scales(n);
+    let t_inv = t.map(|v| 1.0 / v);
+    let tm = DMatrix::from_diagonal(&t);
+    let tm_inv = DMatrix::from_diagonal(&t_inv);
+    let ys = DVector::from_row_slice(&[1e-3, 1.0, 10.0, 1e5, 1e5]);
+    let ym_inv = DMatrix::from_diagonal(&ys.map(|v| 1.0 / v));
+    let a_s = &tm_inv * &m.a * &tm;
+    let b_s = &tm_inv * &m.b_u;
+    let g_s = &tm_inv * &m.g;
+    let c_s = &ym_inv * &m.c * &tm;
+    let (ad, bd) = c2d(&a_s, &b_s, dt_s);
+    // Process noise.
+    let road = RoadInput::new(o.road_gd0_m3, o.speed_m_s).map_err(|e| DesignError::Check {
+        what: "design road",
+        detail: e.to_string(),
+    })?;
+    let w_int = DMatrix::from_diagonal(&DVector::from_row_slice(&[
+        road.velocity_intensity_m2_s(),
+        o.load_intensity_n2_s,
+        o.flow_intensity_m6_s,
+        o.flow_intensity_m6_s,
+    ]));
+    let qd = van_loan(&a_s, &(&g_s * &w_int * g_s.transpose()), dt_s);
+    // Measurement noise: the sensors' noise and their CAN quantisation.
+    let sp = &p.sensors;
+    let q2 = |lsb: f64| lsb * lsb / 12.0;
+    let r_si = [
+        sp.stroke_noise_m.powi(2) + q2(1e-5),
+        sp.body_accel_noise_m_s2.powi(2) + q2(1e-3),
+        sp.wheel_accel_noise_m_s2.powi(2) + q2(1e-2),
+        sp.pressure_noise_pa.powi(2) + q2(1e3),
+        sp.pressure_noise_pa.powi(2) + q2(1e3),
+    ];
+    let rd = DMatrix::from_diagonal(&DVector::from_iterator(
+        NY,
+        r_si.iter().zip(ys.iter()).map(|(r, s)| r / (s * s)),
+    ));
+    let l_s = periodic_kalman(
+        &ad,
+        &c_s,
+        &qd,
+        &rd,
+        rt::FIRST_PRESSURE_OUTPUT..NY,
+        pressure_every,
+    )?;
+    // Regulator: the model without the load state, plus the stroke integral.
+    let keep: Vec<usize> = (0..n).filter(|&i| i != idx::D).collect();
+    let nr = keep.len() + 1;
+    let mut ar = DMatrix::zeros(nr, nr);
+    let mut br = DMatrix::zeros(nr, 1);
+    for (r, &i) in keep.iter().enumerate() {
+        for (c, &j) in keep.iter().enumerate() {
+            ar[(r, c)] = ad[(i, j)];
+        }
+        br[(r, 0)] = bd[(i, 0)];
+    }
+    // z⁺ = z + dt·s, with s = T_s·s̃; z scaled by 1e-3 m·s.
+    let z_scale = 1e-3;
+    ar[(nr - 1, 0)] = dt_s * t[idx::S] / z_scale;
+    ar[(nr - 1, nr - 1)] = 1.0;
+    let cost_rows = |row: &DMatrix<f64>| -> DMatrix<f64> {
+        let scaled = row * &tm;
+        DMatrix::from_fn(1, nr, |_, c| {
+            if c < keep.len() {
+                scaled[(0, keep[c])]
+            } else {
+                0.0
+            }
+        })
+    };
+    let c_wk = cost_rows(&m.c_wk);
+    let c_dtl = cost_rows(&m.c_dtl);
+    let c_acc = cost_rows(&m.a.rows(idx::VS, 1).clone_owned());
+    let mut c_s_row = DMatrix::zeros(1, nr);
+    c_s_row[(0, 0)] = t[idx::S];
+    let mut c_z = DMatrix::zeros(1, nr);
+    c_z[(0, nr - 1)] = z_scale;
+    let qr = c_wk.transpose() * &c_wk * o.rho_wk
+        + c_acc.transpose() * &c_acc * o.rho_accel
+        + c_dtl.transpose() * &c_dtl * o.rho_dtl
+        + c_s_row.transpose() * &c_s_row * o.rho_stroke
+        + c_z.transpose() * &c_z * o.rho_integral;
+    let rr = DMatrix::from_element(1, 1, o.r_spool);
+    let x = dare(&ar, &br, &qr, &rr, "regulator")?;
+    let s = &rr + br.transpose() * &x * &br;
+    let k_r = s
+        .try_inverse()
+        .ok_or(DesignError::NoConvergence("regulator"))?
+        * br.transpose()
+        * &x
+        * &ar;
+    // Back to SI: x̃ = T⁻¹ x, so k_SI = k̃ T⁻¹, L_SI = T L̃ Y⁻¹, A_SI = T Ã T⁻¹.
+    let mut k = SMatrix::<f64, 1, NX>::zeros();
+    for (c, &j) in keep.iter().enumerate() {
+        k[(0, j)] = k_r[(0, c)] * t_inv[j];
+    }
+    let k_integral = k_r[(0, nr - 1)] / z_scale;
+    let a_si = &tm * &ad * &tm_inv;
+    let b_si = &tm * &bd;
+    let c_si = m.c.clone();
+    let to_s = |d: &DMatrix<f64>, r: usize, c: usize| {
+        SMatrix::<f64, NX, NX>::from_fn(|i, j| if i < r && j < c { d[(i, j)] } else { 0.0 })
+    };
+    let a_fixed = to_s(&a_si, n, n);
+    let mut l = [SMatrix::<f64, NX, NY>::zeros(); rt::MAX_PHASES];
+    for (j, lj) in l_s.iter().enumerate() {
+        let si = &tm * lj * &ym_inv;
+        l[j] = SMatrix::<f64, NX, NY>::from_fn(|r, c| si[(r, c)]);
+    }
+    let mut design_map = BTreeMap::new();
+    for (name, v) in o.entries() {
+        design_map.insert(name.to_string(), v);
+    }
+    let gains = LqgGains {
+        dt_s,
+        pressure_every,
+        p_b_op_pa: m.p_static_pa.0,
+        p_a_op_pa: m.p_static_pa.1,
+        a: a_fixed,
+        b: SMatrix::<f64, NX, 1>::from_fn(|i, _| b_si[(i, 0)]),
+        c: SMatrix::<f64, NY, NX>::from_fn(|i, j| c_si[(i, j)]),
+        l,
+        k,
+        k_integral,
+        integral_limit_m_s: o.integral_limit_m_s,
+        design: design_map,
+    };
+    let predicted = predict(&m, &gains, &qd, &rd, &tm, &ys)?;
+    let mut gains = gains;
+    for (name, v) in [
+        ("predicted_wk_rms_m_s2", predicted.wk_rms_m_s2),
+        ("predicted_dtl_rms", predicted.dtl_rms),
+        ("predicted_stroke_rms_m", predicted.stroke_rms_m),
+        ("predicted_spool_rms", predicted.spool_rms),
+    ] {
+        gains.design.insert(name.into(), v);
+    }
+    // hpsd's own checks, on the text it will read.
+    let text = to_toml(&gains, "");
+    let back = LqgGains::from_toml_str(&text, "the design")
+        .map_err(|e| DesignError::Refused(e.to_string()))?;
+    Ok(Design {
+        gains: back,
+        options: *o,
+        predicted,
+    })
+}
+
+/// The linear closed loop's stationary figures: true model (SI) and the
+/// controller (estimator with its phase gains, feedback, integral), noise
+/// `qd` and `rd` (scaled by `tm`, `ys`), the periodic covariance by
+/// iteration over whole pressure periods and averaged over the phases.
+fn predict(
+    m: &LinearModel,
+    g: &LqgGains,
+    qd_s: &DMatrix<f64>,
+    rd_s: &DMatrix<f64>,
+    tm: &DMatrix<f64>,
+    ys: &DVector<f64>,
+) -> Result<Predicted, DesignError> {
+    let n = NX;
+    // Closed-loop state: [x (n), x̂⁻ (n), z]; noise [w (n), v (NY)].
+    let nc = 2 * n + 1;
+    let qd = tm * qd_s * tm;
+    let rd = DMatrix::from_fn(NY, NY, |i, j| rd_s[(i, j)] * ys[i] * ys[j]);
+    let a = DMatrix::from_fn(n, n, |i, j| g.a[(i, j)]);
+    let b = DMatrix::from_fn(n, 1, |i, _| g.b[i]);
+    let c = DMatrix::from_fn(NY, n, |i, j| g.c[(i, j)]);
+    let k = DMatrix::from_fn(1, n, |_, j| g.k[(0, j)]);
+    let mut step_maps = Vec::new();
+    for j in 0..g.pressure_every {
+        let mut lj = DMatrix::from_fn(n, NY, |r, cc| g.l[j][(r, cc)]);
+        if j > 0 {
+            for r in rt::FIRST_PRESSURE_OUTPUT..NY {
+                lj.column_mut(r).fill(0.0);
+            }
+        }
+        // Posterior x̂ = x̂⁻ + L (C x + v − C x̂⁻); u = −k x̂ − k_i z.
+        // x⁺ = A x + b u + w; x̂⁻⁺ = A x̂ + b u; z⁺ = z + dt x̂_s.
+        let lc = &lj * &c;
+        let eye = DMatrix::<f64>::identity(n, n);
+        let post_x = lc.clone(); // on x
+        let post_xh = &eye - &lc; // on x̂⁻
+        let mut f = DMatrix::zeros(nc, nc);
+        let mut gn = DMatrix::zeros(nc, n + NY);
+        // u row over [x, x̂⁻, z] and v.
+        let u_x = -&k * &post_x;
+        let u_xh = -&k * &post_xh;
+        let u_z = -g.k_integral;
+        let u_v = -&k * &lj;
+        f.view_mut((0, 0), (n, n)).copy_from(&(&a + &b * &u_x));
+        f.view_mut((0, n), (n, n)).copy_from(&(&b * &u_xh));
+        f.view_mut((0, 2 * n), (n, 1)).copy_from(&(&b * u_z));
+        f.view_mut((n, 0), (n, n))
+            .copy_from(&(&a * &post_x + &b * &u_x));
+        f.view_mut((n, n), (n, n))
+            .copy_from(&(&a * &post_xh + &b * &u_xh));
+        f.view_mut((n, 2 * n), (n, 1)).copy_from(&(&b * u_z));
+        for cc in 0..n {
+            f[(2 * n, cc)] = g.dt_s * post_x[(0, cc)];
+            f[(2 * n, n + cc)] = g.dt_s * post_xh[(0, cc)];
+        }
+        f[(2 * n, 2 * n)] = 1.0;
+        gn.view_mut((0, 0), (n, n)).copy_from(&eye);
+        gn.view_mut((0, n), (n, NY)).copy_from(&(&b * &u_v));
+        gn.view_mut((n, n), (n, NY))
+            .copy_from(&(&a * &lj + &b * &u_v));
+        for cc in 0..NY {
+            gn[(2 * n, n + cc)] = g.dt_s * lj[(0, cc)];
+        }
+        let mut noise = DMatrix::zeros(n + NY, n + NY);
+        noise.view_mut((0, 0), (n, n)).copy_from(&qd);
+        noise.view_mut((n, n), (NY, NY)).copy_from(&rd);
+        let qn = &gn * noise * gn.transpose();
+        step_maps.push((f, qn, u_x, u_xh, u_v));
+    }
+    // The load state is a random walk: drop its noise for the stationary figures.
+    let drop_load = |s: &mut DMatrix<f64>| {
+        for i in [idx::D, n + idx::D] {
+            s.row_mut(i).fill(0.0);
+            s.column_mut(i).fill(0.0);
+        }
+    };
+    // One pressure period as one map: Σ⁺ = Φ Σ Φᵀ + Q_P; its fixed point by
+    // doubling (S ← S + A S Aᵀ, A ← A²), which settles in a few dozen steps
+    // where stepping would take the slowest mode's 10⁵ periods.
+    let mut phi = DMatrix::<f64>::identity(nc, nc);
+    let mut q_p = DMatrix::<f64>::zeros(nc, nc);
+    for (f, qn, ..) in &step_maps {
+        let mut qn = qn.clone();
+        drop_load(&mut qn);
+        q_p = f * &q_p * f.transpose() + qn;
+        phi = f * phi;
+    }
+    drop_load(&mut phi);
+    let mut sums = [0.0f64; 4];
+    let mut converged = false;
+    let (mut a_k, mut s_k) = (phi, q_p);
+    for _ in 0..64 {
+        let next = &s_k + &a_k * &s_k * a_k.transpose();
+        let change = (&next - &s_k).norm() / next.norm().max(f64::MIN_POSITIVE);
+        s_k = next;
+        a_k = &a_k * &a_k;
+        if !change.is_finite() {
+            break;
+        }
+        if change < 1e-13 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(DesignError::Check {
+            what: "closed-loop prediction",
+            detail: "the covariance did not settle (unstable or too slow)".into(),
+        });
+    }
+    let mut sigma = s_k;
+    let c_wk = DMatrix::from_fn(1, nc, |_, j| if j < n { m.c_wk[(0, j)] } else { 0.0 });
+    let c_dtl = DMatrix::from_fn(1, nc, |_, j| if j < n { m.c_dtl[(0, j)] } else { 0.0 });
+    let c_s = DMatrix::from_fn(1, nc, |_, j| if j == idx::S { 1.0 } else { 0.0 });
+    for (f, qn, u_x, u_xh, u_v) in &step_maps {
+        let var = |row: &DMatrix<f64>| (row * &sigma * row.transpose())[(0, 0)];
+        sums[0] += var(&c_wk);
+        sums[1] += var(&c_dtl);
+        sums[2] += var(&c_s);
+        let mut cu = DMatrix::zeros(1, nc);
+        cu.view_mut((0, 0), (1, n)).copy_from(u_x);
+        cu.view_mut((0, n), (1, n)).copy_from(u_xh);
+        cu[(0, 2 * n)] = -g.k_integral;
+        let vv = (u_v * &rd * u_v.transpose())[(0, 0)];
+        sums[3] += var(&cu) + vv;
+        let mut qn = qn.clone();
+        drop_load(&mut qn);
+        sigma = f * &sigma * f.transpose() + qn;
+    }
+    let p = g.pressure_every as f64;
+    Ok(Predicted {
+        wk_rms_m_s2: (sums[0] / p).sqrt(),
+        dtl_rms: (sums[1] / p).sqrt(),
+        stroke_rms_m: (sums[2] / p).sqrt(),
+        spool_rms: (sums[3] / p).sqrt(),
+    })
+}
+
+fn fmt_row(row: impl Iterator<Item = f64>) -> String {
+    let v: Vec<String> = row.map(|x| format!("{x:e}")).collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// The gains file's text (the format [`LqgGains::from_toml_str`] reads),
+/// with `header` as leading comment lines.
+pub fn to_toml(g: &LqgGains, header: &str) -> String {
+    let mut s = String::new();
+    for line in header.lines() {
+        let _ = writeln!(s, "# {line}");
+    }
+    let names = |n: &[&str]| {
+        n.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(s, "format = {:?}", rt::FORMAT);
+    let _ = writeln!(s, "dt_s = {:e}", g.dt_s);
+    let _ = writeln!(s, "pressure_every = {}", g.pressure_every);
+    let _ = writeln!(s, "p_b_op_pa = {:e}", g.p_b_op_pa);
+    let _ = writeln!(s, "p_a_op_pa = {:e}", g.p_a_op_pa);
+    let _ = writeln!(s, "states = [{}]", names(&rt::STATE_NAMES));
+    let _ = writeln!(s, "outputs = [{}]", names(&rt::OUTPUT_NAMES));
+    let _ = writeln!(s, "\n[design]");
+    for (k, v) in &g.design {
+        let _ = writeln!(s, "{k} = {v:e}");
+    }
+    let _ = writeln!(s, "\n[model]\na = [");
+    for i in 0..NX {
+        let _ = writeln!(s, "  {},", fmt_row(g.a.row(i).iter().copied()));
+    }
+    let _ = writeln!(s, "]\nb = {}", fmt_row(g.b.iter().copied()));
+    let _ = writeln!(s, "c = [");
+    for i in 0..NY {
+        let _ = writeln!(s, "  {},", fmt_row(g.c.row(i).iter().copied()));
+    }
+    let _ = writeln!(s, "]\n\n[estimator]\nl = [");
+    for j in 0..g.pressure_every {
+        let _ = writeln!(s, "  [ # phase {j}");
+        for i in 0..NX {
+            let _ = writeln!(s, "    {},", fmt_row(g.l[j].row(i).iter().copied()));
+        }
+        let _ = writeln!(s, "  ],");
+    }
+    let _ = writeln!(s, "]\n\n[regulator]\nk = {}", fmt_row(g.k.iter().copied()));
+    let _ = writeln!(s, "k_integral = {:e}", g.k_integral);
+    let _ = writeln!(s, "integral_limit_m_s = {:e}", g.integral_limit_m_s);
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dare_matches_the_scalar_closed_form() {
+        // x⁺ = a x + b u, cost q x² + r u²: X solves b² X² + (r − a² r − q b²) X − q r = 0.
+        let (a, b, q, r): (f64, f64, f64, f64) = (1.2, 0.5, 2.0, 0.3);
+        let (qa, qb, qc) = (b * b, r - a * a * r - q * b * b, -q * r);
+        let x = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
+        let m = |v| DMatrix::from_element(1, 1, v);
+        let got = dare(&m(a), &m(b), &m(q), &m(r), "test").unwrap();
+        assert!(
+            (got[(0, 0)] / x - 1.0).abs() < 1e-12,
+            "{} vs {x}",
+            got[(0, 0)]
+        );
+    }
+
+    #[test]
+    fn c2d_of_a_first_order_lag_is_exact() {
+        let (a, b, dt) = (-3.0, 2.0, 0.01);
+        let (phi, gamma) = c2d(
+            &DMatrix::from_element(1, 1, a),
+            &DMatrix::from_element(1, 1, b),
+            dt,
+        );
+        assert!((phi[(0, 0)] - (a * dt).exp()).abs() < 1e-15);
+        assert!((gamma[(0, 0)] - b / a * ((a * dt).exp() - 1.0)).abs() < 1e-15);
+        // Van Loan of ẋ = a x + w: ∫ e^{2aτ} W dτ = W (e^{2a dt} − 1)/(2a).
+        let w = 5.0;
+        let qd = van_loan(
+            &DMatrix::from_element(1, 1, a),
+            &DMatrix::from_element(1, 1, w),
+            dt,
+        );
+        let want = w * ((2.0 * a * dt).exp() - 1.0) / (2.0 * a);
+        assert!((qd[(0, 0)] / want - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn periodic_kalman_of_period_one_is_the_steady_state_filter() {
+        // Random walk x⁺ = x + w measured directly: P⁻ solves P² = Q (P + R),
+        // gain L = P⁻/(P⁻ + R).
+        let (q, r): (f64, f64) = (0.5, 2.0);
+        let m = |v| DMatrix::from_element(1, 1, v);
+        let p = (q + (q * q + 4.0 * q * r).sqrt()) / 2.0;
+        let l = periodic_kalman(&m(1.0), &m(1.0), &m(q), &m(r), 1..1, 1).unwrap();
+        assert!((l[0][(0, 0)] - p / (p + r)).abs() < 1e-12);
+        // Measured every second step only (the row is "slow"): phase 0 has
+        // the larger prior and so the larger gain; phase 1 measures nothing.
+        let l2 = periodic_kalman(&m(1.0), &m(1.0), &m(q), &m(r), 0..1, 2).unwrap();
+        assert!(l2[0][(0, 0)] > p / (p + r));
+        assert_eq!(l2[1][(0, 0)], 0.0);
+    }
+
+    #[test]
+    fn the_default_design_is_stable_and_accepted_by_hpsd() {
+        let p = PlantParams::default();
+        let d = design(&p, &DesignOptions::default(), 1e-3, 10).unwrap();
+        let g = &d.gains;
+        assert_eq!(g.pressure_every, 10);
+        assert!(rt::spectral_radius(&g.regulator_loop()) < 1.0);
+        let text = to_toml(g, "test");
+        let back = LqgGains::from_toml_str(&text, "t").unwrap();
+        assert_eq!(&back, g);
+        assert!(d.predicted.wk_rms_m_s2 > 0.0 && d.predicted.wk_rms_m_s2.is_finite());
+    }
+}

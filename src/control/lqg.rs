@@ -1,0 +1,800 @@
+//! The LQG strategy (`strategy = "lqg"`): a Kalman filter on what the bus
+//! carries and state feedback to the spool, designed offline and loaded from
+//! a gains file. Pure: no clock, no I/O, and the cycle ([`LqgState::update`],
+//! [`LqgState::commit`]) allocates nothing (nalgebra fixed-size matrices).
+//!
+//! # What the file holds
+//! `hps-tune design` (crate `hps-hil`, module `lqg`) linearises the quarter
+//! car of the plant file about its static state, discretises it at the
+//! control period, and writes:
+//! - the design model `x⁺ = A x + b u`, `y = C x` with the states
+//!   [`STATE_NAMES`] (stroke, body and wheel velocity, tyre deflection, the
+//!   four pressures, spool and spool rate, a load disturbance on the body,
+//!   and the eight states of the ISO 2631-1 Wk filter driven by the body
+//!   acceleration) and the measurements [`OUTPUT_NAMES`], as deviations
+//!   from the operating point (stroke setpoint, zero accelerations, static
+//!   pressures);
+//! - the Kalman gains `L_j`, one per phase `j` of the pressure frame: the
+//!   corner-sensor frame comes every period, the pressure frame every
+//!   `pressure_every` periods, so the filter is the periodic (steady-state)
+//!   Kalman filter of that schedule; phase 0 is a period with a fresh
+//!   pressure frame, phase `j` the `j`-th period after one. Periods beyond
+//!   the last phase (pressures late or gone) keep the last gain, which uses
+//!   the corner sensors only;
+//! - the state feedback `u = −k·x̂ − k_i·z`, the LQR of the model with the
+//!   Wk-weighted body acceleration, the dynamic tyre load, the stroke, the
+//!   spool and the stroke integral `z` (levelling) in its cost.
+//!
+//! # One period
+//! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
+//! estimate with the innovation `y − C x̂` (the pressure rows only when the
+//! pressure frame is fresh) through the phase's gain; return the requested
+//! spool `−k·x̂ − k_i·z`. The supervisor gates it (limits, rate, fail-safe)
+//! exactly as for the PID; [`LqgState::commit`] then predicts the next
+//! estimate with the command actually sent (`x̂⁺ = A x̂ + b u_sent`) and
+//! integrates the stroke, holding the integral while the command is limited
+//! in the direction it pushes (anti-windup).
+//!
+//! # Checks on load ([`LqgGains::from_toml_str`])
+//! Format tag, state and output names (so a file of another layout is
+//! refused, not misread), every dimension, every value finite, the period
+//! equal to the control period (checked by `config`), and stability: the
+//! regulator's closed loop on the model (without the load state, which no
+//! input moves) and the estimator's error dynamics over one pressure period
+//! must have every eigenvalue inside the unit circle; with the corner
+//! sensors alone (pressure frames gone) none outside it (the load estimate,
+//! which only the pressures show, then holds).
+use nalgebra::{DMatrix, SMatrix, SVector};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// Number of estimator states.
+pub const NX: usize = 19;
+/// Number of measurements.
+pub const NY: usize = 5;
+/// Most pressure phases a file may hold.
+pub const MAX_PHASES: usize = 16;
+/// Index of the load-disturbance state (not moved by the valve).
+pub const LOAD_STATE: usize = 10;
+/// Index of the first pressure measurement (the rows the pressure frame carries).
+pub const FIRST_PRESSURE_OUTPUT: usize = 3;
+/// The file format this build reads.
+pub const FORMAT: &str = "hps-lqg/1";
+
+/// The states, in order, with their units.
+pub const STATE_NAMES: [&str; NX] = [
+    "stroke_m",
+    "body_velocity_m_s",
+    "tyre_deflection_m",
+    "wheel_velocity_m_s",
+    "p_b_pa",
+    "p_a_pa",
+    "p_gas_b_pa",
+    "p_gas_a_pa",
+    "spool",
+    "spool_rate_per_s",
+    "load_n",
+    "wk_1",
+    "wk_2",
+    "wk_3",
+    "wk_4",
+    "wk_5",
+    "wk_6",
+    "wk_7",
+    "wk_8",
+];
+
+/// The measurements, in order: stroke from the setpoint, body and wheel
+/// acceleration (gravity removed), chamber pressures from their static values.
+pub const OUTPUT_NAMES: [&str; NY] = [
+    "stroke_m",
+    "body_accel_m_s2",
+    "wheel_accel_m_s2",
+    "p_b_pa",
+    "p_a_pa",
+];
+
+/// What is wrong with a gains file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LqgError {
+    /// Not TOML, or a key of the wrong type.
+    #[error("{origin}: {message}")]
+    Parse {
+        /// The file.
+        origin: String,
+        /// What the parser said.
+        message: String,
+    },
+    /// A value or dimension is wrong.
+    #[error("{origin}: {what}")]
+    Invalid {
+        /// The file.
+        origin: String,
+        /// What is wrong, naming the key.
+        what: String,
+    },
+    /// The design is not stable.
+    #[error(
+        "{origin}: unstable: {what} has an eigenvalue of magnitude {radius:.6} (must be below 1)"
+    )]
+    Unstable {
+        /// The file.
+        origin: String,
+        /// Which loop.
+        what: String,
+        /// Its spectral radius.
+        radius: f64,
+    },
+}
+
+/// A validated gains file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqgGains {
+    /// Period the design is discretised at, s.
+    pub dt_s: f64,
+    /// Periods between two pressure frames (phases of the filter).
+    pub pressure_every: usize,
+    /// Static chamber B pressure the pressure measurement is taken from, Pa.
+    pub p_b_op_pa: f64,
+    /// Static chamber A pressure, Pa.
+    pub p_a_op_pa: f64,
+    /// Model, `x⁺ = A x + b u`.
+    pub a: SMatrix<f64, NX, NX>,
+    /// Input column.
+    pub b: SVector<f64, NX>,
+    /// Measurements, `y = C x`.
+    pub c: SMatrix<f64, NY, NX>,
+    /// Kalman gains per phase (the first `pressure_every` are used).
+    pub l: [SMatrix<f64, NX, NY>; MAX_PHASES],
+    /// State feedback.
+    pub k: SMatrix<f64, 1, NX>,
+    /// Feedback of the stroke integral, 1/(m·s).
+    pub k_integral: f64,
+    /// Largest magnitude of the stroke integral, m·s.
+    pub integral_limit_m_s: f64,
+    /// What the file says about its design (weights, predicted figures),
+    /// for the log and reports.
+    pub design: BTreeMap<String, f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGains {
+    format: String,
+    dt_s: f64,
+    pressure_every: usize,
+    p_b_op_pa: f64,
+    p_a_op_pa: f64,
+    states: Vec<String>,
+    outputs: Vec<String>,
+    #[serde(default)]
+    design: BTreeMap<String, f64>,
+    model: RawModel,
+    estimator: RawEstimator,
+    regulator: RawRegulator,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    a: Vec<Vec<f64>>,
+    b: Vec<f64>,
+    c: Vec<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEstimator {
+    l: Vec<Vec<Vec<f64>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRegulator {
+    k: Vec<f64>,
+    k_integral: f64,
+    integral_limit_m_s: f64,
+}
+
+fn matrix<const R: usize, const C: usize>(
+    origin: &str,
+    key: &str,
+    rows: &[Vec<f64>],
+) -> Result<SMatrix<f64, R, C>, LqgError> {
+    let bad = |what: String| LqgError::Invalid {
+        origin: origin.into(),
+        what: format!("{key}: {what}"),
+    };
+    if rows.len() != R {
+        return Err(bad(format!("{} rows, expected {R}", rows.len())));
+    }
+    let mut m = SMatrix::<f64, R, C>::zeros();
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() != C {
+            return Err(bad(format!(
+                "row {i} has {} columns, expected {C}",
+                row.len()
+            )));
+        }
+        for (j, &v) in row.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(bad(format!("element ({i}, {j}) is {v}")));
+            }
+            m[(i, j)] = v;
+        }
+    }
+    Ok(m)
+}
+
+/// Spectral radius of a square matrix (load time only: allocates). The
+/// matrix is balanced first (a diagonal similarity, [`balance`]): in SI the
+/// model's entries span some twenty decades (pressures per stroke rate
+/// against strokes per pressure), and unbalanced the eigenvalues near the
+/// unit circle come out wrong in the fourth decimal.
+pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
+    balance(m)
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
+}
+
+/// Osborne's balancing: `D⁻¹ M D` with `D` diagonal (powers of 2, so
+/// exact), each row and column brought to the same norm. Same eigenvalues,
+/// far better conditioned for computing them.
+pub fn balance(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = m.nrows();
+    let mut b = m.clone();
+    for _ in 0..100 {
+        let mut done = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in 0..n {
+                if j != i {
+                    c += b[(j, i)].abs();
+                    r += b[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let s = c + r;
+            let (mut c2, mut r2) = (c, r);
+            while c2 < r2 / 2.0 {
+                f *= 2.0;
+                c2 *= 2.0;
+                r2 /= 2.0;
+            }
+            while c2 > r2 * 2.0 {
+                f /= 2.0;
+                c2 /= 2.0;
+                r2 *= 2.0;
+            }
+            if (c2 + r2) < 0.95 * s {
+                done = false;
+                for j in 0..n {
+                    b[(i, j)] /= f;
+                    b[(j, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    b
+}
+
+fn to_dyn<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_fn(R, C, |i, j| m[(i, j)])
+}
+
+impl LqgGains {
+    /// Read and validate a gains file.
+    pub fn load(path: &std::path::Path) -> Result<LqgGains, LqgError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| LqgError::Parse {
+            origin: origin.clone(),
+            message: format!("cannot read gains file: {e}"),
+        })?;
+        Self::from_toml_str(&text, &origin)
+    }
+
+    /// Parse and validate TOML text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<LqgGains, LqgError> {
+        let raw: RawGains = toml::from_str(text).map_err(|e| LqgError::Parse {
+            origin: origin.into(),
+            message: e.to_string().trim().replace('\n', " "),
+        })?;
+        let invalid = |what: String| LqgError::Invalid {
+            origin: origin.into(),
+            what,
+        };
+        if raw.format != FORMAT {
+            return Err(invalid(format!(
+                "format = {:?}: this hpsd reads {FORMAT:?}",
+                raw.format
+            )));
+        }
+        if raw.states != STATE_NAMES {
+            return Err(invalid(format!(
+                "states = {:?}: this hpsd's LQG has the states {STATE_NAMES:?}",
+                raw.states
+            )));
+        }
+        if raw.outputs != OUTPUT_NAMES {
+            return Err(invalid(format!(
+                "outputs = {:?}: this hpsd's LQG measures {OUTPUT_NAMES:?}",
+                raw.outputs
+            )));
+        }
+        if !(raw.dt_s.is_finite() && raw.dt_s > 0.0 && raw.dt_s <= 0.1) {
+            return Err(invalid(format!(
+                "dt_s = {}: must be above 0, at most 0.1 s",
+                raw.dt_s
+            )));
+        }
+        if !(1..=MAX_PHASES).contains(&raw.pressure_every) {
+            return Err(invalid(format!(
+                "pressure_every = {}: must be 1 to {MAX_PHASES}",
+                raw.pressure_every
+            )));
+        }
+        for (key, v) in [("p_b_op_pa", raw.p_b_op_pa), ("p_a_op_pa", raw.p_a_op_pa)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(format!("{key} = {v}: must be a positive pressure")));
+            }
+        }
+        let r = &raw.regulator;
+        if !(r.k_integral.is_finite()) {
+            return Err(invalid(format!(
+                "regulator.k_integral = {}: not finite",
+                r.k_integral
+            )));
+        }
+        if !(r.integral_limit_m_s.is_finite() && r.integral_limit_m_s >= 0.0) {
+            return Err(invalid(format!(
+                "regulator.integral_limit_m_s = {}: must be 0 or more",
+                r.integral_limit_m_s
+            )));
+        }
+        let a = matrix::<NX, NX>(origin, "model.a", &raw.model.a)?;
+        let b = matrix::<NX, 1>(
+            origin,
+            "model.b",
+            &raw.model.b.iter().map(|&v| vec![v]).collect::<Vec<_>>(),
+        )?;
+        let c = matrix::<NY, NX>(origin, "model.c", &raw.model.c)?;
+        let k = matrix::<1, NX>(origin, "regulator.k", std::slice::from_ref(&r.k))?;
+        if raw.estimator.l.len() != raw.pressure_every {
+            return Err(invalid(format!(
+                "estimator.l: {} gains, expected one per phase (pressure_every = {})",
+                raw.estimator.l.len(),
+                raw.pressure_every
+            )));
+        }
+        let mut l = [SMatrix::<f64, NX, NY>::zeros(); MAX_PHASES];
+        for (j, lj) in raw.estimator.l.iter().enumerate() {
+            l[j] = matrix::<NX, NY>(origin, &format!("estimator.l[{j}]"), lj)?;
+        }
+        for (name, v) in &raw.design {
+            if !v.is_finite() {
+                return Err(invalid(format!("design.{name} = {v}: not finite")));
+            }
+        }
+        let g = LqgGains {
+            dt_s: raw.dt_s,
+            pressure_every: raw.pressure_every,
+            p_b_op_pa: raw.p_b_op_pa,
+            p_a_op_pa: raw.p_a_op_pa,
+            a,
+            b,
+            c,
+            l,
+            k,
+            k_integral: r.k_integral,
+            integral_limit_m_s: r.integral_limit_m_s,
+            design: raw.design,
+        };
+        g.check_stable(origin)?;
+        Ok(g)
+    }
+
+    /// The regulator's closed loop on the model, with the stroke integral
+    /// and without the load state (which no input moves).
+    pub fn regulator_loop(&self) -> DMatrix<f64> {
+        let keep: Vec<usize> = (0..NX).filter(|&i| i != LOAD_STATE).collect();
+        let n = keep.len() + 1;
+        let mut m = DMatrix::zeros(n, n);
+        for (r, &i) in keep.iter().enumerate() {
+            for (c, &j) in keep.iter().enumerate() {
+                m[(r, c)] = self.a[(i, j)] - self.b[i] * self.k[(0, j)];
+            }
+            m[(r, n - 1)] = -self.b[i] * self.k_integral;
+        }
+        // z⁺ = z + dt·s (the stroke is state 0).
+        m[(n - 1, 0)] = self.dt_s;
+        m[(n - 1, n - 1)] = 1.0;
+        m
+    }
+
+    /// The estimator's error dynamics at phase `j`: `A (I − L_j C_j)`, with
+    /// `C_j` the rows measured at that phase.
+    pub fn estimator_step(&self, j: usize) -> DMatrix<f64> {
+        let mut c = self.c;
+        if j > 0 {
+            for r in FIRST_PRESSURE_OUTPUT..NY {
+                c.row_mut(r).fill(0.0);
+            }
+        }
+        let e = SMatrix::<f64, NX, NX>::identity() - self.l[j] * c;
+        to_dyn(&(self.a * e))
+    }
+
+    fn check_stable(&self, origin: &str) -> Result<(), LqgError> {
+        let unstable = |what: &str, radius: f64| LqgError::Unstable {
+            origin: origin.into(),
+            what: what.into(),
+            radius,
+        };
+        let r = spectral_radius(&self.regulator_loop());
+        if r.is_nan() || r >= 1.0 {
+            return Err(unstable("the regulator's closed loop", r));
+        }
+        let mut period = DMatrix::<f64>::identity(NX, NX);
+        for j in 0..self.pressure_every {
+            period = self.estimator_step(j) * period;
+        }
+        let r = spectral_radius(&period);
+        if r.is_nan() || r >= 1.0 {
+            return Err(unstable(
+                "the estimator's error over one pressure period",
+                r,
+            ));
+        }
+        // Without pressure frames the load estimate holds (it is seen
+        // through the pressures only): a unit eigenvalue is allowed, none
+        // beyond it.
+        let last = self.estimator_step(self.pressure_every - 1);
+        let r = spectral_radius(&last);
+        if r.is_nan() || r > 1.0 + 1e-9 {
+            return Err(unstable("the estimator's error without pressure frames", r));
+        }
+        Ok(())
+    }
+}
+
+/// One period's measurements, SI, as received (not yet deviations).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LqgInput {
+    /// Stroke minus its setpoint, m.
+    pub stroke_error_m: f64,
+    /// Body acceleration, m/s² (gravity removed).
+    pub body_accel_m_s2: f64,
+    /// Wheel acceleration, m/s².
+    pub wheel_accel_m_s2: f64,
+    /// Chamber B pressure, Pa (absolute).
+    pub p_b_pa: f64,
+    /// Chamber A pressure, Pa.
+    pub p_a_pa: f64,
+    /// A corner-sensor sample arrived since the last period.
+    pub sensors_fresh: bool,
+    /// A pressure frame arrived since the last period.
+    pub pressures_fresh: bool,
+}
+
+/// The filter's state between periods.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LqgState {
+    x: SVector<f64, NX>,
+    z_m_s: f64,
+    since_pressure: usize,
+    requested: f64,
+}
+
+impl Default for LqgState {
+    fn default() -> Self {
+        Self {
+            x: SVector::zeros(),
+            z_m_s: 0.0,
+            // No pressure frame yet: the corner-sensor-only gain.
+            since_pressure: MAX_PHASES,
+            requested: 0.0,
+        }
+    }
+}
+
+impl LqgState {
+    /// Forget the estimate and the integral (at the start of `Active`).
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// The state estimate.
+    pub fn estimate(&self) -> &SVector<f64, NX> {
+        &self.x
+    }
+
+    /// The stroke integral, m·s.
+    pub fn integral_m_s(&self) -> f64 {
+        self.z_m_s
+    }
+
+    fn command(&self, g: &LqgGains) -> f64 {
+        -(g.k * self.x)[(0, 0)] - g.k_integral * self.z_m_s
+    }
+
+    /// Correct the estimate with this period's measurements and return the
+    /// requested spool.
+    pub fn update(&mut self, g: &LqgGains, y: &LqgInput) -> f64 {
+        let phase = if y.pressures_fresh {
+            self.since_pressure = 0;
+            0
+        } else {
+            self.since_pressure = self.since_pressure.saturating_add(1);
+            self.since_pressure.min(g.pressure_every - 1)
+        };
+        if y.sensors_fresh {
+            let meas = SVector::<f64, NY>::from([
+                y.stroke_error_m,
+                y.body_accel_m_s2,
+                y.wheel_accel_m_s2,
+                y.p_b_pa - g.p_b_op_pa,
+                y.p_a_pa - g.p_a_op_pa,
+            ]);
+            let mut e = meas - g.c * self.x;
+            if phase > 0 {
+                for r in FIRST_PRESSURE_OUTPUT..NY {
+                    e[r] = 0.0;
+                }
+            }
+            self.x += g.l[phase] * e;
+        }
+        self.requested = self.command(g);
+        self.requested
+    }
+
+    /// The command sent this period (after the supervisor): predict the next
+    /// estimate with it and integrate the stroke, unless the command was
+    /// limited and the integral would push further into the limit.
+    pub fn commit(&mut self, g: &LqgGains, sent: f64) {
+        let dz = g.dt_s * self.x[0];
+        let limited = (sent - self.requested).abs() > 1e-12;
+        // The integral's share of the command moves by −k_i·dz.
+        let pushes_into_limit = limited && (-g.k_integral * dz) * (self.requested - sent) > 0.0;
+        if !pushes_into_limit {
+            self.z_m_s = (self.z_m_s + dz).clamp(-g.integral_limit_m_s, g.integral_limit_m_s);
+        }
+        self.x = g.a * self.x + g.b * sent;
+    }
+
+    /// New gains at a cycle boundary, bumpless: the estimate is kept (the
+    /// states mean the same in every file of this format) and the integral
+    /// is set so that the new gains request the same command as the old.
+    pub fn retune(&mut self, old: &LqgGains, new: &LqgGains) {
+        let before = self.command(old);
+        let feedback = -(new.k * self.x)[(0, 0)];
+        self.z_m_s = if new.k_integral != 0.0 {
+            ((feedback - before) / new.k_integral)
+                .clamp(-new.integral_limit_m_s, new.integral_limit_m_s)
+        } else {
+            0.0
+        };
+        self.since_pressure = self.since_pressure.min(MAX_PHASES);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small valid file: a stable diagonal model, a filter that measures
+    /// the stroke and the pressures, a regulator on the stroke.
+    pub(crate) fn toml_text(a_diag: f64, k0: f64) -> String {
+        let row = |i: usize, v: f64| {
+            let r: Vec<String> = (0..NX)
+                .map(|j| if i == j { format!("{v}") } else { "0.0".into() })
+                .collect();
+            format!("[{}]", r.join(", "))
+        };
+        let a: Vec<String> = (0..NX)
+            .map(|i| row(i, if i == LOAD_STATE { 1.0 } else { a_diag }))
+            .collect();
+        let b: Vec<String> = (0..NX)
+            .map(|i| if i == 0 { "0.001".into() } else { "0.0".into() })
+            .collect();
+        let c: Vec<String> = (0..NY)
+            .map(|r| {
+                let col = match r {
+                    0 => 0,
+                    1 => 1,
+                    2 => 3,
+                    3 => 4,
+                    _ => LOAD_STATE,
+                };
+                row(col, 1.0)
+            })
+            .collect();
+        let l_row = |i: usize| {
+            let v: Vec<String> = (0..NY)
+                .map(|r| {
+                    let col = [0, 1, 3, 4, LOAD_STATE][r];
+                    if col == i {
+                        "0.5".into()
+                    } else {
+                        "0.0".into()
+                    }
+                })
+                .collect();
+            format!("[{}]", v.join(", "))
+        };
+        let l1: Vec<String> = (0..NX).map(l_row).collect();
+        let l = format!("[{}]", l1.join(", "));
+        let names = |n: &[&str]| {
+            n.iter()
+                .map(|s| format!("{s:?}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let k: Vec<String> = (0..NX)
+            .map(|i| {
+                if i == 0 {
+                    format!("{k0}")
+                } else {
+                    "0.0".into()
+                }
+            })
+            .collect();
+        format!(
+            "format = \"hps-lqg/1\"\ndt_s = 0.001\npressure_every = 2\n\
+             p_b_op_pa = 68e5\np_a_op_pa = 15e5\nstates = [{}]\noutputs = [{}]\n\
+             [design]\nrho_wk = 1.0\n\
+             [model]\na = [{}]\nb = [{}]\nc = [{}]\n\
+             [estimator]\nl = [{l}, {l}]\n\
+             [regulator]\nk = [{}]\nk_integral = 2.0\nintegral_limit_m_s = 0.1\n",
+            names(&STATE_NAMES),
+            names(&OUTPUT_NAMES),
+            a.join(", "),
+            b.join(", "),
+            c.join(", "),
+            k.join(", "),
+        )
+    }
+
+    #[test]
+    fn a_valid_file_loads() {
+        let g = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        assert_eq!(g.pressure_every, 2);
+        assert_eq!(g.k[(0, 0)], 10.0);
+        assert_eq!(g.design["rho_wk"], 1.0);
+    }
+
+    #[test]
+    fn bad_files_are_refused_with_the_reason() {
+        let ok = toml_text(0.9, 10.0);
+        let cases = [
+            (ok.replace("hps-lqg/1", "hps-lqg/9"), "format"),
+            (
+                ok.replace("\"stroke_m\", \"body_velocity", "\"x\", \"body_velocity"),
+                "states",
+            ),
+            (
+                ok.replace("pressure_every = 2", "pressure_every = 3"),
+                "one per phase",
+            ),
+            (
+                ok.replace("pressure_every = 2", "pressure_every = 0"),
+                "pressure_every",
+            ),
+            (ok.replace("dt_s = 0.001", "dt_s = -1"), "dt_s"),
+            (
+                ok.replace("k_integral = 2.0", "k_integral = nan"),
+                "k_integral",
+            ),
+            (ok.replace("b = [0.001, ", "b = [0.001, 1.0, "), "model.b"),
+            (ok.replace("rho_wk = 1.0", "rho_wk = inf"), "design.rho_wk"),
+            (
+                ok.replace("[regulator]", "[regulator]\nextra = 1"),
+                "unknown field",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = LqgGains::from_toml_str(&text, "g.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("g.toml: "), "{e}");
+            assert!(e.contains(want), "{want:?} not in {e}");
+        }
+    }
+
+    #[test]
+    fn unstable_designs_are_refused() {
+        // A model pole outside the unit circle the regulator does not move.
+        let e = LqgGains::from_toml_str(&toml_text(1.01, 10.0), "g.toml").unwrap_err();
+        assert!(
+            matches!(&e, LqgError::Unstable { what, radius, .. }
+                if what.contains("regulator") && *radius > 1.0),
+            "{e}"
+        );
+        // A regulator gain that pushes the stroke pole out: 0.9 − 0.001·k < −1.
+        let e = LqgGains::from_toml_str(&toml_text(0.9, 2500.0), "g.toml").unwrap_err();
+        assert!(matches!(e, LqgError::Unstable { .. }), "{e}");
+    }
+
+    #[test]
+    fn the_filter_follows_its_measurements_and_feeds_back() {
+        let g = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let mut s = LqgState::default();
+        let y = LqgInput {
+            stroke_error_m: 0.01,
+            sensors_fresh: true,
+            p_b_pa: 68e5,
+            p_a_pa: 15e5,
+            ..LqgInput::default()
+        };
+        let u = s.update(&g, &y);
+        assert!((s.estimate()[0] - 0.005).abs() < 1e-15);
+        assert!((u + 10.0 * 0.005).abs() < 1e-15, "{u}");
+        s.commit(&g, u);
+        // x⁺ = 0.9·0.005 + 0.001·u; z = dt·0.005.
+        assert!((s.estimate()[0] - (0.9 * 0.005 + 0.001 * u)).abs() < 1e-15);
+        assert!((s.integral_m_s() - 5e-6).abs() < 1e-18);
+        // A stale pressure is not used: only a fresh one moves the pressure state.
+        let mut y2 = y;
+        y2.p_b_pa = 69e5;
+        s.update(&g, &y2);
+        assert_eq!(s.estimate()[4], 0.0);
+        y2.pressures_fresh = true;
+        s.update(&g, &y2);
+        assert!((s.estimate()[4] - 0.5e5).abs() < 1e-6);
+        // No fresh sample: no correction.
+        let before = *s.estimate();
+        let y3 = LqgInput {
+            stroke_error_m: 1.0,
+            ..LqgInput::default()
+        };
+        s.update(&g, &y3);
+        assert_eq!(*s.estimate(), before);
+    }
+
+    #[test]
+    fn the_integral_holds_while_limited_in_its_direction() {
+        let g = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let mut s = LqgState::default();
+        let y = LqgInput {
+            stroke_error_m: 0.01,
+            sensors_fresh: true,
+            ..LqgInput::default()
+        };
+        let u = s.update(&g, &y);
+        assert!(u < 0.0);
+        // Limited to less than requested: the integral (which makes u more
+        // negative for a positive stroke) holds.
+        s.commit(&g, u * 0.5);
+        assert_eq!(s.integral_m_s(), 0.0);
+        // Unlimited: it integrates.
+        let u = s.update(&g, &y);
+        s.commit(&g, u);
+        assert!(s.integral_m_s() > 0.0);
+    }
+
+    #[test]
+    fn retune_is_bumpless() {
+        let g1 = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let g2 = LqgGains::from_toml_str(&toml_text(0.9, 20.0), "t.toml").unwrap();
+        let mut s = LqgState::default();
+        let y = LqgInput {
+            stroke_error_m: 0.01,
+            sensors_fresh: true,
+            ..LqgInput::default()
+        };
+        for _ in 0..50 {
+            let u = s.update(&g1, &y);
+            s.commit(&g1, u);
+        }
+        let before = s.command(&g1);
+        s.retune(&g1, &g2);
+        assert!((s.command(&g2) - before).abs() < 1e-12);
+    }
+}
