@@ -86,7 +86,7 @@ def check_plant_counters(plant, emulated):
             check(tm[k] == 0, what)
 
 
-def check_loop(d, r, period_s):
+def check_loop(d, r, period_s, max_overruns=None):
     """The lockstep, hpsd's sample ages, the controller's states; returns
     hpsd's closing summary."""
     # The ordering the HIL-vs-sim agreement rests on: hpsd ticks between the
@@ -109,6 +109,12 @@ def check_loop(d, r, period_s):
         check(0 < p50 < 1e6 * period_s and 0 < fresh < 1e6 * period_s,
               f"hpsd: sample age at use p50 {p50:.0f} us, largest at first use {fresh:.0f} us (both inside the period, {1e6 * period_s:.0f} us)")
         print(f"  info  hpsd: {h.get('reused_samples', 0):.0f} Active cycles reused a sample (the last ones after the plant stopped)")
+        print(f"  info  hpsd: cycle compute (wake-up to tick done) p50 {h.get('compute_p50_us', float('nan')):.1f} us, "
+              f"p99 {h.get('compute_p99_us', float('nan')):.1f} us, max {h.get('compute_max_us', float('nan')):.1f} us; "
+              f"{h.get('overruns', float('nan')):.0f} overruns")
+        if max_overruns is not None:
+            n = h.get("overruns", float("nan"))
+            check(n <= max_overruns, f"hpsd: {n:.0f} cycle overruns (at most {max_overruns})")
     ctl = r["controller"]
     states = [s["state"] for s in ctl["state_changes"]]
     check("Active" in states, f"controller states {states} include Active")
@@ -156,7 +162,7 @@ def cmd_run(a):
         print(f"  info  {name} rate {m.get('rate_hz', 0):.2f} Hz, {m.get('count', 0)} frames")
     plant = r["plant"]
     check_plant_counters(plant, emulated)
-    check_loop(a.dir, r, 1.0 / a.rate)
+    check_loop(a.dir, r, 1.0 / a.rate, a.max_overruns)
     if a.final_stroke_mm is not None and plant:
         s_ref = plant.get("setpoint", {}).get("s_ref_m", 0.0)
         s = abs(plant["final"]["stroke_m"] - s_ref) * 1e3
@@ -321,6 +327,7 @@ def main():
     r.add_argument("--tol", type=float, default=0.03)
     r.add_argument("--min-span", type=float, default=5.0)
     r.add_argument("--final-stroke-mm", type=float)
+    r.add_argument("--max-overruns", type=int, help="fail if hpsd's closing summary counts more cycle overruns")
     g = sub.add_parser("agree")
     g.add_argument("dir")
     g.add_argument("sim_report")

@@ -36,6 +36,19 @@ run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
     --config "$out/setpoint/in/config/hpsd.toml" --params "$out/setpoint/in/config/plant.toml" --out "$out/setpoint-sim"
 run "${checks[@]}" agree "$out/setpoint" "$out/setpoint-sim/report.json"
 
+# The LQG strategy (strategy = "lqg" with the shipped gains file) on the
+# paper road: the loop, no cycle overruns, hpsd's cycle compute time, and
+# agreement with hps-sim's hydro-lqg on the same staged files.
+mkdir -p "$out/lqg-cfg"
+sed 's/^strategy = "levelling" .*/strategy = "lqg"/' config/hpsd.toml > "$out/lqg-cfg/hpsd.toml"
+cp config/lqg-quarter.toml "$out/lqg-cfg/"
+grep -q '^strategy = "lqg"$' "$out/lqg-cfg/hpsd.toml"
+run hil/run.sh --vm --controller "$out/lqg-cfg/hpsd.toml" config/scenarios/paper.toml --out "$out/lqg"
+run "${checks[@]}" run "$out/lqg" --max-overruns 0
+run target/release/hps-sim config/scenarios/paper.toml --variant hydro-lqg \
+    --config "$out/lqg/in/config/hpsd.toml" --params "$out/lqg/in/config/plant.toml" --out "$out/lqg-sim"
+run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg
+
 # The full car on CAN FD: hpsd's four-corner core (config/hpsd-fullcar.toml)
 # and the full-car plant in a step steer (4 s); FD rates, the independent E2E
 # receiver, overruns, and agreement with hps-sim's active variant on the same
