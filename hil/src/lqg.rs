@@ -603,6 +603,129 @@ fn design_scales(n: usize) -> DVector<f64> {
     s
 }
 
+/// The model of a plant discretised at the control period, in the scaled
+/// coordinates the design computes in (`x = T x̃`, `y = Y ỹ`), with its
+/// process and measurement noise.
+struct Discrete {
+    model: LinearModel,
+    ad: DMatrix<f64>,
+    bd: DMatrix<f64>,
+    c_s: DMatrix<f64>,
+    qd: DMatrix<f64>,
+    rd: DMatrix<f64>,
+    t: DVector<f64>,
+    ys: DVector<f64>,
+}
+
+impl Discrete {
+    fn new(p: &PlantParams, o: &DesignOptions, dt_s: f64) -> Result<Discrete, DesignError> {
+        let m = LinearModel::new(p, o)?;
+        let t = design_scales(NX);
+        let tm = DMatrix::from_diagonal(&t);
+        let tm_inv = DMatrix::from_diagonal(&t.map(|v| 1.0 / v));
+        let ys = DVector::from_row_slice(&[1e-3, 1.0, 10.0, 1e5, 1e5]);
+        let ym_inv = DMatrix::from_diagonal(&ys.map(|v| 1.0 / v));
+        let a_s = &tm_inv * &m.a * &tm;
+        let b_s = &tm_inv * &m.b_u;
+        let g_s = &tm_inv * &m.g;
+        let c_s = &ym_inv * &m.c * &tm;
+        let (ad, bd) = c2d(&a_s, &b_s, dt_s);
+        let road = RoadInput::new(o.road_gd0_m3, o.speed_m_s).map_err(|e| DesignError::Check {
+            what: "design road",
+            detail: e.to_string(),
+        })?;
+        let w_int = DMatrix::from_diagonal(&DVector::from_row_slice(&[
+            road.velocity_intensity_m2_s(),
+            o.load_intensity_n2_s,
+            o.flow_intensity_m6_s,
+            o.flow_intensity_m6_s,
+        ]));
+        let qd = van_loan(&a_s, &(&g_s * &w_int * g_s.transpose()), dt_s);
+        // Measurement noise: the sensors' noise and their CAN quantisation.
+        let sp = &p.sensors;
+        let q2 = |lsb: f64| lsb * lsb / 12.0;
+        let r_si = [
+            sp.stroke_noise_m.powi(2) + q2(1e-5),
+            sp.body_accel_noise_m_s2.powi(2) + q2(1e-3),
+            sp.wheel_accel_noise_m_s2.powi(2) + q2(1e-2),
+            sp.pressure_noise_pa.powi(2) + q2(1e3),
+            sp.pressure_noise_pa.powi(2) + q2(1e3),
+        ];
+        let rd = DMatrix::from_diagonal(&DVector::from_iterator(
+            NY,
+            r_si.iter().zip(ys.iter()).map(|(r, s)| r / (s * s)),
+        ));
+        Ok(Discrete {
+            model: m,
+            ad,
+            bd,
+            c_s,
+            qd,
+            rd,
+            t,
+            ys,
+        })
+    }
+
+    /// The plant in SI: `(A, b, C, Q_d, R_d)`.
+    fn si(&self) -> SiPlant {
+        let tm = DMatrix::from_diagonal(&self.t);
+        let tm_inv = DMatrix::from_diagonal(&self.t.map(|v| 1.0 / v));
+        let ys = &self.ys;
+        let rd = DMatrix::from_fn(NY, NY, |i, j| self.rd[(i, j)] * ys[i] * ys[j]);
+        (
+            &tm * &self.ad * &tm_inv,
+            &tm * &self.bd,
+            self.model.c.clone(),
+            &tm * &self.qd * &tm,
+            rd,
+        )
+    }
+}
+
+/// The nominal design `g` on the plant `p` (the design road and noise of
+/// `o`): what the linear closed loop predicts, and the spectral radius of
+/// its map over one pressure period (below 1: stable; the load state and
+/// the oil-transfer mode, which no loop moves, left out). For the
+/// robustness check on perturbed plants.
+pub fn evaluate_on(
+    p: &PlantParams,
+    o: &DesignOptions,
+    g: &LqgGains,
+) -> Result<(Predicted, f64), DesignError> {
+    let d = Discrete::new(p, o, g.dt_s)?;
+    let plant = d.si();
+    // The oil-transfer mode: the open loop's real eigenvalue nearest the
+    // fictitious leak's rate.
+    let leak = d
+        .model
+        .a
+        .complex_eigenvalues()
+        .iter()
+        .filter(|z| z.im == 0.0)
+        .map(|z| z.re)
+        .min_by(|a, b| {
+            (a + 1.0 / o.leak_tau_s)
+                .abs()
+                .total_cmp(&(b + 1.0 / o.leak_tau_s).abs())
+        })
+        .unwrap_or(0.0);
+    let transfer = (leak * g.dt_s * g.pressure_every as f64).exp();
+    let radius = closed_loop_radius(&plant, g, transfer);
+    if radius.is_nan() || radius >= 1.0 {
+        return Ok((
+            Predicted {
+                wk_rms_m_s2: f64::INFINITY,
+                dtl_rms: f64::INFINITY,
+                stroke_rms_m: f64::INFINITY,
+                spool_rms: f64::INFINITY,
+            },
+            radius,
+        ));
+    }
+    Ok((predict(&d.model, &plant, g)?, radius))
+}
+
 /// Design the LQG of the quarter car of `p` at the control period `dt_s`
 /// with the pressure frame every `pressure_every` periods.
 pub fn design(
@@ -619,46 +742,21 @@ pub fn design(
             allowed: "must be 1 to 16 periods",
         });
     }
-    let m = LinearModel::new(p, o)?;
+    let dm = Discrete::new(p, o, dt_s)?;
+    let m = &dm.model;
+    let (ad, bd, c_s, qd, rd) = (
+        dm.ad.clone(),
+        dm.bd.clone(),
+        dm.c_s.clone(),
+        dm.qd.clone(),
+        dm.rd.clone(),
+    );
+    let t = dm.t.clone();
     let n = NX;
-    // Scale the states (and outputs) for the numerics: x = T x̃.
-    let t = design_scales(n);
     let t_inv = t.map(|v| 1.0 / v);
     let tm = DMatrix::from_diagonal(&t);
     let tm_inv = DMatrix::from_diagonal(&t_inv);
-    let ys = DVector::from_row_slice(&[1e-3, 1.0, 10.0, 1e5, 1e5]);
-    let ym_inv = DMatrix::from_diagonal(&ys.map(|v| 1.0 / v));
-    let a_s = &tm_inv * &m.a * &tm;
-    let b_s = &tm_inv * &m.b_u;
-    let g_s = &tm_inv * &m.g;
-    let c_s = &ym_inv * &m.c * &tm;
-    let (ad, bd) = c2d(&a_s, &b_s, dt_s);
-    // Process noise.
-    let road = RoadInput::new(o.road_gd0_m3, o.speed_m_s).map_err(|e| DesignError::Check {
-        what: "design road",
-        detail: e.to_string(),
-    })?;
-    let w_int = DMatrix::from_diagonal(&DVector::from_row_slice(&[
-        road.velocity_intensity_m2_s(),
-        o.load_intensity_n2_s,
-        o.flow_intensity_m6_s,
-        o.flow_intensity_m6_s,
-    ]));
-    let qd = van_loan(&a_s, &(&g_s * &w_int * g_s.transpose()), dt_s);
-    // Measurement noise: the sensors' noise and their CAN quantisation.
-    let sp = &p.sensors;
-    let q2 = |lsb: f64| lsb * lsb / 12.0;
-    let r_si = [
-        sp.stroke_noise_m.powi(2) + q2(1e-5),
-        sp.body_accel_noise_m_s2.powi(2) + q2(1e-3),
-        sp.wheel_accel_noise_m_s2.powi(2) + q2(1e-2),
-        sp.pressure_noise_pa.powi(2) + q2(1e3),
-        sp.pressure_noise_pa.powi(2) + q2(1e3),
-    ];
-    let rd = DMatrix::from_diagonal(&DVector::from_iterator(
-        NY,
-        r_si.iter().zip(ys.iter()).map(|(r, s)| r / (s * s)),
-    ));
+    let ym_inv = DMatrix::from_diagonal(&dm.ys.map(|v| 1.0 / v));
     let l_s = periodic_kalman(
         &ad,
         &c_s,
@@ -749,7 +847,7 @@ pub fn design(
         integral_limit_m_s: o.integral_limit_m_s,
         design: design_map,
     };
-    let predicted = predict(&m, &gains, &qd, &rd, &tm, &ys)?;
+    let predicted = predict(m, &dm.si(), &gains)?;
     let mut gains = gains;
     for (name, v) in [
         ("predicted_wk_rms_m_s2", predicted.wk_rms_m_s2),
@@ -770,28 +868,36 @@ pub fn design(
     })
 }
 
-/// The linear closed loop's stationary figures: true model (SI) and the
-/// controller (estimator with its phase gains, feedback, integral), noise
-/// `qd` and `rd` (scaled by `tm`, `ys`), the periodic covariance by
-/// iteration over whole pressure periods and averaged over the phases.
-fn predict(
-    m: &LinearModel,
-    g: &LqgGains,
-    qd_s: &DMatrix<f64>,
-    rd_s: &DMatrix<f64>,
-    tm: &DMatrix<f64>,
-    ys: &DVector<f64>,
-) -> Result<Predicted, DesignError> {
+/// A plant in SI: `(A, b, C, Q_d, R_d)`.
+type SiPlant = (
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+);
+
+/// One period of the closed loop of `plant` with the controller `g`, per
+/// phase `j`: the map `F_j` of `[x, x̂⁻, z]`, its noise covariance, and the
+/// command's rows over the state and the measurement noise.
+type StepMap = (
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+);
+
+fn step_maps(plant: &SiPlant, g: &LqgGains) -> Vec<StepMap> {
     let n = NX;
-    // Closed-loop state: [x (n), x̂⁻ (n), z]; noise [w (n), v (NY)].
     let nc = 2 * n + 1;
-    let qd = tm * qd_s * tm;
-    let rd = DMatrix::from_fn(NY, NY, |i, j| rd_s[(i, j)] * ys[i] * ys[j]);
+    let (a_p, b_p, c_p, qd, rd) = plant;
     let a = DMatrix::from_fn(n, n, |i, j| g.a[(i, j)]);
     let b = DMatrix::from_fn(n, 1, |i, _| g.b[i]);
     let c = DMatrix::from_fn(NY, n, |i, j| g.c[(i, j)]);
     let k = DMatrix::from_fn(1, n, |_, j| g.k[(0, j)]);
-    let mut step_maps = Vec::new();
+    let eye = DMatrix::<f64>::identity(n, n);
+    let mut maps = Vec::new();
     for j in 0..g.pressure_every {
         let mut lj = DMatrix::from_fn(n, NY, |r, cc| g.l[j][(r, cc)]);
         if j > 0 {
@@ -799,22 +905,18 @@ fn predict(
                 lj.column_mut(r).fill(0.0);
             }
         }
-        // Posterior x̂ = x̂⁻ + L (C x + v − C x̂⁻); u = −k x̂ − k_i z.
-        // x⁺ = A x + b u + w; x̂⁻⁺ = A x̂ + b u; z⁺ = z + dt x̂_s.
-        let lc = &lj * &c;
-        let eye = DMatrix::<f64>::identity(n, n);
-        let post_x = lc.clone(); // on x
-        let post_xh = &eye - &lc; // on x̂⁻
-        let mut f = DMatrix::zeros(nc, nc);
-        let mut gn = DMatrix::zeros(nc, n + NY);
-        // u row over [x, x̂⁻, z] and v.
+        // Posterior x̂ = x̂⁻ + L (C_p x + v − C x̂⁻); u = −k x̂ − k_i z;
+        // x⁺ = A_p x + b_p u + w; x̂⁻⁺ = A x̂ + b u; z⁺ = z + dt x̂_s.
+        let post_x = &lj * c_p;
+        let post_xh = &eye - &lj * &c;
         let u_x = -&k * &post_x;
         let u_xh = -&k * &post_xh;
         let u_z = -g.k_integral;
         let u_v = -&k * &lj;
-        f.view_mut((0, 0), (n, n)).copy_from(&(&a + &b * &u_x));
-        f.view_mut((0, n), (n, n)).copy_from(&(&b * &u_xh));
-        f.view_mut((0, 2 * n), (n, 1)).copy_from(&(&b * u_z));
+        let mut f = DMatrix::zeros(nc, nc);
+        f.view_mut((0, 0), (n, n)).copy_from(&(a_p + b_p * &u_x));
+        f.view_mut((0, n), (n, n)).copy_from(&(b_p * &u_xh));
+        f.view_mut((0, 2 * n), (n, 1)).copy_from(&(b_p * u_z));
         f.view_mut((n, 0), (n, n))
             .copy_from(&(&a * &post_x + &b * &u_x));
         f.view_mut((n, n), (n, n))
@@ -825,19 +927,60 @@ fn predict(
             f[(2 * n, n + cc)] = g.dt_s * post_xh[(0, cc)];
         }
         f[(2 * n, 2 * n)] = 1.0;
+        let mut gn = DMatrix::zeros(nc, n + NY);
         gn.view_mut((0, 0), (n, n)).copy_from(&eye);
-        gn.view_mut((0, n), (n, NY)).copy_from(&(&b * &u_v));
+        gn.view_mut((0, n), (n, NY)).copy_from(&(b_p * &u_v));
         gn.view_mut((n, n), (n, NY))
             .copy_from(&(&a * &lj + &b * &u_v));
         for cc in 0..NY {
             gn[(2 * n, n + cc)] = g.dt_s * lj[(0, cc)];
         }
         let mut noise = DMatrix::zeros(n + NY, n + NY);
-        noise.view_mut((0, 0), (n, n)).copy_from(&qd);
-        noise.view_mut((n, n), (NY, NY)).copy_from(&rd);
+        noise.view_mut((0, 0), (n, n)).copy_from(qd);
+        noise.view_mut((n, n), (NY, NY)).copy_from(rd);
         let qn = &gn * noise * gn.transpose();
-        step_maps.push((f, qn, u_x, u_xh, u_v));
+        maps.push((f, qn, u_x, u_xh, u_v));
     }
+    maps
+}
+
+/// Spectral radius of the closed loop of `plant` and `g` over one pressure
+/// period, without the load states (a random walk no loop acts on) and
+/// without the oil-transfer mode at `transfer` (the multiplier of the
+/// fictitious leak's mode: no input moves it, so it is the same in every
+/// loop and says nothing about the controller).
+fn closed_loop_radius(plant: &SiPlant, g: &LqgGains, transfer: f64) -> f64 {
+    let n = NX;
+    let nc = 2 * n + 1;
+    let mut phi = DMatrix::<f64>::identity(nc, nc);
+    for (f, ..) in step_maps(plant, g) {
+        phi = f * phi;
+    }
+    let keep: Vec<usize> = (0..nc)
+        .filter(|&i| i != idx::D && i != n + idx::D)
+        .collect();
+    let reduced = rt::balance(&phi.select_rows(&keep).select_columns(&keep));
+    let mut mags: Vec<(f64, f64)> = reduced
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| ((z.re - transfer).abs() + z.im.abs(), z.norm()))
+        .collect();
+    mags.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if mags.first().is_some_and(|m| m.0 < 1e-6) {
+        mags.remove(0);
+    }
+    mags.iter().map(|m| m.1).fold(0.0, f64::max)
+}
+
+/// The linear closed loop's stationary figures: the plant `plant` (SI)
+/// under the controller `g` (estimator with its phase gains, feedback,
+/// integral), the periodic covariance over whole pressure periods, averaged
+/// over the phases.
+fn predict(m: &LinearModel, plant: &SiPlant, g: &LqgGains) -> Result<Predicted, DesignError> {
+    let n = NX;
+    let nc = 2 * n + 1;
+    let rd = plant.4.clone();
+    let step_maps = step_maps(plant, g);
     // The load state is a random walk: drop its noise for the stationary figures.
     let drop_load = |s: &mut DMatrix<f64>| {
         for i in [idx::D, n + idx::D] {

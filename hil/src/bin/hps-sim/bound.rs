@@ -15,7 +15,7 @@ use hps_hil::bound::{
 use hps_hil::model::params::PlantParams;
 use hps_hil::plots;
 use hps_hil::road::{iso8608_gd0_m3, RoadSpec};
-use hps_hil::scenario::{Car, Scenario};
+use hps_hil::scenario::{Car, Scenario, Variant};
 use hps_hil::sim;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -126,30 +126,65 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
     let mut table = String::new();
     writeln!(
         table,
-        "{:<22} {:>10} {:>8} {:>10} {:>12} {:>9}",
-        "car", "Wk m/s²", "DTL", "stroke mm", "bound Wk", "above %"
+        "{:<22} {:>10} {:>8} {:>10} {:>10} {:>8} {:>9} {:>10} {:>8} {:>9}",
+        "car",
+        "Wk m/s²",
+        "DTL",
+        "stroke mm",
+        "bound Wk",
+        "above %",
+        "of cut %",
+        "bound(lim)",
+        "above %",
+        "of cut %"
     )?;
-    let row = |name: &str, p: &H2Point, table: &mut String| -> Result<serde_json::Value> {
+    // `of cut`: the car's Wk reduction from the simulated passive car, as a
+    // share of the bound's reduction at the car's DTL (and stroke).
+    let row = |name: &str,
+               p: &H2Point,
+               passive_wk: Option<f64>,
+               table: &mut String|
+     -> Result<serde_json::Value> {
+        // The bound at the car's DTL with no more stroke rms than the car,
+        // and with the stroke rms only within the working-space limit.
         let at = best_at_dtl(&sys, p.dtl_rms, p.stroke_rms_m, args.r)?;
-        let above = at.map(|a| (p.wk_rms_m_s2 / a.h2.wk_rms_m_s2 - 1.0) * 100.0);
+        let at_lim = best_at_dtl(&sys, p.dtl_rms, stroke_limit_m, args.r)?;
+        let above =
+            |at: Option<FrontPoint>| at.map(|a| (p.wk_rms_m_s2 / a.h2.wk_rms_m_s2 - 1.0) * 100.0);
+        let share = |at: Option<FrontPoint>| match (at, passive_wk) {
+            (Some(a), Some(w0)) if w0 > a.h2.wk_rms_m_s2 => {
+                Some((w0 - p.wk_rms_m_s2) / (w0 - a.h2.wk_rms_m_s2) * 100.0)
+            }
+            _ => None,
+        };
+        let f = |v: Option<f64>, d: usize| v.map_or("-".into(), |v| format!("{v:.d$}"));
         writeln!(
             table,
-            "{:<22} {:>10.4} {:>8.4} {:>10.2} {:>12} {:>9}",
+            "{:<22} {:>10.4} {:>8.4} {:>10.2} {:>10} {:>8} {:>9} {:>10} {:>8} {:>9}",
             name,
             p.wk_rms_m_s2,
             p.dtl_rms,
             p.stroke_rms_m * 1e3,
-            at.map_or("-".into(), |a| format!("{:.4}", a.h2.wk_rms_m_s2)),
-            above.map_or("-".into(), |v| format!("{v:.0}")),
+            f(at.map(|a| a.h2.wk_rms_m_s2), 4),
+            f(above(at), 0),
+            f(share(at), 0),
+            f(at_lim.map(|a| a.h2.wk_rms_m_s2), 4),
+            f(above(at_lim), 0),
+            f(share(at_lim), 0),
         )?;
         Ok(json!({
             "name": name,
             "point": point_json(p),
             "bound_at_dtl_and_stroke": at.as_ref().map(front_json),
-            "wk_above_bound_pct": above,
+            "wk_above_bound_pct": above(at),
+            "share_of_bound_reduction_pct": share(at),
+            "bound_at_dtl_within_stroke_limit": at_lim.as_ref().map(front_json),
+            "wk_above_bound_within_stroke_limit_pct": above(at_lim),
+            "share_of_bound_reduction_within_stroke_limit_pct": share(at_lim),
         }))
     };
-    let passive_entry = row("passive (H2, linear)", &passive_h2, &mut table)?;
+    let passive_entry = row("passive (H2, linear)", &passive_h2, None, &mut table)?;
+    let mut passive_wk = None;
     for &v in &scenario.variants {
         let r = sim::run(&scenario, &road, &pc, &cfg, v)
             .with_context(|| format!("simulating {}", v.name()))?;
@@ -159,7 +194,15 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
             stroke_rms_m: r.metrics.stroke_rms_m,
             force_rms_n: f64::NAN,
         };
-        let mut e = row(v.name(), &p, &mut table)?;
+        if v == Variant::Passive {
+            passive_wk = Some(p.wk_rms_m_s2);
+        }
+        let mut e = row(
+            v.name(),
+            &p,
+            passive_wk.filter(|_| v != Variant::Passive),
+            &mut table,
+        )?;
         e["simulated_s"] = json!(scenario.duration_s);
         e["point"]["force_rms_n"] = serde_json::Value::Null;
         variants.push((v.name(), p, e));
@@ -239,7 +282,8 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
     );
     print!("{table}");
     println!(
-        "(bound Wk: the LQR's at the car's DTL with no more stroke rms; variants simulated {} s)",
+        "(bound Wk: the LQR's at the car's DTL with no more stroke rms; of cut: the car's Wk reduction from the simulated passive car as a share of the bound's there; bound(lim): the same with the stroke rms only within {:.0} mm; variants simulated {} s)",
+        stroke_limit_m * 1e3,
         scenario.duration_s
     );
     for p in [&json_path, &csv_path, &svg_path] {

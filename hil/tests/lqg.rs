@@ -1,0 +1,148 @@
+//! The LQG design against the plant it is for: the shipped gains file is
+//! what `hps-tune design` makes of `config/plant.toml` with the options it
+//! records; the linear model's predicted figures agree with the nonlinear
+//! lockstep simulation; the design holds on plants it was not designed for
+//! (sprung mass ±20 %, gas precharge ±15 %): the linear closed loop stable,
+//! the simulated car stable and keeping at least half the nominal Wk gain.
+use hps::config::Config;
+use hps::control::lqg::LqgGains;
+use hps_hil::lqg::{self, DesignOptions};
+use hps_hil::model::params::PlantParams;
+use hps_hil::scenario::{Scenario, Variant};
+use hps_hil::sim;
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn params() -> PlantParams {
+    PlantParams::load(&repo().join("config/plant.toml")).unwrap()
+}
+
+fn config() -> Config {
+    Config::load(&repo().join("config/hpsd.toml")).unwrap()
+}
+
+fn shipped() -> LqgGains {
+    LqgGains::load(&repo().join("config/lqg-quarter.toml")).unwrap()
+}
+
+/// The options a gains file records in its `[design]` table.
+fn options_of(g: &LqgGains) -> DesignOptions {
+    let mut o = DesignOptions::default();
+    for (name, _) in DesignOptions::default().entries() {
+        if let Some(&v) = g.design.get(name) {
+            o.set(name, v).unwrap();
+        }
+    }
+    o
+}
+
+#[test]
+fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
+    let g = shipped();
+    let p = params();
+    let d = lqg::design(&p, &options_of(&g), g.dt_s, g.pressure_every).unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
+    // Same plant, same options, same numbers (to the file's printed digits).
+    assert!(rel(d.gains.k_integral, g.k_integral) < 1e-9);
+    for j in 0..19 {
+        let (a, b) = (d.gains.k[(0, j)], g.k[(0, j)]);
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs().max(1e-6),
+            "k[{j}]: designed {a}, shipped {b}: regenerate config/lqg-quarter.toml with hps-tune design"
+        );
+    }
+    assert_eq!(d.gains.p_b_op_pa, g.p_b_op_pa);
+}
+
+fn class_c() -> Scenario {
+    Scenario::load(&repo().join("config/scenarios/iso8608-c-20ms.toml")).unwrap()
+}
+
+fn run(s: &Scenario, p: &PlantParams, cfg: &Config, v: Variant) -> hps_hil::metrics::RideMetrics {
+    let road = s.road(p.tyre.radius_m).unwrap();
+    sim::run(s, &road, p, cfg, v).unwrap().metrics
+}
+
+#[test]
+fn the_linear_prediction_agrees_with_the_nonlinear_simulation() {
+    let cfg = config();
+    let g = cfg.lqg.clone().unwrap();
+    let m = run(&class_c(), &params(), &cfg, Variant::HydroLqg);
+    for (name, predicted, simulated) in [
+        ("Wk rms", g.design["predicted_wk_rms_m_s2"], m.wk_rms_m_s2),
+        ("DTL rms", g.design["predicted_dtl_rms"], m.dtl_rms),
+        (
+            "stroke rms",
+            g.design["predicted_stroke_rms_m"],
+            m.stroke_rms_m,
+        ),
+    ] {
+        let d = (predicted / simulated - 1.0).abs();
+        assert!(
+            d < 0.05,
+            "{name}: linear {predicted:.4}, simulated {simulated:.4} ({:.1} % apart)",
+            100.0 * d
+        );
+    }
+}
+
+#[test]
+fn the_design_is_robust_to_mass_and_precharge() {
+    let nominal = params();
+    let cfg = config();
+    let g = shipped();
+    let o = options_of(&g);
+    let s = class_c();
+    let wk = |p: &PlantParams, v| run(&s, p, &cfg, v);
+    let passive0 = wk(&nominal, Variant::Passive).wk_rms_m_s2;
+    let lqg0 = wk(&nominal, Variant::HydroLqg).wk_rms_m_s2;
+    // The gain is the Wk reduction against the passive car on the same
+    // plant, relative (as every reduction the project reports).
+    let gain0 = 1.0 - lqg0 / passive0;
+    assert!(gain0 > 0.1, "nominal gain {gain0}");
+    type Perturb = fn(&mut PlantParams);
+    let cases: [(&str, Perturb); 4] = [
+        ("sprung mass -20 %", |p| p.vehicle.m_s_kg *= 0.8),
+        ("sprung mass +20 %", |p| p.vehicle.m_s_kg *= 1.2),
+        ("precharge -15 %", |p| {
+            p.accumulator_b.precharge_pa *= 0.85;
+            p.accumulator_a.precharge_pa *= 0.85;
+        }),
+        ("precharge +15 %", |p| {
+            p.accumulator_b.precharge_pa *= 1.15;
+            p.accumulator_a.precharge_pa *= 1.15;
+        }),
+    ];
+    for (name, perturb) in cases {
+        let mut p = nominal;
+        perturb(&mut p);
+        p.validate("perturbed").unwrap();
+        // The linear closed loop of the perturbed plant and the nominal design.
+        let (_, radius) = lqg::evaluate_on(&p, &o, &g).unwrap();
+        assert!(radius < 1.0, "{name}: linear closed loop radius {radius}");
+        // The nonlinear car: finite, off the stops, at least half the gain.
+        let m = wk(&p, Variant::HydroLqg);
+        let passive = wk(&p, Variant::Passive).wk_rms_m_s2;
+        assert!(
+            m.wk_rms_m_s2.is_finite() && m.stroke_margin_m > 0.0,
+            "{name}: {m:?}"
+        );
+        let kept = (1.0 - m.wk_rms_m_s2 / passive) / gain0;
+        let kept_abs = (passive - m.wk_rms_m_s2) / (passive0 - lqg0);
+        assert!(
+            kept >= 0.5,
+            "{name}: Wk {:.4} against passive {passive:.4}: {:.0} % of the nominal reduction",
+            m.wk_rms_m_s2,
+            100.0 * kept
+        );
+        eprintln!(
+            "{name}: radius {radius:.6}, Wk {:.4} (passive {passive:.4}), gain kept {:.0} % (in m/s²: {:.0} %)",
+            m.wk_rms_m_s2,
+            100.0 * kept,
+            100.0 * kept_abs
+        );
+    }
+}
