@@ -339,6 +339,7 @@ impl Default for RawCar {
         let (strategy, skyhook) = match c.strategy {
             CarStrategy::Levelling => ("levelling", ModalSkyhook::default()),
             CarStrategy::Skyhook(s) => ("skyhook", s),
+            CarStrategy::Lqg => ("lqg", ModalSkyhook::default()),
         };
         Self {
             strategy: strategy.into(),
@@ -812,12 +813,13 @@ fn validate_car(
     let strategy = match c.strategy.as_str() {
         "levelling" => CarStrategy::Levelling,
         "skyhook" => CarStrategy::Skyhook(c.skyhook),
+        "lqg" => CarStrategy::Lqg,
         _ => {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
                 key: "car.strategy".into(),
                 value: format!("{:?}", c.strategy),
-                allowed: "\"levelling\" (modal levelling) or \"skyhook\" (skyhook per mode)".into(),
+                allowed: "\"levelling\" (modal levelling), \"skyhook\" (skyhook per mode) or \"lqg\" (the LQG design of control.lqg.gains_file at every corner, modal levelling)".into(),
             })
         }
     };
@@ -1366,6 +1368,30 @@ impl Config {
                 })
             }
         };
+        if four_corners && car.strategy == CarStrategy::Lqg {
+            match &lqg {
+                None => {
+                    return Err(ConfigError::Invalid {
+                        origin: o.into(),
+                        key: "control.lqg.gains_file".into(),
+                        value: "\"\"".into(),
+                        allowed: "the gains file of car.strategy = \"lqg\" (written by hps-tune design)".into(),
+                    })
+                }
+                Some(g) if g.pressure_every != 1 => {
+                    return Err(ConfigError::Invalid {
+                        origin: o.into(),
+                        key: "control.lqg.gains_file".into(),
+                        value: format!("{:?}", c.lqg.gains_file),
+                        allowed: format!(
+                            "for the full car a design with the pressures every period (its CAN FD sensor frame carries them at the control rate; hps-tune design --pressure-every 1); this one has them every {} periods",
+                            g.pressure_every
+                        ),
+                    })
+                }
+                Some(_) => {}
+            }
+        }
         if four_corners && core.strategy == Strategy::Lqg {
             return Err(ConfigError::Invalid {
                 origin: o.into(),
@@ -1544,6 +1570,32 @@ mod tests {
     }
 
     #[test]
+    fn the_full_cars_lqg_needs_a_design_with_pressures_every_period() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let text = |file: &str| {
+            format!(
+                "[can]\nfd = true\ncorners = [0, 1, 2, 3]\n[car]\nstrategy = \"lqg\"\n\
+                 [control.lqg]\ngains_file = \"{file}\"\n"
+            )
+        };
+        let e = Config::from_toml_str_in(&text("lqg-quarter.toml"), "t.toml", &dir)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("pressures every period") && e.contains("every 10 periods"),
+            "{e}"
+        );
+        let c = Config::from_toml_str_in(&text("lqg-fullcar.toml"), "t.toml", &dir).unwrap();
+        assert_eq!(c.car.strategy, CarStrategy::Lqg);
+        assert_eq!(c.lqg.unwrap().pressure_every, 1);
+        // And a one-corner LQG without its file is refused.
+        let e = Config::from_toml_str("[control]\nstrategy = \"lqg\"\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.lqg.gains_file"), "{e}");
+    }
+
+    #[test]
     fn car_sections_are_read_and_range_checked() {
         let c = Config::from_toml_str(
             "[vehicle]\na_m = 1.2\nb_m = 1.5\n[car]\nstrategy = \"levelling\"\n\
@@ -1588,7 +1640,11 @@ mod tests {
             ),
             (
                 "[car]\nstrategy = \"lqr\"\n",
-                "t.toml: car.strategy = \"lqr\" is not allowed: \"levelling\" (modal levelling) or \"skyhook\" (skyhook per mode)",
+                "t.toml: car.strategy = \"lqr\" is not allowed: \"levelling\" (modal levelling), \"skyhook\" (skyhook per mode) or \"lqg\" (the LQG design of control.lqg.gains_file at every corner, modal levelling)",
+            ),
+            (
+                "[can]\nfd = true\ncorners = [0, 1, 2, 3]\n[car]\nstrategy = \"lqg\"\n",
+                "t.toml: control.lqg.gains_file = \"\" is not allowed: the gains file of car.strategy = \"lqg\" (written by hps-tune design)",
             ),
         ];
         for (text, want) in bad {

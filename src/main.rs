@@ -72,7 +72,11 @@ fn run(args: Args) -> Result<ExitCode> {
     let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     // `[can] corners = [0, 1, 2, 3]`: the whole car in one cycle; else one corner.
     let core: Box<dyn CycleCore + Send> = if cfg.four_corners {
-        Box::new(CarCore::new(cfg.core, cfg.car)?)
+        let mut car = CarCore::new(cfg.core, cfg.car)?;
+        if let Some(g) = &cfg.lqg {
+            car.set_lqg_gains(g);
+        }
+        Box::new(car)
     } else {
         match &cfg.lqg {
             Some(g) => Box::new(Core::with_lqg(cfg.core, g)),

@@ -393,7 +393,13 @@ pub fn run(
     }
     let mut core = match variant {
         Variant::Passive | Variant::HydroNeutral => None,
-        Variant::Active => Some(CarCore::new(controller.core, controller.car)?),
+        Variant::Active => {
+            let mut core = CarCore::new(controller.core, controller.car)?;
+            if let Some(g) = &controller.lqg {
+                core.set_lqg_gains(g);
+            }
+            Some(core)
+        }
         Variant::HydroPid | Variant::HydroSkyhook | Variant::HydroLqg => {
             return Err(FullSimError::Variant(variant.name()))
         }

@@ -726,6 +726,64 @@ pub fn evaluate_on(
     Ok((predict(&d.model, &plant, g)?, radius))
 }
 
+fn a_si_of(tm: &DMatrix<f64>, ad: &DMatrix<f64>, tm_inv: &DMatrix<f64>) -> DMatrix<f64> {
+    tm * ad * tm_inv
+}
+
+/// The feedback on the load state that makes `u = −k x̂` regulate to the
+/// steady state `x*(d)` carrying the load `d` at zero stroke error: with
+/// `(A − I) x* + b u* = 0`, `s* = 0` and `d` given, `u = −k_free (x̂ − x*)
+/// + u*` is `−k x̂` with `k_d = −(k_free·x*/d + u*/d)`.
+fn load_gain(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    k: &SMatrix<f64, 1, NX>,
+) -> Result<f64, DesignError> {
+    let n = NX;
+    let free: Vec<usize> = (0..n).filter(|&i| i != idx::D).collect();
+    let rows: Vec<usize> = (0..n).filter(|&i| i != idx::D).collect();
+    // Unknowns: x_free (n − 1) and u*; equations: the n − 1 state rows and s = 0.
+    let m = free.len() + 1;
+    let mut lhs = DMatrix::<f64>::zeros(m, m);
+    let mut rhs = DVector::<f64>::zeros(m);
+    for (r, &i) in rows.iter().enumerate() {
+        for (c, &j) in free.iter().enumerate() {
+            lhs[(r, c)] = a[(i, j)] - if i == j { 1.0 } else { 0.0 };
+        }
+        lhs[(r, m - 1)] = b[(i, 0)];
+        rhs[r] = -a[(i, idx::D)];
+    }
+    lhs[(m - 1, idx::S)] = 1.0;
+    // Row scaling for the solve (the pressure rows are large).
+    for r in 0..m {
+        let sc = lhs.row(r).amax().max(f64::MIN_POSITIVE);
+        for c in 0..m {
+            lhs[(r, c)] /= sc;
+        }
+        rhs[r] /= sc;
+    }
+    let sol = lhs
+        .svd(true, true)
+        .solve(&rhs, 1e-14)
+        .map_err(|e| DesignError::Check {
+            what: "load feed-forward",
+            detail: e.to_string(),
+        })?;
+    let mut kx = 0.0;
+    for (c, &j) in free.iter().enumerate() {
+        kx += k[(0, j)] * sol[c];
+    }
+    let u_star = sol[m - 1];
+    let g = -(kx + u_star);
+    if !g.is_finite() {
+        return Err(DesignError::Check {
+            what: "load feed-forward",
+            detail: format!("gain {g}"),
+        });
+    }
+    Ok(g)
+}
+
 /// Design the LQG of the quarter car of `p` at the control period `dt_s`
 /// with the pressure frame every `pressure_every` periods.
 pub fn design(
@@ -817,6 +875,11 @@ pub fn design(
         k[(0, j)] = k_r[(0, c)] * t_inv[j];
     }
     let k_integral = k_r[(0, nr - 1)] / z_scale;
+    // The load's feed-forward: regulate to the steady state that carries
+    // the estimated load at the stroke setpoint, not to the unloaded one
+    // (else the feedback fights a payload or a load transfer until the
+    // integral, or the full car's levelling, undoes it).
+    k[(0, idx::D)] = load_gain(&a_si_of(&tm, &ad, &tm_inv), &(&tm * &bd), &k)?;
     let a_si = &tm * &ad * &tm_inv;
     let b_si = &tm * &bd;
     let c_si = m.c.clone();

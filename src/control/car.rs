@@ -72,6 +72,9 @@ pub struct CarCore {
     /// Latest pressures per corner, Pa (B, A), and when they were valid.
     pressures: [(f64, f64); CORNERS],
     last_pressure_s: [Option<f64>; CORNERS],
+    /// Per corner: a valid sample / valid pressures arrived since the last tick.
+    sensor_new: [bool; CORNERS],
+    pressure_new: [bool; CORNERS],
     vehicle: Option<VehicleSample>,
     /// The last accepted vehicle-dynamics frame: its counter, sample time
     /// and receive time (see [`VehicleSample::sample_s`]).
@@ -127,6 +130,8 @@ impl CarCore {
             corners: [CornerRx::default(); CORNERS],
             pressures: std::array::from_fn(|i| (s.p_b_static_pa(loads[i]), s.p_a_static_pa)),
             last_pressure_s: [None; CORNERS],
+            sensor_new: [false; CORNERS],
+            pressure_new: [false; CORNERS],
             vehicle: None,
             vehicle_clock: None,
             last_spool: [0.0; CORNERS],
@@ -254,7 +259,7 @@ impl CarCore {
                         body_accel_m_s2: s.body_accel_m_s2,
                         wheel_accel_m_s2: s.wheel_accel_m_s2,
                     };
-                    all_ok &= self.corners[i]
+                    let accepted = self.corners[i]
                         .accept(
                             &mut self.book,
                             &lim,
@@ -264,9 +269,12 @@ impl CarCore {
                             sample,
                         )
                         .is_ok();
+                    all_ok &= accepted;
+                    self.sensor_new[i] |= accepted;
                     if s.pressures_valid && s.p_b_pa.is_finite() && s.p_a_pa.is_finite() {
                         self.pressures[i] = (s.p_b_pa, s.p_a_pa);
                         self.last_pressure_s[i] = Some(rx_time_s);
+                        self.pressure_new[i] = true;
                     }
                 }
                 if all_ok {
@@ -361,7 +369,11 @@ impl CarCore {
             }),
             vehicle: self.vehicle,
             setpoint_offset_m: self.ride.offset_m(now_s, self.cfg.ride_request_timeout_s),
+            sensors_new: self.sensor_new,
+            pressures_new: self.pressure_new,
         };
+        self.sensor_new = [false; CORNERS];
+        self.pressure_new = [false; CORNERS];
         let requested = if state == ControllerState::Active {
             if before != ControllerState::Active {
                 self.ctl.reset();
@@ -376,6 +388,13 @@ impl CarCore {
         let last = &mut self.last_spool;
         let commands: [ValveCommand; CORNERS] =
             std::array::from_fn(|i| sup.gate_valve(requested[i], dt_s, &mut last[i]));
+        if state == ControllerState::Active {
+            let sent = commands.map(|c| match c.mode {
+                crate::protocol::ValveMode::Active => c.spool,
+                crate::protocol::ValveMode::Neutral => 0.0,
+            });
+            self.ctl.commit(&sent);
+        }
         // Per corner: stale (after the start-up wait), rejected, pressures.
         let waiting = self.supervisor.within_startup_grace(now_s);
         let corner_faults: [CornerFaults; CORNERS] = std::array::from_fn(|i| {
@@ -495,6 +514,14 @@ impl From<CarTick> for CycleOut {
     }
 }
 
+impl CarCore {
+    /// The LQG design of the ride term (`car.strategy = "lqg"`), bumpless
+    /// on a change; other strategies keep it unused.
+    pub fn set_lqg_gains(&mut self, gains: &crate::control::lqg::LqgGains) {
+        self.ctl.set_lqg_gains(gains)
+    }
+}
+
 impl CycleCore for CarCore {
     fn rx_ids(&self) -> [u32; 4] {
         [
@@ -534,7 +561,9 @@ impl CycleCore for CarCore {
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         CarCore::reconfigure(self, cfg)
     }
-    fn set_lqg_gains(&mut self, _gains: &crate::control::lqg::LqgGains) {}
+    fn set_lqg_gains(&mut self, gains: &crate::control::lqg::LqgGains) {
+        CarCore::set_lqg_gains(self, gains)
+    }
 }
 
 #[cfg(test)]

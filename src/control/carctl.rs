@@ -122,6 +122,7 @@
 use super::feedforward::{
     BodyParams, FeedForward, FeedForwardParams, FfOutput, LoadTransfer, StrutModel, VehicleSample,
 };
+use super::lqg::{LqgGains, LqgInput, LqgState, LOAD_STATE};
 use super::modal::{CarGeometry, ModalError, ModalTransform, Modes, CORNERS};
 use super::pid::{Hold, Pid, PidGains};
 use super::strategy::{SkyhookParams, SkyhookState};
@@ -154,6 +155,11 @@ pub struct CarInputs {
     /// Ride-height offset requested by the vehicle, m, added to the heave
     /// setpoint.
     pub setpoint_offset_m: f64,
+    /// Per corner: a new sensor sample arrived since the last instant
+    /// (the LQG's filter corrects only with new samples).
+    pub sensors_new: [bool; CORNERS],
+    /// Per corner: new pressures arrived since the last instant.
+    pub pressures_new: [bool; CORNERS],
 }
 
 /// Per-mode skyhook tuning.
@@ -219,6 +225,12 @@ pub enum CarStrategy {
     Levelling,
     /// Skyhook per mode, levelling on the low-passed modal strokes.
     Skyhook(ModalSkyhook),
+    /// The quarter car's LQG design at every corner as the ride term (its
+    /// filter on the corner's stroke, accelerations and pressures, its state
+    /// feedback without the stroke integral, the stroke taken from the
+    /// corner's setpoint), levelling on the low-passed modal strokes as
+    /// [`CarStrategy::Levelling`]. The gains come from `control.lqg.gains_file`.
+    Lqg,
 }
 
 /// The warp loop.
@@ -345,6 +357,9 @@ pub struct CarController {
     warp_target_n: f64,
     warp_gain_per_n: f64,
     static_p: [(f64, f64); CORNERS],
+    /// The LQG ride term's design and per-corner filters ([`CarStrategy::Lqg`]).
+    lqg_gains: Option<Box<LqgGains>>,
+    lqg: [LqgState; CORNERS],
 }
 
 impl CarController {
@@ -371,6 +386,8 @@ impl CarController {
             warp_target_n,
             warp_gain_per_n: 0.0,
             static_p,
+            lqg_gains: None,
+            lqg: [LqgState::default(); CORNERS],
             cfg,
             t,
             lt,
@@ -437,9 +454,39 @@ impl CarController {
         if new.strategy != self.cfg.strategy {
             self.sky = [SkyhookState::default(); 3];
             self.level_lp_m = [None; 3];
+            self.lqg = [LqgState::default(); CORNERS];
         }
         self.cfg = new;
         self.warp_gain_per_n = self.derive_warp_gain();
+    }
+
+    /// The LQG design of the ride term ([`CarStrategy::Lqg`]), bumpless on a
+    /// change (see [`LqgState::retune`]). Allocates only on the first call.
+    pub fn set_lqg_gains(&mut self, gains: &LqgGains) {
+        match self.lqg_gains.as_mut() {
+            Some(old) => {
+                for l in &mut self.lqg {
+                    l.retune(old, gains);
+                }
+                (**old).clone_from(gains);
+            }
+            None => self.lqg_gains = Some(Box::new(gains.clone())),
+        }
+    }
+
+    /// The LQG ride term's filters, per corner.
+    pub fn lqg_states(&self) -> &[LqgState; CORNERS] {
+        &self.lqg
+    }
+
+    /// The spools sent at this instant (after the supervisor): the LQG ride
+    /// term's filters predict with them. Neutral corners send 0.
+    pub fn commit(&mut self, sent: &[f64; CORNERS]) {
+        if let (CarStrategy::Lqg, Some(g)) = (self.cfg.strategy, self.lqg_gains.as_deref()) {
+            for (l, &u) in self.lqg.iter_mut().zip(sent) {
+                l.commit_without_integral(g, u);
+            }
+        }
     }
 
     /// Forget the loops' history (on entering `Active` again).
@@ -451,6 +498,7 @@ impl CarController {
         self.level_lp_m = [None; 3];
         self.corner_excess = [0.0; CORNERS];
         self.warp_force_n = None;
+        self.lqg = [LqgState::default(); CORNERS];
     }
 
     /// Anti-windup of mode `k`: its integrator may not move the way that
@@ -488,8 +536,9 @@ impl CarController {
         let ms = [modes.heave, modes.roll, modes.pitch];
         let mut cmd = [0.0; 3];
         let mut level_cmd = [0.0; 3];
+        let mut ride = [0.0; CORNERS];
         match self.cfg.strategy {
-            CarStrategy::Levelling => {
+            CarStrategy::Levelling | CarStrategy::Lqg => {
                 let l = self.cfg.level_lowpass;
                 let tau = [l.heave_s, l.roll_s, l.pitch_s];
                 for k in 0..3 {
@@ -501,6 +550,39 @@ impl CarController {
                     let hold = self.hold(k);
                     level_cmd[k] = self.pids[k].step_held(sp[k], lp, dt_s, hold);
                     cmd[k] = level_cmd[k];
+                }
+                if let (CarStrategy::Lqg, Some(g)) = (self.cfg.strategy, self.lqg_gains.as_deref())
+                {
+                    // Each corner's stroke from its share of the modal setpoints.
+                    let sp_corner = self.t.to_corners(&setpoints);
+                    for (i, c) in inp.corners.iter().enumerate() {
+                        let y = LqgInput {
+                            stroke_error_m: c.stroke_m - sp_corner[i],
+                            body_accel_m_s2: c.body_accel_m_s2,
+                            wheel_accel_m_s2: c.wheel_accel_m_s2,
+                            p_b_pa: c.p_b_pa,
+                            p_a_pa: c.p_a_pa,
+                            sensors_fresh: inp.sensors_new[i],
+                            pressures_fresh: inp.pressures_new[i] && c.pressures_valid,
+                        };
+                        ride[i] = self.lqg[i].update(g, &y);
+                    }
+                    // Each corner's load feed-forward holds its own stroke
+                    // against its own load; the warp part of the four loads
+                    // is the warp loop's (four strokes cannot also fix the
+                    // warp force), so it is taken out of the ride term.
+                    let kd = g.k[(0, LOAD_STATE)];
+                    let loads: [f64; CORNERS] =
+                        std::array::from_fn(|i| self.lqg[i].estimate()[LOAD_STATE]);
+                    let warp = self.t.to_corners(&Modes {
+                        heave: 0.0,
+                        roll: 0.0,
+                        pitch: 0.0,
+                        warp: self.t.to_modes(&loads).warp,
+                    });
+                    for i in 0..CORNERS {
+                        ride[i] += kd * warp[i];
+                    }
                 }
             }
             CarStrategy::Skyhook(p) => {
@@ -573,7 +655,7 @@ impl CarController {
                 0.0
             }
         });
-        let request: [f64; CORNERS] = std::array::from_fn(|i| level[i] + spool_ff[i]);
+        let request: [f64; CORNERS] = std::array::from_fn(|i| level[i] + ride[i] + spool_ff[i]);
         let spool = request.map(|u| u.clamp(-1.0, 1.0));
         self.corner_excess = std::array::from_fn(|i| request[i] - spool[i]);
         CarOutput {
@@ -612,6 +694,8 @@ mod tests {
             }),
             vehicle: None,
             setpoint_offset_m: 0.0,
+            sensors_new: [true; 4],
+            pressures_new: [true; 4],
         }
     }
 

@@ -555,6 +555,13 @@ impl LqgState {
         self.requested
     }
 
+    /// [`LqgState::commit`] without the stroke integral (which stays 0):
+    /// the full car's ride term, whose levelling is the modal PIs'.
+    pub fn commit_without_integral(&mut self, g: &LqgGains, sent: f64) {
+        self.z_m_s = 0.0;
+        self.x = g.a * self.x + g.b * sent;
+    }
+
     /// The command sent this period (after the supervisor): predict the next
     /// estimate with it and integrate the stroke, unless the command was
     /// limited and the integral would push further into the limit.

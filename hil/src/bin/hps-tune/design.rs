@@ -1,0 +1,106 @@
+//! `hps-tune design`: the LQG gains file hpsd's `strategy = "lqg"` loads,
+//! designed from the plant file (see `hps_hil::lqg`).
+//!
+//! ```text
+//! hps-tune design --out config/lqg-quarter.toml [--plant config/plant.toml]
+//!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
+//! ```
+//! The control period is the config's (`cycle.rate_hz`), the pressure
+//! schedule the plant's (`[bench] pressure_every`); the design options come
+//! from `--options` (a TOML table of `hps_hil::lqg::DesignOptions`, unknown
+//! keys refused), then each `--set`. The file's `[design]` table records
+//! every option and the linear model's predicted figures, so a file says how
+//! it was made.
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use hps::config::Config;
+use hps_hil::lqg::{self, DesignOptions};
+use hps_hil::model::params::PlantParams;
+use std::path::PathBuf;
+
+/// `hps-tune design` arguments.
+#[derive(Args, Debug)]
+pub struct DesignArgs {
+    /// Where to write the gains file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Plant parameters the design is for.
+    #[arg(long, default_value = "config/plant.toml")]
+    plant: PathBuf,
+    /// hpsd configuration (its control period).
+    #[arg(long, default_value = "config/hpsd.toml")]
+    config: PathBuf,
+    /// Design options (TOML: rho_wk, rho_dtl, rho_stroke, rho_integral,
+    /// r_spool, road_gd0_m3, speed_m_s, ...).
+    #[arg(long)]
+    options: Option<PathBuf>,
+    /// One design option, NAME=VALUE (after --options; repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
+}
+
+/// Parse `--options` and `--set`s over the defaults.
+pub fn options(options: Option<&PathBuf>, sets: &[String]) -> Result<DesignOptions> {
+    let mut o = match options {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading design options {}", path.display()))?;
+            toml::from_str::<DesignOptions>(&text)
+                .with_context(|| format!("{}: design options", path.display()))?
+        }
+        None => DesignOptions::default(),
+    };
+    for s in sets {
+        let Some((name, value)) = s.split_once('=') else {
+            bail!("--set {s:?}: expected NAME=VALUE");
+        };
+        let v: f64 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--set {s:?}: {value:?} is not a number"))?;
+        o.set(name.trim(), v).with_context(|| format!("--set {s:?}"))?;
+    }
+    Ok(o)
+}
+
+/// Run `hps-tune design`.
+pub fn run(a: &DesignArgs) -> Result<()> {
+    let p = PlantParams::load(&a.plant)?;
+    let cfg = Config::load(&a.config)?;
+    let o = options(a.options.as_ref(), &a.sets)?;
+    let pressure_every = p.bench.pressure_every as usize;
+    let d = lqg::design(&p, &o, cfg.core.period_s, pressure_every)
+        .with_context(|| format!("designing for {}", a.plant.display()))?;
+    let header = format!(
+        "LQG gains for hpsd (strategy = \"lqg\"), written by hps-tune design.\n\
+         Plant: {}; control period {} s; pressure frame every {} periods.\n\
+         The [design] table holds the options and the linear model's predictions.\n\
+         Regenerate: hps-tune design --plant {} --config {} --out {}{}",
+        a.plant.display(),
+        cfg.core.period_s,
+        pressure_every,
+        a.plant.display(),
+        a.config.display(),
+        a.out.display(),
+        o.entries()
+            .iter()
+            .map(|(k, v)| format!(" --set {k}={v:e}"))
+            .collect::<String>(),
+    );
+    let text = lqg::to_toml(&d.gains, &header);
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(&a.out, text).with_context(|| format!("writing {}", a.out.display()))?;
+    let pr = &d.predicted;
+    println!(
+        "wrote {} (predicted on the design road: Wk {:.4} m/s², DTL {:.4}, stroke rms {:.1} mm, spool rms {:.3}; k_integral {:.4})",
+        a.out.display(),
+        pr.wk_rms_m_s2,
+        pr.dtl_rms,
+        pr.stroke_rms_m * 1e3,
+        pr.spool_rms,
+        d.gains.k_integral
+    );
+    Ok(())
+}
