@@ -91,7 +91,7 @@ pub enum DesignError {
         detail: String,
     },
     /// No design option of this name.
-    #[error("no design option {0:?} (options: rho_wk, rho_accel, rho_dtl, rho_stroke, rho_integral, r_spool, road_gd0_m3, speed_m_s, load_intensity_n2_s, flow_intensity_m6_s, stroke_rate_rms_m_s, leak_tau_s, integral_limit_m_s)")]
+    #[error("no design option {0:?} (options: rho_wk, rho_accel, rho_dtl, rho_stroke, rho_integral, r_spool, road_gd0_m3, speed_m_s, load_intensity_n2_s, flow_intensity_m6_s, stroke_rate_rms_m_s, leak_tau_s, integral_limit_m_s, load_filter_s)")]
     UnknownOption(String),
     /// The result did not pass hpsd's own validation.
     #[error("hpsd refuses the design: {0}")]
@@ -130,6 +130,8 @@ pub struct DesignOptions {
     pub leak_tau_s: f64,
     /// Largest stroke integral, m·s (anti-windup clamp).
     pub integral_limit_m_s: f64,
+    /// Low-pass on the load estimate of the load feed-forward, s.
+    pub load_filter_s: f64,
 }
 
 impl Default for DesignOptions {
@@ -148,6 +150,7 @@ impl Default for DesignOptions {
             stroke_rate_rms_m_s: 0.1,
             leak_tau_s: 30.0,
             integral_limit_m_s: 0.5,
+            load_filter_s: 0.5,
         }
     }
 }
@@ -188,7 +191,8 @@ impl DesignOptions {
         pos("flow_intensity_m6_s", self.flow_intensity_m6_s)?;
         pos("stroke_rate_rms_m_s", self.stroke_rate_rms_m_s)?;
         pos("leak_tau_s", self.leak_tau_s)?;
-        nonneg("integral_limit_m_s", self.integral_limit_m_s)
+        nonneg("integral_limit_m_s", self.integral_limit_m_s)?;
+        nonneg("load_filter_s", self.load_filter_s)
     }
 
     /// Set the option `name` (as in [`DesignOptions::entries`]).
@@ -207,6 +211,7 @@ impl DesignOptions {
             "stroke_rate_rms_m_s" => &mut self.stroke_rate_rms_m_s,
             "leak_tau_s" => &mut self.leak_tau_s,
             "integral_limit_m_s" => &mut self.integral_limit_m_s,
+            "load_filter_s" => &mut self.load_filter_s,
             _ => return Err(DesignError::UnknownOption(name.to_string())),
         };
         *slot = value;
@@ -229,6 +234,7 @@ impl DesignOptions {
             ("stroke_rate_rms_m_s", self.stroke_rate_rms_m_s),
             ("leak_tau_s", self.leak_tau_s),
             ("integral_limit_m_s", self.integral_limit_m_s),
+            ("load_filter_s", self.load_filter_s),
         ]
     }
 }
@@ -908,6 +914,7 @@ pub fn design(
         k,
         k_integral,
         integral_limit_m_s: o.integral_limit_m_s,
+        load_filter_s: o.load_filter_s,
         design: design_map,
     };
     let predicted = predict(m, &dm.si(), &gains)?;
@@ -941,24 +948,39 @@ type SiPlant = (
 );
 
 /// One period of the closed loop of `plant` with the controller `g`, per
-/// phase `j`: the map `F_j` of `[x, x̂⁻, z]`, its noise covariance, and the
-/// command's rows over the state and the measurement noise.
-type StepMap = (
-    DMatrix<f64>,
-    DMatrix<f64>,
-    DMatrix<f64>,
-    DMatrix<f64>,
-    DMatrix<f64>,
-);
+/// phase `j`: the map `F_j` of `[x, x̂⁻, z, d_lp]`, its noise covariance,
+/// and the command's rows over the state and the measurement noise.
+type StepMap = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
 
 fn step_maps(plant: &SiPlant, g: &LqgGains) -> Vec<StepMap> {
     let n = NX;
-    let nc = 2 * n + 1;
+    // [x, x̂⁻, z, d_lp]
+    let nc = 2 * n + 2;
+    let (iz, il) = (2 * n, 2 * n + 1);
     let (a_p, b_p, c_p, qd, rd) = plant;
     let a = DMatrix::from_fn(n, n, |i, j| g.a[(i, j)]);
     let b = DMatrix::from_fn(n, 1, |i, _| g.b[i]);
     let c = DMatrix::from_fn(NY, n, |i, j| g.c[(i, j)]);
-    let k = DMatrix::from_fn(1, n, |_, j| g.k[(0, j)]);
+    // The load term goes through the low-pass: u = −k' x̂ − k_d d_lp⁺ − k_i z,
+    // d_lp⁺ = (1 − α) d_lp + α x̂_D.
+    let kd = g.k[(0, idx::D)];
+    let alpha = if g.load_filter_s > 0.0 {
+        g.dt_s / (g.load_filter_s + g.dt_s)
+    } else {
+        1.0
+    };
+    let k_eff = DMatrix::from_fn(
+        1,
+        n,
+        |_, j| {
+            if j == idx::D {
+                alpha * kd
+            } else {
+                g.k[(0, j)]
+            }
+        },
+    );
+    let u_l = -kd * (1.0 - alpha);
     let eye = DMatrix::<f64>::identity(n, n);
     let mut maps = Vec::new();
     for j in 0..g.pressure_every {
@@ -968,41 +990,53 @@ fn step_maps(plant: &SiPlant, g: &LqgGains) -> Vec<StepMap> {
                 lj.column_mut(r).fill(0.0);
             }
         }
-        // Posterior x̂ = x̂⁻ + L (C_p x + v − C x̂⁻); u = −k x̂ − k_i z;
+        // Posterior x̂ = x̂⁻ + L (C_p x + v − C x̂⁻);
         // x⁺ = A_p x + b_p u + w; x̂⁻⁺ = A x̂ + b u; z⁺ = z + dt x̂_s.
         let post_x = &lj * c_p;
         let post_xh = &eye - &lj * &c;
-        let u_x = -&k * &post_x;
-        let u_xh = -&k * &post_xh;
+        let u_x = -&k_eff * &post_x;
+        let u_xh = -&k_eff * &post_xh;
         let u_z = -g.k_integral;
-        let u_v = -&k * &lj;
+        let u_v = -&k_eff * &lj;
         let mut f = DMatrix::zeros(nc, nc);
         f.view_mut((0, 0), (n, n)).copy_from(&(a_p + b_p * &u_x));
         f.view_mut((0, n), (n, n)).copy_from(&(b_p * &u_xh));
-        f.view_mut((0, 2 * n), (n, 1)).copy_from(&(b_p * u_z));
+        f.view_mut((0, iz), (n, 1)).copy_from(&(b_p * u_z));
+        f.view_mut((0, il), (n, 1)).copy_from(&(b_p * u_l));
         f.view_mut((n, 0), (n, n))
             .copy_from(&(&a * &post_x + &b * &u_x));
         f.view_mut((n, n), (n, n))
             .copy_from(&(&a * &post_xh + &b * &u_xh));
-        f.view_mut((n, 2 * n), (n, 1)).copy_from(&(&b * u_z));
+        f.view_mut((n, iz), (n, 1)).copy_from(&(&b * u_z));
+        f.view_mut((n, il), (n, 1)).copy_from(&(&b * u_l));
         for cc in 0..n {
-            f[(2 * n, cc)] = g.dt_s * post_x[(0, cc)];
-            f[(2 * n, n + cc)] = g.dt_s * post_xh[(0, cc)];
+            f[(iz, cc)] = g.dt_s * post_x[(0, cc)];
+            f[(iz, n + cc)] = g.dt_s * post_xh[(0, cc)];
+            f[(il, cc)] = alpha * post_x[(idx::D, cc)];
+            f[(il, n + cc)] = alpha * post_xh[(idx::D, cc)];
         }
-        f[(2 * n, 2 * n)] = 1.0;
+        f[(iz, iz)] = 1.0;
+        f[(il, il)] = 1.0 - alpha;
         let mut gn = DMatrix::zeros(nc, n + NY);
         gn.view_mut((0, 0), (n, n)).copy_from(&eye);
         gn.view_mut((0, n), (n, NY)).copy_from(&(b_p * &u_v));
         gn.view_mut((n, n), (n, NY))
             .copy_from(&(&a * &lj + &b * &u_v));
         for cc in 0..NY {
-            gn[(2 * n, n + cc)] = g.dt_s * lj[(0, cc)];
+            gn[(iz, n + cc)] = g.dt_s * lj[(0, cc)];
+            gn[(il, n + cc)] = alpha * lj[(idx::D, cc)];
         }
         let mut noise = DMatrix::zeros(n + NY, n + NY);
         noise.view_mut((0, 0), (n, n)).copy_from(qd);
         noise.view_mut((n, n), (NY, NY)).copy_from(rd);
         let qn = &gn * noise * gn.transpose();
-        maps.push((f, qn, u_x, u_xh, u_v));
+        // The command's row over the state, with its z and d_lp entries.
+        let mut cu = DMatrix::zeros(1, nc);
+        cu.view_mut((0, 0), (1, n)).copy_from(&u_x);
+        cu.view_mut((0, n), (1, n)).copy_from(&u_xh);
+        cu[(0, iz)] = u_z;
+        cu[(0, il)] = u_l;
+        maps.push((f, qn, cu, u_v));
     }
     maps
 }
@@ -1014,7 +1048,7 @@ fn step_maps(plant: &SiPlant, g: &LqgGains) -> Vec<StepMap> {
 /// loop and says nothing about the controller).
 fn closed_loop_radius(plant: &SiPlant, g: &LqgGains, transfer: f64) -> f64 {
     let n = NX;
-    let nc = 2 * n + 1;
+    let nc = 2 * n + 2;
     let mut phi = DMatrix::<f64>::identity(nc, nc);
     for (f, ..) in step_maps(plant, g) {
         phi = f * phi;
@@ -1041,7 +1075,7 @@ fn closed_loop_radius(plant: &SiPlant, g: &LqgGains, transfer: f64) -> f64 {
 /// over the phases.
 fn predict(m: &LinearModel, plant: &SiPlant, g: &LqgGains) -> Result<Predicted, DesignError> {
     let n = NX;
-    let nc = 2 * n + 1;
+    let nc = 2 * n + 2;
     let rd = plant.4.clone();
     let step_maps = step_maps(plant, g);
     // The load state is a random walk: drop its noise for the stationary figures.
@@ -1089,17 +1123,13 @@ fn predict(m: &LinearModel, plant: &SiPlant, g: &LqgGains) -> Result<Predicted, 
     let c_wk = DMatrix::from_fn(1, nc, |_, j| if j < n { m.c_wk[(0, j)] } else { 0.0 });
     let c_dtl = DMatrix::from_fn(1, nc, |_, j| if j < n { m.c_dtl[(0, j)] } else { 0.0 });
     let c_s = DMatrix::from_fn(1, nc, |_, j| if j == idx::S { 1.0 } else { 0.0 });
-    for (f, qn, u_x, u_xh, u_v) in &step_maps {
+    for (f, qn, cu, u_v) in &step_maps {
         let var = |row: &DMatrix<f64>| (row * &sigma * row.transpose())[(0, 0)];
         sums[0] += var(&c_wk);
         sums[1] += var(&c_dtl);
         sums[2] += var(&c_s);
-        let mut cu = DMatrix::zeros(1, nc);
-        cu.view_mut((0, 0), (1, n)).copy_from(u_x);
-        cu.view_mut((0, n), (1, n)).copy_from(u_xh);
-        cu[(0, 2 * n)] = -g.k_integral;
         let vv = (u_v * &rd * u_v.transpose())[(0, 0)];
-        sums[3] += var(&cu) + vv;
+        sums[3] += var(cu) + vv;
         let mut qn = qn.clone();
         drop_load(&mut qn);
         sigma = f * &sigma * f.transpose() + qn;
@@ -1162,6 +1192,7 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
     let _ = writeln!(s, "]\n\n[regulator]\nk = {}", fmt_row(g.k.iter().copied()));
     let _ = writeln!(s, "k_integral = {:e}", g.k_integral);
     let _ = writeln!(s, "integral_limit_m_s = {:e}", g.integral_limit_m_s);
+    let _ = writeln!(s, "load_filter_s = {:e}", g.load_filter_s);
     s
 }
 

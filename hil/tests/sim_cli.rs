@@ -59,7 +59,13 @@ fn writes_report_csv_and_plots_for_every_variant() {
     let names: Vec<&str> = runs.iter().map(|r| r["name"].as_str().unwrap()).collect();
     assert_eq!(
         names,
-        ["passive", "hydro-neutral", "hydro-pid", "hydro-skyhook"]
+        [
+            "passive",
+            "hydro-neutral",
+            "hydro-pid",
+            "hydro-skyhook",
+            "hydro-lqg"
+        ]
     );
     for r in runs {
         for k in [
@@ -410,7 +416,13 @@ fn bound_writes_json_csv_svg_and_rejects_a_road_that_is_not_iso8608() {
         .collect();
     assert_eq!(
         names,
-        ["passive", "hydro-neutral", "hydro-pid", "hydro-skyhook"]
+        [
+            "passive",
+            "hydro-neutral",
+            "hydro-pid",
+            "hydro-skyhook",
+            "hydro-lqg"
+        ]
     );
     let csv = std::fs::read_to_string(out.join("bound.csv")).unwrap();
     assert!(csv.starts_with("wk_rms_m_s2,dtl_rms,stroke_rms_m"), "{csv}");

@@ -23,7 +23,10 @@
 //!   the corner sensors only;
 //! - the state feedback `u = −k·x̂ − k_i·z`, the LQR of the model with the
 //!   Wk-weighted body acceleration, the dynamic tyre load, the stroke, the
-//!   spool and the stroke integral `z` (levelling) in its cost.
+//!   spool and the stroke integral `z` (levelling) in its cost; its entry
+//!   on the load state is the load's feed-forward (aim at the steady state
+//!   that carries the estimated load), applied to the load estimate through
+//!   a low-pass of `load_filter_s`.
 //!
 //! # One period
 //! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
@@ -152,6 +155,12 @@ pub struct LqgGains {
     pub k_integral: f64,
     /// Largest magnitude of the stroke integral, m·s.
     pub integral_limit_m_s: f64,
+    /// Time constant of the low-pass on the load estimate the feedback's
+    /// load term uses, s (0: none). The load feed-forward has a large gain
+    /// (it cancels the steady state a load moves every state to); the
+    /// filter keeps the load estimate's road-frequency wander, which a
+    /// model error puts there, out of the command.
+    pub load_filter_s: f64,
     /// What the file says about its design (weights, predicted figures),
     /// for the log and reports.
     pub design: BTreeMap<String, f64>,
@@ -194,6 +203,8 @@ struct RawRegulator {
     k: Vec<f64>,
     k_integral: f64,
     integral_limit_m_s: f64,
+    #[serde(default)]
+    load_filter_s: f64,
 }
 
 fn matrix<const R: usize, const C: usize>(
@@ -353,6 +364,12 @@ impl LqgGains {
                 r.k_integral
             )));
         }
+        if !(r.load_filter_s.is_finite() && (0.0..=100.0).contains(&r.load_filter_s)) {
+            return Err(invalid(format!(
+                "regulator.load_filter_s = {}: must be 0 (none) to 100 s",
+                r.load_filter_s
+            )));
+        }
         if !(r.integral_limit_m_s.is_finite() && r.integral_limit_m_s >= 0.0) {
             return Err(invalid(format!(
                 "regulator.integral_limit_m_s = {}: must be 0 or more",
@@ -395,6 +412,7 @@ impl LqgGains {
             k,
             k_integral: r.k_integral,
             integral_limit_m_s: r.integral_limit_m_s,
+            load_filter_s: r.load_filter_s,
             design: raw.design,
         };
         g.check_stable(origin)?;
@@ -489,6 +507,8 @@ pub struct LqgInput {
 pub struct LqgState {
     x: SVector<f64, NX>,
     z_m_s: f64,
+    /// The low-passed load estimate, N (None: not started).
+    load_lp_n: Option<f64>,
     since_pressure: usize,
     requested: f64,
 }
@@ -498,6 +518,7 @@ impl Default for LqgState {
         Self {
             x: SVector::zeros(),
             z_m_s: 0.0,
+            load_lp_n: None,
             // No pressure frame yet: the corner-sensor-only gain.
             since_pressure: MAX_PHASES,
             requested: 0.0,
@@ -521,8 +542,15 @@ impl LqgState {
         self.z_m_s
     }
 
+    /// The load estimate the feedback uses (low-passed), N.
+    pub fn load_n(&self) -> f64 {
+        self.load_lp_n.unwrap_or(self.x[LOAD_STATE])
+    }
+
     fn command(&self, g: &LqgGains) -> f64 {
-        -(g.k * self.x)[(0, 0)] - g.k_integral * self.z_m_s
+        let kd = g.k[(0, LOAD_STATE)];
+        -(g.k * self.x)[(0, 0)] + kd * (self.x[LOAD_STATE] - self.load_n())
+            - g.k_integral * self.z_m_s
     }
 
     /// Correct the estimate with this period's measurements and return the
@@ -551,6 +579,13 @@ impl LqgState {
             }
             self.x += g.l[phase] * e;
         }
+        let d = self.x[LOAD_STATE];
+        self.load_lp_n = Some(match self.load_lp_n {
+            Some(prev) if g.load_filter_s > 0.0 => {
+                prev + g.dt_s / (g.load_filter_s + g.dt_s) * (d - prev)
+            }
+            _ => d,
+        });
         self.requested = self.command(g);
         self.requested
     }
@@ -581,7 +616,10 @@ impl LqgState {
     /// is set so that the new gains request the same command as the old.
     pub fn retune(&mut self, old: &LqgGains, new: &LqgGains) {
         let before = self.command(old);
-        let feedback = -(new.k * self.x)[(0, 0)];
+        let saved = self.z_m_s;
+        self.z_m_s = 0.0;
+        let feedback = self.command(new);
+        self.z_m_s = saved;
         self.z_m_s = if new.k_integral != 0.0 {
             ((feedback - before) / new.k_integral)
                 .clamp(-new.integral_limit_m_s, new.integral_limit_m_s)
