@@ -11,6 +11,9 @@
 //! controller's ticks; [`rtplant`] is the HIL plant's real-time loop on a
 //! CAN socket, for either car. [`bound`] computes the best ride/road-holding
 //! trade-off of an ideal force actuator on an ISO 8608 road (H2 norms, LQR).
+//! [`tune`] searches a controller family's weights on the simulation over a
+//! training set and keeps the Pareto set (`hps-tune`, sharded for a batch
+//! scheduler).
 pub mod bench;
 pub mod bound;
 pub mod cli;
@@ -25,3 +28,4 @@ pub mod road;
 pub mod rtplant;
 pub mod scenario;
 pub mod sim;
+pub mod tune;

@@ -27,6 +27,9 @@
 //! The bound's figure (Wk rms against DTL, the LQR front and the cars) is
 //! [`write_bound_plot`]'s.
 //!
+//! The tuner's figure (Wk ratio against DTL ratio of every candidate, the
+//! Pareto front, the chosen one) is [`write_pareto_plot`]'s.
+//!
 //! The full car's figures (roll against a_y, roll and pitch, the four
 //! strokes, the comparison) are [`write_full_plots`]'s.
 //!
@@ -44,8 +47,10 @@ use std::path::{Path, PathBuf};
 
 mod bound;
 mod fullcar;
+mod pareto;
 
 pub use bound::{write_bound_plot, LabelledPoint};
+pub use pareto::write_pareto_plot;
 
 pub use fullcar::{write_full_plots, FullRunPlot, FULL_FIGURES};
 

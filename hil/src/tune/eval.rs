@@ -1,0 +1,402 @@
+//! Running a plan: every (candidate, case) pair of one shard on the
+//! nonlinear lockstep simulation, in parallel, and the passive car once per
+//! case as the reference of the ratios.
+//!
+//! Each run is sequential and deterministic; rayon only spreads the runs
+//! over threads and the results are collected in (candidate, case) order,
+//! so a result does not depend on the thread count or on the shard it was
+//! evaluated in. Non-finite metrics (a run that blew up) are stored as NaN
+//! (`null` in JSON) and make the candidate infeasible.
+use super::plan::{Candidate, Case, Plan};
+use super::TuneError;
+use crate::bench::Record;
+use crate::scenario::Variant;
+use crate::sim;
+use hps::config::Config;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// `f64` in JSON with NaN as `null` (serde_json writes non-finite numbers
+/// as `null` but does not read them back).
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Write `v`, `null` if it is not finite.
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    /// Read a number, `null` as NaN.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// `v` if finite, else NaN (one non-finite value, so a result read back
+/// from JSON is the one written).
+fn finite_or_nan(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        f64::NAN
+    }
+}
+
+/// The metrics of one run the tuner compares.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseMetrics {
+    /// Wk-weighted rms body acceleration, m/s².
+    #[serde(with = "nan_as_null")]
+    pub wk_rms_m_s2: f64,
+    /// Dynamic tyre load, rms / static load.
+    #[serde(with = "nan_as_null")]
+    pub dtl_rms: f64,
+    /// Peak |stroke − setpoint|, m.
+    #[serde(with = "nan_as_null")]
+    pub stroke_peak_m: f64,
+    /// Time the stroke spent beyond an end stop (in contact with it), s.
+    #[serde(with = "nan_as_null")]
+    pub stop_contact_s: f64,
+    /// Time with the tyre off the road, s.
+    #[serde(with = "nan_as_null")]
+    pub liftoff_s: f64,
+}
+
+impl CaseMetrics {
+    /// Whether every value is finite.
+    pub fn finite(&self) -> bool {
+        [
+            self.wk_rms_m_s2,
+            self.dtl_rms,
+            self.stroke_peak_m,
+            self.stop_contact_s,
+            self.liftoff_s,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+}
+
+/// A candidate's run of one case, with its ratios to the passive car.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseResult {
+    /// The case's name.
+    pub case: String,
+    /// The run's metrics.
+    pub metrics: CaseMetrics,
+    /// Wk rms / the passive car's.
+    #[serde(with = "nan_as_null")]
+    pub wk_ratio: f64,
+    /// DTL rms / the passive car's.
+    #[serde(with = "nan_as_null")]
+    pub dtl_ratio: f64,
+}
+
+/// A candidate's numbers over the whole training set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aggregate {
+    /// Mean over the cases of the Wk ratio.
+    #[serde(with = "nan_as_null")]
+    pub wk_ratio: f64,
+    /// Mean over the cases of the DTL ratio.
+    #[serde(with = "nan_as_null")]
+    pub dtl_ratio: f64,
+    /// Largest stroke peak of any case, m.
+    #[serde(with = "nan_as_null")]
+    pub stroke_peak_m: f64,
+    /// Stop contact time summed over the cases, s.
+    #[serde(with = "nan_as_null")]
+    pub stop_contact_s: f64,
+    /// Lift-off time summed over the cases, s.
+    #[serde(with = "nan_as_null")]
+    pub liftoff_s: f64,
+    /// Every metric finite and no stop contact: only feasible candidates
+    /// enter the Pareto set.
+    pub feasible: bool,
+}
+
+impl Aggregate {
+    /// The aggregate of `cases` (NaN as soon as one value is NaN).
+    pub fn of(cases: &[CaseResult]) -> Aggregate {
+        let n = cases.len() as f64;
+        let nan_max = |a: f64, b: f64| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(b)
+            }
+        };
+        let wk_ratio = finite_or_nan(cases.iter().map(|c| c.wk_ratio).sum::<f64>() / n);
+        let dtl_ratio = finite_or_nan(cases.iter().map(|c| c.dtl_ratio).sum::<f64>() / n);
+        let stroke_peak_m = cases
+            .iter()
+            .map(|c| c.metrics.stroke_peak_m)
+            .fold(0.0, nan_max);
+        let stop_contact_s = finite_or_nan(cases.iter().map(|c| c.metrics.stop_contact_s).sum());
+        let liftoff_s = finite_or_nan(cases.iter().map(|c| c.metrics.liftoff_s).sum());
+        let feasible = !cases.is_empty()
+            && cases.iter().all(|c| c.metrics.finite())
+            && wk_ratio.is_finite()
+            && dtl_ratio.is_finite()
+            && stop_contact_s == 0.0;
+        Aggregate {
+            wk_ratio,
+            dtl_ratio,
+            stroke_peak_m,
+            stop_contact_s,
+            liftoff_s,
+            feasible,
+        }
+    }
+}
+
+/// One evaluated candidate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CandidateResult {
+    /// Its index in the plan.
+    pub index: usize,
+    /// Its weights.
+    pub weights: BTreeMap<String, f64>,
+    /// One entry per case, in the plan's order.
+    pub cases: Vec<CaseResult>,
+    /// Over the training set.
+    pub aggregate: Aggregate,
+}
+
+/// The passive car's run of one case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Baseline {
+    /// The case's name.
+    pub case: String,
+    /// The passive car's metrics.
+    pub metrics: CaseMetrics,
+}
+
+/// One slice of a plan: candidates with `index % count == k`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    /// This slice, 0 ≤ k < count.
+    pub k: usize,
+    /// Number of slices.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole plan.
+    pub const WHOLE: Shard = Shard { k: 0, count: 1 };
+
+    /// Whether candidate `index` is in this shard.
+    pub fn holds(&self, index: usize) -> bool {
+        index % self.count == self.k
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = TuneError;
+
+    /// `K/N` with 0 ≤ K < N.
+    fn from_str(s: &str) -> Result<Shard, TuneError> {
+        let bad = |allowed: String| TuneError::Shard {
+            value: s.to_string(),
+            allowed,
+        };
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| bad("expected K/N (this task's slice K of N, e.g. 0/4)".into()))?;
+        let k: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("K = {k:?} is not a whole number ≥ 0")))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("N = {n:?} is not a whole number ≥ 1")))?;
+        if n == 0 {
+            return Err(bad("N must be at least 1".into()));
+        }
+        if k >= n {
+            return Err(bad(format!(
+                "K must be below N: the slices of {n} are 0/{n} to {}/{n}",
+                n - 1
+            )));
+        }
+        Ok(Shard { k, count: n })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.k, self.count)
+    }
+}
+
+/// What [`evaluate`] produced: the passive baselines and this shard's
+/// candidates, in index order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// One per case.
+    pub baselines: Vec<Baseline>,
+    /// The shard's candidates.
+    pub candidates: Vec<CandidateResult>,
+}
+
+/// Time beyond an end stop in `records` (one every `dt_s`), s.
+pub fn stop_contact_s(records: &[Record], dt_s: f64, s_min_m: f64, s_max_m: f64) -> f64 {
+    let n = records
+        .iter()
+        .filter(|r| r.truth.stroke_m < s_min_m || r.truth.stroke_m > s_max_m)
+        .count();
+    n as f64 * dt_s
+}
+
+/// Run `case` with `variant` under `controller` on `plant` (the case's own
+/// plant or a perturbed one).
+pub fn run_case(
+    case: &Case,
+    plant: &crate::model::params::PlantParams,
+    controller: &Config,
+    variant: Variant,
+) -> Result<CaseMetrics, TuneError> {
+    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|source| {
+        TuneError::Params {
+            context: format!("case `{}`", case.name),
+            source,
+        }
+    })?;
+    let m = &r.metrics;
+    Ok(CaseMetrics {
+        wk_rms_m_s2: finite_or_nan(m.wk_rms_m_s2),
+        dtl_rms: finite_or_nan(m.dtl_rms),
+        stroke_peak_m: finite_or_nan(m.stroke_peak_m),
+        stop_contact_s: finite_or_nan(stop_contact_s(
+            &r.records,
+            plant.bench.sensor_period_s,
+            plant.stops.s_min_m,
+            plant.stops.s_max_m,
+        )),
+        liftoff_s: finite_or_nan(m.liftoff_s),
+    })
+}
+
+/// The passive car on every case, checked to be a usable reference (Wk and
+/// DTL finite and > 0); `tick` is called after each run.
+pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>, TuneError> {
+    let runs: Vec<Result<CaseMetrics, TuneError>> = plan
+        .cases
+        .par_iter()
+        .map(|c| {
+            let r = run_case(c, &c.plant, &plan.controller, Variant::Passive);
+            tick();
+            r
+        })
+        .collect();
+    plan.cases
+        .iter()
+        .zip(runs)
+        .map(|(c, m)| {
+            let m = m?;
+            for (what, v) in [("Wk rms", m.wk_rms_m_s2), ("DTL rms", m.dtl_rms)] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(TuneError::Baseline {
+                        case: c.name.clone(),
+                        message: format!(
+                            "the passive car's {what} is {v}, not a reference for a ratio (a flat road without excitation?)"
+                        ),
+                    });
+                }
+            }
+            Ok(Baseline {
+                case: c.name.clone(),
+                metrics: m,
+            })
+        })
+        .collect()
+}
+
+/// A candidate's case results and aggregate from its runs and the baselines.
+pub fn candidate_result(
+    candidate: Candidate,
+    plan: &Plan,
+    baselines: &[Baseline],
+    runs: Vec<CaseMetrics>,
+) -> CandidateResult {
+    let cases: Vec<CaseResult> = plan
+        .cases
+        .iter()
+        .zip(baselines)
+        .zip(runs)
+        .map(|((c, b), m)| CaseResult {
+            case: c.name.clone(),
+            wk_ratio: finite_or_nan(m.wk_rms_m_s2 / b.metrics.wk_rms_m_s2),
+            dtl_ratio: finite_or_nan(m.dtl_rms / b.metrics.dtl_rms),
+            metrics: m,
+        })
+        .collect();
+    CandidateResult {
+        index: candidate.index,
+        weights: candidate.weights,
+        aggregate: Aggregate::of(&cases),
+        cases,
+    }
+}
+
+/// Evaluate `shard` of `plan` on the current rayon pool. `progress(done,
+/// total)` is called after every run (from any thread); `total` counts the
+/// passive runs too.
+pub fn evaluate(
+    plan: &Plan,
+    shard: Shard,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Evaluation, TuneError> {
+    let candidates: Vec<Candidate> = (0..plan.n_candidates())
+        .filter(|&i| shard.holds(i))
+        .map(|i| plan.candidate(i))
+        .collect();
+    let n_cases = plan.cases.len();
+    let total = n_cases * (candidates.len() + 1);
+    let done = AtomicUsize::new(0);
+    let tick = || {
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+    };
+
+    let baselines = baselines(plan, &tick)?;
+
+    let controllers = candidates
+        .iter()
+        .map(|c| plan.controller_of(c))
+        .collect::<Result<Vec<Config>, TuneError>>()?;
+    let runs: Vec<Result<CaseMetrics, TuneError>> = (0..candidates.len() * n_cases)
+        .into_par_iter()
+        .map(|pair| {
+            let (ci, case) = (pair / n_cases, &plan.cases[pair % n_cases]);
+            let r = run_case(case, &case.plant, &controllers[ci], Variant::Active);
+            tick();
+            r
+        })
+        .collect();
+    let mut runs = runs.into_iter();
+    let mut out = Vec::with_capacity(candidates.len());
+    for cand in candidates {
+        let metrics = runs
+            .by_ref()
+            .take(n_cases)
+            .collect::<Result<Vec<CaseMetrics>, TuneError>>()?;
+        out.push(candidate_result(cand, plan, &baselines, metrics));
+    }
+    Ok(Evaluation {
+        baselines,
+        candidates: out,
+    })
+}

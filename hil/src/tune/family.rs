@@ -1,0 +1,111 @@
+//! Controller families: what the tuner can search.
+//!
+//! A family names its design weights (the plan's axes must be among them)
+//! and turns one candidate's weights into a validated controller
+//! configuration. A family is added by implementing [`Family`] and adding a
+//! line to [`family`] (and its name to [`FAMILIES`]).
+//!
+//! - `skyhook` ([`Skyhook`]): hpsd's skyhook comfort strategy
+//!   (`control.strategy = "skyhook"`); its weights are the fields of
+//!   `[control.skyhook]`. A weight the plan does not search keeps the base
+//!   configuration's value.
+use super::TuneError;
+use crate::model::params::PlantParams;
+use hps::config::Config;
+use std::collections::BTreeMap;
+
+/// A controller family the tuner can search.
+pub trait Family: Sync + Send {
+    /// The family's name in a plan file (`family = "..."`).
+    fn name(&self) -> &'static str;
+
+    /// The weights a plan may search (its axis names).
+    fn weights(&self) -> &'static [&'static str];
+
+    /// The controller of one candidate: `weights` (a value for some or all
+    /// of [`Family::weights`]) applied to the `base` configuration, for the
+    /// nominal plant `params` (a model-based family designs on it; the
+    /// robustness check keeps this design on the perturbed plants). The
+    /// result must be validated as hpsd would validate its file.
+    fn controller(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        params: &PlantParams,
+        base: &Config,
+    ) -> Result<Config, TuneError>;
+}
+
+/// Names of the families [`family`] knows.
+pub const FAMILIES: &[&str] = &["skyhook"];
+
+/// The family called `name`, if there is one.
+pub fn family(name: &str) -> Option<Box<dyn Family>> {
+    match name {
+        "skyhook" => Some(Box::new(Skyhook)),
+        _ => None,
+    }
+}
+
+/// hpsd's skyhook strategy; the weights are `[control.skyhook]`'s fields.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Skyhook;
+
+impl Family for Skyhook {
+    fn name(&self) -> &'static str {
+        "skyhook"
+    }
+
+    fn weights(&self) -> &'static [&'static str] {
+        &[
+            "velocity_gain_s_m",
+            "accel_gain_s2_m",
+            "velocity_highpass_s",
+            "accel_lowpass_s",
+            "stroke_lowpass_s",
+        ]
+    }
+
+    fn controller(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        _params: &PlantParams,
+        base: &Config,
+    ) -> Result<Config, TuneError> {
+        let mut raw = base.raw.clone();
+        raw.control.strategy = "skyhook".into();
+        let k = &mut raw.control.skyhook;
+        for (name, &v) in weights {
+            let slot = match name.as_str() {
+                "velocity_gain_s_m" => &mut k.velocity_gain_s_m,
+                "accel_gain_s2_m" => &mut k.accel_gain_s2_m,
+                "velocity_highpass_s" => &mut k.velocity_highpass_s,
+                "accel_lowpass_s" => &mut k.accel_lowpass_s,
+                "stroke_lowpass_s" => &mut k.stroke_lowpass_s,
+                other => {
+                    return Err(TuneError::Family {
+                        family: self.name(),
+                        message: format!(
+                            "no weight `{other}`; the weights are {}",
+                            self.weights().join(", ")
+                        ),
+                    })
+                }
+            };
+            *slot = v;
+        }
+        let origin = format!("skyhook candidate {}", describe(weights));
+        Config::validate(raw, &origin).map_err(|source| TuneError::Config {
+            context: "a candidate's controller".into(),
+            source,
+        })
+    }
+}
+
+/// `name=value, ...` of some weights, for messages.
+pub fn describe(weights: &BTreeMap<String, f64>) -> String {
+    weights
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}

@@ -1,0 +1,560 @@
+//! The plan file: what `hps-tune` searches and on which training set.
+//!
+//! ```toml
+//! name = "skyhook-quick"
+//! family = "skyhook"            # the controller family (see `family.rs`)
+//! controller = "../hpsd.toml"   # base controller configuration, relative to this file
+//! plant = "../plant.toml"       # nominal plant parameters, relative to this file
+//! dtl_allowance = 1.10          # chosen: lowest Wk ratio with a DTL ratio at most this
+//!
+//! [axes]                        # the family's weights searched, full factorial
+//! velocity_gain_s_m = [0.0, 0.1]
+//! accel_gain_s2_m = { log_from = 0.03, log_to = 0.3, n = 3 }
+//!
+//! [[cases]]                     # the training set
+//! scenario = "../scenarios/iso8608-c-20ms.toml"
+//! speed_m_s = 15.0              # optional: overrides the scenario's speed
+//! payload_kg = 100.0            # optional: added sprung mass (see below)
+//! duration_s = 8.0              # optional: caps the scenario's duration
+//! name = "c-15ms-loaded"        # optional: the case's name in the results
+//! ```
+//!
+//! Parsed strictly: an unknown key is an error naming the file and its line;
+//! a value out of range names the file and the (dotted) key.
+//!
+//! **Candidates.** The axes are taken in the order of their names (byte
+//! order); candidate `i` is the mixed-radix number whose last axis varies
+//! fastest, so the order and the indices depend only on the axes' values.
+//! A log axis `{ log_from, log_to, n }` has `n` values from `log_from` to
+//! `log_to` equally spaced in log (inner ones rounded to 12 significant
+//! digits).
+//!
+//! **Payload.** `payload_kg` is mass carried from the start: it is added to
+//! the plant's sprung mass (`vehicle.m_s_kg`) and the car starts at its
+//! static equilibrium with it (the strut's static pressure rises with the
+//! load; the passive car's spring is preloaded for it). So a loaded case
+//! measures the ride of the loaded car, not the levelling transient after a
+//! step, which a scenario's own `[payload]` step still gives.
+//!
+//! **Identity.** [`Plan::hash`] is a 64-bit FNV-1a hash of the canonical
+//! JSON of everything that decides the results: the name, family,
+//! allowance, axes' values, every case as resolved (the scenario after its
+//! overrides, its plant parameters) and the base controller configuration.
+//! Shards and results carry it, so a merge or a check refuses files of
+//! another plan (or of the same plan file over changed scenario or
+//! parameter files). It identifies, it does not authenticate.
+use super::family::{self, Family, FAMILIES};
+use super::TuneError;
+use crate::model::params::PlantParams;
+use crate::road::Road;
+use crate::scenario::{Car, Scenario};
+use hps::config::Config;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Most candidates a plan may have.
+pub const MAX_CANDIDATES: usize = 1_000_000;
+/// Most values a log-spaced axis may have.
+pub const MAX_AXIS_VALUES: usize = 1000;
+/// `dtl_allowance` when the plan does not give one.
+pub const DEFAULT_DTL_ALLOWANCE: f64 = 1.10;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlan {
+    name: String,
+    #[serde(default)]
+    description: String,
+    family: String,
+    controller: PathBuf,
+    plant: PathBuf,
+    #[serde(default = "default_dtl_allowance")]
+    dtl_allowance: f64,
+    axes: BTreeMap<String, toml::Value>,
+    cases: Vec<RawCase>,
+}
+
+fn default_dtl_allowance() -> f64 {
+    DEFAULT_DTL_ALLOWANCE
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCase {
+    scenario: PathBuf,
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    speed_m_s: Option<f64>,
+    #[serde(default)]
+    payload_kg: Option<f64>,
+    #[serde(default)]
+    duration_s: Option<f64>,
+}
+
+/// One search axis: a named weight and its values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    /// The weight's name (one of the family's).
+    pub name: String,
+    /// Its values, in the order written (log axes: from `log_from` to `log_to`).
+    pub values: Vec<f64>,
+}
+
+/// One case of the training set, resolved.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// Its name in results (unique in the plan).
+    pub name: String,
+    /// The scenario with the case's overrides applied.
+    pub scenario: Scenario,
+    /// The scenario's road at the case's speed and duration.
+    pub road: Road,
+    /// Sprung mass added to the plan's plant, kg.
+    pub payload_kg: f64,
+    /// The plan's plant with the payload.
+    pub plant: PlantParams,
+}
+
+/// One candidate: its index and its weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Its stable index in the plan.
+    pub index: usize,
+    /// The value of every axis.
+    pub weights: BTreeMap<String, f64>,
+}
+
+/// A parsed and validated plan.
+pub struct Plan {
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// Short name.
+    pub name: String,
+    /// What it is for.
+    pub description: String,
+    /// The controller family.
+    pub family: Box<dyn Family>,
+    /// The axes, ordered by name.
+    pub axes: Vec<Axis>,
+    /// The training set, in the order written.
+    pub cases: Vec<Case>,
+    /// The chosen candidate's largest aggregate DTL ratio.
+    pub dtl_allowance: f64,
+    /// The nominal plant (without a case's payload).
+    pub plant: PlantParams,
+    /// The base controller configuration.
+    pub controller: Config,
+    /// The plan's identity (16 hex digits).
+    pub hash: String,
+}
+
+impl std::fmt::Debug for Plan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Plan")
+            .field("path", &self.path)
+            .field("name", &self.name)
+            .field("family", &self.family.name())
+            .field("axes", &self.axes)
+            .field(
+                "cases",
+                &self.cases.iter().map(|c| &c.name).collect::<Vec<_>>(),
+            )
+            .field("hash", &self.hash)
+            .finish_non_exhaustive()
+    }
+}
+
+/// 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// 64-bit FNV-1a of `bytes`, as 16 hex digits.
+pub fn fnv1a_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+impl Plan {
+    /// Read and validate a plan file.
+    pub fn load(path: &Path) -> Result<Plan, TuneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| TuneError::Io {
+            path: path.to_path_buf(),
+            what: "cannot read plan",
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate plan `text`, as if read from `path` (which names
+    /// it in errors; relative paths in it resolve from its folder).
+    pub fn parse(text: &str, path: &Path) -> Result<Plan, TuneError> {
+        let raw: RawPlan = toml::from_str(text).map_err(|e| TuneError::Parse {
+            path: path.to_path_buf(),
+            line: line_of(text, e.span().map_or(0, |s| s.start)),
+            message: e.message().trim().replace('\n', " "),
+        })?;
+        let bad = |key: &str, value: String, allowed: String| TuneError::Invalid {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            value,
+            allowed,
+        };
+        if raw.name.trim().is_empty() {
+            return Err(bad("name", "\"\"".into(), "a non-empty name".into()));
+        }
+        let fam = family::family(&raw.family).ok_or_else(|| {
+            bad(
+                "family",
+                format!("{:?}", raw.family),
+                format!("one of {}", FAMILIES.join(", ")),
+            )
+        })?;
+        if !(raw.dtl_allowance.is_finite() && raw.dtl_allowance > 0.0) {
+            return Err(bad(
+                "dtl_allowance",
+                raw.dtl_allowance.to_string(),
+                "a finite ratio > 0 (1.10: 10 % more dynamic tyre load than passive)".into(),
+            ));
+        }
+        let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let plant_path = base_dir.join(&raw.plant);
+        let plant = PlantParams::load(&plant_path).map_err(|source| TuneError::Params {
+            context: format!("{}: plant = {}", path.display(), raw.plant.display()),
+            source,
+        })?;
+        let controller_path = base_dir.join(&raw.controller);
+        let controller = Config::load(&controller_path).map_err(|source| TuneError::Config {
+            context: format!(
+                "{}: controller = {}",
+                path.display(),
+                raw.controller.display()
+            ),
+            source,
+        })?;
+
+        if raw.axes.is_empty() {
+            return Err(bad(
+                "axes",
+                "{}".into(),
+                format!(
+                    "at least one axis, among the {} family's weights {}",
+                    fam.name(),
+                    fam.weights().join(", ")
+                ),
+            ));
+        }
+        let mut axes = Vec::with_capacity(raw.axes.len());
+        for (name, value) in &raw.axes {
+            let key = format!("axes.{name}");
+            if !fam.weights().contains(&name.as_str()) {
+                return Err(bad(
+                    &key,
+                    value.to_string(),
+                    format!(
+                        "not a weight of the {} family; its weights are {}",
+                        fam.name(),
+                        fam.weights().join(", ")
+                    ),
+                ));
+            }
+            let values =
+                axis_values(value).map_err(|allowed| bad(&key, value.to_string(), allowed))?;
+            axes.push(Axis {
+                name: name.clone(),
+                values,
+            });
+        }
+        let n = axes
+            .iter()
+            .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+            .filter(|&n| n <= MAX_CANDIDATES);
+        if n.is_none() {
+            return Err(bad(
+                "axes",
+                axes.iter()
+                    .map(|a| a.values.len().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" x "),
+                format!("at most {MAX_CANDIDATES} candidates"),
+            ));
+        }
+
+        if raw.cases.is_empty() {
+            return Err(bad("cases", "[]".into(), "at least one [[cases]]".into()));
+        }
+        let mut cases: Vec<Case> = Vec::with_capacity(raw.cases.len());
+        for (i, rc) in raw.cases.iter().enumerate() {
+            let case = resolve_case(path, &base_dir, i, rc, &plant)?;
+            if cases.iter().any(|c| c.name == case.name) {
+                return Err(bad(
+                    &format!("cases[{i}].name"),
+                    format!("{:?}", case.name),
+                    "a name no other case has (give `name` to tell cases of one scenario apart)"
+                        .into(),
+                ));
+            }
+            cases.push(case);
+        }
+
+        let mut plan = Plan {
+            path: path.to_path_buf(),
+            name: raw.name,
+            description: raw.description,
+            family: fam,
+            axes,
+            cases,
+            dtl_allowance: raw.dtl_allowance,
+            plant,
+            controller,
+            hash: String::new(),
+        };
+        for i in 0..plan.n_candidates() {
+            plan.controller_of(&plan.candidate(i))?;
+        }
+        plan.hash = plan.identity_hash();
+        Ok(plan)
+    }
+
+    /// Number of candidates (the product of the axes' lengths).
+    pub fn n_candidates(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// Candidate `index` (< [`Plan::n_candidates`]): the last axis varies
+    /// fastest.
+    ///
+    /// # Panics
+    /// If `index` is out of range.
+    pub fn candidate(&self, index: usize) -> Candidate {
+        assert!(
+            index < self.n_candidates(),
+            "candidate {index} of a plan with {}",
+            self.n_candidates()
+        );
+        let mut rest = index;
+        let mut weights = BTreeMap::new();
+        for a in self.axes.iter().rev() {
+            let n = a.values.len();
+            weights.insert(a.name.clone(), a.values[rest % n]);
+            rest /= n;
+        }
+        Candidate { index, weights }
+    }
+
+    /// The controller of `candidate` (designed on the nominal plant).
+    pub fn controller_of(&self, candidate: &Candidate) -> Result<Config, TuneError> {
+        self.family
+            .controller(&candidate.weights, &self.plant, &self.controller)
+            .map_err(|e| TuneError::Candidate {
+                index: candidate.index,
+                message: format!(
+                    "{} ({}): {e}",
+                    self.path.display(),
+                    family::describe(&candidate.weights)
+                ),
+            })
+    }
+
+    /// The identity hashed into [`Plan::hash`], as JSON.
+    pub fn identity(&self) -> serde_json::Value {
+        serde_json::json!({
+            "name": self.name,
+            "family": self.family.name(),
+            "dtl_allowance": self.dtl_allowance,
+            "axes": self.axes,
+            "cases": self.cases.iter().map(|c| serde_json::json!({
+                "name": c.name,
+                "scenario": c.scenario,
+                "payload_kg": c.payload_kg,
+                "plant": c.plant,
+            })).collect::<Vec<_>>(),
+            "controller": self.controller.raw,
+        })
+    }
+
+    fn identity_hash(&self) -> String {
+        fnv1a_hex(self.identity().to_string().as_bytes())
+    }
+}
+
+/// The values of an axis written as a list or as `{ log_from, log_to, n }`;
+/// on error, what is allowed.
+fn axis_values(v: &toml::Value) -> Result<Vec<f64>, String> {
+    let num = |v: &toml::Value| match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    };
+    let values = match v {
+        toml::Value::Array(items) => items
+            .iter()
+            .map(|x| num(x).filter(|f| f.is_finite()))
+            .collect::<Option<Vec<f64>>>()
+            .ok_or("a list of finite numbers, or { log_from, log_to, n }")?,
+        toml::Value::Table(t) => {
+            if let Some(k) = t
+                .keys()
+                .find(|k| !matches!(k.as_str(), "log_from" | "log_to" | "n"))
+            {
+                return Err(format!(
+                    "unknown key `{k}`: a log-spaced axis is {{ log_from, log_to, n }}"
+                ));
+            }
+            let get = |k: &str| {
+                t.get(k).ok_or_else(|| {
+                    format!("`{k}` is missing: a log-spaced axis is {{ log_from, log_to, n }}")
+                })
+            };
+            let from = num(get("log_from")?).ok_or("log_from must be a number")?;
+            let to = num(get("log_to")?).ok_or("log_to must be a number")?;
+            let n = match get("n")? {
+                toml::Value::Integer(n) => *n,
+                _ => return Err("n must be an integer".into()),
+            };
+            if !(from.is_finite() && from > 0.0 && to.is_finite() && to > 0.0) {
+                return Err("log_from and log_to must be finite and > 0".into());
+            }
+            if !(1..=MAX_AXIS_VALUES as i64).contains(&n) {
+                return Err(format!("n must be 1 to {MAX_AXIS_VALUES}"));
+            }
+            if n == 1 && from != to {
+                return Err("n = 1 needs log_from = log_to".into());
+            }
+            let n = n as usize;
+            (0..n)
+                .map(|i| {
+                    if i == 0 {
+                        from
+                    } else if i == n - 1 {
+                        to
+                    } else {
+                        round_sig(from * (to / from).powf(i as f64 / (n - 1) as f64))
+                    }
+                })
+                .collect()
+        }
+        _ => return Err("a list of finite numbers, or { log_from, log_to, n }".into()),
+    };
+    if values.is_empty() {
+        return Err("at least one value (an empty axis has no candidates)".into());
+    }
+    for (i, a) in values.iter().enumerate() {
+        if values[..i].contains(a) {
+            return Err(format!("{a} appears twice (each value once)"));
+        }
+    }
+    Ok(values)
+}
+
+/// `v` rounded to 12 significant digits (a log axis's inner values read
+/// as written, `0.48` rather than `0.4800000000000001`).
+fn round_sig(v: f64) -> f64 {
+    format!("{v:.11e}").parse().unwrap_or(v)
+}
+
+/// Resolve case `i` of the plan at `path`: its scenario with the overrides,
+/// its road and its plant.
+fn resolve_case(
+    path: &Path,
+    base_dir: &Path,
+    i: usize,
+    rc: &RawCase,
+    plant: &PlantParams,
+) -> Result<Case, TuneError> {
+    let bad = |key: &str, value: String, allowed: &str| TuneError::Invalid {
+        path: path.to_path_buf(),
+        key: format!("cases[{i}].{key}"),
+        value,
+        allowed: allowed.to_string(),
+    };
+    let mut scenario = Scenario::load(&base_dir.join(&rc.scenario))?;
+    if scenario.car == Car::Full {
+        return Err(bad(
+            "scenario",
+            rc.scenario.display().to_string(),
+            "a quarter-car scenario: the tuner runs the quarter car, and this one says car = \"full\"",
+        ));
+    }
+    if let Some(v) = rc.speed_m_s {
+        if !(v.is_finite() && v > 0.0 && v <= 70.0) {
+            return Err(bad(
+                "speed_m_s",
+                v.to_string(),
+                "more than 0, at most 70 m/s",
+            ));
+        }
+        scenario.speed_m_s = v;
+    }
+    if let Some(d) = rc.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(bad("duration_s", d.to_string(), "a finite cap > 0 s"));
+        }
+        scenario.duration_s = scenario.duration_s.min(d);
+        if let Some(p) = &scenario.payload {
+            if p.start_s >= scenario.duration_s {
+                return Err(bad(
+                    "duration_s",
+                    d.to_string(),
+                    "a cap after the scenario's payload step (payload.start_s)",
+                ));
+            }
+        }
+    }
+    let payload_kg = rc.payload_kg.unwrap_or(0.0);
+    if !(payload_kg.is_finite() && payload_kg.abs() <= 300.0) {
+        return Err(bad("payload_kg", payload_kg.to_string(), "-300 to 300 kg"));
+    }
+    let mut name = rc.name.clone().unwrap_or_else(|| {
+        let mut n = scenario.name.clone();
+        if let Some(v) = rc.speed_m_s {
+            n.push_str(&format!("@{v}m/s"));
+        }
+        if payload_kg != 0.0 {
+            n.push_str(&format!("{payload_kg:+}kg"));
+        }
+        n
+    });
+    if name.trim().is_empty() {
+        return Err(bad("name", "\"\"".into(), "a non-empty name"));
+    }
+    name = name.trim().to_string();
+    let context = format!("{}: case `{name}`", path.display());
+    let plant = with_payload(plant, payload_kg, &context)?;
+    let road = scenario
+        .road(plant.tyre.radius_m)
+        .map_err(|source| TuneError::Road {
+            context: context.clone(),
+            source,
+        })?;
+    Ok(Case {
+        name,
+        scenario,
+        road,
+        payload_kg,
+        plant,
+    })
+}
+
+/// `plant` carrying `payload_kg` more sprung mass, validated (`context`
+/// names it in errors: the static pressures change with the load).
+pub fn with_payload(
+    plant: &PlantParams,
+    payload_kg: f64,
+    context: &str,
+) -> Result<PlantParams, TuneError> {
+    let mut p = *plant;
+    p.vehicle.m_s_kg += payload_kg;
+    p.validate(context).map_err(|source| TuneError::Params {
+        context: format!("{context} (sprung mass {} kg)", p.vehicle.m_s_kg),
+        source,
+    })?;
+    Ok(p)
+}
