@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # The one test entry: formatting, lints, unit and integration tests, the
+# tuner sharded on a single-node Slurm (tests/slurm_tune.sh), the
 # cantools cross-check of the protocol, mutation testing of the safety layer
 # (cargo-mutants, tests/mutants.sh), the systemd unit checks, the HIL
 # runs over SocketCAN in a VM, and the installed units booted under systemd
@@ -39,6 +40,7 @@ step() {
 step "cargo fmt --check" cargo fmt --all -- --check
 step "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 step "cargo test --workspace" cargo test --workspace --release --quiet
+step "tuner sharded on a single-node Slurm (2-task array)" tests/slurm_tune.sh
 step "cantools cross-check" tests/cantools_crosscheck.sh
 step "mutation testing of the safety layer (cargo-mutants)" tests/mutants.sh
 if ! command -v systemd-analyze >/dev/null && [ "$(id -u)" -eq 0 ]; then

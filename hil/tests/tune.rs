@@ -1,0 +1,452 @@
+//! The tuner: plan parsing and its errors, the candidates' order, shards,
+//! merge (equal to the unsharded run, refusing bad shard sets), the Pareto
+//! set, the robustness check, and `hps-tune`'s command line.
+//! Runs are kept short (2 s cases) so the file takes seconds.
+use hps_hil::tune::check;
+use hps_hil::tune::eval::{self, Shard};
+use hps_hil::tune::plan::Plan;
+use hps_hil::tune::result::{self, merge, pareto_set, ShardFile, TuneResult};
+use hps_hil::tune::TuneError;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Where test plans pretend to live, so `../scenarios/...` resolves.
+fn plan_path() -> PathBuf {
+    repo().join("config/tune/test-plan.toml")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hps-tune-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small plan: `axes` (TOML lines of `[axes]`) on two 2 s cases.
+fn plan_text(axes: &str) -> String {
+    format!(
+        r#"name = "test"
+family = "skyhook"
+controller = "../hpsd.toml"
+plant = "../plant.toml"
+dtl_allowance = 1.5
+
+[axes]
+{axes}
+
+[[cases]]
+scenario = "../scenarios/iso8608-c-20ms.toml"
+duration_s = 2.0
+
+[[cases]]
+scenario = "../scenarios/paper.toml"
+name = "paper-loaded"
+payload_kg = 50.0
+duration_s = 2.0
+"#
+    )
+}
+
+const AXES_2X3: &str =
+    "velocity_gain_s_m = [0.05, 0.2]\naccel_gain_s2_m = { log_from = 0.03, log_to = 0.27, n = 3 }";
+
+fn parse(text: &str) -> Result<Plan, TuneError> {
+    Plan::parse(text, &plan_path())
+}
+
+fn parse_err(text: &str) -> String {
+    match parse(text) {
+        Ok(_) => panic!("parsed: {text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn candidates_are_in_a_fixed_mixed_radix_order() {
+    let p = parse(&plan_text(AXES_2X3)).unwrap();
+    assert_eq!(p.n_candidates(), 6);
+    // Axes by name: accel_gain_s2_m, then velocity_gain_s_m (fastest).
+    let names: Vec<&str> = p.axes.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, ["accel_gain_s2_m", "velocity_gain_s_m"]);
+    assert_eq!(p.axes[0].values, [0.03, 0.09, 0.27]);
+    let got: Vec<(f64, f64)> = (0..6)
+        .map(|i| {
+            let c = p.candidate(i);
+            assert_eq!(c.index, i);
+            (c.weights["accel_gain_s2_m"], c.weights["velocity_gain_s_m"])
+        })
+        .collect();
+    assert_eq!(
+        got,
+        [
+            (0.03, 0.05),
+            (0.03, 0.2),
+            (0.09, 0.05),
+            (0.09, 0.2),
+            (0.27, 0.05),
+            (0.27, 0.2)
+        ]
+    );
+    // The same text gives the same plan identity; another value another one.
+    let again = parse(&plan_text(AXES_2X3)).unwrap();
+    assert_eq!(p.hash, again.hash);
+    let other = parse(&plan_text(&AXES_2X3.replace("0.2]", "0.3]"))).unwrap();
+    assert_ne!(p.hash, other.hash);
+    // The candidate's controller is the skyhook strategy with its weights.
+    let cfg = p.controller_of(&p.candidate(5)).unwrap();
+    assert_eq!(cfg.raw.control.strategy, "skyhook");
+    assert_eq!(cfg.raw.control.skyhook.accel_gain_s2_m, 0.27);
+    assert_eq!(cfg.raw.control.skyhook.velocity_gain_s_m, 0.2);
+    // The payload is added sprung mass.
+    assert_eq!(
+        p.cases[1].plant.vehicle.m_s_kg,
+        p.plant.vehicle.m_s_kg + 50.0
+    );
+    assert_eq!(p.cases[0].plant.vehicle.m_s_kg, p.plant.vehicle.m_s_kg);
+    assert_eq!(p.cases[0].scenario.duration_s, 2.0);
+}
+
+#[test]
+fn plan_errors_name_the_file_and_the_key() {
+    let file = plan_path().display().to_string();
+    let unknown = parse_err(&plan_text(AXES_2X3).replace("dtl_allowance", "dtl_alowance"));
+    assert!(unknown.starts_with(&format!("{file}:5:")), "{unknown}");
+    assert!(
+        unknown.contains("unknown field `dtl_alowance`"),
+        "{unknown}"
+    );
+
+    let in_case = parse_err(&plan_text(AXES_2X3).replace("payload_kg", "payload"));
+    assert!(in_case.contains("unknown field `payload`"), "{in_case}");
+    assert!(in_case.starts_with(&format!("{file}:18:")), "{in_case}");
+
+    let empty = parse_err(&plan_text("velocity_gain_s_m = []"));
+    assert!(empty.contains("axes.velocity_gain_s_m"), "{empty}");
+    assert!(empty.contains("at least one value"), "{empty}");
+
+    let no_axes = parse_err(&plan_text(""));
+    assert!(no_axes.contains(": axes = {} is not allowed"), "{no_axes}");
+
+    let weight = parse_err(&plan_text("damping = [1.0]"));
+    assert!(weight.contains("axes.damping"), "{weight}");
+    assert!(
+        weight.contains("velocity_gain_s_m, accel_gain_s2_m"),
+        "{weight}"
+    );
+
+    let log = parse_err(&plan_text(
+        "accel_gain_s2_m = { log_from = 0.0, log_to = 1.0, n = 3 }",
+    ));
+    assert!(
+        log.contains("log_from and log_to must be finite and > 0"),
+        "{log}"
+    );
+    let log_key = parse_err(&plan_text(
+        "accel_gain_s2_m = { from = 0.1, log_to = 1.0, n = 3 }",
+    ));
+    assert!(log_key.contains("unknown key `from`"), "{log_key}");
+    let twice = parse_err(&plan_text("accel_gain_s2_m = [0.1, 0.1]"));
+    assert!(twice.contains("appears twice"), "{twice}");
+
+    let family = parse_err(&plan_text(AXES_2X3).replace("\"skyhook\"", "\"pid\""));
+    assert!(
+        family.contains("family = \"pid\" is not allowed: one of skyhook"),
+        "{family}"
+    );
+
+    let full = parse_err(&plan_text(AXES_2X3).replace("paper.toml", "boot-payload.toml"));
+    assert!(full.contains("cases[1].scenario"), "{full}");
+    assert!(full.contains("quarter-car scenario"), "{full}");
+
+    let speed = parse_err(&plan_text(AXES_2X3).replace(
+        "duration_s = 2.0\n\n[[cases]]",
+        "duration_s = 2.0\nspeed_m_s = -1.0\n\n[[cases]]",
+    ));
+    assert!(
+        speed.contains("cases[0].speed_m_s = -1 is not allowed"),
+        "{speed}"
+    );
+
+    let range = parse_err(&plan_text("accel_gain_s2_m = [-5.0]"));
+    assert!(range.contains("candidate 0"), "{range}");
+    assert!(range.contains("control.skyhook.accel_gain_s2_m"), "{range}");
+
+    let dup = parse_err(
+        &plan_text(AXES_2X3).replace("name = \"paper-loaded\"", "name = \"iso8608-c-20ms\""),
+    );
+    assert!(dup.contains("cases[1].name"), "{dup}");
+
+    let missing = match Plan::load(Path::new("/nonexistent/plan.toml")) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("loaded a missing file"),
+    };
+    assert!(
+        missing.starts_with("/nonexistent/plan.toml: cannot read plan"),
+        "{missing}"
+    );
+}
+
+#[test]
+fn bad_shards_are_refused_clearly() {
+    assert_eq!("1/3".parse::<Shard>().unwrap(), Shard { k: 1, count: 3 });
+    for (arg, why) in [
+        ("2/2", "K must be below N"),
+        ("0/0", "N must be at least 1"),
+        ("a/2", "is not a whole number"),
+        ("-1/2", "is not a whole number"),
+        ("3", "expected K/N"),
+    ] {
+        let e = arg.parse::<Shard>().unwrap_err().to_string();
+        assert!(e.starts_with(&format!("--shard {arg}: ")), "{e}");
+        assert!(e.contains(why), "{arg}: {e}");
+    }
+}
+
+#[test]
+fn shards_partition_the_candidates() {
+    for count in 1..=7 {
+        for index in 0..50 {
+            let holders = (0..count)
+                .filter(|&k| Shard { k, count }.holds(index))
+                .count();
+            assert_eq!(holders, 1, "candidate {index} of {count} shards");
+        }
+    }
+}
+
+/// Evaluate `shard` of `plan` as a shard file read back from its JSON.
+fn shard_file(plan: &Plan, shard: Shard) -> ShardFile {
+    let e = eval::evaluate(plan, shard, &|_, _| {}).unwrap();
+    assert!(e.candidates.iter().all(|c| shard.holds(c.index)));
+    let f = ShardFile::new(plan, shard, e);
+    let text = result::to_json(&f);
+    let back: ShardFile = serde_json::from_str(&text).unwrap();
+    assert_eq!(result::to_json(&back), text, "the JSON round trip is exact");
+    back
+}
+
+fn merged(shards: Vec<ShardFile>) -> Result<TuneResult, TuneError> {
+    let files: Vec<(PathBuf, ShardFile)> = shards
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| (PathBuf::from(format!("s{i}.json")), s))
+        .collect();
+    merge(&files)
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_run_and_bad_sets_are_refused() {
+    let plan = parse(&plan_text(AXES_2X3)).unwrap();
+    let whole = merged(vec![shard_file(&plan, Shard::WHOLE)]).unwrap();
+    assert_eq!(whole.candidates.len(), 6);
+    assert!(whole
+        .candidates
+        .iter()
+        .enumerate()
+        .all(|(i, c)| c.index == i));
+    assert!(!whole.pareto.is_empty());
+    let s: Vec<ShardFile> = (0..3)
+        .map(|k| shard_file(&plan, Shard { k, count: 3 }))
+        .collect();
+    // Any order of the shards gives the unsharded result, byte for byte.
+    let m = merged(vec![s[2].clone(), s[0].clone(), s[1].clone()]).unwrap();
+    assert_eq!(result::to_json(&m), result::to_json(&whole));
+    assert_eq!(result::candidates_csv(&m), result::candidates_csv(&whole));
+
+    let err = |v: Vec<ShardFile>| merged(v).unwrap_err().to_string();
+    let e = err(vec![s[0].clone(), s[2].clone()]);
+    assert!(e.contains("shard 1/3 missing"), "{e}");
+    let e = err(vec![s[0].clone(), s[1].clone(), s[1].clone(), s[2].clone()]);
+    assert!(
+        e.contains("shard 1/3 given twice: s1.json and s2.json"),
+        "{e}"
+    );
+    let e = err(vec![]);
+    assert!(e.contains("no shard files"), "{e}");
+
+    let other = parse(&plan_text(&AXES_2X3.replace("0.2]", "0.3]"))).unwrap();
+    let foreign = shard_file(&other, Shard { k: 1, count: 3 });
+    let e = err(vec![s[0].clone(), foreign, s[2].clone()]);
+    assert!(e.contains("s1.json is from plan `test` (hash"), "{e}");
+    assert!(e.contains("shards of one plan only"), "{e}");
+
+    let two = shard_file(&plan, Shard { k: 1, count: 2 });
+    let e = err(vec![s[0].clone(), two]);
+    assert!(e.contains("one shard count for all"), "{e}");
+
+    // A candidate moved into another shard's file: not its shard.
+    let mut moved = s[0].clone();
+    moved.candidates.push(s[1].candidates[0].clone());
+    let e = err(vec![moved, s[1].clone(), s[2].clone()]);
+    assert!(
+        e.contains("s0.json: candidate 1 does not belong to shard 0/3"),
+        "{e}"
+    );
+    // A candidate lost from a shard's file.
+    let mut lost = s[2].clone();
+    lost.candidates.pop();
+    let e = err(vec![s[0].clone(), s[1].clone(), lost]);
+    assert!(
+        e.contains("1 candidate(s) missing from the shards: 5"),
+        "{e}"
+    );
+    // A candidate twice in one file.
+    let mut twice = s[0].clone();
+    twice.candidates.push(s[0].candidates[0].clone());
+    let e = err(vec![twice, s[1].clone(), s[2].clone()]);
+    assert!(e.contains("candidate 0 appears twice"), "{e}");
+}
+
+#[test]
+fn pareto_set_of_a_hand_made_set() {
+    // (index, Wk ratio, DTL ratio)
+    let pts = [
+        (0, 0.9, 1.0),
+        (1, 0.8, 1.1),
+        (2, 0.85, 1.2), // dominated by 1
+        (3, 0.7, 1.3),
+        (4, 0.7, 1.3), // equal to 3: both kept
+        (5, 0.95, 0.9),
+        (6, 0.95, 1.0), // dominated by 5 (and 0)
+        (7, 0.6, 1.5),
+        (8, 0.6, 1.6), // dominated by 7
+    ];
+    assert_eq!(pareto_set(&pts), [7, 3, 4, 1, 0, 5]);
+    assert!(pareto_set(&[]).is_empty());
+    assert_eq!(pareto_set(&[(3, 1.0, 1.0)]), [3]);
+}
+
+#[test]
+fn chosen_is_the_lowest_wk_within_the_allowance() {
+    let plan = parse(&plan_text(AXES_2X3)).unwrap();
+    let r = merged(vec![shard_file(&plan, Shard::WHOLE)]).unwrap();
+    let within: Vec<usize> = r
+        .pareto
+        .iter()
+        .copied()
+        .filter(|&i| r.candidates[i].aggregate.dtl_ratio <= 1.5)
+        .collect();
+    assert_eq!(r.chosen, within.first().copied());
+    let best = result::choose(&r.candidates, &r.pareto, 0.0);
+    assert_eq!(best, None, "no candidate has a DTL ratio <= 0");
+    let any = result::choose(&r.candidates, &r.pareto, f64::INFINITY);
+    assert_eq!(any, r.pareto.first().copied());
+}
+
+#[test]
+fn robustness_check_runs_every_perturbation_and_validates_them() {
+    let plan = parse(&plan_text(AXES_2X3)).unwrap();
+    let r = merged(vec![shard_file(&plan, Shard::WHOLE)]).unwrap();
+    let c = check::check(&plan, &r, Some(4)).unwrap();
+    assert_eq!(c.candidate, 4);
+    assert_eq!(c.rows.len(), 7, "nominal + mass x2 + precharge B x2 + A x2");
+    assert_eq!(c.rows[0].perturbation, "nominal");
+    assert!(c.rows[0].wk_gain_m_s2 > 0.0);
+    assert_eq!(c.rows[0].gain_kept, 1.0);
+    assert_eq!(c.pass, c.rows.iter().all(|r| r.pass));
+    // A precharge a +15 % perturbation puts above its static pressure.
+    let dir = tmp("precharge");
+    let plant = dir.join("plant.toml");
+    std::fs::write(&plant, "[accumulator_a]\nprecharge_pa = 14e5\n").unwrap();
+    let text = plan_text(AXES_2X3).replace(
+        "\"../plant.toml\"",
+        &format!("{:?}", plant.display().to_string()),
+    );
+    let tight = parse(&text).unwrap();
+    let rt = merged(vec![shard_file(&tight, Shard::WHOLE)]).unwrap();
+    let e = check::check(&tight, &rt, Some(0)).unwrap_err().to_string();
+    assert!(e.contains("perturbation `precharge A +15 %`"), "{e}");
+    assert!(e.contains("accumulator_a.precharge_pa"), "{e}");
+    // A result of another plan is refused.
+    let e = check::check(&tight, &r, Some(0)).unwrap_err().to_string();
+    assert!(e.contains("the result is of plan `test`"), "{e}");
+}
+
+fn tune(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hps-tune"))
+        .current_dir(repo())
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn command_line_writes_the_files_and_errors_in_one_line() {
+    let dir = tmp("cli");
+    let plan = dir.join("plan.toml");
+    let text = plan_text("accel_gain_s2_m = [0.06, 0.24]")
+        .replace("../", &format!("{}/config/", repo().display()));
+    std::fs::write(&plan, text).unwrap();
+    let p = plan.to_str().unwrap();
+    let out = dir.join("whole");
+    let o = tune(&["run", p, "--out", out.to_str().unwrap(), "--jobs", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["result.json", "candidates.csv", "pareto.svg"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("candidates.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3);
+    assert!(
+        csv.starts_with("index,accel_gain_s2_m,wk_ratio,dtl_ratio,"),
+        "{csv}"
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("hps-tune: 6/6 runs (100 %)"), "{stderr}");
+    let json = std::fs::read_to_string(out.join("result.json")).unwrap();
+    assert!(
+        !json.contains(&dir.display().to_string()),
+        "no paths in the result"
+    );
+
+    let shard = dir.join("s1");
+    let o = tune(&["run", p, "--shard", "1/2", "--out", shard.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(shard.join("shard.json").is_file());
+
+    for (args, msg) in [
+        (
+            vec!["run", p, "--out", "x", "--shard", "2/2"],
+            "hps-tune: error: --shard 2/2: K must be below N",
+        ),
+        (
+            vec![
+                "merge",
+                "--out",
+                "x",
+                shard.join("shard.json").to_str().unwrap(),
+            ],
+            "hps-tune: error: merge: shard 0/2 missing (of 2)",
+        ),
+        (
+            vec![
+                "merge",
+                "--out",
+                "x",
+                out.join("result.json").to_str().unwrap(),
+            ],
+            "format is \"hps-tune-result/1\", expected \"hps-tune-shard/1\"",
+        ),
+        (
+            vec![
+                "check",
+                p,
+                out.join("result.json").to_str().unwrap(),
+                "--out",
+                "x",
+                "--candidate",
+                "9",
+            ],
+            "hps-tune: error: candidate 9: the plan has 2 candidates",
+        ),
+    ] {
+        let o = tune(&args);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(msg), "{args:?}: {err}");
+    }
+}
