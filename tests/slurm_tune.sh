@@ -38,7 +38,7 @@ if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null ||
         apt_install || fail "apt-get install slurm-wlm munge failed"
     fi
 fi
-for cmd in slurmctld slurmd munged munge unmunge sbatch sinfo; do
+for cmd in slurmctld slurmd munged munge unmunge sbatch sinfo setpriv; do
     command -v "$cmd" >/dev/null || fail "$cmd not found after installing slurm-wlm and munge"
 done
 say "$(slurmctld -V), munge $(munged -V 2>&1 | head -1)"
@@ -76,9 +76,11 @@ logs() {
         tail -n 40 "$f" >&2
     done
 }
+# die MESSAGE [MORE_LOG_FILES...]: fail with the reason and the logs.
 die() {
-    echo "slurm_tune: FAIL: $*" >&2
-    logs
+    echo "slurm_tune: FAIL: $1" >&2
+    shift
+    logs "$@"
     exit 1
 }
 
@@ -97,8 +99,9 @@ if munge -n 2>/dev/null | unmunge 2>/dev/null | grep -q 'STATUS: *Success'; then
 else
     touch "$tmp/munged.log"
     chown munge:munge "$tmp/munged.log"
-    # munged -F: foreground, so $! is its pid.
-    su -s /bin/sh munge -c "exec munged -F --log-file=$tmp/munged.log" >"$tmp/munged.out" 2>&1 &
+    # munged -F: foreground; setpriv execs it as munge, so $! is its pid.
+    setpriv --reuid=munge --regid=munge --init-groups \
+        munged -F --log-file="$tmp/munged.log" >"$tmp/munged.out" 2>&1 &
     pids+=($!)
     for _ in $(seq 50); do
         munge -n 2>/dev/null | unmunge 2>/dev/null | grep -q 'STATUS: *Success' && break
@@ -140,18 +143,21 @@ export SLURM_CONF=$tmp/slurm.conf
 if pgrep -x slurmctld >/dev/null || pgrep -x slurmd >/dev/null; then
     die "a slurmctld or slurmd is already running on this host (pids $(pgrep -x 'slurmctld|slurmd' | tr '\n' ' ')); stop it first"
 fi
+declare -A daemon
 slurmctld -D -i -f "$SLURM_CONF" >"$tmp/slurmctld.out" 2>&1 &
 pids+=($!)
+daemon[$!]=slurmctld
 slurmd -D -f "$SLURM_CONF" >"$tmp/slurmd.out" 2>&1 &
 pids+=($!)
+daemon[$!]=slurmd
 t0=$SECONDS
 state=
 while :; do
     state=$(sinfo -h -N -o '%T' 2>/dev/null | head -1 || true)
     [ "$state" = idle ] && break
-    for pid in "${pids[@]}"; do
+    for pid in "${!daemon[@]}"; do
         kill -0 "$pid" 2>/dev/null ||
-            die "a daemon exited (pid $pid) before the node came up" "$tmp/slurmctld.out" "$tmp/slurmd.out"
+            die "${daemon[$pid]} (pid $pid) exited before the node came up" "$tmp/slurmctld.out" "$tmp/slurmd.out"
     done
     [ $((SECONDS - t0)) -lt 60 ] ||
         die "node $host not idle after 60 s (sinfo says '${state:-nothing}')" "$tmp/slurmctld.out" "$tmp/slurmd.out"
