@@ -7,7 +7,9 @@
 # OUTDIR/shard-K` (the candidates with index % N == K) and writes
 # OUTDIR/shard-K/shard.json. The array must be 0-(N-1) without gaps (a
 # throttle such as 0-15%4 is fine); the --array below is the default, the one
-# on the sbatch command line wins. Merge when every task has succeeded:
+# on the sbatch command line wins. To rerun failed tasks of an N-task array,
+# give N: HPS_TUNE_SHARDS=16 sbatch --array=3,7 ... Merge when every task has
+# succeeded:
 #
 #   sbatch --dependency=afterok:JOBID hil/slurm/hps-tune-merge.sbatch OUTDIR
 #
@@ -25,10 +27,15 @@ if [ $# -ne 2 ]; then
 fi
 plan=$1 out=$2
 : "${SLURM_ARRAY_TASK_ID:?not a job array task: submit with sbatch --array=0-(N-1)}"
-min=${SLURM_ARRAY_TASK_MIN:-0} max=${SLURM_ARRAY_TASK_MAX:?} count=${SLURM_ARRAY_TASK_COUNT:?}
-if [ "$min" -ne 0 ] || [ "$count" -ne $((max + 1)) ]; then
-    echo "hps-tune-array: the array must be 0-(N-1) without gaps (got min $min, max $max, $count tasks)" >&2
-    exit 2
+if [ -n "${HPS_TUNE_SHARDS:-}" ]; then
+    # Rerunning some tasks of an N-shard plan: N given, the array any subset.
+    count=$HPS_TUNE_SHARDS
+else
+    min=${SLURM_ARRAY_TASK_MIN:-0} max=${SLURM_ARRAY_TASK_MAX:?} count=${SLURM_ARRAY_TASK_COUNT:?}
+    if [ "$min" -ne 0 ] || [ "$count" -ne $((max + 1)) ]; then
+        echo "hps-tune-array: the array must be 0-(N-1) without gaps (got min $min, max $max, $count tasks); to rerun some tasks set HPS_TUNE_SHARDS=N" >&2
+        exit 2
+    fi
 fi
 tune=${HPS_TUNE:-hps-tune}
 echo "hps-tune-array: task $SLURM_ARRAY_TASK_ID/$count of job ${SLURM_ARRAY_JOB_ID:-?} on $(hostname -s)"

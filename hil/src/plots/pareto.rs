@@ -80,11 +80,9 @@ fn draw(
             .draw_series(std::iter::once(Circle::new(pt, 8, g.filled())))?
             .label(label.to_string())
             .legend(move |(x, y)| Circle::new((x + 10, y), 6, g.filled()));
-        chart.draw_series(std::iter::once(Text::new(
-            label.to_string(),
-            pt,
-            text_font().color(&g),
-        )))?;
+        chart.draw_series(std::iter::once(
+            EmptyElement::at(pt) + Text::new(label.to_string(), (10, -22), text_font().color(&g)),
+        ))?;
     }
     chart
         .configure_series_labels()
