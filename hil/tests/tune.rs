@@ -450,3 +450,77 @@ fn command_line_writes_the_files_and_errors_in_one_line() {
         assert!(err.contains(msg), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_design_that_hits_the_stops_fails_the_check_with_exit_1() {
+    // Strong skyhook with slow levelling, loaded car on a rough road at
+    // 10 m/s: the strut reaches its end stops.
+    let dir = tmp("fails");
+    let config = repo().join("config");
+    let plan = dir.join("plan.toml");
+    std::fs::write(
+        &plan,
+        format!(
+            r#"name = "fails"
+family = "skyhook"
+controller = "{c}/hpsd.toml"
+plant = "{c}/plant.toml"
+[axes]
+accel_gain_s2_m = [0.96]
+stroke_lowpass_s = [0.5]
+[[cases]]
+scenario = "{c}/scenarios/iso8608-c-20ms.toml"
+speed_m_s = 10.0
+payload_kg = 100.0
+duration_s = 20.0
+"#,
+            c = config.display()
+        ),
+    )
+    .unwrap();
+    let (p, out) = (plan.to_str().unwrap(), dir.join("run"));
+    let o = tune(&["run", p, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("1 candidates, 0 feasible, Pareto set of 0"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("no candidate chosen"), "{stdout}");
+    let res = out.join("result.json");
+    let chk = dir.join("check");
+    // No chosen candidate: check asks for one.
+    let o = tune(&[
+        "check",
+        p,
+        res.to_str().unwrap(),
+        "--out",
+        chk.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("no chosen candidate"), "{err}");
+    assert!(err.contains("give --candidate I"), "{err}");
+    let o = tune(&[
+        "check",
+        p,
+        res.to_str().unwrap(),
+        "--out",
+        chk.to_str().unwrap(),
+        "--candidate",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("s on an end stop"), "{stdout}");
+    assert!(stdout.contains("FAIL: not stable"), "{stdout}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("hps-tune: error: candidate 0 fails the robustness check"),
+        "{err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(chk.join("check.json")).unwrap()).unwrap();
+    assert_eq!(report["pass"], false);
+    assert_eq!(report["rows"][0]["stable"], false);
+}
