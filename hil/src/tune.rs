@@ -24,18 +24,22 @@ pub mod result;
 
 use std::path::PathBuf;
 
+// The errors' messages hold their causes, and no variant names a `source`:
+// `hps_hil::cli::exit_code` prints an error's source chain after it, which
+// would repeat them.
+
 /// Why the tuner could not do what it was asked.
 #[derive(Debug, thiserror::Error)]
 pub enum TuneError {
     /// A file could not be read or written.
-    #[error("{}: {what}: {source}", path.display())]
+    #[error("{}: {what}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// What was being done.
         what: &'static str,
         /// What the file system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Bad TOML or an unknown key in a plan file.
     #[error("{}:{line}: {message}", path.display())]
@@ -60,31 +64,31 @@ pub enum TuneError {
         allowed: String,
     },
     /// A scenario of the training set.
-    #[error(transparent)]
-    Scenario(#[from] crate::scenario::ScenarioError),
+    #[error("{0}")]
+    Scenario(crate::scenario::ScenarioError),
     /// Plant parameters (the plan's, a case's or a perturbed set).
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Params {
         /// Which parameter set.
         context: String,
         /// What is wrong with it.
-        source: crate::model::params::ParamError,
+        error: crate::model::params::ParamError,
     },
     /// A case's road.
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Road {
         /// Which case.
         context: String,
         /// What is wrong with the road.
-        source: crate::road::RoadError,
+        error: crate::road::RoadError,
     },
     /// The controller configuration (the plan's base or a candidate's).
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Config {
         /// Which configuration.
         context: String,
         /// What is wrong with it.
-        source: hps::config::ConfigError,
+        error: hps::config::ConfigError,
     },
     /// A weight a family does not have, or a value it cannot use.
     #[error("family `{family}`: {message}")]
@@ -125,6 +129,18 @@ pub enum TuneError {
     /// without the design asked for.
     #[error("{0}")]
     Mismatch(String),
+    /// A candidate whose controller the family cannot build.
+    #[error("candidate {index} ({weights}) of {}: {error}", plan.display())]
+    Controller {
+        /// The candidate's index.
+        index: usize,
+        /// Its weights, `name=value, ...`.
+        weights: String,
+        /// The plan file.
+        plan: PathBuf,
+        /// What the family said.
+        error: Box<TuneError>,
+    },
     /// A candidate index that is not in the plan or the result.
     #[error("candidate {index}: {message}")]
     Candidate {
@@ -134,6 +150,18 @@ pub enum TuneError {
         message: String,
     },
     /// The figure could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] crate::plots::PlotError),
+    #[error("{0}")]
+    Plot(crate::plots::PlotError),
+}
+
+impl From<crate::scenario::ScenarioError> for TuneError {
+    fn from(e: crate::scenario::ScenarioError) -> Self {
+        TuneError::Scenario(e)
+    }
+}
+
+impl From<crate::plots::PlotError> for TuneError {
+    fn from(e: crate::plots::PlotError) -> Self {
+        TuneError::Plot(e)
+    }
 }

@@ -95,6 +95,8 @@ fn run() -> Result<()> {
             };
             let plan = Plan::load(&plan)?;
             let threads = pool(jobs)?;
+            // Before the runs: a bad --out is found before the work, not after.
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let t0 = Instant::now();
             let progress = Progress::new();
             let evaluation =

@@ -269,10 +269,10 @@ pub fn run_case(
     controller: &Config,
     variant: Variant,
 ) -> Result<CaseMetrics, TuneError> {
-    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|source| {
+    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|error| {
         TuneError::Params {
             context: format!("case `{}`", case.name),
-            source,
+            error,
         }
     })?;
     let m = &r.metrics;

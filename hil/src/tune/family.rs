@@ -93,10 +93,9 @@ impl Family for Skyhook {
             };
             *slot = v;
         }
-        let origin = format!("skyhook candidate {}", describe(weights));
-        Config::validate(raw, &origin).map_err(|source| TuneError::Config {
-            context: "a candidate's controller".into(),
-            source,
+        Config::validate(raw, "hpsd config").map_err(|e| TuneError::Family {
+            family: self.name(),
+            message: e.to_string(),
         })
     }
 }

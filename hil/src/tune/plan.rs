@@ -185,10 +185,10 @@ pub fn fnv1a_hex(bytes: &[u8]) -> String {
 impl Plan {
     /// Read and validate a plan file.
     pub fn load(path: &Path) -> Result<Plan, TuneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| TuneError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| TuneError::Io {
             path: path.to_path_buf(),
             what: "cannot read plan",
-            source,
+            error,
         })?;
         Self::parse(&text, path)
     }
@@ -226,18 +226,18 @@ impl Plan {
         }
         let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let plant_path = base_dir.join(&raw.plant);
-        let plant = PlantParams::load(&plant_path).map_err(|source| TuneError::Params {
+        let plant = PlantParams::load(&plant_path).map_err(|error| TuneError::Params {
             context: format!("{}: plant = {}", path.display(), raw.plant.display()),
-            source,
+            error,
         })?;
         let controller_path = base_dir.join(&raw.controller);
-        let controller = Config::load(&controller_path).map_err(|source| TuneError::Config {
+        let controller = Config::load(&controller_path).map_err(|error| TuneError::Config {
             context: format!(
                 "{}: controller = {}",
                 path.display(),
                 raw.controller.display()
             ),
-            source,
+            error,
         })?;
 
         if raw.axes.is_empty() {
@@ -353,13 +353,11 @@ impl Plan {
     pub fn controller_of(&self, candidate: &Candidate) -> Result<Config, TuneError> {
         self.family
             .controller(&candidate.weights, &self.plant, &self.controller)
-            .map_err(|e| TuneError::Candidate {
+            .map_err(|e| TuneError::Controller {
                 index: candidate.index,
-                message: format!(
-                    "{} ({}): {e}",
-                    self.path.display(),
-                    family::describe(&candidate.weights)
-                ),
+                weights: family::describe(&candidate.weights),
+                plan: self.path.clone(),
+                error: Box::new(e),
             })
     }
 
@@ -530,9 +528,9 @@ fn resolve_case(
     let plant = with_payload(plant, payload_kg, &context)?;
     let road = scenario
         .road(plant.tyre.radius_m)
-        .map_err(|source| TuneError::Road {
+        .map_err(|error| TuneError::Road {
             context: context.clone(),
-            source,
+            error,
         })?;
     Ok(Case {
         name,
@@ -552,9 +550,9 @@ pub fn with_payload(
 ) -> Result<PlantParams, TuneError> {
     let mut p = *plant;
     p.vehicle.m_s_kg += payload_kg;
-    p.validate(context).map_err(|source| TuneError::Params {
+    p.validate(context).map_err(|error| TuneError::Params {
         context: format!("{context} (sprung mass {} kg)", p.vehicle.m_s_kg),
-        source,
+        error,
     })?;
     Ok(p)
 }

@@ -297,27 +297,27 @@ pub fn to_json<T: Serialize>(v: &T) -> String {
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), TuneError> {
-    std::fs::write(path, text).map_err(|source| TuneError::Io {
+    std::fs::write(path, text).map_err(|error| TuneError::Io {
         path: path.to_path_buf(),
         what: "cannot write",
-        source,
+        error,
     })
 }
 
 fn create_dir(dir: &Path) -> Result<(), TuneError> {
-    std::fs::create_dir_all(dir).map_err(|source| TuneError::Io {
+    std::fs::create_dir_all(dir).map_err(|error| TuneError::Io {
         path: dir.to_path_buf(),
         what: "cannot create directory",
-        source,
+        error,
     })
 }
 
 /// Read a JSON file of `format`.
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path, format: &str) -> Result<T, TuneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TuneError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| TuneError::Io {
         path: path.to_path_buf(),
         what: "cannot read",
-        source,
+        error,
     })?;
     let bad = |message: String| TuneError::File {
         path: path.to_path_buf(),
