@@ -28,15 +28,19 @@ if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null ||
     ! command -v munged >/dev/null || ! command -v sbatch >/dev/null; then
     say "installing slurm-wlm and munge (.debs cached in $cache)"
     mkdir -p "$cache/partial"
+    apt_log=$(mktemp /tmp/hps-slurm-apt.XXXXXX.log)
     apt_install() {
         DEBIAN_FRONTEND=noninteractive apt-get -o Dir::Cache::archives="$cache" \
-            -o APT::Sandbox::User=root install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
+            -o APT::Sandbox::User=root install -y -qq --no-install-recommends \
+            slurm-wlm munge >>"$apt_log" 2>&1
     }
+    # A fresh machine may have no package lists yet: update, then try again.
     if ! apt_install; then
-        DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null ||
-            fail "apt-get update failed: cannot install slurm-wlm and munge"
-        apt_install || fail "apt-get install slurm-wlm munge failed"
+        DEBIAN_FRONTEND=noninteractive apt-get update -qq >>"$apt_log" 2>&1 ||
+            { tail -n 20 "$apt_log" >&2; fail "apt-get update failed: cannot install slurm-wlm and munge"; }
+        apt_install || { tail -n 20 "$apt_log" >&2; fail "apt-get install slurm-wlm munge failed"; }
     fi
+    rm -f "$apt_log"
 fi
 for cmd in slurmctld slurmd munged munge unmunge sbatch sinfo setpriv; do
     command -v "$cmd" >/dev/null || fail "$cmd not found after installing slurm-wlm and munge"

@@ -373,15 +373,15 @@ pub fn evaluate(
 
     let baselines = baselines(plan, &tick)?;
 
-    let controllers = candidates
-        .iter()
-        .map(|c| plan.controller_of(c))
-        .collect::<Result<Vec<Config>, TuneError>>()?;
+    // The controller is built in the task (microseconds against a run's
+    // milliseconds), so a large shard holds no configuration per candidate.
     let runs: Vec<Result<CaseMetrics, TuneError>> = (0..candidates.len() * n_cases)
         .into_par_iter()
         .map(|pair| {
             let (ci, case) = (pair / n_cases, &plan.cases[pair % n_cases]);
-            let r = run_case(case, &case.plant, &controllers[ci], Variant::Active);
+            let r = plan
+                .controller_of(&candidates[ci])
+                .and_then(|cfg| run_case(case, &case.plant, &cfg, Variant::Active));
             tick();
             r
         })
