@@ -4,7 +4,8 @@
 # munged, slurmctld and slurmd on this host (config in a temp dir), runs the
 # quick plan unsharded, then as a 2-task job array (sbatch --wait) with the
 # merge as a dependent job, and checks the merged result is byte for byte
-# the unsharded one; then runs `hps-tune check` on it. The daemons this
+# the unsharded one; the same again through hil/slurm/submit.sh; then runs
+# `hps-tune check` on the merged result. The daemons this
 # script started are stopped by pid at exit.
 #
 # If Slurm cannot be installed or started, the script fails with the reason
@@ -41,6 +42,7 @@ if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null ||
         apt_install || { tail -n 20 "$apt_log" >&2; fail "apt-get install slurm-wlm munge failed"; }
     fi
     rm -f "$apt_log"
+    say "installed in $((SECONDS - t_start)) s"
 fi
 for cmd in slurmctld slurmd munged munge unmunge sbatch sinfo setpriv; do
     command -v "$cmd" >/dev/null || fail "$cmd not found after installing slurm-wlm and munge"
@@ -195,6 +197,12 @@ for f in result.json candidates.csv pareto.svg; do
     fi
 done
 say "merged result == unsharded result, byte for byte (result.json, candidates.csv, pareto.svg)"
+# The same through hil/slurm/submit.sh (array and dependent merge in one go).
+hil/slurm/submit.sh "$plan" "$tmp/submitted" 2 --cpus-per-task=1 --wait >"$tmp/submit.out" 2>&1 ||
+    die "hil/slurm/submit.sh failed" "$tmp/submit.out" "$tmp"/submitted/logs/*
+cmp -s "$tmp/unsharded/result.json" "$tmp/submitted/merged/result.json" ||
+    die "hil/slurm/submit.sh's merged result.json differs from the unsharded run's" "$tmp/submit.out"
+say "hil/slurm/submit.sh: $(tail -n 1 "$tmp/submit.out"); merged result == unsharded result"
 "$tune" check "$plan" "$tmp/sharded/merged/result.json" --out "$tmp/check" ||
     die "hps-tune check failed on the merged result"
 say "ok in $((SECONDS - t_start)) s"
