@@ -106,6 +106,14 @@ pub enum TuneError {
         /// What is allowed.
         allowed: String,
     },
+    /// The simulation refused a run (its plant or its controller).
+    #[error("case `{case}`: the run cannot start: {message}")]
+    Run {
+        /// The case.
+        case: String,
+        /// What the simulation said.
+        message: String,
+    },
     /// A passive baseline that cannot be the reference of a ratio.
     #[error("case `{case}`: {message}")]
     Baseline {

@@ -101,6 +101,16 @@ fn candidates_are_in_a_fixed_mixed_radix_order() {
     assert_eq!(cfg.raw.control.strategy, "skyhook");
     assert_eq!(cfg.raw.control.skyhook.accel_gain_s2_m, 0.27);
     assert_eq!(cfg.raw.control.skyhook.velocity_gain_s_m, 0.2);
+    match cfg.core.strategy {
+        hps::control::strategy::Strategy::Skyhook(k) => {
+            assert_eq!((k.accel_gain_s2_m, k.velocity_gain_s_m), (0.27, 0.2));
+            assert_eq!(
+                k.stroke_lowpass_s,
+                p.controller.raw.control.skyhook.stroke_lowpass_s
+            );
+        }
+        other => panic!("core strategy {other:?}"),
+    }
     // The payload is added sprung mass.
     assert_eq!(
         p.cases[1].plant.vehicle.m_s_kg,

@@ -269,10 +269,10 @@ pub fn run_case(
     controller: &Config,
     variant: Variant,
 ) -> Result<CaseMetrics, TuneError> {
-    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|error| {
-        TuneError::Params {
-            context: format!("case `{}`", case.name),
-            error,
+    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|e| {
+        TuneError::Run {
+            case: case.name.clone(),
+            message: e.to_string(),
         }
     })?;
     let m = &r.metrics;

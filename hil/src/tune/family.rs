@@ -7,11 +7,13 @@
 //!
 //! - `skyhook` ([`Skyhook`]): hpsd's skyhook comfort strategy
 //!   (`control.strategy = "skyhook"`); its weights are the fields of
-//!   `[control.skyhook]`. A weight the plan does not search keeps the base
-//!   configuration's value.
+//!   `[control.skyhook]`, range-checked by hpsd's own validation. A weight
+//!   the plan does not search keeps the base configuration's value; the
+//!   rest of the base configuration is used as loaded.
 use super::TuneError;
 use crate::model::params::PlantParams;
-use hps::config::Config;
+use hps::config::{Config, RawConfig};
+use hps::control::strategy::Strategy;
 use std::collections::BTreeMap;
 
 /// A controller family the tuner can search.
@@ -71,9 +73,7 @@ impl Family for Skyhook {
         _params: &PlantParams,
         base: &Config,
     ) -> Result<Config, TuneError> {
-        let mut raw = base.raw.clone();
-        raw.control.strategy = "skyhook".into();
-        let k = &mut raw.control.skyhook;
+        let mut k = base.raw.control.skyhook;
         for (name, &v) in weights {
             let slot = match name.as_str() {
                 "velocity_gain_s_m" => &mut k.velocity_gain_s_m,
@@ -93,10 +93,22 @@ impl Family for Skyhook {
             };
             *slot = v;
         }
-        Config::validate(raw, "hpsd config").map_err(|e| TuneError::Family {
+        // hpsd's own range checks of [control.skyhook], on a default
+        // configuration carrying these values: the rest of `base` was
+        // validated when it was loaded (with the files it names relative to
+        // its own folder), and is not validated again here.
+        let mut probe = RawConfig::default();
+        probe.control.strategy = "skyhook".into();
+        probe.control.skyhook = k;
+        Config::validate(probe, "hpsd config").map_err(|e| TuneError::Family {
             family: self.name(),
             message: e.to_string(),
-        })
+        })?;
+        let mut cfg = base.clone();
+        cfg.raw.control.strategy = "skyhook".into();
+        cfg.raw.control.skyhook = k;
+        cfg.core.strategy = Strategy::Skyhook(k);
+        Ok(cfg)
     }
 }
 
