@@ -373,28 +373,28 @@ pub fn evaluate(
 
     let baselines = baselines(plan, &tick)?;
 
-    // The controller is built in the task (microseconds against a run's
-    // milliseconds), so a large shard holds no configuration per candidate.
-    let runs: Vec<Result<CaseMetrics, TuneError>> = (0..candidates.len() * n_cases)
+    // Each candidate's controller is built once, in its own task, and its
+    // cases run as nested tasks (rayon balances both levels); results come
+    // back in (candidate, case) order.
+    let results: Vec<Result<CandidateResult, TuneError>> = candidates
         .into_par_iter()
-        .map(|pair| {
-            let (ci, case) = (pair / n_cases, &plan.cases[pair % n_cases]);
-            let r = plan
-                .controller_of(&candidates[ci])
-                .and_then(|cfg| run_case(case, &case.plant, &cfg, Variant::Active));
-            tick();
-            r
+        .map(|cand| {
+            let cfg = plan.controller_of(&cand)?;
+            let runs = plan
+                .cases
+                .par_iter()
+                .map(|case| {
+                    let r = run_case(case, &case.plant, &cfg, Variant::Active);
+                    tick();
+                    r
+                })
+                .collect::<Result<Vec<CaseMetrics>, TuneError>>()?;
+            Ok(candidate_result(cand, plan, &baselines, runs))
         })
         .collect();
-    let mut runs = runs.into_iter();
-    let mut out = Vec::with_capacity(candidates.len());
-    for cand in candidates {
-        let metrics = runs
-            .by_ref()
-            .take(n_cases)
-            .collect::<Result<Vec<CaseMetrics>, TuneError>>()?;
-        out.push(candidate_result(cand, plan, &baselines, metrics));
-    }
+    let out = results
+        .into_iter()
+        .collect::<Result<Vec<CandidateResult>, TuneError>>()?;
     Ok(Evaluation {
         baselines,
         candidates: out,

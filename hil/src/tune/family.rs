@@ -28,13 +28,28 @@ pub trait Family: Sync + Send {
     /// of [`Family::weights`]) applied to the `base` configuration, for the
     /// nominal plant `params` (a model-based family designs on it; the
     /// robustness check keeps this design on the perturbed plants). The
-    /// result must be validated as hpsd would validate its file.
+    /// result must be validated as hpsd would validate its file. Called
+    /// once per candidate in a run (from any thread), and once more by
+    /// `hps-tune check`.
     fn controller(
         &self,
         weights: &BTreeMap<String, f64>,
         params: &PlantParams,
         base: &Config,
     ) -> Result<Config, TuneError>;
+
+    /// Whether [`Family::controller`] will accept `weights`, checked for
+    /// every candidate when a plan is loaded (before any run, in every
+    /// shard). The default builds the controller; a family whose design is
+    /// expensive checks the ranges only.
+    fn check(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        params: &PlantParams,
+        base: &Config,
+    ) -> Result<(), TuneError> {
+        self.controller(weights, params, base).map(|_| ())
+    }
 }
 
 /// Names of the families [`family`] knows.

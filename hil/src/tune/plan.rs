@@ -49,6 +49,7 @@ use crate::model::params::PlantParams;
 use crate::road::Road;
 use crate::scenario::{Car, Scenario};
 use hps::config::Config;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -316,8 +317,14 @@ impl Plan {
             controller,
             hash: String::new(),
         };
-        for i in 0..plan.n_candidates() {
-            plan.controller_of(&plan.candidate(i))?;
+        // Every candidate checked before any run, in parallel; the error
+        // reported is the lowest index's.
+        let bad = (0..plan.n_candidates())
+            .into_par_iter()
+            .map(|i| plan.check_candidate(&plan.candidate(i)))
+            .find_first(Result::is_err);
+        if let Some(e) = bad {
+            e?;
         }
         plan.hash = plan.identity_hash();
         Ok(plan)
@@ -353,12 +360,23 @@ impl Plan {
     pub fn controller_of(&self, candidate: &Candidate) -> Result<Config, TuneError> {
         self.family
             .controller(&candidate.weights, &self.plant, &self.controller)
-            .map_err(|e| TuneError::Controller {
-                index: candidate.index,
-                weights: family::describe(&candidate.weights),
-                plan: self.path.clone(),
-                error: Box::new(e),
-            })
+            .map_err(|e| self.candidate_error(candidate, e))
+    }
+
+    /// Whether the family accepts `candidate` ([`Family::check`]).
+    pub fn check_candidate(&self, candidate: &Candidate) -> Result<(), TuneError> {
+        self.family
+            .check(&candidate.weights, &self.plant, &self.controller)
+            .map_err(|e| self.candidate_error(candidate, e))
+    }
+
+    fn candidate_error(&self, candidate: &Candidate, e: TuneError) -> TuneError {
+        TuneError::Controller {
+            index: candidate.index,
+            weights: family::describe(&candidate.weights),
+            plan: self.path.clone(),
+            error: Box::new(e),
+        }
     }
 
     /// The identity hashed into [`Plan::hash`], as JSON.
