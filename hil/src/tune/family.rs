@@ -1,0 +1,137 @@
+//! Controller families: what the tuner can search.
+//!
+//! A family names its design weights (the plan's axes must be among them)
+//! and turns one candidate's weights into a validated controller
+//! configuration. A family is added by implementing [`Family`] and adding a
+//! line to [`family`] (and its name to [`FAMILIES`]).
+//!
+//! - `skyhook` ([`Skyhook`]): hpsd's skyhook comfort strategy
+//!   (`control.strategy = "skyhook"`); its weights are the fields of
+//!   `[control.skyhook]`, range-checked by hpsd's own validation. A weight
+//!   the plan does not search keeps the base configuration's value; the
+//!   rest of the base configuration is used as loaded.
+use super::TuneError;
+use crate::model::params::PlantParams;
+use hps::config::{Config, RawConfig};
+use hps::control::strategy::Strategy;
+use std::collections::BTreeMap;
+
+/// A controller family the tuner can search.
+pub trait Family: Sync + Send {
+    /// The family's name in a plan file (`family = "..."`).
+    fn name(&self) -> &'static str;
+
+    /// The weights a plan may search (its axis names).
+    fn weights(&self) -> &'static [&'static str];
+
+    /// The controller of one candidate: `weights` (a value for some or all
+    /// of [`Family::weights`]) applied to the `base` configuration, for the
+    /// nominal plant `params` (a model-based family designs on it; the
+    /// robustness check keeps this design on the perturbed plants). The
+    /// result must be validated as hpsd would validate its file. Called
+    /// once per candidate in a run (from any thread), and once more by
+    /// `hps-tune check`.
+    fn controller(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        params: &PlantParams,
+        base: &Config,
+    ) -> Result<Config, TuneError>;
+
+    /// Whether [`Family::controller`] will accept `weights`, checked for
+    /// every candidate when a plan is loaded (before any run, in every
+    /// shard). The default builds the controller; a family whose design is
+    /// expensive checks the ranges only.
+    fn check(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        params: &PlantParams,
+        base: &Config,
+    ) -> Result<(), TuneError> {
+        self.controller(weights, params, base).map(|_| ())
+    }
+}
+
+/// Names of the families [`family`] knows.
+pub const FAMILIES: &[&str] = &["skyhook"];
+
+/// The family called `name`, if there is one.
+pub fn family(name: &str) -> Option<Box<dyn Family>> {
+    match name {
+        "skyhook" => Some(Box::new(Skyhook)),
+        _ => None,
+    }
+}
+
+/// hpsd's skyhook strategy; the weights are `[control.skyhook]`'s fields.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Skyhook;
+
+impl Family for Skyhook {
+    fn name(&self) -> &'static str {
+        "skyhook"
+    }
+
+    fn weights(&self) -> &'static [&'static str] {
+        &[
+            "velocity_gain_s_m",
+            "accel_gain_s2_m",
+            "velocity_highpass_s",
+            "accel_lowpass_s",
+            "stroke_lowpass_s",
+        ]
+    }
+
+    fn controller(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        _params: &PlantParams,
+        base: &Config,
+    ) -> Result<Config, TuneError> {
+        let mut k = base.raw.control.skyhook;
+        for (name, &v) in weights {
+            let slot = match name.as_str() {
+                "velocity_gain_s_m" => &mut k.velocity_gain_s_m,
+                "accel_gain_s2_m" => &mut k.accel_gain_s2_m,
+                "velocity_highpass_s" => &mut k.velocity_highpass_s,
+                "accel_lowpass_s" => &mut k.accel_lowpass_s,
+                "stroke_lowpass_s" => &mut k.stroke_lowpass_s,
+                other => {
+                    return Err(TuneError::Family {
+                        family: self.name(),
+                        message: format!(
+                            "no weight `{other}`; the weights are {}",
+                            self.weights().join(", ")
+                        ),
+                    })
+                }
+            };
+            *slot = v;
+        }
+        // hpsd's own range checks of [control.skyhook], on a default
+        // configuration carrying these values: the rest of `base` was
+        // validated when it was loaded (with the files it names relative to
+        // its own folder), and is not validated again here.
+        let mut probe = RawConfig::default();
+        probe.control.strategy = "skyhook".into();
+        probe.control.skyhook = k;
+        Config::validate(probe, "hpsd config").map_err(|e| TuneError::Family {
+            family: self.name(),
+            message: e.to_string(),
+        })?;
+        let mut cfg = base.clone();
+        cfg.raw.control.strategy = "skyhook".into();
+        cfg.raw.control.skyhook = k;
+        cfg.core.strategy = Strategy::Skyhook(k);
+        Ok(cfg)
+    }
+}
+
+/// `name=value, ...` of some weights, for messages.
+pub fn describe(weights: &BTreeMap<String, f64>) -> String {
+    weights
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
