@@ -534,3 +534,71 @@ duration_s = 20.0
     assert_eq!(report["pass"], false);
     assert_eq!(report["rows"][0]["stable"], false);
 }
+
+/// The LQG family end to end: a small plan designs and simulates each
+/// candidate; `hps-tune design --from-result` writes the chosen design as a
+/// gains file hpsd loads, and it is the design of the chosen weights;
+/// design errors name the option.
+#[test]
+fn lqg_plan_runs_and_its_choice_becomes_a_gains_file() {
+    let dir = tmp("lqg");
+    let out = dir.join("run");
+    let o = tune(&[
+        "run",
+        "config/tune/lqg-quick.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = hps_hil::tune::result::read_result(&out.join("result.json")).unwrap();
+    assert_eq!(r.plan.family, "lqg");
+    assert_eq!(r.candidates.len(), 4);
+    let chosen = r.chosen.expect("a chosen candidate");
+    // Every candidate rides better than the passive car on these roads.
+    for c in &r.candidates {
+        assert!(c.aggregate.wk_ratio < 1.0, "{:?}", c.aggregate);
+    }
+    let gains = dir.join("gains.toml");
+    let result = out.join("result.json");
+    let o = tune(&[
+        "design",
+        "--from-result",
+        result.to_str().unwrap(),
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let g = hps::control::lqg::LqgGains::load(&gains).unwrap();
+    for (name, v) in &r.candidates[chosen].weights {
+        assert_eq!(g.design[name], *v, "{name}");
+    }
+    // A skyhook result is not an LQG design; an unknown option is named.
+    let o = tune(&[
+        "design",
+        "--out",
+        gains.to_str().unwrap(),
+        "--set",
+        "rho_x=1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("rho_x"), "{err}");
+    let sky = dir.join("sky");
+    let o = tune(&[
+        "run",
+        "config/tune/skyhook-quick.toml",
+        "--out",
+        sky.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = tune(&[
+        "design",
+        "--from-result",
+        sky.join("result.json").to_str().unwrap(),
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("not of `lqg`"), "{err}");
+}

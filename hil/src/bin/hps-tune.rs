@@ -6,6 +6,8 @@
 //! hps-tune run PLAN --out DIR [--shard K/N] [--jobs J]
 //! hps-tune merge --out DIR SHARD.json...
 //! hps-tune check PLAN RESULT.json --out DIR [--candidate I] [--jobs J]
+//! hps-tune design --out GAINS.toml [--options FILE] [--set NAME=VALUE]...
+//!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
 //! ```
 //! `run` without `--shard` writes `DIR/result.json`, `DIR/candidates.csv`
 //! and `DIR/pareto.svg`; with `--shard K/N` it evaluates the candidates with
@@ -32,8 +34,13 @@ struct Args {
     cmd: Cmd,
 }
 
+#[path = "hps-tune/design.rs"]
+mod design;
+
 #[derive(Subcommand, Debug)]
 enum Cmd {
+    /// Write the LQG gains file hpsd's strategy = "lqg" loads.
+    Design(design::DesignArgs),
     /// Evaluate the plan (or one shard of it).
     Run {
         /// Plan file (TOML), e.g. config/tune/skyhook.toml.
@@ -82,6 +89,7 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<()> {
     match Args::parse().cmd {
+        Cmd::Design(a) => design::run(&a),
         Cmd::Run {
             plan,
             out,

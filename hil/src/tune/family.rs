@@ -10,11 +10,20 @@
 //!   `[control.skyhook]`, range-checked by hpsd's own validation. A weight
 //!   the plan does not search keeps the base configuration's value; the
 //!   rest of the base configuration is used as loaded.
+//! - `lqg` ([`Lqg`]): hpsd's LQG strategy (`control.strategy = "lqg"`),
+//!   designed by [`crate::lqg::design`] on the plan's plant for each
+//!   candidate; its weights are the design options
+//!   ([`crate::lqg::DesignOptions`]: the cost weights, the filter's noise
+//!   assumptions, the load filter). An option the plan does not search
+//!   takes its default. The design's period is the base configuration's,
+//!   its pressure schedule the plant's (`[bench] pressure_every`).
 use super::TuneError;
+use crate::lqg::DesignOptions;
 use crate::model::params::PlantParams;
 use hps::config::{Config, RawConfig};
 use hps::control::strategy::Strategy;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// A controller family the tuner can search.
 pub trait Family: Sync + Send {
@@ -53,12 +62,13 @@ pub trait Family: Sync + Send {
 }
 
 /// Names of the families [`family`] knows.
-pub const FAMILIES: &[&str] = &["skyhook"];
+pub const FAMILIES: &[&str] = &["skyhook", "lqg"];
 
 /// The family called `name`, if there is one.
 pub fn family(name: &str) -> Option<Box<dyn Family>> {
     match name {
         "skyhook" => Some(Box::new(Skyhook)),
+        "lqg" => Some(Box::new(Lqg)),
         _ => None,
     }
 }
@@ -124,6 +134,84 @@ impl Family for Skyhook {
         cfg.raw.control.skyhook = k;
         cfg.core.strategy = Strategy::Skyhook(k);
         Ok(cfg)
+    }
+}
+
+/// hpsd's LQG strategy; the weights are the design options.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lqg;
+
+const LQG_WEIGHTS: &[&str] = &[
+    "rho_wk",
+    "rho_accel",
+    "rho_dtl",
+    "rho_stroke",
+    "rho_integral",
+    "r_spool",
+    "road_gd0_m3",
+    "speed_m_s",
+    "load_intensity_n2_s",
+    "flow_intensity_m6_s",
+    "stroke_rate_rms_m_s",
+    "leak_tau_s",
+    "integral_limit_m_s",
+    "load_filter_s",
+];
+
+impl Lqg {
+    fn options(&self, weights: &BTreeMap<String, f64>) -> Result<DesignOptions, TuneError> {
+        let mut o = DesignOptions::default();
+        for (name, &v) in weights {
+            o.set(name, v).map_err(|e| TuneError::Family {
+                family: "lqg",
+                message: e.to_string(),
+            })?;
+        }
+        Ok(o)
+    }
+}
+
+impl Family for Lqg {
+    fn name(&self) -> &'static str {
+        "lqg"
+    }
+
+    fn weights(&self) -> &'static [&'static str] {
+        LQG_WEIGHTS
+    }
+
+    fn controller(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        params: &PlantParams,
+        base: &Config,
+    ) -> Result<Config, TuneError> {
+        let o = self.options(weights)?;
+        let d = crate::lqg::design(
+            params,
+            &o,
+            base.core.period_s,
+            params.bench.pressure_every as usize,
+        )
+        .map_err(|e| TuneError::Family {
+            family: self.name(),
+            message: e.to_string(),
+        })?;
+        let mut cfg = base.clone();
+        cfg.raw.control.strategy = "lqg".into();
+        cfg.core.strategy = Strategy::Lqg;
+        cfg.lqg = Some(Arc::new(d.gains));
+        Ok(cfg)
+    }
+
+    /// The options' ranges only (a design takes some 50 ms).
+    fn check(
+        &self,
+        weights: &BTreeMap<String, f64>,
+        _params: &PlantParams,
+        _base: &Config,
+    ) -> Result<(), TuneError> {
+        self.options(weights).map(|_| ())
     }
 }
 

@@ -4,11 +4,15 @@
 //! ```text
 //! hps-tune design --out config/lqg-quarter.toml [--plant config/plant.toml]
 //!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
+//!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
 //! ```
 //! The control period is the config's (`cycle.rate_hz`), the pressure
-//! schedule the plant's (`[bench] pressure_every`); the design options come
-//! from `--options` (a TOML table of `hps_hil::lqg::DesignOptions`, unknown
-//! keys refused), then each `--set`. The file's `[design]` table records
+//! schedule the plant's (`[bench] pressure_every`, or `--pressure-every`:
+//! 1 for the full car, whose CAN FD sensor frame carries the pressures
+//! every period); the design options come from `--options` (a TOML table
+//! of `hps_hil::lqg::DesignOptions`, unknown keys refused), then the
+//! weights of a tuner result's chosen (or `--candidate`) design of the
+//! `lqg` family, then each `--set`. The file's `[design]` table records
 //! every option and the linear model's predicted figures, so a file says how
 //! it was made.
 use anyhow::{bail, Context, Result};
@@ -34,13 +38,28 @@ pub struct DesignArgs {
     /// r_spool, road_gd0_m3, speed_m_s, ...).
     #[arg(long)]
     options: Option<PathBuf>,
-    /// One design option, NAME=VALUE (after --options; repeatable).
+    /// One design option, NAME=VALUE (applied last; repeatable).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
+    /// A tuner result (hps-tune run/merge of an `lqg` plan): its chosen
+    /// design's weights.
+    #[arg(long)]
+    from_result: Option<PathBuf>,
+    /// With --from-result: this candidate instead of the chosen one.
+    #[arg(long, requires = "from_result")]
+    candidate: Option<usize>,
+    /// Pressure frame every N control periods (default: the plant's
+    /// `[bench] pressure_every`).
+    #[arg(long)]
+    pressure_every: Option<usize>,
 }
 
-/// Parse `--options` and `--set`s over the defaults.
-pub fn options(options: Option<&PathBuf>, sets: &[String]) -> Result<DesignOptions> {
+/// Parse `--options`, a result's weights and `--set`s over the defaults.
+pub fn options(
+    options: Option<&PathBuf>,
+    result: Option<(&PathBuf, Option<usize>)>,
+    sets: &[String],
+) -> Result<DesignOptions> {
     let mut o = match options {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -50,6 +69,35 @@ pub fn options(options: Option<&PathBuf>, sets: &[String]) -> Result<DesignOptio
         }
         None => DesignOptions::default(),
     };
+    if let Some((path, candidate)) = result {
+        let r = hps_hil::tune::result::read_result(path)?;
+        if r.plan.family != "lqg" {
+            bail!(
+                "{}: a result of the `{}` family, not of `lqg`",
+                path.display(),
+                r.plan.family
+            );
+        }
+        let i = match candidate.or(r.chosen) {
+            Some(i) => i,
+            None => bail!(
+                "{}: no candidate was chosen ({}); name one with --candidate",
+                path.display(),
+                r.rule
+            ),
+        };
+        let c = r.candidates.get(i).with_context(|| {
+            format!(
+                "{}: no candidate {i} (it has {})",
+                path.display(),
+                r.candidates.len()
+            )
+        })?;
+        for (name, &v) in &c.weights {
+            o.set(name, v)
+                .with_context(|| format!("{}: candidate {i}", path.display()))?;
+        }
+    }
     for s in sets {
         let Some((name, value)) = s.split_once('=') else {
             bail!("--set {s:?}: expected NAME=VALUE");
@@ -58,7 +106,8 @@ pub fn options(options: Option<&PathBuf>, sets: &[String]) -> Result<DesignOptio
             .trim()
             .parse()
             .with_context(|| format!("--set {s:?}: {value:?} is not a number"))?;
-        o.set(name.trim(), v).with_context(|| format!("--set {s:?}"))?;
+        o.set(name.trim(), v)
+            .with_context(|| format!("--set {s:?}"))?;
     }
     Ok(o)
 }
@@ -67,20 +116,25 @@ pub fn options(options: Option<&PathBuf>, sets: &[String]) -> Result<DesignOptio
 pub fn run(a: &DesignArgs) -> Result<()> {
     let p = PlantParams::load(&a.plant)?;
     let cfg = Config::load(&a.config)?;
-    let o = options(a.options.as_ref(), &a.sets)?;
-    let pressure_every = p.bench.pressure_every as usize;
+    let o = options(
+        a.options.as_ref(),
+        a.from_result.as_ref().map(|r| (r, a.candidate)),
+        &a.sets,
+    )?;
+    let pressure_every = a.pressure_every.unwrap_or(p.bench.pressure_every as usize);
     let d = lqg::design(&p, &o, cfg.core.period_s, pressure_every)
         .with_context(|| format!("designing for {}", a.plant.display()))?;
     let header = format!(
         "LQG gains for hpsd (strategy = \"lqg\"), written by hps-tune design.\n\
          Plant: {}; control period {} s; pressure frame every {} periods.\n\
          The [design] table holds the options and the linear model's predictions.\n\
-         Regenerate: hps-tune design --plant {} --config {} --out {}{}",
+         Regenerate: hps-tune design --plant {} --config {} --pressure-every {} --out {}{}",
         a.plant.display(),
         cfg.core.period_s,
         pressure_every,
         a.plant.display(),
         a.config.display(),
+        pressure_every,
         a.out.display(),
         o.entries()
             .iter()
