@@ -10,8 +10,10 @@
 #   $DESTDIR$PREFIX/bin/{hpsd,hps-plant}           target/release (built if missing)
 #   $DESTDIR/etc/systemd/system/{hpsd,hps-plant}.service   /usr/local -> PREFIX
 #   $DESTDIR/etc/systemd/network/80-vcan0.{netdev,network}
-#   $DESTDIR/etc/hps/{hpsd,plant}.toml             an existing config is kept;
+#   $DESTDIR/etc/hps/{hpsd,plant,lqg-quarter}.toml an existing config is kept;
 #                                                  the shipped one goes to .new
+#                                                  (lqg-quarter.toml: the LQG
+#                                                  gains hpsd.toml names)
 #   $DESTDIR$PREFIX/share/hps/hps.dbc, share/hps/scenarios/*.toml
 #   $DESTDIR$PREFIX/share/doc/hps/systemd.md
 #
@@ -51,7 +53,7 @@ docdir=$DESTDIR$PREFIX/share/doc/hps
 bins=(hpsd hps-plant)
 units=(hpsd.service hps-plant.service)
 netfiles=(80-vcan0.netdev 80-vcan0.network)
-configs=(hpsd.toml plant.toml)
+configs=(hpsd.toml plant.toml lqg-quarter.toml)
 
 say() { echo "install.sh: $*"; }
 

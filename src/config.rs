@@ -425,9 +425,13 @@ pub struct Config {
     pub four_corners: bool,
     /// Log level.
     pub log_level: String,
-    /// The LQG design, loaded and checked (`Some` exactly when
-    /// `control.strategy = "lqg"`).
+    /// The LQG design of `control.lqg.gains_file`, loaded and checked
+    /// (always `Some` when a strategy runs it; `Some` too when the file is
+    /// named and readable, for the simulator's `hydro-lqg`).
     pub lqg: Option<Arc<LqgGains>>,
+    /// Why a named gains file no strategy runs was not loaded (the error it
+    /// would have been), for the tools that would use it.
+    pub lqg_unloaded: Option<String>,
     /// The raw form it came from (printed by `--check-config`).
     pub raw: RawConfig,
 }
@@ -460,6 +464,26 @@ fn check(origin: &str, key: &str, value: f64, ok: bool, allowed: &str) -> Result
             allowed: allowed.to_string(),
         })
     }
+}
+
+/// Read and check the gains file `file` (relative to `base`) for the control
+/// period `period_s`.
+fn read_lqg(o: &str, base: &Path, file: &str, period_s: f64) -> Result<LqgGains, ConfigError> {
+    let invalid = |allowed: String| ConfigError::Invalid {
+        origin: o.into(),
+        key: "control.lqg.gains_file".into(),
+        value: format!("{file:?}"),
+        allowed,
+    };
+    let g = LqgGains::load(&base.join(file))
+        .map_err(|e| invalid(format!("a valid gains file ({e})")))?;
+    if (g.dt_s - period_s).abs() > 1e-9 * period_s {
+        return Err(invalid(format!(
+            "a design for the control period {period_s} s (cycle.rate_hz); this one is for {} s",
+            g.dt_s
+        )));
+    }
+    Ok(g)
 }
 
 /// The range checks of a skyhook table at `prefix` (e.g. `control.skyhook`).
@@ -1179,39 +1203,25 @@ impl Config {
                 })
             }
         };
-        let lqg = match (strategy, c.lqg.gains_file.as_str()) {
-            (Strategy::Lqg, "") => {
-                return Err(ConfigError::Invalid {
-                    origin: o.into(),
-                    key: "control.lqg.gains_file".into(),
-                    value: "\"\"".into(),
-                    allowed: "the gains file of strategy = \"lqg\" (written by hps-tune design)"
-                        .into(),
-                })
-            }
-            (_, "") => None,
-            (_, file) => {
-                let path = base.join(file);
-                let g = LqgGains::load(&path).map_err(|e| ConfigError::Invalid {
-                    origin: o.into(),
-                    key: "control.lqg.gains_file".into(),
-                    value: format!("{file:?}"),
-                    allowed: format!("a valid gains file ({e})"),
-                })?;
-                if (g.dt_s - period_s).abs() > 1e-9 * period_s {
+        // The gains file is read here; whether a failure to read it is an
+        // error depends on whether a strategy uses it (decided below, once
+        // the car's strategy is known): a configuration that runs the PID
+        // or the skyhook does not need the file next to it.
+        let lqg_read: Result<Option<Arc<LqgGains>>, ConfigError> =
+            match (strategy, c.lqg.gains_file.as_str()) {
+                (Strategy::Lqg, "") => {
                     return Err(ConfigError::Invalid {
                         origin: o.into(),
                         key: "control.lqg.gains_file".into(),
-                        value: format!("{file:?}"),
-                        allowed: format!(
-                            "a design for the control period {period_s} s (cycle.rate_hz); this one is for {} s",
-                            g.dt_s
-                        ),
-                    });
+                        value: "\"\"".into(),
+                        allowed:
+                            "the gains file of strategy = \"lqg\" (written by hps-tune design)"
+                                .into(),
+                    })
                 }
-                Some(Arc::new(g))
-            }
-        };
+                (_, "") => Ok(None),
+                (_, file) => read_lqg(o, base, file, period_s).map(|g| Some(Arc::new(g))),
+            };
         check_skyhook(o, "control.skyhook", &c.skyhook)?;
         check_pid(o, "control.pid", &c.pid)?;
         let s = &raw.supervisor;
@@ -1368,6 +1378,13 @@ impl Config {
                 })
             }
         };
+        let needs_lqg =
+            strategy == Strategy::Lqg || (four_corners && car.strategy == CarStrategy::Lqg);
+        let (lqg, lqg_unloaded) = match lqg_read {
+            Ok(g) => (g, None),
+            Err(e) if needs_lqg => return Err(e),
+            Err(e) => (None, Some(e.to_string())),
+        };
         if four_corners && car.strategy == CarStrategy::Lqg {
             match &lqg {
                 None => {
@@ -1418,6 +1435,7 @@ impl Config {
             core,
             log_level: raw.log.level.clone(),
             lqg,
+            lqg_unloaded,
             raw,
         })
     }
@@ -1588,6 +1606,22 @@ mod tests {
         let c = Config::from_toml_str_in(&text("lqg-fullcar.toml"), "t.toml", &dir).unwrap();
         assert_eq!(c.car.strategy, CarStrategy::Lqg);
         assert_eq!(c.lqg.unwrap().pressure_every, 1);
+        // A gains file no strategy runs need not be there; one that runs it must.
+        let missing = "[control.lqg]\ngains_file = \"nowhere.toml\"\n";
+        let c = Config::from_toml_str_in(missing, "t.toml", &dir).unwrap();
+        assert!(c.lqg.is_none());
+        assert!(c.lqg_unloaded.as_deref().unwrap().contains("nowhere.toml"));
+        let e = Config::from_toml_str_in(
+            &format!("{missing}[control]\nstrategy = \"lqg\"\n"),
+            "t.toml",
+            &dir,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("nowhere.toml") && e.contains("cannot read"),
+            "{e}"
+        );
         // And a one-corner LQG without its file is refused.
         let e = Config::from_toml_str("[control]\nstrategy = \"lqg\"\n", "t.toml")
             .unwrap_err()

@@ -48,7 +48,7 @@ expected=(
     "$prefix/bin/hpsd" "$prefix/bin/hps-plant"
     /etc/systemd/system/hpsd.service /etc/systemd/system/hps-plant.service
     /etc/systemd/network/80-vcan0.netdev /etc/systemd/network/80-vcan0.network
-    /etc/hps/hpsd.toml /etc/hps/plant.toml
+    /etc/hps/hpsd.toml /etc/hps/plant.toml /etc/hps/lqg-quarter.toml
     "$prefix/share/hps/hps.dbc" "$prefix/share/hps/scenarios/paper.toml"
     "$prefix/share/doc/hps/systemd.md"
 )
@@ -140,7 +140,7 @@ check "reinstall puts the shipped config as .new" cmp -s "$root/config/hpsd.toml
 "$root/hil/install.sh" --uninstall DESTDIR="$dest" PREFIX="$prefix" >"$log" 2>&1
 left=$(cd "$dest" && find . -type f | sort | tr '\n' ' ')
 check "uninstall leaves only the user's configs (left: $left)" \
-    test "$left" = "./etc/hps/hpsd.toml ./etc/hps/plant.toml "
+    test "$left" = "./etc/hps/hpsd.toml ./etc/hps/lqg-quarter.toml ./etc/hps/plant.toml "
 
 echo "systemd checks: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -26,8 +26,8 @@ pub enum SimError {
     #[error(transparent)]
     Param(#[from] ParamError),
     /// `hydro-lqg` without a design.
-    #[error("variant hydro-lqg needs an LQG design: set control.lqg.gains_file in the controller config (hps-tune design writes one)")]
-    NoLqgGains,
+    #[error("variant hydro-lqg needs an LQG design: {0}")]
+    NoLqgGains(String),
 }
 
 /// What one variant's run produced.
@@ -96,7 +96,9 @@ pub fn run(
         params.sensors,
     );
     if variant == Variant::HydroLqg && controller.lqg.is_none() {
-        return Err(SimError::NoLqgGains);
+        return Err(SimError::NoLqgGains(controller.lqg_unloaded.clone().unwrap_or_else(
+            || "set control.lqg.gains_file in the controller config (hps-tune design writes one)".into(),
+        )));
     }
     let mut core = variant.controlled().then(|| match &controller.lqg {
         Some(g) => Core::with_lqg(*core_cfg, g),
