@@ -117,6 +117,25 @@ fn core_on_frame_and_tick_do_not_allocate_lqg() {
 }
 
 #[test]
+fn new_lqg_gains_at_a_cycle_boundary_do_not_allocate() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
+    let g = LqgGains::load(std::path::Path::new(path)).unwrap();
+    let cfg = CoreConfig {
+        strategy: Strategy::Lqg,
+        ..CoreConfig::default()
+    };
+    let mut core = Core::with_lqg(cfg, &g);
+    let mut tx = [AliveCounter::default(), AliveCounter::default()];
+    cycles(&mut core, &mut tx, 0, 500);
+    let mut g2 = g.clone();
+    g2.k_integral *= 1.5;
+    let (n, ()) = allocations(|| core.set_lqg_gains(&g2));
+    assert_eq!(n, 0, "{n} allocations in a reload of the gains");
+    let (n, _) = allocations(|| cycles(&mut core, &mut tx, 500, 500));
+    assert_eq!(n, 0, "{n} allocations after the reload");
+}
+
+#[test]
 fn fd_encode_and_decode_do_not_allocate() {
     let sample = |k: usize| CornerSample {
         stroke_m: 0.01 * k as f64,

@@ -461,14 +461,14 @@ impl CarController {
     }
 
     /// The LQG design of the ride term ([`CarStrategy::Lqg`]), bumpless on a
-    /// change (see [`LqgState::retune`]). Allocates only on the first call.
+    /// change (see [`LqgState::retune`]). Allocates only on the first call (a later one copies the numbers into place).
     pub fn set_lqg_gains(&mut self, gains: &LqgGains) {
         match self.lqg_gains.as_mut() {
             Some(old) => {
                 for l in &mut self.lqg {
                     l.retune(old, gains);
                 }
-                (**old).clone_from(gains);
+                old.copy_numbers_from(gains);
             }
             None => self.lqg_gains = Some(Box::new(gains.clone())),
         }

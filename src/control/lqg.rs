@@ -419,6 +419,24 @@ impl LqgGains {
         Ok(g)
     }
 
+    /// Take `other`'s numbers (model, gains, limits), not its `design`
+    /// table, which the cycle does not use: no allocation, so a reload at a
+    /// cycle boundary allocates nothing.
+    pub fn copy_numbers_from(&mut self, other: &LqgGains) {
+        self.dt_s = other.dt_s;
+        self.pressure_every = other.pressure_every;
+        self.p_b_op_pa = other.p_b_op_pa;
+        self.p_a_op_pa = other.p_a_op_pa;
+        self.a = other.a;
+        self.b = other.b;
+        self.c = other.c;
+        self.l = other.l;
+        self.k = other.k;
+        self.k_integral = other.k_integral;
+        self.integral_limit_m_s = other.integral_limit_m_s;
+        self.load_filter_s = other.load_filter_s;
+    }
+
     /// The regulator's closed loop on the model, with the stroke integral
     /// and without the load state (which no input moves).
     pub fn regulator_loop(&self) -> DMatrix<f64> {

@@ -213,12 +213,12 @@ impl Core {
 
     /// New LQG gains at a cycle boundary, bumpless: the estimate is kept and
     /// the stroke integral set so the command carries on from where it was
-    /// (see [`LqgState::retune`]). Allocates only on the first call.
+    /// (see [`LqgState::retune`]). Allocates only on the first call (a later one copies the numbers into place).
     pub fn set_lqg_gains(&mut self, gains: &LqgGains) {
         match self.lqg_gains.as_mut() {
             Some(old) => {
                 self.lqg.retune(old, gains);
-                (**old).clone_from(gains);
+                old.copy_numbers_from(gains);
             }
             None => self.lqg_gains = Some(Box::new(gains.clone())),
         }
