@@ -3,7 +3,9 @@
 //! records; the linear model's predicted figures agree with the nonlinear
 //! lockstep simulation; the design holds on plants it was not designed for
 //! (sprung mass ±20 %, gas precharge ±15 %): the linear closed loop stable,
-//! the simulated car stable and keeping at least half the nominal Wk gain.
+//! the simulated car stable and keeping at least half the nominal Wk gain;
+//! and the full car with the design at every corner rides better than the
+//! passive car and still holds the roll.
 use hps::config::Config;
 use hps::control::lqg::LqgGains;
 use hps_hil::lqg::{self, DesignOptions};
@@ -145,4 +147,52 @@ fn the_design_is_robust_to_mass_and_precharge() {
             100.0 * kept_abs
         );
     }
+}
+
+fn full_run(s: &Scenario, cfg: &Config, v: Variant) -> hps_hil::fullsim::FullRunResult {
+    let p = params();
+    let f = &p.fullcar;
+    let road = s
+        .two_track_road(p.tyre.radius_m, f.track_front_m, f.a_m + f.b_m)
+        .unwrap();
+    hps_hil::fullsim::run(s, &road, &p, cfg, v).unwrap()
+}
+
+/// The full car with the design at every corner (`car.strategy = "lqg"`,
+/// `config/hpsd-fullcar-lqg.toml`): on the two-track class C road it rides
+/// at least 15 % better than the passive car (seat Wk) with each wheel's
+/// DTL at most 10 % above, and in the step steer the modal levelling and
+/// feed-forward still hold the roll (peak under 10 % of the passive car's).
+#[test]
+fn the_full_cars_lqg_rides_better_and_still_holds_the_roll() {
+    let cfg = Config::load(&repo().join("config/hpsd-fullcar-lqg.toml")).unwrap();
+    assert_eq!(cfg.lqg.as_ref().unwrap().pressure_every, 1);
+    let mut c =
+        Scenario::load(&repo().join("config/scenarios/iso8608-c-20ms-two-track.toml")).unwrap();
+    c.duration_s = 15.0;
+    let passive = full_run(&c, &cfg, Variant::Passive).metrics;
+    let active = full_run(&c, &cfg, Variant::Active).metrics;
+    assert!(
+        active.wk_rms_seat_m_s2 < 0.85 * passive.wk_rms_seat_m_s2,
+        "seat Wk {} against passive {}",
+        active.wk_rms_seat_m_s2,
+        passive.wk_rms_seat_m_s2
+    );
+    for (i, (a, p)) in active.corners.iter().zip(&passive.corners).enumerate() {
+        assert!(
+            a.dtl_rms <= 1.10 * p.dtl_rms,
+            "corner {i}: DTL {} against {}",
+            a.dtl_rms,
+            p.dtl_rms
+        );
+    }
+    let s = Scenario::load(&repo().join("config/scenarios/step-steer.toml")).unwrap();
+    let passive = full_run(&s, &cfg, Variant::Passive).metrics;
+    let active = full_run(&s, &cfg, Variant::Active).metrics;
+    assert!(
+        active.roll_peak_deg < 0.1 * passive.roll_peak_deg,
+        "peak roll {} against passive {}",
+        active.roll_peak_deg,
+        passive.roll_peak_deg
+    );
 }

@@ -117,6 +117,17 @@
 //! levelling's slow road following), each wheel's dynamic tyre load within
 //! 1.4 % of the passive car's.
 //!
+//! [`CarStrategy::Lqg`] puts the quarter car's LQG design
+//! ([`super::lqg`], the gains file of `control.lqg.gains_file`, made with the
+//! pressures every period) at every corner as the ride term, on that
+//! corner's stroke (from its share of the modal setpoints), accelerations
+//! and pressures, without its stroke integral. The modal levelling PIs, the
+//! feed-forward and the warp loop stay as in [`CarStrategy::Levelling`].
+//! The warp part of the four corners' load estimates is taken out of their
+//! load feed-forward, since four strokes cannot also fix the warp force. On
+//! the class C two-track road the seat Wk is 23 % below the passive car's,
+//! with the wheels' DTL up to 6 % above.
+//!
 //! Must not: read clocks, allocate, log, or know about frames (that is the
 //! frame core's business).
 use super::feedforward::{
