@@ -91,12 +91,32 @@ pub enum DesignError {
         detail: String,
     },
     /// No design option of this name.
-    #[error("no design option {0:?} (options: rho_wk, rho_accel, rho_dtl, rho_stroke, rho_integral, r_spool, road_gd0_m3, speed_m_s, load_intensity_n2_s, flow_intensity_m6_s, stroke_rate_rms_m_s, leak_tau_s, integral_limit_m_s, load_filter_s)")]
+    #[error("no design option {0:?} (options: {options})", options = OPTION_NAMES.join(", "))]
     UnknownOption(String),
     /// The result did not pass hpsd's own validation.
     #[error("hpsd refuses the design: {0}")]
     Refused(String),
 }
+
+/// The names of the design options, in the order of
+/// [`DesignOptions::entries`] (what [`DesignOptions::set`] takes, and the
+/// tuner's `lqg` family searches).
+pub const OPTION_NAMES: [&str; 14] = [
+    "rho_wk",
+    "rho_accel",
+    "rho_dtl",
+    "rho_stroke",
+    "rho_integral",
+    "r_spool",
+    "road_gd0_m3",
+    "speed_m_s",
+    "load_intensity_n2_s",
+    "flow_intensity_m6_s",
+    "stroke_rate_rms_m_s",
+    "leak_tau_s",
+    "integral_limit_m_s",
+    "load_filter_s",
+];
 
 /// The design weights and noise assumptions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -732,10 +752,6 @@ pub fn evaluate_on(
     Ok((predict(&d.model, &plant, g)?, radius))
 }
 
-fn a_si_of(tm: &DMatrix<f64>, ad: &DMatrix<f64>, tm_inv: &DMatrix<f64>) -> DMatrix<f64> {
-    tm * ad * tm_inv
-}
-
 /// The feedback on the load state that makes `u = −k x̂` regulate to the
 /// steady state `x*(d)` carrying the load `d` at zero stroke error: with
 /// `(A − I) x* + b u* = 0`, `s* = 0` and `d` given, `u = −k_free (x̂ − x*)
@@ -808,24 +824,16 @@ pub fn design(
     }
     let dm = Discrete::new(p, o, dt_s)?;
     let m = &dm.model;
-    let (ad, bd, c_s, qd, rd) = (
-        dm.ad.clone(),
-        dm.bd.clone(),
-        dm.c_s.clone(),
-        dm.qd.clone(),
-        dm.rd.clone(),
-    );
-    let t = dm.t.clone();
+    let (ad, bd, t) = (&dm.ad, &dm.bd, &dm.t);
     let n = NX;
     let t_inv = t.map(|v| 1.0 / v);
-    let tm = DMatrix::from_diagonal(&t);
-    let tm_inv = DMatrix::from_diagonal(&t_inv);
+    let tm = DMatrix::from_diagonal(t);
     let ym_inv = DMatrix::from_diagonal(&dm.ys.map(|v| 1.0 / v));
     let l_s = periodic_kalman(
-        &ad,
-        &c_s,
-        &qd,
-        &rd,
+        ad,
+        &dm.c_s,
+        &dm.qd,
+        &dm.rd,
         rt::FIRST_PRESSURE_OUTPUT..NY,
         pressure_every,
     )?;
@@ -885,14 +893,9 @@ pub fn design(
     // the estimated load at the stroke setpoint, not to the unloaded one
     // (else the feedback fights a payload or a load transfer until the
     // integral, or the full car's levelling, undoes it).
-    k[(0, idx::D)] = load_gain(&a_si_of(&tm, &ad, &tm_inv), &(&tm * &bd), &k)?;
-    let a_si = &tm * &ad * &tm_inv;
-    let b_si = &tm * &bd;
-    let c_si = m.c.clone();
-    let to_s = |d: &DMatrix<f64>, r: usize, c: usize| {
-        SMatrix::<f64, NX, NX>::from_fn(|i, j| if i < r && j < c { d[(i, j)] } else { 0.0 })
-    };
-    let a_fixed = to_s(&a_si, n, n);
+    let plant_si = dm.si();
+    let (a_si, b_si, c_si, _, _) = &plant_si;
+    k[(0, idx::D)] = load_gain(a_si, b_si, &k)?;
     let mut l = [SMatrix::<f64, NX, NY>::zeros(); rt::MAX_PHASES];
     for (j, lj) in l_s.iter().enumerate() {
         let si = &tm * lj * &ym_inv;
@@ -907,7 +910,7 @@ pub fn design(
         pressure_every,
         p_b_op_pa: m.p_static_pa.0,
         p_a_op_pa: m.p_static_pa.1,
-        a: a_fixed,
+        a: SMatrix::<f64, NX, NX>::from_fn(|i, j| a_si[(i, j)]),
         b: SMatrix::<f64, NX, 1>::from_fn(|i, _| b_si[(i, 0)]),
         c: SMatrix::<f64, NY, NX>::from_fn(|i, j| c_si[(i, j)]),
         l,
@@ -917,7 +920,7 @@ pub fn design(
         load_filter_s: o.load_filter_s,
         design: design_map,
     };
-    let predicted = predict(m, &dm.si(), &gains)?;
+    let predicted = predict(m, &plant_si, &gains)?;
     let mut gains = gains;
     for (name, v) in [
         ("predicted_wk_rms_m_s2", predicted.wk_rms_m_s2),
@@ -1199,6 +1202,24 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_option_has_its_name_and_round_trips() {
+        let d = DesignOptions::default();
+        let names: Vec<&str> = d.entries().iter().map(|e| e.0).collect();
+        assert_eq!(names, OPTION_NAMES);
+        for (name, v) in d.entries() {
+            let mut o = DesignOptions::default();
+            o.set(name, v * 2.0 + 1.0).unwrap();
+            let got = o.entries().into_iter().find(|e| e.0 == name).unwrap().1;
+            assert_eq!(got, v * 2.0 + 1.0, "{name}");
+        }
+        let e = DesignOptions::default()
+            .set("rho_x", 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rho_x") && e.contains("load_filter_s"), "{e}");
+    }
 
     #[test]
     fn dare_matches_the_scalar_closed_form() {

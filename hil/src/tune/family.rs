@@ -141,23 +141,6 @@ impl Family for Skyhook {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Lqg;
 
-const LQG_WEIGHTS: &[&str] = &[
-    "rho_wk",
-    "rho_accel",
-    "rho_dtl",
-    "rho_stroke",
-    "rho_integral",
-    "r_spool",
-    "road_gd0_m3",
-    "speed_m_s",
-    "load_intensity_n2_s",
-    "flow_intensity_m6_s",
-    "stroke_rate_rms_m_s",
-    "leak_tau_s",
-    "integral_limit_m_s",
-    "load_filter_s",
-];
-
 impl Lqg {
     fn options(&self, weights: &BTreeMap<String, f64>) -> Result<DesignOptions, TuneError> {
         let mut o = DesignOptions::default();
@@ -177,7 +160,7 @@ impl Family for Lqg {
     }
 
     fn weights(&self) -> &'static [&'static str] {
-        LQG_WEIGHTS
+        &crate::lqg::OPTION_NAMES
     }
 
     fn controller(
