@@ -5,7 +5,7 @@
 //! `Histogram::record` and `Ticker::wait`.
 //!
 //! Its own integration-test binary, because the allocator is global.
-use hps::control::lqg::LqgGains;
+use hps::control::lqg::{LqgGains, Schedule, MAX_SCHEDULE};
 use hps::control::strategy::{SkyhookParams, Strategy};
 use hps::control::{Core, CoreConfig};
 use hps::protocol::{
@@ -77,16 +77,40 @@ fn the_counter_sees_an_allocation() {
     assert!(n >= 1, "the counting allocator is not in use");
 }
 
+fn shipped_lqg() -> LqgGains {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
+    LqgGains::load(std::path::Path::new(path)).unwrap()
+}
+
+/// The shipped gains with a gain schedule: the nominal regulator at
+/// 20 m/s² and a softer one (0.8 of it) at 40 m/s².
+fn scheduled_lqg() -> LqgGains {
+    let mut g = shipped_lqg();
+    let mut k = [g.k; MAX_SCHEDULE];
+    k[1] = g.k * 0.8;
+    g.schedule = Some(Schedule {
+        attack_s: 0.01,
+        release_s: 1.0,
+        len: 2,
+        wheel_accel_rms_m_s2: [20.0, 40.0, 0.0, 0.0],
+        k,
+        k_integral: [g.k_integral, 0.8 * g.k_integral, 0.0, 0.0],
+        nominal: 0,
+    });
+    g
+}
+
 fn core_does_not_allocate(strategy: Strategy) {
+    core_does_not_allocate_with(strategy, shipped_lqg())
+}
+
+fn core_does_not_allocate_with(strategy: Strategy, lqg: LqgGains) {
     let cfg = CoreConfig {
         strategy,
         ..CoreConfig::default()
     };
     let mut core = match strategy {
-        Strategy::Lqg => {
-            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
-            Core::with_lqg(cfg, &LqgGains::load(std::path::Path::new(path)).unwrap())
-        }
+        Strategy::Lqg => Core::with_lqg(cfg, &lqg),
         _ => Core::new(cfg),
     };
     let mut tx = [AliveCounter::default(), AliveCounter::default()];
@@ -117,9 +141,13 @@ fn core_on_frame_and_tick_do_not_allocate_lqg() {
 }
 
 #[test]
+fn core_on_frame_and_tick_do_not_allocate_scheduled_lqg() {
+    core_does_not_allocate_with(Strategy::Lqg, scheduled_lqg());
+}
+
+#[test]
 fn new_lqg_gains_at_a_cycle_boundary_do_not_allocate() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/lqg-quarter.toml");
-    let g = LqgGains::load(std::path::Path::new(path)).unwrap();
+    let g = shipped_lqg();
     let cfg = CoreConfig {
         strategy: Strategy::Lqg,
         ..CoreConfig::default()
@@ -131,6 +159,14 @@ fn new_lqg_gains_at_a_cycle_boundary_do_not_allocate() {
     g2.k_integral *= 1.5;
     let (n, ()) = allocations(|| core.set_lqg_gains(&g2));
     assert_eq!(n, 0, "{n} allocations in a reload of the gains");
+    // To a schedule and back.
+    let g3 = scheduled_lqg();
+    let (n, ()) = allocations(|| core.set_lqg_gains(&g3));
+    assert_eq!(n, 0, "{n} allocations in a reload to a gain schedule");
+    let (n, _) = allocations(|| cycles(&mut core, &mut tx, 500, 500));
+    assert_eq!(n, 0, "{n} allocations with the schedule");
+    let (n, ()) = allocations(|| core.set_lqg_gains(&g2));
+    assert_eq!(n, 0, "{n} allocations in a reload from a gain schedule");
     let (n, _) = allocations(|| cycles(&mut core, &mut tx, 500, 500));
     assert_eq!(n, 0, "{n} allocations after the reload");
 }

@@ -806,37 +806,153 @@ fn load_gain(
     Ok(g)
 }
 
-/// Design the LQG of the quarter car of `p` at the control period `dt_s`
-/// with the pressure frame every `pressure_every` periods.
-pub fn design(
-    p: &PlantParams,
+/// The design options a scheduled regulator may change (the rest, the
+/// model's and the filter's, are the nominal design's: one estimator serves
+/// every regulator).
+pub const SCHEDULE_OPTION_NAMES: [&str; 6] = [
+    "rho_wk",
+    "rho_accel",
+    "rho_dtl",
+    "rho_stroke",
+    "rho_integral",
+    "r_spool",
+];
+
+/// A gain schedule to design (`hps-tune design --schedule FILE`): the
+/// roughness envelope's time constants, where the nominal design sits, and
+/// the other regulators, each at its wheel-acceleration rms with the weights
+/// it changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleOptions {
+    /// Rise time constant of the roughness envelope, s.
+    pub attack_s: f64,
+    /// Fall time constant, s.
+    pub release_s: f64,
+    /// Wheel-acceleration rms at which the nominal design applies, m/s².
+    pub nominal_wheel_accel_rms_m_s2: f64,
+    /// The other regulators.
+    pub point: Vec<SchedulePoint>,
+}
+
+/// One scheduled regulator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SchedulePoint {
+    /// Wheel-acceleration rms at which it applies, m/s².
+    pub wheel_accel_rms_m_s2: f64,
+    /// The weights it changes ([`SCHEDULE_OPTION_NAMES`]).
+    #[serde(flatten)]
+    pub weights: BTreeMap<String, f64>,
+}
+
+impl ScheduleOptions {
+    /// Parse a schedule file's text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<ScheduleOptions, DesignError> {
+        let so: ScheduleOptions = toml::from_str(text).map_err(|e| DesignError::Check {
+            what: "schedule file",
+            detail: format!("{origin}: {}", e.to_string().trim().replace('\n', " ")),
+        })?;
+        for (i, pt) in so.point.iter().enumerate() {
+            for name in pt.weights.keys() {
+                if !SCHEDULE_OPTION_NAMES.contains(&name.as_str()) {
+                    return Err(DesignError::Check {
+                        what: "schedule file",
+                        detail: format!(
+                            "{origin}: point[{i}]: `{name}` is not a regulator weight; a point may set {}",
+                            SCHEDULE_OPTION_NAMES.join(", ")
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(so)
+    }
+
+    /// The options of point `i`: the nominal ones with its weights.
+    pub fn point_options(
+        &self,
+        nominal: &DesignOptions,
+        i: usize,
+    ) -> Result<DesignOptions, DesignError> {
+        let mut o = *nominal;
+        for (name, &v) in &self.point[i].weights {
+            o.set(name, v)?;
+        }
+        Ok(o)
+    }
+}
+
+/// The regulators of a schedule, the nominal `(k, k_i)` among them, in the
+/// order and layout hpsd reads; and each one's design weights.
+fn scheduled_regulators(
+    dm: &Discrete,
+    a_si: &DMatrix<f64>,
+    b_si: &DMatrix<f64>,
     o: &DesignOptions,
+    so: &ScheduleOptions,
+    nominal: (SMatrix<f64, 1, NX>, f64),
     dt_s: f64,
-    pressure_every: usize,
-) -> Result<Design, DesignError> {
-    o.check()?;
-    if !(1..=rt::MAX_PHASES).contains(&pressure_every) {
-        return Err(DesignError::Option {
-            key: "pressure_every",
-            value: pressure_every as f64,
-            allowed: "must be 1 to 16 periods",
+) -> Result<(rt::Schedule, Vec<BTreeMap<String, f64>>), DesignError> {
+    if so.point.is_empty() || so.point.len() > rt::MAX_SCHEDULE - 1 {
+        return Err(DesignError::Check {
+            what: "schedule",
+            detail: format!(
+                "{} points: 1 to {} besides the nominal design",
+                so.point.len(),
+                rt::MAX_SCHEDULE - 1
+            ),
         });
     }
-    let dm = Discrete::new(p, o, dt_s)?;
+    let mut all = vec![(
+        so.nominal_wheel_accel_rms_m_s2,
+        nominal.0,
+        nominal.1,
+        BTreeMap::new(),
+        true,
+    )];
+    for (i, pt) in so.point.iter().enumerate() {
+        let oi = so.point_options(o, i)?;
+        let (k, ki) = regulator(dm, a_si, b_si, &oi, dt_s)?;
+        all.push((pt.wheel_accel_rms_m_s2, k, ki, pt.weights.clone(), false));
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut s = rt::Schedule {
+        attack_s: so.attack_s,
+        release_s: so.release_s,
+        len: all.len(),
+        wheel_accel_rms_m_s2: [0.0; rt::MAX_SCHEDULE],
+        k: [SMatrix::zeros(); rt::MAX_SCHEDULE],
+        k_integral: [0.0; rt::MAX_SCHEDULE],
+        nominal: 0,
+    };
+    let mut designs = Vec::new();
+    for (i, (rms, k, ki, w, is_nominal)) in all.into_iter().enumerate() {
+        s.wheel_accel_rms_m_s2[i] = rms;
+        s.k[i] = k;
+        s.k_integral[i] = ki;
+        if is_nominal {
+            s.nominal = i;
+        }
+        designs.push(w);
+    }
+    Ok((s, designs))
+}
+
+/// The LQR of the weights of `o` on the discretised model `dm` (SI model
+/// `a_si`, `b_si` for the load feed-forward): the state feedback, its entry
+/// on the load state the load's feed-forward, and the integral feedback.
+fn regulator(
+    dm: &Discrete,
+    a_si: &DMatrix<f64>,
+    b_si: &DMatrix<f64>,
+    o: &DesignOptions,
+    dt_s: f64,
+) -> Result<(SMatrix<f64, 1, NX>, f64), DesignError> {
     let m = &dm.model;
     let (ad, bd, t) = (&dm.ad, &dm.bd, &dm.t);
     let n = NX;
     let t_inv = t.map(|v| 1.0 / v);
     let tm = DMatrix::from_diagonal(t);
-    let ym_inv = DMatrix::from_diagonal(&dm.ys.map(|v| 1.0 / v));
-    let l_s = periodic_kalman(
-        ad,
-        &dm.c_s,
-        &dm.qd,
-        &dm.rd,
-        rt::FIRST_PRESSURE_OUTPUT..NY,
-        pressure_every,
-    )?;
     // Regulator: the model without the load state, plus the stroke integral.
     let keep: Vec<usize> = (0..n).filter(|&i| i != idx::D).collect();
     let nr = keep.len() + 1;
@@ -893,9 +1009,62 @@ pub fn design(
     // the estimated load at the stroke setpoint, not to the unloaded one
     // (else the feedback fights a payload or a load transfer until the
     // integral, or the full car's levelling, undoes it).
+    k[(0, idx::D)] = load_gain(a_si, b_si, &k)?;
+    Ok((k, k_integral))
+}
+
+/// Design the LQG of the quarter car of `p` at the control period `dt_s`
+/// with the pressure frame every `pressure_every` periods.
+pub fn design(
+    p: &PlantParams,
+    o: &DesignOptions,
+    dt_s: f64,
+    pressure_every: usize,
+) -> Result<Design, DesignError> {
+    design_scheduled(p, o, None, dt_s, pressure_every)
+}
+
+/// [`design`] with the regulators of `schedule` besides the nominal one
+/// (each the LQR of the nominal options with the point's weights), for
+/// hpsd's gain schedule on the road's roughness ([`rt::Schedule`]).
+pub fn design_scheduled(
+    p: &PlantParams,
+    o: &DesignOptions,
+    schedule: Option<&ScheduleOptions>,
+    dt_s: f64,
+    pressure_every: usize,
+) -> Result<Design, DesignError> {
+    o.check()?;
+    if !(1..=rt::MAX_PHASES).contains(&pressure_every) {
+        return Err(DesignError::Option {
+            key: "pressure_every",
+            value: pressure_every as f64,
+            allowed: "must be 1 to 16 periods",
+        });
+    }
+    let dm = Discrete::new(p, o, dt_s)?;
+    let m = &dm.model;
+    let (ad, t) = (&dm.ad, &dm.t);
+    let tm = DMatrix::from_diagonal(t);
+    let ym_inv = DMatrix::from_diagonal(&dm.ys.map(|v| 1.0 / v));
+    let l_s = periodic_kalman(
+        ad,
+        &dm.c_s,
+        &dm.qd,
+        &dm.rd,
+        rt::FIRST_PRESSURE_OUTPUT..NY,
+        pressure_every,
+    )?;
     let plant_si = dm.si();
     let (a_si, b_si, c_si, _, _) = &plant_si;
-    k[(0, idx::D)] = load_gain(a_si, b_si, &k)?;
+    let (k, k_integral) = regulator(&dm, a_si, b_si, o, dt_s)?;
+    let (schedule, schedule_design) = match schedule {
+        None => (None, Vec::new()),
+        Some(so) => {
+            let (s, d) = scheduled_regulators(&dm, a_si, b_si, o, so, (k, k_integral), dt_s)?;
+            (Some(s), d)
+        }
+    };
     let mut l = [SMatrix::<f64, NX, NY>::zeros(); rt::MAX_PHASES];
     for (j, lj) in l_s.iter().enumerate() {
         let si = &tm * lj * &ym_inv;
@@ -918,7 +1087,9 @@ pub fn design(
         k_integral,
         integral_limit_m_s: o.integral_limit_m_s,
         load_filter_s: o.load_filter_s,
+        schedule,
         design: design_map,
+        schedule_design,
     };
     let predicted = predict(m, &plant_si, &gains)?;
     let mut gains = gains;
@@ -1196,6 +1367,26 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
     let _ = writeln!(s, "k_integral = {:e}", g.k_integral);
     let _ = writeln!(s, "integral_limit_m_s = {:e}", g.integral_limit_m_s);
     let _ = writeln!(s, "load_filter_s = {:e}", g.load_filter_s);
+    if let Some(sc) = &g.schedule {
+        let _ = writeln!(s, "\n[schedule]");
+        let _ = writeln!(s, "attack_s = {:e}", sc.attack_s);
+        let _ = writeln!(s, "release_s = {:e}", sc.release_s);
+        let _ = writeln!(
+            s,
+            "nominal_wheel_accel_rms_m_s2 = {:e}",
+            sc.wheel_accel_rms_m_s2[sc.nominal]
+        );
+        for i in (0..sc.len).filter(|&i| i != sc.nominal) {
+            let _ = writeln!(s, "\n[[schedule.point]]");
+            let _ = writeln!(s, "wheel_accel_rms_m_s2 = {:e}", sc.wheel_accel_rms_m_s2[i]);
+            let _ = writeln!(s, "k = {}", fmt_row(sc.k[i].iter().copied()));
+            let _ = writeln!(s, "k_integral = {:e}", sc.k_integral[i]);
+            if let Some(d) = g.schedule_design.get(i).filter(|d| !d.is_empty()) {
+                let v: Vec<String> = d.iter().map(|(k, v)| format!("{k} = {v:e}")).collect();
+                let _ = writeln!(s, "design = {{ {} }}", v.join(", "));
+            }
+        }
+    }
     s
 }
 

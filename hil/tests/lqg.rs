@@ -5,10 +5,13 @@
 //! (sprung mass ±20 %, gas precharge ±15 %): the linear closed loop stable,
 //! the simulated car stable and keeping at least half the nominal Wk gain;
 //! and the full car with the design at every corner rides better than the
-//! passive car and still holds the roll.
+//! passive car and still holds the roll. A gain schedule on the road's
+//! roughness (`config/lqg-schedule.toml`) designs each regulator as the
+//! plain design of its weights and rides the rough road with the grip
+//! regulator.
 use hps::config::Config;
 use hps::control::lqg::LqgGains;
-use hps_hil::lqg::{self, DesignOptions};
+use hps_hil::lqg::{self, DesignOptions, ScheduleOptions};
 use hps_hil::model::params::PlantParams;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
@@ -194,5 +197,118 @@ fn the_full_cars_lqg_rides_better_and_still_holds_the_roll() {
         "peak roll {} against passive {}",
         active.roll_peak_deg,
         passive.roll_peak_deg
+    );
+}
+
+fn schedule() -> ScheduleOptions {
+    let path = repo().join("config/lqg-schedule.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    ScheduleOptions::from_toml_str(&text, "config/lqg-schedule.toml").unwrap()
+}
+
+fn scheduled_config(g: LqgGains) -> Config {
+    let mut cfg = config();
+    cfg.lqg = Some(std::sync::Arc::new(g));
+    cfg
+}
+
+#[test]
+fn a_scheduled_design_is_the_plain_design_of_each_points_weights() {
+    let p = params();
+    let o = options_of(&shipped());
+    let so = schedule();
+    let (dt, pe) = (0.001, p.bench.pressure_every as usize);
+    let d = lqg::design_scheduled(&p, &o, Some(&so), dt, pe).unwrap();
+    let s = d.gains.schedule.expect("a schedule");
+    assert_eq!(s.len, so.point.len() + 1);
+    // The filter and the nominal regulator are the plain design's.
+    let plain = lqg::design(&p, &o, dt, pe).unwrap();
+    assert_eq!(d.gains.l, plain.gains.l);
+    assert_eq!(
+        (d.gains.k, d.gains.k_integral),
+        (plain.gains.k, plain.gains.k_integral)
+    );
+    assert_eq!(s.k[s.nominal], plain.gains.k);
+    assert_eq!(
+        s.wheel_accel_rms_m_s2[s.nominal],
+        so.nominal_wheel_accel_rms_m_s2
+    );
+    // Each point is the plain design of the nominal options with its weights.
+    for i in 0..so.point.len() {
+        let oi = so.point_options(&o, i).unwrap();
+        let pi = lqg::design(&p, &oi, dt, pe).unwrap();
+        let j = (0..s.len)
+            .find(|&j| s.wheel_accel_rms_m_s2[j] == so.point[i].wheel_accel_rms_m_s2)
+            .unwrap();
+        assert_eq!(s.k[j], pi.gains.k, "point {i}");
+        assert_eq!(s.k_integral[j], pi.gains.k_integral, "point {i}");
+        assert_eq!(d.gains.schedule_design[j], so.point[i].weights);
+    }
+    // Points ascend.
+    assert!(s.wheel_accel_rms_m_s2[..s.len]
+        .windows(2)
+        .all(|w| w[0] < w[1]));
+    // What hpsd reads back is what was designed (the file's text).
+    let back = LqgGains::from_toml_str(&lqg::to_toml(&d.gains, ""), "t").unwrap();
+    assert_eq!(back.schedule, d.gains.schedule);
+    // A point may change regulator weights only.
+    let e = ScheduleOptions::from_toml_str(
+        "attack_s = 1.0\nrelease_s = 1.0\nnominal_wheel_accel_rms_m_s2 = 20.0\n\
+         [[point]]\nwheel_accel_rms_m_s2 = 40.0\nroad_gd0_m3 = 1e-3\n",
+        "s.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("s.toml: point[0]: `road_gd0_m3` is not a regulator weight"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_schedule_rides_a_rough_road_with_its_grip_regulator() {
+    let p = params();
+    let o = options_of(&shipped());
+    let d = lqg::design_scheduled(
+        &p,
+        &o,
+        Some(&schedule()),
+        0.001,
+        p.bench.pressure_every as usize,
+    )
+    .unwrap();
+    let sched = scheduled_config(d.gains);
+    let plain = config();
+    let load =
+        |name: &str| Scenario::load(&repo().join(format!("config/scenarios/{name}.toml"))).unwrap();
+    // Class D at 20 m/s: the wheel acceleration's rms (some 46 m/s²) lies
+    // beyond the grip point; the tyre leaves the road less than with the
+    // comfort design alone (measured: 0.96 s against 0.65 s;
+    // the passive car 0.64 s).
+    let d20 = load("iso8608-d-20ms");
+    let (a, b) = (
+        run(&d20, &p, &plain, Variant::HydroLqg),
+        run(&d20, &p, &sched, Variant::HydroLqg),
+    );
+    assert!(
+        b.liftoff_s < 0.8 * a.liftoff_s && b.dtl_rms < a.dtl_rms,
+        "lift-off {:.3} s scheduled against {:.3} s, DTL {:.4} against {:.4}",
+        b.liftoff_s,
+        a.liftoff_s,
+        b.dtl_rms,
+        a.dtl_rms
+    );
+    // Class C at 20 m/s, around the nominal point: the comfort kept
+    // within 2 % of the plain design's.
+    let c = class_c();
+    let (a, b) = (
+        run(&c, &p, &plain, Variant::HydroLqg),
+        run(&c, &p, &sched, Variant::HydroLqg),
+    );
+    assert!(
+        b.wk_rms_m_s2 < 1.02 * a.wk_rms_m_s2,
+        "class C Wk {:.4} scheduled against {:.4}",
+        b.wk_rms_m_s2,
+        a.wk_rms_m_s2
     );
 }

@@ -26,7 +26,12 @@
 //!   spool and the stroke integral `z` (levelling) in its cost; its entry
 //!   on the load state is the load's feed-forward (aim at the steady state
 //!   that carries the estimated load), applied to the load estimate through
-//!   a low-pass of `load_filter_s`.
+//!   a low-pass of `load_filter_s`;
+//! - optionally a gain schedule on the road's roughness (`[schedule]`,
+//!   [`Schedule`]): further regulators of the same model and filter with
+//!   other weights (a grip design for rough roads, say), each at a
+//!   wheel-acceleration rms; the cycle blends the two that bracket an
+//!   envelope of the measured wheel acceleration.
 //!
 //! # One period
 //! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
@@ -44,6 +49,7 @@
 //! equal to the control period (checked by `config`), and stability: the
 //! regulator's closed loop on the model (without the load state, which no
 //! input moves) and the estimator's error dynamics over one pressure period
+//! (and with each scheduled regulator, and blends of neighbouring ones)
 //! must have every eigenvalue inside the unit circle; with the corner
 //! sensors alone (pressure frames gone) none outside it (the load estimate,
 //! which only the pressures show, then holds).
@@ -63,6 +69,11 @@ pub const LOAD_STATE: usize = 10;
 pub const FIRST_PRESSURE_OUTPUT: usize = 3;
 /// The file format this build reads.
 pub const FORMAT: &str = "hps-lqg/1";
+/// Most regulators a gain schedule may hold (the nominal one included).
+pub const MAX_SCHEDULE: usize = 4;
+/// Blends between two neighbouring scheduled regulators whose closed loop
+/// is checked on load (besides the regulators themselves).
+const SCHEDULE_CHECKS: [f64; 3] = [0.25, 0.5, 0.75];
 
 /// The states, in order, with their units.
 pub const STATE_NAMES: [&str; NX] = [
@@ -161,9 +172,70 @@ pub struct LqgGains {
     /// filter keeps the load estimate's road-frequency wander, which a
     /// model error puts there, out of the command.
     pub load_filter_s: f64,
+    /// The regulators scheduled on the road's roughness, if the file has a
+    /// `[schedule]` (else `k`, `k_integral` always).
+    pub schedule: Option<Schedule>,
     /// What the file says about its design (weights, predicted figures),
     /// for the log and reports.
     pub design: BTreeMap<String, f64>,
+    /// The design weights of each scheduled regulator, in the schedule's
+    /// order (empty without a schedule).
+    pub schedule_design: Vec<BTreeMap<String, f64>>,
+}
+
+/// Regulators scheduled on the wheel acceleration's rms, the measure of the
+/// road's roughness the corner sensor gives without a model: a comfort
+/// design where the road is smooth, a grip design where it is rough.
+///
+/// The rms is an envelope of `a_u²` (a first-order low-pass that rises
+/// with `attack_s` and falls with `release_s`); the regulator in use is the
+/// linear blend, in the logarithm of that rms, of the two regulators whose
+/// points bracket it (the first below the lowest point, the last above the
+/// highest). The estimator is the same for all: only `k` and `k_i` blend,
+/// so the estimate and the integral carry on, and a blend moves the command
+/// no faster than the envelope moves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Schedule {
+    /// Rise time constant of the roughness envelope, s.
+    pub attack_s: f64,
+    /// Fall time constant, s.
+    pub release_s: f64,
+    /// Number of regulators in use (2 to [`MAX_SCHEDULE`]).
+    pub len: usize,
+    /// Wheel-acceleration rms of each regulator, ascending, m/s².
+    pub wheel_accel_rms_m_s2: [f64; MAX_SCHEDULE],
+    /// State feedback of each.
+    pub k: [SMatrix<f64, 1, NX>; MAX_SCHEDULE],
+    /// Integral feedback of each, 1/(m·s).
+    pub k_integral: [f64; MAX_SCHEDULE],
+    /// Which of them is the file's `[regulator]`.
+    pub nominal: usize,
+}
+
+impl Schedule {
+    /// The blend at the wheel-acceleration mean square `au2`: the lower
+    /// regulator's index and the weight of the next one.
+    pub fn position(&self, au2_m2_s4: f64) -> (usize, f64) {
+        let r = &self.wheel_accel_rms_m_s2[..self.len];
+        let rms = au2_m2_s4.max(0.0).sqrt();
+        if rms <= r[0] {
+            return (0, 0.0);
+        }
+        for i in 0..self.len - 1 {
+            if rms < r[i + 1] {
+                let w = (rms.ln() - r[i].ln()) / (r[i + 1].ln() - r[i].ln());
+                return (i, w);
+            }
+        }
+        (self.len - 2, 1.0)
+    }
+
+    /// The regulator `(k, k_i)` of the blend `(i, w)`.
+    pub fn blend(&self, i: usize, w: f64) -> (SMatrix<f64, 1, NX>, f64) {
+        let k = self.k[i] * (1.0 - w) + self.k[i + 1] * w;
+        let ki = self.k_integral[i] * (1.0 - w) + self.k_integral[i + 1] * w;
+        (k, ki)
+    }
 }
 
 #[derive(Deserialize)]
@@ -181,6 +253,28 @@ struct RawGains {
     model: RawModel,
     estimator: RawEstimator,
     regulator: RawRegulator,
+    #[serde(default)]
+    schedule: Option<RawSchedule>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSchedule {
+    attack_s: f64,
+    release_s: f64,
+    nominal_wheel_accel_rms_m_s2: f64,
+    point: Vec<RawPoint>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPoint {
+    wheel_accel_rms_m_s2: f64,
+    k: Vec<f64>,
+    k_integral: f64,
+    /// The design weights of this regulator (for reports).
+    #[serde(default)]
+    design: BTreeMap<String, f64>,
 }
 
 #[derive(Deserialize)]
@@ -301,6 +395,99 @@ fn to_dyn<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64
     DMatrix::from_fn(R, C, |i, j| m[(i, j)])
 }
 
+/// The `[schedule]` of a file, its points and the nominal regulator sorted
+/// by their wheel-acceleration rms.
+fn parse_schedule(
+    origin: &str,
+    rs: RawSchedule,
+    k: SMatrix<f64, 1, NX>,
+    k_integral: f64,
+) -> Result<(Schedule, Vec<BTreeMap<String, f64>>), LqgError> {
+    let invalid = |what: String| LqgError::Invalid {
+        origin: origin.into(),
+        what,
+    };
+    for (key, v) in [("attack_s", rs.attack_s), ("release_s", rs.release_s)] {
+        if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
+            return Err(invalid(format!(
+                "schedule.{key} = {v}: must be 0 (none) to 100 s"
+            )));
+        }
+    }
+    if rs.point.is_empty() || rs.point.len() > MAX_SCHEDULE - 1 {
+        return Err(invalid(format!(
+            "schedule.point: {} points, must be 1 to {} (besides the nominal regulator)",
+            rs.point.len(),
+            MAX_SCHEDULE - 1
+        )));
+    }
+    let rms_ok = |key: String, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(invalid(format!("{key} = {v}: must be above 0 m/s²")))
+        }
+    };
+    // (rms, k, k_i, design, nominal?)
+    let mut all = vec![(
+        rms_ok(
+            "schedule.nominal_wheel_accel_rms_m_s2".into(),
+            rs.nominal_wheel_accel_rms_m_s2,
+        )?,
+        k,
+        k_integral,
+        BTreeMap::new(),
+        true,
+    )];
+    for (i, p) in rs.point.into_iter().enumerate() {
+        let key = format!("schedule.point[{i}]");
+        let rms = rms_ok(
+            format!("{key}.wheel_accel_rms_m_s2"),
+            p.wheel_accel_rms_m_s2,
+        )?;
+        let kp = matrix::<1, NX>(origin, &format!("{key}.k"), std::slice::from_ref(&p.k))?;
+        if !p.k_integral.is_finite() {
+            return Err(invalid(format!(
+                "{key}.k_integral = {}: not finite",
+                p.k_integral
+            )));
+        }
+        if let Some((name, v)) = p.design.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(invalid(format!("{key}.design.{name} = {v}: not finite")));
+        }
+        all.push((rms, kp, p.k_integral, p.design, false));
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for w in all.windows(2) {
+        if w[1].0 <= w[0].0 * (1.0 + 1e-9) {
+            return Err(invalid(format!(
+                "schedule: two regulators at wheel_accel_rms_m_s2 = {}: each point needs its own",
+                w[0].0
+            )));
+        }
+    }
+    let mut s = Schedule {
+        attack_s: rs.attack_s,
+        release_s: rs.release_s,
+        len: all.len(),
+        wheel_accel_rms_m_s2: [0.0; MAX_SCHEDULE],
+        k: [SMatrix::zeros(); MAX_SCHEDULE],
+        k_integral: [0.0; MAX_SCHEDULE],
+        nominal: 0,
+    };
+    let mut designs = Vec::with_capacity(all.len());
+    for (i, (rms, kp, ki, d, nominal)) in all.into_iter().enumerate() {
+        s.wheel_accel_rms_m_s2[i] = rms;
+        s.k[i] = kp;
+        s.k_integral[i] = ki;
+        if nominal {
+            s.nominal = i;
+        }
+        designs.push(d);
+    }
+    Ok((s, designs))
+}
+
 impl LqgGains {
     /// Read and validate a gains file.
     pub fn load(path: &std::path::Path) -> Result<LqgGains, LqgError> {
@@ -400,6 +587,13 @@ impl LqgGains {
                 return Err(invalid(format!("design.{name} = {v}: not finite")));
             }
         }
+        let (schedule, schedule_design) = match raw.schedule {
+            None => (None, Vec::new()),
+            Some(rs) => {
+                let (s, d) = parse_schedule(origin, rs, k, r.k_integral)?;
+                (Some(s), d)
+            }
+        };
         let g = LqgGains {
             dt_s: raw.dt_s,
             pressure_every: raw.pressure_every,
@@ -413,7 +607,9 @@ impl LqgGains {
             k_integral: r.k_integral,
             integral_limit_m_s: r.integral_limit_m_s,
             load_filter_s: r.load_filter_s,
+            schedule,
             design: raw.design,
+            schedule_design,
         };
         g.check_stable(origin)?;
         Ok(g)
@@ -435,19 +631,25 @@ impl LqgGains {
         self.k_integral = other.k_integral;
         self.integral_limit_m_s = other.integral_limit_m_s;
         self.load_filter_s = other.load_filter_s;
+        self.schedule = other.schedule;
     }
 
     /// The regulator's closed loop on the model, with the stroke integral
     /// and without the load state (which no input moves).
     pub fn regulator_loop(&self) -> DMatrix<f64> {
+        self.regulator_loop_with(&self.k, self.k_integral)
+    }
+
+    /// [`LqgGains::regulator_loop`] with the feedback `(k, k_i)`.
+    pub fn regulator_loop_with(&self, k: &SMatrix<f64, 1, NX>, k_integral: f64) -> DMatrix<f64> {
         let keep: Vec<usize> = (0..NX).filter(|&i| i != LOAD_STATE).collect();
         let n = keep.len() + 1;
         let mut m = DMatrix::zeros(n, n);
         for (r, &i) in keep.iter().enumerate() {
             for (c, &j) in keep.iter().enumerate() {
-                m[(r, c)] = self.a[(i, j)] - self.b[i] * self.k[(0, j)];
+                m[(r, c)] = self.a[(i, j)] - self.b[i] * k[(0, j)];
             }
-            m[(r, n - 1)] = -self.b[i] * self.k_integral;
+            m[(r, n - 1)] = -self.b[i] * k_integral;
         }
         // z⁺ = z + dt·s (the stroke is state 0).
         m[(n - 1, 0)] = self.dt_s;
@@ -477,6 +679,36 @@ impl LqgGains {
         let r = spectral_radius(&self.regulator_loop());
         if r.is_nan() || r >= 1.0 {
             return Err(unstable("the regulator's closed loop", r));
+        }
+        if let Some(s) = &self.schedule {
+            for i in 0..s.len {
+                let r = spectral_radius(&self.regulator_loop_with(&s.k[i], s.k_integral[i]));
+                if r.is_nan() || r >= 1.0 {
+                    return Err(unstable(
+                        &format!(
+                            "the scheduled regulator at {} m/s²",
+                            s.wheel_accel_rms_m_s2[i]
+                        ),
+                        r,
+                    ));
+                }
+            }
+            for i in 0..s.len - 1 {
+                for w in SCHEDULE_CHECKS {
+                    let (k, ki) = s.blend(i, w);
+                    let r = spectral_radius(&self.regulator_loop_with(&k, ki));
+                    if r.is_nan() || r >= 1.0 {
+                        return Err(unstable(
+                            &format!(
+                                "the blend {w} of the scheduled regulators at {} and {} m/s²",
+                                s.wheel_accel_rms_m_s2[i],
+                                s.wheel_accel_rms_m_s2[i + 1]
+                            ),
+                            r,
+                        ));
+                    }
+                }
+            }
         }
         let mut period = DMatrix::<f64>::identity(NX, NX);
         for j in 0..self.pressure_every {
@@ -529,6 +761,9 @@ pub struct LqgState {
     load_lp_n: Option<f64>,
     since_pressure: usize,
     requested: f64,
+    /// The wheel acceleration's mean-square envelope of the gain schedule,
+    /// m²/s⁴ (None: not started; it starts at the nominal regulator's).
+    au2_m2_s4: Option<f64>,
 }
 
 impl Default for LqgState {
@@ -540,6 +775,7 @@ impl Default for LqgState {
             // No pressure frame yet: the corner-sensor-only gain.
             since_pressure: MAX_PHASES,
             requested: 0.0,
+            au2_m2_s4: None,
         }
     }
 }
@@ -565,10 +801,44 @@ impl LqgState {
         self.load_lp_n.unwrap_or(self.x[LOAD_STATE])
     }
 
+    /// The wheel acceleration's rms as the gain schedule sees it, m/s²
+    /// (None: no schedule, or not started).
+    pub fn wheel_accel_rms_m_s2(&self) -> Option<f64> {
+        self.au2_m2_s4.map(f64::sqrt)
+    }
+
+    /// The feedback in use: the file's regulator, or the schedule's blend at
+    /// the roughness envelope.
+    pub fn feedback(&self, g: &LqgGains) -> (SMatrix<f64, 1, NX>, f64) {
+        match (&g.schedule, self.au2_m2_s4) {
+            (Some(s), Some(au2)) => {
+                let (i, w) = s.position(au2);
+                s.blend(i, w)
+            }
+            _ => (g.k, g.k_integral),
+        }
+    }
+
     fn command(&self, g: &LqgGains) -> f64 {
-        let kd = g.k[(0, LOAD_STATE)];
-        -(g.k * self.x)[(0, 0)] + kd * (self.x[LOAD_STATE] - self.load_n())
-            - g.k_integral * self.z_m_s
+        let (k, k_integral) = self.feedback(g);
+        let kd = k[(0, LOAD_STATE)];
+        -(k * self.x)[(0, 0)] + kd * (self.x[LOAD_STATE] - self.load_n()) - k_integral * self.z_m_s
+    }
+
+    /// Move the schedule's envelope by one sample of the wheel acceleration.
+    fn track_roughness(&mut self, g: &LqgGains, wheel_accel_m_s2: f64) {
+        let Some(s) = &g.schedule else {
+            return;
+        };
+        let nominal = s.wheel_accel_rms_m_s2[s.nominal];
+        let prev = self.au2_m2_s4.unwrap_or(nominal * nominal);
+        let sample = wheel_accel_m_s2 * wheel_accel_m_s2;
+        let tau = if sample > prev {
+            s.attack_s
+        } else {
+            s.release_s
+        };
+        self.au2_m2_s4 = Some(prev + g.dt_s / (tau + g.dt_s) * (sample - prev));
     }
 
     /// Correct the estimate with this period's measurements and return the
@@ -596,6 +866,7 @@ impl LqgState {
                 }
             }
             self.x += g.l[phase] * e;
+            self.track_roughness(g, y.wheel_accel_m_s2);
         }
         let d = self.x[LOAD_STATE];
         self.load_lp_n = Some(match self.load_lp_n {
@@ -622,7 +893,8 @@ impl LqgState {
         let dz = g.dt_s * self.x[0];
         let limited = (sent - self.requested).abs() > 1e-12;
         // The integral's share of the command moves by −k_i·dz.
-        let pushes_into_limit = limited && (-g.k_integral * dz) * (self.requested - sent) > 0.0;
+        let k_integral = self.feedback(g).1;
+        let pushes_into_limit = limited && (-k_integral * dz) * (self.requested - sent) > 0.0;
         if !pushes_into_limit {
             self.z_m_s = (self.z_m_s + dz).clamp(-g.integral_limit_m_s, g.integral_limit_m_s);
         }
@@ -638,8 +910,9 @@ impl LqgState {
         self.z_m_s = 0.0;
         let feedback = self.command(new);
         self.z_m_s = saved;
-        self.z_m_s = if new.k_integral != 0.0 {
-            ((feedback - before) / new.k_integral)
+        let new_k_integral = self.feedback(new).1;
+        self.z_m_s = if new_k_integral != 0.0 {
+            ((feedback - before) / new_k_integral)
                 .clamp(-new.integral_limit_m_s, new.integral_limit_m_s)
         } else {
             0.0
@@ -856,6 +1129,165 @@ mod tests {
             let u = s.update(&g1, &y);
             s.commit(&g1, u);
         }
+        let before = s.command(&g1);
+        s.retune(&g1, &g2);
+        assert!((s.command(&g2) - before).abs() < 1e-12);
+    }
+
+    /// `toml_text` with a schedule: the nominal regulator at 10 m/s², a
+    /// second one (stroke gain `k0_rough`) at 40 m/s².
+    fn scheduled_text(k0: f64, k0_rough: f64, extra: &str) -> String {
+        let k: Vec<String> = (0..NX)
+            .map(|i| {
+                if i == 0 {
+                    format!("{k0_rough}")
+                } else {
+                    "0.0".into()
+                }
+            })
+            .collect();
+        format!(
+            "{}\n[schedule]\nattack_s = 0.01\nrelease_s = 1.0\n\
+             nominal_wheel_accel_rms_m_s2 = 10.0\n{extra}\n\
+             [[schedule.point]]\nwheel_accel_rms_m_s2 = 40.0\nk = [{}]\nk_integral = 4.0\n\
+             design = {{ rho_dtl = 50.0 }}\n",
+            toml_text(0.9, k0),
+            k.join(", ")
+        )
+    }
+
+    #[test]
+    fn a_schedule_loads_sorted_with_its_nominal_regulator() {
+        let g = LqgGains::from_toml_str(&scheduled_text(10.0, 30.0, ""), "s.toml").unwrap();
+        let s = g.schedule.unwrap();
+        assert_eq!(s.len, 2);
+        assert_eq!(s.nominal, 0);
+        assert_eq!(s.wheel_accel_rms_m_s2[..2], [10.0, 40.0]);
+        assert_eq!((s.k[0][(0, 0)], s.k_integral[0]), (10.0, 2.0));
+        assert_eq!((s.k[1][(0, 0)], s.k_integral[1]), (30.0, 4.0));
+        assert_eq!(g.schedule_design[1]["rho_dtl"], 50.0);
+        // The blend is linear in the logarithm of the rms: at the
+        // geometric mean (20 m/s²) halfway, clamped beyond the ends.
+        let (i, w) = s.position(400.0);
+        assert_eq!(i, 0);
+        assert!((w - 0.5).abs() < 1e-12, "{w}");
+        assert_eq!(s.position(1.0), (0, 0.0));
+        assert_eq!(s.position(1e6), (0, 1.0));
+        let (k, ki) = s.blend(0, 0.5);
+        assert_eq!((k[(0, 0)], ki), (20.0, 3.0));
+    }
+
+    #[test]
+    fn bad_schedules_are_refused_with_the_reason() {
+        let dup = "[[schedule.point]]\nwheel_accel_rms_m_s2 = 10.0\nk = [1.0]\nk_integral = 1.0\n";
+        let cases = [
+            (
+                scheduled_text(10.0, 30.0, "").replace("attack_s = 0.01", "attack_s = -1"),
+                "schedule.attack_s",
+            ),
+            (
+                scheduled_text(10.0, 30.0, "").replace(
+                    "nominal_wheel_accel_rms_m_s2 = 10.0",
+                    "nominal_wheel_accel_rms_m_s2 = 40.0",
+                ),
+                "two regulators at wheel_accel_rms_m_s2 = 40",
+            ),
+            (
+                scheduled_text(10.0, 30.0, "")
+                    .replace("wheel_accel_rms_m_s2 = 40.0", "wheel_accel_rms_m_s2 = 0.0"),
+                "schedule.point[0].wheel_accel_rms_m_s2",
+            ),
+            (
+                scheduled_text(10.0, 30.0, "").replace("k_integral = 4.0", "k_integral = inf"),
+                "schedule.point[0].k_integral",
+            ),
+            (
+                scheduled_text(10.0, 30.0, "").replace("rho_dtl = 50.0", "rho_dtl = nan"),
+                "schedule.point[0].design.rho_dtl",
+            ),
+            (
+                format!("{}{dup}", scheduled_text(10.0, 30.0, "")),
+                "schedule.point[1].k",
+            ),
+            (
+                format!("{}{dup}{dup}{dup}", scheduled_text(10.0, 30.0, "")),
+                "4 points, must be 1 to 3",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = LqgGains::from_toml_str(&text, "g.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("g.toml: "), "{e}");
+            assert!(e.contains(want), "{want:?} not in {e}");
+        }
+        // A scheduled regulator that destabilises the loop: 0.9 − 0.001·k < −1.
+        let e = LqgGains::from_toml_str(&scheduled_text(10.0, 2500.0, ""), "g.toml").unwrap_err();
+        assert!(
+            matches!(&e, LqgError::Unstable { what, .. } if what.contains("scheduled regulator at 40")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_schedule_follows_the_roughness_envelope() {
+        let g = LqgGains::from_toml_str(&scheduled_text(10.0, 30.0, ""), "s.toml").unwrap();
+        let plain = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let mut s = LqgState::default();
+        // Before any sample: the nominal regulator.
+        assert_eq!(s.feedback(&g), (g.k, g.k_integral));
+        assert_eq!(s.wheel_accel_rms_m_s2(), None);
+        let mut y = LqgInput {
+            sensors_fresh: true,
+            wheel_accel_m_s2: 80.0,
+            ..LqgInput::default()
+        };
+        // A rough road: the envelope rises with the 10 ms attack, to the
+        // rough regulator (clamped at the last point).
+        for _ in 0..200 {
+            let u = s.update(&g, &y);
+            s.commit(&g, u);
+        }
+        let rms = s.wheel_accel_rms_m_s2().unwrap();
+        assert!((rms - 80.0).abs() < 0.1, "{rms}");
+        assert_eq!(s.feedback(&g).0[(0, 0)], 30.0);
+        // Smooth again: it falls with the 1 s release, not at once.
+        y.wheel_accel_m_s2 = 0.0;
+        for _ in 0..100 {
+            let u = s.update(&g, &y);
+            s.commit(&g, u);
+        }
+        let rms = s.wheel_accel_rms_m_s2().unwrap();
+        assert!(rms > 70.0 && rms < 80.0, "{rms}");
+        for _ in 0..10_000 {
+            let u = s.update(&g, &y);
+            s.commit(&g, u);
+        }
+        assert_eq!(s.feedback(&g).0[(0, 0)], 10.0);
+        // Without a schedule the envelope is not kept.
+        let mut p = LqgState::default();
+        p.update(&plain, &y);
+        assert_eq!(p.wheel_accel_rms_m_s2(), None);
+    }
+
+    #[test]
+    fn retune_to_a_schedule_is_bumpless() {
+        let g1 = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let g2 = LqgGains::from_toml_str(&scheduled_text(10.0, 30.0, ""), "s.toml").unwrap();
+        let mut s = LqgState::default();
+        let y = LqgInput {
+            stroke_error_m: 0.01,
+            wheel_accel_m_s2: 40.0,
+            sensors_fresh: true,
+            ..LqgInput::default()
+        };
+        for _ in 0..50 {
+            let u = s.update(&g2, &y);
+            s.commit(&g2, u);
+        }
+        let before = s.command(&g2);
+        s.retune(&g2, &g1);
+        assert!((s.command(&g1) - before).abs() < 1e-12);
         let before = s.command(&g1);
         s.retune(&g1, &g2);
         assert!((s.command(&g2) - before).abs() < 1e-12);

@@ -5,6 +5,7 @@
 //! hps-tune design --out config/lqg-quarter.toml [--plant config/plant.toml]
 //!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
 //!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
+//!     [--schedule FILE]
 //! ```
 //! The control period is the config's (`cycle.rate_hz`), the pressure
 //! schedule the plant's (`[bench] pressure_every`, or `--pressure-every`:
@@ -14,7 +15,11 @@
 //! weights of a tuner result's chosen (or `--candidate`) design of the
 //! `lqg` family, then each `--set`. The file's `[design]` table records
 //! every option and the linear model's predicted figures, so a file says how
-//! it was made.
+//! it was made. `--schedule` adds the regulators of a gain schedule on the
+//! road's roughness (`hps_hil::lqg::ScheduleOptions`: a TOML file with
+//! `attack_s`, `release_s`, `nominal_wheel_accel_rms_m_s2` and one
+//! `[[point]]` per further regulator, its `wheel_accel_rms_m_s2` and the
+//! regulator weights it changes), written to the file's `[schedule]`.
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hps::config::Config;
@@ -52,6 +57,11 @@ pub struct DesignArgs {
     /// `[bench] pressure_every`).
     #[arg(long)]
     pressure_every: Option<usize>,
+    /// A gain schedule on the road's roughness (TOML: attack_s, release_s,
+    /// nominal_wheel_accel_rms_m_s2, [[point]] wheel_accel_rms_m_s2 and
+    /// the regulator weights it changes).
+    #[arg(long)]
+    schedule: Option<PathBuf>,
 }
 
 /// Parse `--options`, a result's weights and `--set`s over the defaults.
@@ -122,7 +132,18 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         &a.sets,
     )?;
     let pressure_every = a.pressure_every.unwrap_or(p.bench.pressure_every as usize);
-    let d = lqg::design(&p, &o, cfg.core.period_s, pressure_every)
+    let schedule = match &a.schedule {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading the schedule {}", path.display()))?;
+            Some(lqg::ScheduleOptions::from_toml_str(
+                &text,
+                &path.display().to_string(),
+            )?)
+        }
+        None => None,
+    };
+    let d = lqg::design_scheduled(&p, &o, schedule.as_ref(), cfg.core.period_s, pressure_every)
         .with_context(|| format!("designing for {}", a.plant.display()))?;
     let header = format!(
         "LQG gains for hpsd (strategy = \"lqg\"), written by hps-tune design.\n\
@@ -139,7 +160,11 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         o.entries()
             .iter()
             .map(|(k, v)| format!(" --set {k}={v:e}"))
-            .collect::<String>(),
+            .collect::<String>()
+            + &a.schedule
+                .as_ref()
+                .map(|s| format!(" --schedule {}", s.display()))
+                .unwrap_or_default(),
     );
     let text = lqg::to_toml(&d.gains, &header);
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
