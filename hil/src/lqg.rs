@@ -868,6 +868,51 @@ impl ScheduleOptions {
         Ok(so)
     }
 
+    /// Set `name` (without the `schedule.` prefix): `attack_s`,
+    /// `release_s`, `nominal_wheel_accel_rms_m_s2`, or `point<i>.<key>` with
+    /// `<key>` the point's `wheel_accel_rms_m_s2` or one of
+    /// [`SCHEDULE_OPTION_NAMES`] (what the tuner's axes `schedule.…` set).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), DesignError> {
+        let unknown = || DesignError::UnknownOption(format!("schedule.{name}"));
+        match name {
+            "attack_s" => self.attack_s = value,
+            "release_s" => self.release_s = value,
+            "nominal_wheel_accel_rms_m_s2" => self.nominal_wheel_accel_rms_m_s2 = value,
+            _ => {
+                let (point, key) = name
+                    .strip_prefix("point")
+                    .and_then(|r| r.split_once('.'))
+                    .ok_or_else(unknown)?;
+                let i: usize = point.parse().map_err(|_| unknown())?;
+                let pt = self.point.get_mut(i).ok_or_else(unknown)?;
+                if key == "wheel_accel_rms_m_s2" {
+                    pt.wheel_accel_rms_m_s2 = value;
+                } else if SCHEDULE_OPTION_NAMES.contains(&key) {
+                    pt.weights.insert(key.to_string(), value);
+                } else {
+                    return Err(unknown());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The names [`ScheduleOptions::set`] takes for this schedule, with the
+    /// `schedule.` prefix.
+    pub fn names(&self) -> Vec<String> {
+        let mut v: Vec<String> = ["attack_s", "release_s", "nominal_wheel_accel_rms_m_s2"]
+            .iter()
+            .map(|n| format!("schedule.{n}"))
+            .collect();
+        for i in 0..self.point.len() {
+            v.push(format!("schedule.point{i}.wheel_accel_rms_m_s2"));
+            for n in SCHEDULE_OPTION_NAMES {
+                v.push(format!("schedule.point{i}.{n}"));
+            }
+        }
+        v
+    }
+
     /// The options of point `i`: the nominal ones with its weights.
     pub fn point_options(
         &self,

@@ -1,6 +1,7 @@
 //! The tuner: plan parsing and its errors, the candidates' order, shards,
 //! merge (equal to the unsharded run, refusing bad shard sets), the Pareto
-//! set, the robustness check, and `hps-tune`'s command line.
+//! set, the robustness check, case limits, plans with a gain schedule, and
+//! `hps-tune`'s command line.
 //! Runs are kept short (2 s cases) so the file takes seconds.
 use hps_hil::tune::check;
 use hps_hil::tune::eval::{self, Shard};
@@ -438,7 +439,7 @@ fn command_line_writes_the_files_and_errors_in_one_line() {
                 "x",
                 out.join("result.json").to_str().unwrap(),
             ],
-            "format is \"hps-tune-result/1\", expected \"hps-tune-shard/1\"",
+            "format is \"hps-tune-result/2\", expected \"hps-tune-shard/2\"",
         ),
         (
             vec![
@@ -601,4 +602,169 @@ fn lqg_plan_runs_and_its_choice_becomes_a_gains_file() {
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("not of `lqg`"), "{err}");
+}
+
+/// A one-case LQG plan with a gain schedule and a limit on its case.
+fn schedule_plan(limit: &str, axes: &str) -> String {
+    format!(
+        r#"name = "sched"
+family = "lqg"
+controller = "../hpsd.toml"
+plant = "../plant.toml"
+schedule = "../lqg-schedule.toml"
+
+[axes]
+rho_stroke = [500.0]
+{axes}
+
+[[cases]]
+scenario = "../scenarios/paper.toml"
+duration_s = 3.0
+{limit}
+"#
+    )
+}
+
+#[test]
+fn case_limits_and_schedule_axes_are_checked_with_the_key() {
+    let axes = "\"schedule.point0.rho_dtl\" = [30.0, 80.0]";
+    let ok = parse(&schedule_plan("[cases.limit]\nratio = 1.1", axes)).unwrap();
+    assert_eq!(ok.n_candidates(), 2);
+    let l = ok.cases[0].limit.as_ref().unwrap();
+    assert_eq!(
+        (l.against.as_str(), l.ratio, l.metrics.len()),
+        ("passive", 1.1, 8)
+    );
+    for (limit, want) in [
+        (
+            "[cases.limit]\nratio = 1.1\nagainst = \"skyhook\"",
+            "cases[0].limit.against = \"skyhook\" is not allowed",
+        ),
+        ("[cases.limit]\nratio = -1.0", "cases[0].limit.ratio = -1"),
+        (
+            "[cases.limit]\nratio = 1.1\nmetrics = [\"comfort\"]",
+            "cases[0].limit.metrics = \"comfort\" is not allowed: some of wk_rms, peak_body_accel",
+        ),
+        (
+            "[cases.limit]\nratio = 1.1\nmetrics = []",
+            "cases[0].limit.metrics = []",
+        ),
+        ("[cases.limit]\nratio = 1.1\nmax = 2", "unknown field `max`"),
+    ] {
+        let e = parse_err(&schedule_plan(limit, axes));
+        assert!(e.contains(want), "{want:?} not in {e}");
+    }
+    // Schedule axes need a schedule, and one of its points.
+    let e =
+        parse_err(&schedule_plan("", axes).replace("schedule = \"../lqg-schedule.toml\"\n", ""));
+    assert!(
+        e.contains("axes.schedule.point0.rho_dtl") && e.contains("not a weight"),
+        "{e}"
+    );
+    let e = parse_err(&schedule_plan("", "\"schedule.point7.rho_dtl\" = [30.0]"));
+    assert!(e.contains("axes.schedule.point7.rho_dtl"), "{e}");
+    let e = parse_err(&schedule_plan(
+        "",
+        "\"schedule.point0.road_gd0_m3\" = [1e-3]",
+    ));
+    assert!(
+        e.contains("schedule.point0.rho_dtl"),
+        "the names are listed: {e}"
+    );
+    let e = parse_err(&plan_text(AXES_2X3).replace(
+        "dtl_allowance = 1.5",
+        "dtl_allowance = 1.5\nschedule = \"../lqg-schedule.toml\"",
+    ));
+    assert!(e.contains("lqg family only"), "{e}");
+}
+
+#[test]
+fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
+    use hps_hil::tune::eval::{evaluate, Metric, METRICS};
+    let axes = "\"schedule.point0.rho_dtl\" = [30.0, 80.0]";
+    // Against the hydro-neutral car, on the metrics the paper-road goal names.
+    let limit = "[cases.limit]\nagainst = \"hydro-neutral\"\nratio = 1.05\n\
+                 metrics = [\"wk_rms\", \"peak_body_disp\", \"dtl_rms\"]";
+    let plan = parse(&schedule_plan(limit, axes)).unwrap();
+    let ev = evaluate(&plan, Shard::WHOLE, &|_, _| {}).unwrap();
+    let neutral = ev.baselines[0]
+        .neutral
+        .clone()
+        .expect("the hydro-neutral reference");
+    assert_ne!(neutral, ev.baselines[0].metrics);
+    for c in &ev.candidates {
+        let lr = c.cases[0].limit.as_ref().expect("a limit result");
+        // The worst ratio, recomputed from the metrics.
+        let m = &c.cases[0].metrics;
+        let worst = [Metric::WkRms, Metric::PeakBodyDisp, Metric::DtlRms]
+            .iter()
+            .map(|k| k.of(m) / k.of(&neutral))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            (lr.worst_ratio - worst).abs() < 1e-12,
+            "{lr:?} against {worst}"
+        );
+        assert_eq!(lr.within, worst <= 1.05);
+        assert_eq!(
+            c.aggregate.feasible,
+            lr.within && c.aggregate.stop_contact_s == 0.0
+        );
+    }
+    // A limit no car meets: nothing is feasible.
+    let strict = parse(&schedule_plan("[cases.limit]\nratio = 0.01", axes)).unwrap();
+    let ev = evaluate(&strict, Shard::WHOLE, &|_, _| {}).unwrap();
+    assert!(ev.candidates.iter().all(|c| !c.aggregate.feasible));
+    assert_eq!(METRICS.len(), 8);
+
+    // The command line: run, then design the choice with the plan's schedule.
+    let dir = tmp("sched");
+    let plan_file = dir.join("plan.toml");
+    let config_dir = format!("{}/", repo().join("config").display());
+    std::fs::write(
+        &plan_file,
+        schedule_plan(limit, axes).replace("../", &config_dir),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = tune(&[
+        "run",
+        plan_file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let result = out.join("result.json");
+    let gains = dir.join("g.toml");
+    let o = tune(&[
+        "design",
+        "--from-result",
+        result.to_str().unwrap(),
+        "--candidate",
+        "1",
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("give the plan's schedule file with --schedule"),
+        "{err}"
+    );
+    let o = tune(&[
+        "design",
+        "--from-result",
+        result.to_str().unwrap(),
+        "--candidate",
+        "1",
+        "--schedule",
+        "config/lqg-schedule.toml",
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let g = hps::control::lqg::LqgGains::load(&gains).unwrap();
+    let s = g.schedule.expect("a schedule");
+    let rough = (0..s.len)
+        .max_by(|&a, &b| s.wheel_accel_rms_m_s2[a].total_cmp(&s.wheel_accel_rms_m_s2[b]))
+        .unwrap();
+    assert_eq!(g.schedule_design[rough]["rho_dtl"], 80.0);
 }

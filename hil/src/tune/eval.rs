@@ -67,21 +67,134 @@ pub struct CaseMetrics {
     /// Time with the tyre off the road, s.
     #[serde(with = "nan_as_null")]
     pub liftoff_s: f64,
+    /// Peak |body acceleration|, m/s².
+    #[serde(with = "nan_as_null")]
+    pub peak_body_accel_m_s2: f64,
+    /// Vibration dose value of the Wk-weighted body acceleration, m/s^1.75.
+    #[serde(with = "nan_as_null")]
+    pub vdv_m_s175: f64,
+    /// Peak |body displacement|, m.
+    #[serde(with = "nan_as_null")]
+    pub peak_body_disp_m: f64,
+    /// Rms body displacement, m.
+    #[serde(with = "nan_as_null")]
+    pub rms_body_disp_m: f64,
 }
+
+/// Lift-off within this much of a limit counts as within it (two samples
+/// of the 1 kHz corner sensor: a few milliseconds of lift-off over a run
+/// are noise, and a ratio of them says nothing).
+pub const LIFTOFF_SLACK_S: f64 = 0.002;
 
 impl CaseMetrics {
     /// Whether every value is finite.
     pub fn finite(&self) -> bool {
-        [
-            self.wk_rms_m_s2,
-            self.dtl_rms,
-            self.stroke_peak_m,
-            self.stop_contact_s,
-            self.liftoff_s,
-        ]
-        .iter()
-        .all(|v| v.is_finite())
+        METRICS.iter().all(|m| m.of(self).is_finite()) && self.stop_contact_s.is_finite()
     }
+}
+
+/// A ride metric a case's limit may bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    /// [`CaseMetrics::wk_rms_m_s2`].
+    WkRms,
+    /// [`CaseMetrics::peak_body_accel_m_s2`].
+    PeakBodyAccel,
+    /// [`CaseMetrics::vdv_m_s175`].
+    Vdv,
+    /// [`CaseMetrics::peak_body_disp_m`].
+    PeakBodyDisp,
+    /// [`CaseMetrics::rms_body_disp_m`].
+    RmsBodyDisp,
+    /// [`CaseMetrics::stroke_peak_m`].
+    StrokePeak,
+    /// [`CaseMetrics::dtl_rms`].
+    DtlRms,
+    /// [`CaseMetrics::liftoff_s`].
+    Liftoff,
+}
+
+/// Every [`Metric`], in the order of the README's tables.
+pub const METRICS: [Metric; 8] = [
+    Metric::WkRms,
+    Metric::PeakBodyAccel,
+    Metric::Vdv,
+    Metric::PeakBodyDisp,
+    Metric::RmsBodyDisp,
+    Metric::StrokePeak,
+    Metric::DtlRms,
+    Metric::Liftoff,
+];
+
+impl Metric {
+    /// Its name in plans and results.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::WkRms => "wk_rms",
+            Metric::PeakBodyAccel => "peak_body_accel",
+            Metric::Vdv => "vdv",
+            Metric::PeakBodyDisp => "peak_body_disp",
+            Metric::RmsBodyDisp => "rms_body_disp",
+            Metric::StrokePeak => "stroke_peak",
+            Metric::DtlRms => "dtl_rms",
+            Metric::Liftoff => "liftoff",
+        }
+    }
+
+    /// The metric of `name`.
+    pub fn from_name(name: &str) -> Option<Metric> {
+        METRICS.iter().copied().find(|m| m.name() == name)
+    }
+
+    /// Its value in `m`.
+    pub fn of(self, m: &CaseMetrics) -> f64 {
+        match self {
+            Metric::WkRms => m.wk_rms_m_s2,
+            Metric::PeakBodyAccel => m.peak_body_accel_m_s2,
+            Metric::Vdv => m.vdv_m_s175,
+            Metric::PeakBodyDisp => m.peak_body_disp_m,
+            Metric::RmsBodyDisp => m.rms_body_disp_m,
+            Metric::StrokePeak => m.stroke_peak_m,
+            Metric::DtlRms => m.dtl_rms,
+            Metric::Liftoff => m.liftoff_s,
+        }
+    }
+
+    /// How far `value` is from `ratio` times the reference `reference`, as a
+    /// ratio (≤ `ratio`: within). Lift-off within [`LIFTOFF_SLACK_S`] of the
+    /// limit counts as at it; a zero reference with a zero value is 0.
+    pub fn ratio(self, value: f64, reference: f64, ratio: f64) -> f64 {
+        let slack = if self == Metric::Liftoff {
+            LIFTOFF_SLACK_S
+        } else {
+            0.0
+        };
+        if value <= ratio * reference + slack {
+            if reference > 0.0 {
+                (value / reference).min(ratio)
+            } else {
+                0.0
+            }
+        } else if reference > 0.0 {
+            value / reference
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// A case's limit (a plan's `[cases.limit]`): every named metric at most
+/// `ratio` times the reference car's on the same case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limit {
+    /// The reference car: `passive` or `hydro-neutral`.
+    pub against: String,
+    /// The largest ratio allowed.
+    pub ratio: f64,
+    /// The metrics bounded.
+    pub metrics: Vec<Metric>,
 }
 
 /// A candidate's run of one case, with its ratios to the passive car.
@@ -98,6 +211,24 @@ pub struct CaseResult {
     /// DTL rms / the passive car's.
     #[serde(with = "nan_as_null")]
     pub dtl_ratio: f64,
+    /// With a limit: the worst of its metrics against the reference (as
+    /// [`Metric::ratio`]) and which it is; the candidate is infeasible if
+    /// it is above the limit's ratio.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<LimitResult>,
+}
+
+/// How a case's run stands against its limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitResult {
+    /// The worst metric's ratio to the reference.
+    #[serde(with = "nan_as_null")]
+    pub worst_ratio: f64,
+    /// The worst metric.
+    pub worst: Metric,
+    /// Whether every metric is within the limit.
+    pub within: bool,
 }
 
 /// A candidate's numbers over the whole training set.
@@ -145,6 +276,9 @@ impl Aggregate {
         let liftoff_s = finite_or_nan(cases.iter().map(|c| c.metrics.liftoff_s).sum());
         let feasible = !cases.is_empty()
             && cases.iter().all(|c| c.metrics.finite())
+            && cases
+                .iter()
+                .all(|c| c.limit.as_ref().is_none_or(|l| l.within))
             && wk_ratio.is_finite()
             && dtl_ratio.is_finite()
             && stop_contact_s == 0.0;
@@ -181,6 +315,9 @@ pub struct Baseline {
     pub case: String,
     /// The passive car's metrics.
     pub metrics: CaseMetrics,
+    /// The hydro-neutral car's, for a case whose limit is against it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neutral: Option<CaseMetrics>,
 }
 
 /// One slice of a plan: candidates with `index % count == k`.
@@ -287,26 +424,40 @@ pub fn run_case(
             plant.stops.s_max_m,
         )),
         liftoff_s: finite_or_nan(m.liftoff_s),
+        peak_body_accel_m_s2: finite_or_nan(m.peak_body_accel_m_s2),
+        vdv_m_s175: finite_or_nan(m.vdv_m_s175),
+        peak_body_disp_m: finite_or_nan(m.peak_body_disp_m),
+        rms_body_disp_m: finite_or_nan(m.rms_body_disp_m),
     })
 }
 
 /// The passive car on every case, checked to be a usable reference (Wk and
 /// DTL finite and > 0); `tick` is called after each run.
 pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>, TuneError> {
-    let runs: Vec<Result<CaseMetrics, TuneError>> = plan
+    type Runs = (
+        Result<CaseMetrics, TuneError>,
+        Option<Result<CaseMetrics, TuneError>>,
+    );
+    let runs: Vec<Runs> = plan
         .cases
         .par_iter()
         .map(|c| {
             let r = run_case(c, &c.plant, &plan.controller, Variant::Passive);
             tick();
-            r
+            let neutral = c
+                .limit
+                .as_ref()
+                .filter(|l| l.against == "hydro-neutral")
+                .map(|_| run_case(c, &c.plant, &plan.controller, Variant::HydroNeutral));
+            (r, neutral)
         })
         .collect();
     plan.cases
         .iter()
         .zip(runs)
-        .map(|(c, m)| {
+        .map(|(c, (m, neutral))| {
             let m = m?;
+            let neutral = neutral.transpose()?;
             for (what, v) in [("Wk rms", m.wk_rms_m_s2), ("DTL rms", m.dtl_rms)] {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(TuneError::Baseline {
@@ -320,9 +471,32 @@ pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>,
             Ok(Baseline {
                 case: c.name.clone(),
                 metrics: m,
+                neutral,
             })
         })
         .collect()
+}
+
+/// How `m` stands against the limit `l` with the reference of `b`.
+pub fn limit_result(l: &Limit, b: &Baseline, m: &CaseMetrics) -> LimitResult {
+    let reference = match (l.against.as_str(), &b.neutral) {
+        ("hydro-neutral", Some(n)) => n,
+        _ => &b.metrics,
+    };
+    let mut worst = (f64::NEG_INFINITY, l.metrics[0]);
+    for &metric in &l.metrics {
+        let r = metric.ratio(metric.of(m), metric.of(reference), l.ratio);
+        // NaN (a run that blew up) is the worst.
+        let r = if r.is_nan() { f64::INFINITY } else { r };
+        if r > worst.0 {
+            worst = (r, metric);
+        }
+    }
+    LimitResult {
+        worst_ratio: finite_or_nan(worst.0),
+        worst: worst.1,
+        within: worst.0 <= l.ratio,
+    }
 }
 
 /// A candidate's case results and aggregate from its runs and the baselines.
@@ -341,6 +515,7 @@ pub fn candidate_result(
             case: c.name.clone(),
             wk_ratio: finite_or_nan(m.wk_rms_m_s2 / b.metrics.wk_rms_m_s2),
             dtl_ratio: finite_or_nan(m.dtl_rms / b.metrics.dtl_rms),
+            limit: c.limit.as_ref().map(|l| limit_result(l, b, &m)),
             metrics: m,
         })
         .collect();
@@ -399,4 +574,25 @@ pub fn evaluate(
         baselines,
         candidates: out,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ratio_is_within_its_limit_and_lift_off_has_two_samples_of_slack() {
+        let r = |m: Metric, v: f64, reference: f64| m.ratio(v, reference, 1.1);
+        assert_eq!(r(Metric::DtlRms, 0.2, 0.25), 0.8);
+        assert!((r(Metric::DtlRms, 0.3, 0.25) - 1.2).abs() < 1e-12);
+        // 11 ms of lift-off against 9 ms: 9.9 ms plus 2 ms allowed.
+        assert!(r(Metric::Liftoff, 0.011, 0.009) <= 1.1);
+        assert!(r(Metric::Liftoff, 0.013, 0.009) > 1.1);
+        // No lift-off in the reference: 2 ms allowed, more is infinitely worse.
+        assert_eq!(r(Metric::Liftoff, 0.001, 0.0), 0.0);
+        assert_eq!(r(Metric::Liftoff, 0.003, 0.0), f64::INFINITY);
+        for m in METRICS {
+            assert_eq!(Metric::from_name(m.name()), Some(m));
+        }
+    }
 }

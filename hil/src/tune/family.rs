@@ -18,7 +18,7 @@
 //!   takes its default. The design's period is the base configuration's,
 //!   its pressure schedule the plant's (`[bench] pressure_every`).
 use super::TuneError;
-use crate::lqg::DesignOptions;
+use crate::lqg::{DesignOptions, ScheduleOptions};
 use crate::model::params::PlantParams;
 use hps::config::{Config, RawConfig};
 use hps::control::strategy::Strategy;
@@ -32,6 +32,17 @@ pub trait Family: Sync + Send {
 
     /// The weights a plan may search (its axis names).
     fn weights(&self) -> &'static [&'static str];
+
+    /// Whether `name` is one of its weights (beyond [`Family::weights`], a
+    /// family may take names that depend on its setup).
+    fn accepts(&self, name: &str) -> bool {
+        self.weights().contains(&name)
+    }
+
+    /// Its weights' names, for messages.
+    fn weight_names(&self) -> String {
+        self.weights().join(", ")
+    }
 
     /// The controller of one candidate: `weights` (a value for some or all
     /// of [`Family::weights`]) applied to the `base` configuration, for the
@@ -68,7 +79,7 @@ pub const FAMILIES: &[&str] = &["skyhook", "lqg"];
 pub fn family(name: &str) -> Option<Box<dyn Family>> {
     match name {
         "skyhook" => Some(Box::new(Skyhook)),
-        "lqg" => Some(Box::new(Lqg)),
+        "lqg" => Some(Box::new(Lqg::default())),
         _ => None,
     }
 }
@@ -138,19 +149,31 @@ impl Family for Skyhook {
 }
 
 /// hpsd's LQG strategy; the weights are the design options.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Lqg;
+#[derive(Debug, Clone, Default)]
+pub struct Lqg {
+    /// The plan's gain schedule (`schedule = FILE`), whose numbers the axes
+    /// `schedule.…` set.
+    pub schedule: Option<ScheduleOptions>,
+}
 
 impl Lqg {
-    fn options(&self, weights: &BTreeMap<String, f64>) -> Result<DesignOptions, TuneError> {
+    fn options(
+        &self,
+        weights: &BTreeMap<String, f64>,
+    ) -> Result<(DesignOptions, Option<ScheduleOptions>), TuneError> {
+        let err = |e: crate::lqg::DesignError| TuneError::Family {
+            family: "lqg",
+            message: e.to_string(),
+        };
         let mut o = DesignOptions::default();
+        let mut schedule = self.schedule.clone();
         for (name, &v) in weights {
-            o.set(name, v).map_err(|e| TuneError::Family {
-                family: "lqg",
-                message: e.to_string(),
-            })?;
+            match (name.strip_prefix("schedule."), schedule.as_mut()) {
+                (Some(rest), Some(s)) => s.set(rest, v).map_err(err)?,
+                _ => o.set(name, v).map_err(err)?,
+            }
         }
-        Ok(o)
+        Ok((o, schedule))
     }
 }
 
@@ -163,16 +186,33 @@ impl Family for Lqg {
         &crate::lqg::OPTION_NAMES
     }
 
+    fn accepts(&self, name: &str) -> bool {
+        self.weights().contains(&name)
+            || self
+                .schedule
+                .as_ref()
+                .is_some_and(|s| s.names().iter().any(|n| n == name))
+    }
+
+    fn weight_names(&self) -> String {
+        let mut v: Vec<String> = self.weights().iter().map(|s| s.to_string()).collect();
+        if let Some(s) = &self.schedule {
+            v.extend(s.names());
+        }
+        v.join(", ")
+    }
+
     fn controller(
         &self,
         weights: &BTreeMap<String, f64>,
         params: &PlantParams,
         base: &Config,
     ) -> Result<Config, TuneError> {
-        let o = self.options(weights)?;
-        let d = crate::lqg::design(
+        let (o, schedule) = self.options(weights)?;
+        let d = crate::lqg::design_scheduled(
             params,
             &o,
+            schedule.as_ref(),
             base.core.period_s,
             params.bench.pressure_every as usize,
         )

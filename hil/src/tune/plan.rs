@@ -7,6 +7,9 @@
 //! plant = "../plant.toml"       # nominal plant parameters, relative to this file
 //! dtl_allowance = 1.10          # chosen: lowest Wk ratio with a DTL ratio at most this
 //!
+//! schedule = "../lqg-schedule.toml"  # lqg only, optional: a gain schedule, whose
+//!                               # numbers axes `schedule.attack_s`, `schedule.point0.rho_dtl`, ... set
+//!
 //! [axes]                        # the family's weights searched, full factorial
 //! velocity_gain_s_m = [0.0, 0.1]
 //! accel_gain_s2_m = { log_from = 0.03, log_to = 0.3, n = 3 }
@@ -17,6 +20,10 @@
 //! payload_kg = 100.0            # optional: added sprung mass (see below)
 //! duration_s = 8.0              # optional: caps the scenario's duration
 //! name = "c-15ms-loaded"        # optional: the case's name in the results
+//! [cases.limit]                 # optional: a candidate beyond it is infeasible
+//! against = "passive"           # or "hydro-neutral": the reference car
+//! ratio = 1.10                  # every metric at most 10 % worse than the reference's
+//! metrics = ["wk_rms", "dtl_rms"]  # optional: which (default: all of them)
 //! ```
 //!
 //! Parsed strictly: an unknown key is an error naming the file and its line;
@@ -43,6 +50,7 @@
 //! Shards and results carry it, so a merge or a check refuses files of
 //! another plan (or of the same plan file over changed scenario or
 //! parameter files). It identifies, it does not authenticate.
+use super::eval::{Limit, Metric, METRICS};
 use super::family::{self, Family, FAMILIES};
 use super::TuneError;
 use crate::model::params::PlantParams;
@@ -72,6 +80,8 @@ struct RawPlan {
     plant: PathBuf,
     #[serde(default = "default_dtl_allowance")]
     dtl_allowance: f64,
+    #[serde(default)]
+    schedule: Option<PathBuf>,
     axes: BTreeMap<String, toml::Value>,
     cases: Vec<RawCase>,
 }
@@ -92,6 +102,22 @@ struct RawCase {
     payload_kg: Option<f64>,
     #[serde(default)]
     duration_s: Option<f64>,
+    #[serde(default)]
+    limit: Option<RawLimit>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLimit {
+    #[serde(default = "default_against")]
+    against: String,
+    ratio: f64,
+    #[serde(default)]
+    metrics: Option<Vec<String>>,
+}
+
+fn default_against() -> String {
+    "passive".into()
 }
 
 /// One search axis: a named weight and its values.
@@ -117,6 +143,8 @@ pub struct Case {
     pub payload_kg: f64,
     /// The plan's plant with the payload.
     pub plant: PlantParams,
+    /// Bounds on the candidate's metrics in this case (`[cases.limit]`).
+    pub limit: Option<Limit>,
 }
 
 /// One candidate: its index and its weights.
@@ -148,6 +176,8 @@ pub struct Plan {
     pub plant: PlantParams,
     /// The base controller configuration.
     pub controller: Config,
+    /// The `lqg` family's gain schedule (`schedule = FILE`).
+    pub schedule: Option<crate::lqg::ScheduleOptions>,
     /// The plan's identity (16 hex digits).
     pub hash: String,
 }
@@ -211,13 +241,38 @@ impl Plan {
         if raw.name.trim().is_empty() {
             return Err(bad("name", "\"\"".into(), "a non-empty name".into()));
         }
-        let fam = family::family(&raw.family).ok_or_else(|| {
+        let mut fam = family::family(&raw.family).ok_or_else(|| {
             bad(
                 "family",
                 format!("{:?}", raw.family),
                 format!("one of {}", FAMILIES.join(", ")),
             )
         })?;
+        let schedule = match &raw.schedule {
+            None => None,
+            Some(_) if raw.family != "lqg" => {
+                return Err(bad(
+                    "schedule",
+                    format!("{:?}", raw.family),
+                    "a gain schedule is for the lqg family only".into(),
+                ))
+            }
+            Some(file) => {
+                let sp = path.parent().unwrap_or(Path::new("")).join(file);
+                let text = std::fs::read_to_string(&sp).map_err(|error| TuneError::Io {
+                    path: sp.clone(),
+                    what: "cannot read the gain schedule",
+                    error,
+                })?;
+                let so =
+                    crate::lqg::ScheduleOptions::from_toml_str(&text, &sp.display().to_string())
+                        .map_err(|e| bad("schedule", file.display().to_string(), e.to_string()))?;
+                fam = Box::new(family::Lqg {
+                    schedule: Some(so.clone()),
+                });
+                Some(so)
+            }
+        };
         if !(raw.dtl_allowance.is_finite() && raw.dtl_allowance > 0.0) {
             return Err(bad(
                 "dtl_allowance",
@@ -248,21 +303,21 @@ impl Plan {
                 format!(
                     "at least one axis, among the {} family's weights {}",
                     fam.name(),
-                    fam.weights().join(", ")
+                    fam.weight_names()
                 ),
             ));
         }
         let mut axes = Vec::with_capacity(raw.axes.len());
         for (name, value) in &raw.axes {
             let key = format!("axes.{name}");
-            if !fam.weights().contains(&name.as_str()) {
+            if !fam.accepts(name) {
                 return Err(bad(
                     &key,
                     value.to_string(),
                     format!(
                         "not a weight of the {} family; its weights are {}",
                         fam.name(),
-                        fam.weights().join(", ")
+                        fam.weight_names()
                     ),
                 ));
             }
@@ -315,6 +370,7 @@ impl Plan {
             dtl_allowance: raw.dtl_allowance,
             plant,
             controller,
+            schedule,
             hash: String::new(),
         };
         // Every candidate checked before any run, in parallel; the error
@@ -381,7 +437,7 @@ impl Plan {
 
     /// The identity hashed into [`Plan::hash`], as JSON.
     pub fn identity(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut id = serde_json::json!({
             "name": self.name,
             "family": self.family.name(),
             "dtl_allowance": self.dtl_allowance,
@@ -393,7 +449,18 @@ impl Plan {
                 "plant": c.plant,
             })).collect::<Vec<_>>(),
             "controller": self.controller.raw,
-        })
+        });
+        // Keys only where a plan has them, so the identity of a plan
+        // without them is what it was before they existed.
+        for (i, c) in self.cases.iter().enumerate() {
+            if let Some(l) = &c.limit {
+                id["cases"][i]["limit"] = serde_json::json!(l);
+            }
+        }
+        if let Some(s) = &self.schedule {
+            id["schedule"] = serde_json::json!(s);
+        }
+        id
     }
 
     fn identity_hash(&self) -> String {
@@ -550,12 +617,52 @@ fn resolve_case(
             context: context.clone(),
             error,
         })?;
+    let limit = match &rc.limit {
+        None => None,
+        Some(l) => {
+            if !["passive", "hydro-neutral"].contains(&l.against.as_str()) {
+                return Err(bad(
+                    "limit.against",
+                    format!("{:?}", l.against),
+                    "\"passive\" or \"hydro-neutral\"",
+                ));
+            }
+            if !(l.ratio.is_finite() && l.ratio > 0.0) {
+                return Err(bad(
+                    "limit.ratio",
+                    l.ratio.to_string(),
+                    "a finite ratio > 0 (1.10: at most 10 % worse than the reference)",
+                ));
+            }
+            let all = METRICS.map(Metric::name).join(", ");
+            let metrics = match &l.metrics {
+                None => METRICS.to_vec(),
+                Some(names) if names.is_empty() => {
+                    return Err(bad("limit.metrics", "[]".into(), &format!("some of {all}")))
+                }
+                Some(names) => names
+                    .iter()
+                    .map(|n| {
+                        Metric::from_name(n).ok_or_else(|| {
+                            bad("limit.metrics", format!("{n:?}"), &format!("some of {all}"))
+                        })
+                    })
+                    .collect::<Result<Vec<_>, _>>()?,
+            };
+            Some(Limit {
+                against: l.against.clone(),
+                ratio: l.ratio,
+                metrics,
+            })
+        }
+    };
     Ok(Case {
         name,
         scenario,
         road,
         payload_kg,
         plant,
+        limit,
     })
 }
 

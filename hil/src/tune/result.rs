@@ -27,9 +27,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// `format` of a shard file.
-pub const SHARD_FORMAT: &str = "hps-tune-shard/1";
+/// (2: the case metrics gained the peak acceleration, VDV and body
+/// displacement, and a case its limit.)
+pub const SHARD_FORMAT: &str = "hps-tune-shard/2";
 /// `format` of a result file.
-pub const RESULT_FORMAT: &str = "hps-tune-result/1";
+pub const RESULT_FORMAT: &str = "hps-tune-result/2";
 
 /// What identifies a plan in shard and result files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -356,14 +358,21 @@ pub fn write_shard(dir: &Path, shard: &ShardFile) -> Result<PathBuf, TuneError> 
 }
 
 /// The candidates as CSV: index, the weights, the aggregates, whether
-/// feasible, on the Pareto set, chosen. Non-finite values are empty cells.
+/// feasible, on the Pareto set, chosen; with case limits in the plan also
+/// the limits missed (`case:metric=ratio`, space-separated). Non-finite
+/// values are empty cells.
 pub fn candidates_csv(r: &TuneResult) -> String {
     let mut out = Vec::new();
     let names: Vec<&str> = r.plan.axes.iter().map(|a| a.name.as_str()).collect();
+    let limits = r
+        .candidates
+        .iter()
+        .any(|c| c.cases.iter().any(|k| k.limit.is_some()));
     let _ = writeln!(
         out,
-        "index,{},wk_ratio,dtl_ratio,stroke_peak_m,stop_contact_s,liftoff_s,feasible,pareto,chosen",
-        names.join(",")
+        "index,{},wk_ratio,dtl_ratio,stroke_peak_m,stop_contact_s,liftoff_s,feasible,pareto,chosen{}",
+        names.join(","),
+        if limits { ",limits_missed" } else { "" }
     );
     let num = |v: f64| {
         if v.is_finite() {
@@ -389,6 +398,24 @@ pub fn candidates_csv(r: &TuneResult) -> String {
             r.pareto.contains(&c.index),
             r.chosen == Some(c.index)
         );
+        if limits {
+            let missed: Vec<String> = c
+                .cases
+                .iter()
+                .filter_map(|k| {
+                    let l = k.limit.as_ref().filter(|l| !l.within)?;
+                    Some(format!(
+                        "{}:{}={:.3}",
+                        k.case,
+                        l.worst.name(),
+                        l.worst_ratio
+                    ))
+                })
+                .collect();
+            // Before the line's newline: the column closes the row.
+            out.pop();
+            let _ = writeln!(out, ",{}", missed.join(" "));
+        }
     }
     String::from_utf8(out).expect("CSV is UTF-8")
 }

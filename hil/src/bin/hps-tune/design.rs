@@ -43,7 +43,8 @@ pub struct DesignArgs {
     /// r_spool, road_gd0_m3, speed_m_s, ...).
     #[arg(long)]
     options: Option<PathBuf>,
-    /// One design option, NAME=VALUE (applied last; repeatable).
+    /// One design option, NAME=VALUE (applied last; repeatable); with
+    /// --schedule also `schedule.attack_s`, `schedule.point0.rho_dtl`, ...
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
     /// A tuner result (hps-tune run/merge of an `lqg` plan): its chosen
@@ -69,6 +70,7 @@ pub fn options(
     options: Option<&PathBuf>,
     result: Option<(&PathBuf, Option<usize>)>,
     sets: &[String],
+    mut schedule: Option<&mut lqg::ScheduleOptions>,
 ) -> Result<DesignOptions> {
     let mut o = match options {
         Some(path) => {
@@ -104,8 +106,15 @@ pub fn options(
             )
         })?;
         for (name, &v) in &c.weights {
-            o.set(name, v)
-                .with_context(|| format!("{}: candidate {i}", path.display()))?;
+            match (name.strip_prefix("schedule."), schedule.as_deref_mut()) {
+                (Some(rest), Some(s)) => s.set(rest, v),
+                (Some(_), None) => bail!(
+                    "{}: candidate {i} sets {name}: its plan has a gain schedule, give the plan's schedule file with --schedule",
+                    path.display()
+                ),
+                (None, _) => o.set(name, v),
+            }
+            .with_context(|| format!("{}: candidate {i}", path.display()))?;
         }
     }
     for s in sets {
@@ -116,8 +125,13 @@ pub fn options(
             .trim()
             .parse()
             .with_context(|| format!("--set {s:?}: {value:?} is not a number"))?;
-        o.set(name.trim(), v)
-            .with_context(|| format!("--set {s:?}"))?;
+        let name = name.trim();
+        match (name.strip_prefix("schedule."), schedule.as_deref_mut()) {
+            (Some(rest), Some(sc)) => sc.set(rest, v),
+            (Some(_), None) => bail!("--set {s:?}: a schedule's number needs --schedule FILE"),
+            (None, _) => o.set(name, v),
+        }
+        .with_context(|| format!("--set {s:?}"))?;
     }
     Ok(o)
 }
@@ -126,13 +140,7 @@ pub fn options(
 pub fn run(a: &DesignArgs) -> Result<()> {
     let p = PlantParams::load(&a.plant)?;
     let cfg = Config::load(&a.config)?;
-    let o = options(
-        a.options.as_ref(),
-        a.from_result.as_ref().map(|r| (r, a.candidate)),
-        &a.sets,
-    )?;
-    let pressure_every = a.pressure_every.unwrap_or(p.bench.pressure_every as usize);
-    let schedule = match &a.schedule {
+    let mut schedule = match &a.schedule {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading the schedule {}", path.display()))?;
@@ -143,6 +151,13 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         }
         None => None,
     };
+    let o = options(
+        a.options.as_ref(),
+        a.from_result.as_ref().map(|r| (r, a.candidate)),
+        &a.sets,
+        schedule.as_mut(),
+    )?;
+    let pressure_every = a.pressure_every.unwrap_or(p.bench.pressure_every as usize);
     let d = lqg::design_scheduled(&p, &o, schedule.as_ref(), cfg.core.period_s, pressure_every)
         .with_context(|| format!("designing for {}", a.plant.display()))?;
     let header = format!(
