@@ -54,9 +54,16 @@ pub enum FullSimError {
     #[error("variant `{0}` does not run on the full car: passive, hydro-neutral, active")]
     Variant(&'static str),
     /// The four-corner controller cannot be built from the controller's
-    /// configuration.
+    /// configuration. The cause is in the message, not also a `source()`
+    /// (no `#[from]`): a chain printer (anyhow's `{:#}`) would print it twice.
     #[error("the four-corner controller: {0}")]
-    Controller(#[from] ModalError),
+    Controller(ModalError),
+}
+
+impl From<ModalError> for FullSimError {
+    fn from(e: ModalError) -> Self {
+        FullSimError::Controller(e)
+    }
 }
 
 /// One recorded sample of the full car.

@@ -83,28 +83,30 @@ pub struct RunPlot<'a> {
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
     /// The output directory could not be created.
-    #[error("cannot create plot directory {}: {source}", path.display())]
+    /// Each variant's cause is in its message, not also a `source()`: a chain printer
+    /// (anyhow's `{:#}`) would print it twice.
+    #[error("cannot create plot directory {}: {error}", path.display())]
     CreateDir {
         /// The directory.
         path: PathBuf,
         /// What the file system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A stale figure from an earlier call could not be removed.
-    #[error("cannot remove stale figure {}: {source}", path.display())]
+    #[error("cannot remove stale figure {}: {error}", path.display())]
     RemoveStale {
         /// The file.
         path: PathBuf,
         /// What the file system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Drawing or writing a figure failed.
-    #[error("cannot draw {}: {source}", path.display())]
+    #[error("cannot draw {}: {error}", path.display())]
     Draw {
         /// The figure's file.
         path: PathBuf,
         /// What plotters or the file system said.
-        source: Box<dyn std::error::Error + Send + Sync>,
+        error: Box<dyn std::error::Error + Send + Sync>,
     },
 }
 
@@ -148,22 +150,21 @@ fn write_figures(
     files: &[&str],
     mut draw: impl FnMut(usize, &Path) -> FigResult,
 ) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(out_dir).map_err(|source| PlotError::CreateDir {
+    std::fs::create_dir_all(out_dir).map_err(|error| PlotError::CreateDir {
         path: out_dir.to_path_buf(),
-        source,
+        error,
     })?;
     let mut written = Vec::new();
     for (i, file) in files.iter().enumerate() {
         let path = out_dir.join(file);
-        let drawn = draw(i, &path).map_err(|source| PlotError::Draw {
+        let drawn = draw(i, &path).map_err(|error| PlotError::Draw {
             path: path.clone(),
-            source,
+            error,
         })?;
         if drawn {
             written.push(path);
         } else if path.exists() {
-            std::fs::remove_file(&path)
-                .map_err(|source| PlotError::RemoveStale { path, source })?;
+            std::fs::remove_file(&path).map_err(|error| PlotError::RemoveStale { path, error })?;
         }
     }
     Ok(written)

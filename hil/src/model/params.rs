@@ -14,13 +14,14 @@ use std::path::Path;
 #[derive(Debug, thiserror::Error)]
 pub enum ParamError {
     /// The file could not be read.
-    #[error("{path}: cannot read plant parameters: {source}")]
+    /// The cause is in the message, not also a `source()`: a chain printer
+    /// (anyhow's `{:#}`) would print it twice.
+    #[error("{path}: cannot read plant parameters: {error}")]
     Io {
         /// The file.
         path: String,
         /// The I/O error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The text is not valid TOML or has an unknown key or a wrong type.
     #[error("{origin}:{line}:{column}: {message}")]
@@ -649,9 +650,9 @@ impl PlantParams {
 
     /// Read, parse and validate a plant parameter file.
     pub fn load(path: &Path) -> Result<Self, ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }

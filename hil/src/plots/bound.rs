@@ -16,9 +16,9 @@ pub fn write_bound_plot(
     fronts: &[(&str, Vec<Pt>)],
     points: &[LabelledPoint<'_>],
 ) -> Result<(), PlotError> {
-    draw(path, title, fronts, points).map_err(|source| PlotError::Draw {
+    draw(path, title, fronts, points).map_err(|error| PlotError::Draw {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -17,9 +17,9 @@ pub fn write_pareto_plot(
     chosen: Option<(&str, Pt)>,
     dtl_allowance: f64,
 ) -> Result<(), PlotError> {
-    draw(path, title, feasible, front, chosen, dtl_allowance).map_err(|source| PlotError::Draw {
+    draw(path, title, feasible, front, chosen, dtl_allowance).map_err(|error| PlotError::Draw {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 
