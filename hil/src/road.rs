@@ -307,6 +307,28 @@ impl RoadSpec {
         }
     }
 
+    /// Where a `csv` road ends (None for the other kinds): the file is read
+    /// (relative to `base_dir`) and parsed as the quarter car's road, or as
+    /// the full car's when `two_track`.
+    pub fn csv_end(&self, base_dir: &Path, two_track: bool) -> Option<Result<CsvEnd, RoadError>> {
+        let RoadSpec::Csv { path } = self else {
+            return None;
+        };
+        Some(read_csv(path, base_dir).and_then(|(resolved, text)| {
+            let profile = if two_track {
+                csv::parse_two_track(&text, &resolved)?
+            } else {
+                csv::parse(&text, &resolved)?
+            };
+            let at = *profile.u.last().expect("a profile has at least two rows");
+            Ok(CsvEnd {
+                path: resolved,
+                axis: profile.axis,
+                at,
+            })
+        }))
+    }
+
     /// The `kind` string of this variant, as in the TOML.
     pub fn kind(&self) -> &'static str {
         match self {
@@ -345,12 +367,14 @@ pub enum RoadError {
         speed_m_s: f64,
     },
     /// The CSV file could not be read.
-    #[error("road CSV {}: cannot read: {source}", path.display())]
+    /// The cause is in the message, not also a `source()`: a chain printer
+    /// (anyhow's `{:#}`) would print it twice.
+    #[error("road CSV {}: cannot read: {error}", path.display())]
     Io {
         /// The resolved path.
         path: PathBuf,
         /// The I/O error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The CSV file is malformed.
     #[error("road CSV {}:{line}: {what}", path.display())]
@@ -361,6 +385,14 @@ pub enum RoadError {
         line: usize,
         /// What is wrong and what is expected.
         what: String,
+    },
+    /// A CSV road whose last row is at or before the start of the run.
+    #[error("road CSV {}: ends at {end}, at or before the start of the run (0): nothing to drive", path.display())]
+    EndsBeforeStart {
+        /// The resolved path.
+        path: PathBuf,
+        /// Where it ends (`x = … m` or `t = … s`).
+        end: String,
     },
     /// A two-track road was given to the quarter car.
     #[error("road ({kind}) has two tracks and drives the full car (car = \"full\")")]
@@ -380,6 +412,51 @@ pub enum RoadError {
         /// [`MAX_GRID_POINTS`].
         max: usize,
     },
+}
+
+/// Where a CSV road ends: the abscissa of its last row ([`RoadSpec::csv_end`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CsvEnd {
+    /// The resolved file.
+    pub path: PathBuf,
+    /// What the abscissa is: distance (`x`, m) or time (`t`, s).
+    pub axis: RoadAxis,
+    /// The last row's abscissa, m or s.
+    pub at: f64,
+}
+
+impl CsvEnd {
+    /// When a wheel that starts at `x = 0` (or `t = 0`) and drives at
+    /// `speed_m_s` is on the last row, s. A distance road needs a speed
+    /// > 0; a road that ends at or before the start is an error.
+    pub fn time_s(&self, speed_m_s: f64) -> Result<f64, RoadError> {
+        let t = match self.axis {
+            RoadAxis::Distance if speed_m_s > 0.0 => self.at / speed_m_s,
+            RoadAxis::Distance => {
+                return Err(RoadError::SpeedRequired {
+                    kind: "csv",
+                    speed_m_s,
+                })
+            }
+            RoadAxis::Time => self.at,
+        };
+        if t > 0.0 {
+            Ok(t)
+        } else {
+            Err(RoadError::EndsBeforeStart {
+                path: self.path.clone(),
+                end: self.describe(),
+            })
+        }
+    }
+
+    /// `x = 150 m` or `t = 12 s`.
+    pub fn describe(&self) -> String {
+        match self.axis {
+            RoadAxis::Distance => format!("x = {} m", self.at),
+            RoadAxis::Time => format!("t = {} s", self.at),
+        }
+    }
 }
 
 /// The road under the tyre at one instant.
@@ -673,9 +750,9 @@ fn read_csv(path: &Path, base_dir: &Path) -> Result<(PathBuf, String), RoadError
     } else {
         base_dir.join(path)
     };
-    let text = std::fs::read_to_string(&resolved).map_err(|source| RoadError::Io {
+    let text = std::fs::read_to_string(&resolved).map_err(|error| RoadError::Io {
         path: resolved.clone(),
-        source,
+        error,
     })?;
     Ok((resolved, text))
 }

@@ -41,7 +41,7 @@
 //! one) is an error naming the line it is on.
 pub mod manoeuvre;
 
-use crate::road::{Road, RoadError, RoadSpec, TwoTrackRoad};
+use crate::road::{CsvEnd, Road, RoadError, RoadSpec, TwoTrackRoad};
 use manoeuvre::{Manoeuvre, ManoeuvreSpec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -50,12 +50,14 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// Unreadable file.
-    #[error("{path}: cannot read scenario: {source}")]
+    /// The cause is in the message, not also a `source()`: a chain printer
+    /// (anyhow's `{:#}`) would print it twice.
+    #[error("{}: cannot read scenario: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Bad TOML or an unknown key.
     #[error("{path}:{line}: {message}")]
@@ -78,6 +80,15 @@ pub enum ScenarioError {
         value: String,
         /// What is allowed.
         allowed: &'static str,
+    },
+    /// A run length set after loading ([`Scenario::set_duration`]) that
+    /// the scenario cannot take.
+    #[error("a run of {duration_s} s is not allowed: {allowed}")]
+    Duration {
+        /// The length asked for, s.
+        duration_s: f64,
+        /// What is allowed.
+        allowed: String,
     },
 }
 
@@ -229,6 +240,9 @@ pub struct Scenario {
     pub base_dir: PathBuf,
 }
 
+/// The longest run a scenario can ask for, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
 /// 1-based line of byte `offset` in `text`.
 fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
@@ -283,11 +297,50 @@ impl Scenario {
         )
     }
 
+    /// Run for `duration_s` instead of the file's `duration_s`: more than 0,
+    /// at most 3600 s, and after the payload step if there is one.
+    pub fn set_duration(&mut self, duration_s: f64) -> Result<(), ScenarioError> {
+        let bad = |allowed: String| ScenarioError::Duration {
+            duration_s,
+            allowed,
+        };
+        if !(duration_s > 0.0 && duration_s <= MAX_DURATION_S) {
+            return Err(bad(format!("greater than 0, at most {MAX_DURATION_S} s")));
+        }
+        if let Some(p) = &self.payload {
+            if p.start_s >= duration_s {
+                return Err(bad(format!(
+                    "the payload step is at {} s: the run must go on past it",
+                    p.start_s
+                )));
+            }
+        }
+        self.duration_s = duration_s;
+        Ok(())
+    }
+
+    /// Where the scenario's CSV road ends (None for the other roads) and
+    /// when the run is there, s: when the quarter car's wheel, or the full
+    /// car's rear wheels `wheelbase_m` behind the front ones, are on the
+    /// last row (give 0 for the quarter car).
+    pub fn csv_road_end(&self, wheelbase_m: f64) -> Option<Result<(CsvEnd, f64), RoadError>> {
+        let end = self.road.csv_end(&self.base_dir, self.car == Car::Full)?;
+        Some(end.and_then(|end| {
+            let t = end.time_s(self.speed_m_s)?;
+            let rear_s = if self.speed_m_s > 0.0 {
+                wheelbase_m / self.speed_m_s
+            } else {
+                0.0
+            };
+            Ok((end, t + rear_s))
+        }))
+    }
+
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         let at_line = |line: usize, message: String| ScenarioError::Parse {
             path: path.to_path_buf(),
@@ -336,11 +389,11 @@ impl Scenario {
             value: value.to_string(),
             allowed,
         };
-        if !(s.duration_s > 0.0 && s.duration_s <= 3600.0) {
+        if !(s.duration_s > 0.0 && s.duration_s <= MAX_DURATION_S) {
             return Err(bad(
                 "duration_s",
                 s.duration_s,
-                "greater than 0, at most 3600 s",
+                "greater than 0, at most 3600 s (MAX_DURATION_S)",
             ));
         }
         if !(s.speed_m_s >= 0.0 && s.speed_m_s <= 70.0) {

@@ -439,3 +439,157 @@ fn bound_writes_json_csv_svg_and_rejects_a_road_that_is_not_iso8608() {
     let err = one_line_error(&o);
     assert!(err.contains("not `iso8608`"), "{err}");
 }
+
+/// Data rows of `DIR/<variant>.csv`.
+fn csv_rows(out: &Path, variant: &str) -> usize {
+    std::fs::read_to_string(out.join(format!("{variant}.csv")))
+        .unwrap()
+        .lines()
+        .count()
+        - 1
+}
+
+#[test]
+fn a_csv_road_runs_to_its_end_unless_duration_says_otherwise() {
+    let out = tmp("csv-length");
+    // 150 m of road: the paper scenario (8 s at 10 m/s) would stop at 80 m.
+    let road = out.join("road.csv");
+    std::fs::write(&road, "x,z\n0,0\n100,0\n100.5,0.02\n101,0\n150,0\n").unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "config/scenarios/paper.toml",
+            "--road-csv",
+            road.to_str().unwrap(),
+            "--variant",
+            "passive",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = sim_ok(&args);
+        let report = read_report(&out);
+        (
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            report["scenario"]["duration_s"].as_f64().unwrap(),
+        )
+    };
+    // To its end, 15 s, and silently.
+    let (err, d) = run(&[]);
+    assert_eq!((err.as_str(), d), ("", 15.0));
+    assert_eq!(
+        csv_rows(&out, "passive"),
+        15001,
+        "one row per ms for 15 s plus t = 0"
+    );
+    let o = sim_ok(&[
+        "config/scenarios/paper.toml",
+        "--road-csv",
+        road.to_str().unwrap(),
+        "--print-duration",
+    ]);
+    assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), "15");
+
+    // Shorter: said on stderr, the run is cut where asked.
+    let (err, d) = run(&["--duration", "4"]);
+    assert_eq!(d, 4.0);
+    assert_eq!(csv_rows(&out, "passive"), 4001);
+    assert!(
+        err.starts_with("hps-sim: note: the run ends at 4 s, before the end of road CSV ")
+            && err.contains("road.csv (x = 150 m, where the wheel is at 15 s): the rest of the road is not driven"),
+        "{err}"
+    );
+    // Longer: a warning, and the road held at its last height.
+    let (err, d) = run(&["--duration", "17.5"]);
+    assert_eq!(d, 17.5);
+    assert_eq!(csv_rows(&out, "passive"), 17501);
+    assert!(
+        err.starts_with("hps-sim: warning: the run goes on 2.5 s past the end of road CSV ")
+            && err.contains("the road is held at its last height after it"),
+        "{err}"
+    );
+    // A scenario's own duration_s does not cut a --road-csv road, but
+    // --duration also sets the length of a scenario's own road.
+    let o = sim_ok(&[
+        "config/scenarios/paper.toml",
+        "--duration",
+        "3",
+        "--print-duration",
+    ]);
+    assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), "3");
+
+    // Lengths the scenario cannot take are one-line errors.
+    for (args, needle) in [
+        (
+            vec!["config/scenarios/paper.toml", "--duration", "0"],
+            "--duration: a run of 0 s is not allowed: greater than 0, at most 3600 s",
+        ),
+        (
+            vec!["config/scenarios/payload-step.toml", "--duration", "0.5"],
+            "--duration: a run of 0.5 s is not allowed: the payload step is at",
+        ),
+    ] {
+        let err = one_line_error(&sim(&args));
+        assert!(err.contains(needle), "{err}");
+    }
+    let behind = out.join("behind.csv");
+    std::fs::write(&behind, "x,z\n-5,0\n0,0\n").unwrap();
+    let err = one_line_error(&sim(&[
+        "config/scenarios/paper.toml",
+        "--road-csv",
+        behind.to_str().unwrap(),
+    ]));
+    assert!(
+        err.contains(
+            "behind.csv: ends at x = 0 m, at or before the start of the run (0): nothing to drive"
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_two_track_csv_road_runs_until_the_rear_wheels_are_at_its_end() {
+    let out = tmp("csv-length-full");
+    let road = out.join("road.csv");
+    std::fs::write(
+        &road,
+        "x,z_left,z_right\n0,0,0\n40,0,0\n40.5,0.02,0\n41,0,0\n60,0,0\n",
+    )
+    .unwrap();
+    let args = [
+        "config/scenarios/iso8608-c-20ms-two-track.toml",
+        "--road-csv",
+        road.to_str().unwrap(),
+        "--variant",
+        "passive",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = sim_ok(&args);
+    assert_eq!(String::from_utf8_lossy(&o.stderr), "");
+    let report = read_report(&out);
+    let plant = &report["params"]["plant"]["fullcar"];
+    let wheelbase_m = plant["a_m"].as_f64().unwrap() + plant["b_m"].as_f64().unwrap();
+    let d = report["scenario"]["duration_s"].as_f64().unwrap();
+    // 60 m at 20 m/s, then a wheelbase more for the rear axle.
+    assert!((d - (60.0 + wheelbase_m) / 20.0).abs() < 1e-12, "{d}");
+    let o = sim_ok(&[&args[..], &["--duration", "1"]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("note: the run ends at 1 s, before the end of road CSV")
+            && err.contains("where the rear wheels are at"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_missing_scenario_names_its_cause_once() {
+    let err = one_line_error(&sim(&["config/scenarios/no-such.toml"]));
+    // The OS's words for a missing file, once (a chain printer used to add
+    // them a second time: the I/O error was both in the message and the
+    // error's source).
+    let cause = std::fs::read("/no/such/file").unwrap_err().to_string();
+    assert_eq!(
+        err.trim_end(),
+        format!("hps-sim: error: config/scenarios/no-such.toml: cannot read scenario: {cause}")
+    );
+}

@@ -9,6 +9,16 @@
 //! `hps-sim bound SCENARIO` computes the ideal force actuator's bound on the
 //! scenario's ISO 8608 road instead (`bound.rs` beside this file).
 //!
+//! The run lasts the scenario's `duration_s`, or `--duration S`. A road
+//! given with `--road-csv` is driven to its end unless `--duration` says
+//! otherwise: until the quarter car's wheel, or the full car's rear wheels,
+//! are on its last row. Whenever a CSV road (the scenario's own or
+//! `--road-csv`) and the run's length disagree, hps-sim says so on stderr:
+//! a run shorter than its road leaves the rest undriven (a note); a run
+//! longer than its road goes on over the road held at its last height (the
+//! CSV format's rule outside the file's range), with a warning. It is not
+//! an error, so a settling tail after a short profile stays possible.
+//!
 //! A full-car scenario (`car = "full"`) runs the full car instead: the
 //! passive car, the hydropneumatic one with its valves neutral, and under
 //! hpsd's four-corner core (`active`, on the CAN FD frames), on the
@@ -46,10 +56,17 @@ struct Args {
     /// full-car scenario also `x,z_left,z_right` (one column per track).
     #[arg(long)]
     road_csv: Option<PathBuf>,
+    /// Run length, s, overriding the scenario's `duration_s` (and, with
+    /// --road-csv, the road's end). A run shorter than a CSV road is noted
+    /// on stderr; a longer one is warned of and drives on over the road
+    /// held at its last height.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
     /// Run only these variants (default: the scenario's list).
     #[arg(long = "variant", value_enum)]
     variants: Vec<VariantArg>,
-    /// Print the scenario's duration in seconds and exit.
+    /// Print the run's duration in seconds (after --duration and
+    /// --road-csv) and exit.
     #[arg(long)]
     print_duration: bool,
     /// Print the scenario's car (`quarter` or `full`) and exit.
@@ -110,10 +127,6 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<()> {
     let args = Args::parse();
     let mut scenario = Scenario::load(&args.scenario)?;
-    if args.print_duration {
-        println!("{}", scenario.duration_s);
-        return Ok(());
-    }
     if args.print_car {
         println!(
             "{}",
@@ -131,7 +144,29 @@ fn run() -> Result<()> {
         scenario.road = RoadSpec::Csv { path: abs };
     }
     let plant_path = args.params.as_ref().unwrap_or(&args.files.plant);
-    let pc = PlantParams::load(plant_path)?;
+    // The full car's CSV road ends when its rear wheels are on the last row:
+    // its wheelbase is needed before the run's length is known.
+    let mut pc = None;
+    let wheelbase_m = if scenario.car == Car::Full && matches!(scenario.road, RoadSpec::Csv { .. })
+    {
+        let p = PlantParams::load(plant_path)?;
+        let wheelbase_m = p.fullcar.a_m + p.fullcar.b_m;
+        pc = Some(p);
+        wheelbase_m
+    } else {
+        0.0
+    };
+    for line in settle_duration(&args, &mut scenario, wheelbase_m)? {
+        eprintln!("hps-sim: {line}");
+    }
+    if args.print_duration {
+        println!("{}", scenario.duration_s);
+        return Ok(());
+    }
+    let pc = match pc {
+        Some(p) => p,
+        None => PlantParams::load(plant_path)?,
+    };
     let cfg = Config::load(&args.files.config)?;
     let variants: Vec<Variant> = if args.variants.is_empty() {
         scenario.variants.clone()
@@ -190,6 +225,57 @@ fn run() -> Result<()> {
     let figures = plots::write_plots(&args.out, &scenario.name, &plot_runs)?;
     print_table(&scenario, &results);
     finish(&args.out, &report, &figures)
+}
+
+/// Set the run's length (`--duration`, or the end of a `--road-csv` road)
+/// and say, in the lines returned, where it and a CSV road disagree.
+fn settle_duration(args: &Args, scenario: &mut Scenario, wheelbase_m: f64) -> Result<Vec<String>> {
+    let end = scenario
+        .csv_road_end(wheelbase_m)
+        .transpose()
+        .context("finding the end of the road")?;
+    if let Some(d) = args.duration {
+        scenario.set_duration(d).context("--duration")?;
+    } else if let (Some(_), Some((csv, t_end))) = (&args.road_csv, &end) {
+        scenario.set_duration(*t_end).with_context(|| {
+            format!(
+                "driving to the end of road CSV {} ({}, reached at {t_end} s; --duration sets another length)",
+                csv.path.display(),
+                csv.describe()
+            )
+        })?;
+    }
+    let Some((csv, t_end)) = end else {
+        return Ok(Vec::new());
+    };
+    let d = scenario.duration_s;
+    let what = if scenario.car == Car::Full {
+        "the rear wheels are"
+    } else {
+        "the wheel is"
+    };
+    let tol = 1e-9 * t_end.max(1.0);
+    // Seconds to the microsecond, without float noise (15.27, not 15.270000000000001).
+    let s = |x: f64| (x * 1e6).round() / 1e6;
+    Ok(if d < t_end - tol {
+        vec![format!(
+            "note: the run ends at {} s, before the end of road CSV {} ({}, where {what} at {} s): the rest of the road is not driven",
+            s(d),
+            csv.path.display(),
+            csv.describe(),
+            s(t_end)
+        )]
+    } else if d > t_end + tol {
+        vec![format!(
+            "warning: the run goes on {} s past the end of road CSV {} ({}, where {what} at {} s): the road is held at its last height after it",
+            s(d - t_end),
+            csv.path.display(),
+            csv.describe(),
+            s(t_end)
+        )]
+    } else {
+        Vec::new()
+    })
 }
 
 /// One run's entry in report.json: its name, metrics, static state and how
