@@ -1,30 +1,50 @@
-//! A small DBC parser, enough to check the code's signal tables against
-//! `config/hps.dbc` and to let tools read it.
+//! The project's DBC, `config/hps.dbc`, read with the `can-dbc` crate (a
+//! maintained DBC parser, its grammar in pest) and put in the shape the code
+//! and its tests use: messages by identifier with their signals, value
+//! tables (`VAL_`), comments (`CM_`), cycle time (`BA_ "GenMsgCycleTime"`)
+//! and CAN FD frame format.
 //!
-//! Understood: `VERSION`, `BU_`, `BO_`, `SG_` (both byte orders, signedness,
-//! `(factor,offset)`, `[min|max]`, unit, receivers, multiplexer markers kept
-//! as text), `VAL_`, `CM_` (global, node, message and signal comments, also
-//! spanning lines), `BA_ "GenMsgCycleTime"`, and the frame format: the
-//! `VFrameFormat` attribute (Vector's convention, as cantools reads it: an
-//! ENUM whose choices 14 and 15 are `StandardCAN_FD` and `ExtendedCAN_FD`,
-//! or an INT indexing those standard choices; its `BA_DEF_DEF_` default, or
-//! classic without one) on `BA_DEF_`, `BA_DEF_DEF_` and `BA_ … BO_`. A
-//! message's DLC is its length in bytes: at most 8 for a classic message, an
-//! FD length (0..=8, 12, 16, 20, 24, 32, 48, 64) for an FD one. Other
-//! standard sections (`NS_`, `BS_`, other attributes, …) are skipped.
-//! Anything else is an error that names the line.
+//! What can-dbc parses but does not interpret, and this module does (a small,
+//! focused part, kept here because it is this protocol's rule, not DBC
+//! syntax):
+//! - **The frame format.** can-dbc gives the `VFrameFormat` attribute as a
+//!   raw value (an index, or a string default); which values mean CAN FD is
+//!   Vector's convention, as cantools reads it: an ENUM whose choices 14 and
+//!   15 are `StandardCAN_FD` and `ExtendedCAN_FD`, or an INT indexing those
+//!   standard choices; its `BA_DEF_DEF_` default, or classic without one.
+//!   Messages have no `fd` flag in can-dbc.
+//! - **Checks can-dbc does not make:** a message's DLC is its length in
+//!   bytes and must be one its format allows (at most 8 for a classic
+//!   message, an FD length 0..=8, 12, 16, 20, 24, 32, 48, 64 for an FD one);
+//!   no two messages share an identifier; no message has two signals of one
+//!   name or a signal of length 0; a comment, value table or attribute
+//!   names a message (and signal) that exists. can-dbc accepts all of these.
+//! - **Lines.** can-dbc's syntax errors (pest's) name the line and column;
+//!   its syntax tree has no positions, so the errors of the checks above
+//!   name the line of the statement at fault by finding it in the text.
+//! - **Strings.** can-dbc keeps `\"` escaped in quoted strings; it is
+//!   unescaped here.
+//!
+//! Multiplexer indicators (`M`, `m3`) are kept as text; hps.dbc has none.
+//! Other sections (`NS_`, `BS_`, other attributes, …) are read by can-dbc
+//! and not kept.
 //!
 //! Offline tooling: this allocates freely and is not for the control cycle.
 
+use can_dbc::{
+    AttributeDefinition, AttributeValue, AttributeValueType, Comment, MessageId,
+    MultiplexIndicator, ValueDescription, ValueType,
+};
 use thiserror::Error;
 
-use super::frame::{FrameFormat, MAX_PAYLOAD};
+use super::frame::FrameFormat;
 
-/// A parse error, with the 1-based line where the statement starts.
+/// A parse error, with the 1-based line where the statement starts (or,
+/// for a syntax error, where can-dbc's parser stopped).
 #[derive(Clone, Debug, PartialEq, Eq, Error)]
 #[error("DBC line {line}: {message}")]
 pub struct DbcError {
-    /// 1-based line number.
+    /// 1-based line number (0 if the file gives none).
     pub line: usize,
     /// What is wrong.
     pub message: String,
@@ -141,333 +161,13 @@ pub fn message_name(msg: &super::Message) -> String {
     }
 }
 
-/// Sections that are valid DBC but carry nothing this parser keeps.
-const SKIPPED: &[&str] = &[
-    "BS_",
-    "BA_DEF_REL_",
-    "BA_DEF_DEF_REL_",
-    "BA_REL_",
-    "BA_DEF_SGTYPE_",
-    "BA_SGTYPE_",
-    "BU_SG_REL_",
-    "BU_EV_REL_",
-    "BU_BO_REL_",
-    "BO_TX_BU_",
-    "VAL_TABLE_",
-    "SIG_GROUP_",
-    "SIG_VALTYPE_",
-    "SIG_TYPE_REF_",
-    "SGTYPE_",
-    "SGTYPE_VAL_",
-    "SG_MUL_VAL_",
-    "EV_",
-    "ENVVAR_DATA_",
-    "CAT_DEF_",
-    "CAT_",
-    "FILTER",
-];
-
 const EXTENDED_FLAG: u32 = 0x8000_0000;
-
-/// Parses DBC text.
-pub fn parse(text: &str) -> Result<Dbc, DbcError> {
-    let mut dbc = Dbc::default();
-    let mut formats = FrameFormats::default();
-    let lines: Vec<&str> = text.lines().collect();
-    let mut in_ns = false;
-    let mut i = 0;
-    while i < lines.len() {
-        let line_no = i + 1;
-        let raw = lines[i];
-        i += 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with("//") {
-            continue;
-        }
-        // The NS_ block is a list of indented symbol names.
-        if in_ns {
-            if raw.starts_with([' ', '\t']) {
-                continue;
-            }
-            in_ns = false;
-        }
-        let err = |message: String| DbcError {
-            line: line_no,
-            message,
-        };
-        let mut c = Cursor::new(line);
-        let keyword = c.word();
-        match keyword {
-            "VERSION" => dbc.version = Some(c.quoted().map_err(err)?),
-            "NS_" => in_ns = true,
-            "BU_" => {
-                c.expect(':').map_err(err)?;
-                dbc.nodes = c.rest().split_whitespace().map(str::to_owned).collect();
-            }
-            "BO_" => dbc
-                .messages
-                .push(parse_message(&mut c, line_no).map_err(err)?),
-            "SG_" => {
-                let signal = parse_signal(&mut c).map_err(err)?;
-                let Some(msg) = dbc.messages.last_mut() else {
-                    return Err(err("SG_ before any BO_".into()));
-                };
-                if msg.signal(&signal.name).is_some() {
-                    return Err(err(format!(
-                        "duplicate signal {} in {}",
-                        signal.name, msg.name
-                    )));
-                }
-                msg.signals.push(signal);
-            }
-            "CM_" => {
-                // A comment may span lines: join until the closing quote and ';'.
-                let mut statement = line.to_owned();
-                while !comment_complete(&statement) {
-                    let Some(next) = lines.get(i) else {
-                        return Err(err("unterminated CM_".into()));
-                    };
-                    statement.push('\n');
-                    statement.push_str(next);
-                    i += 1;
-                }
-                parse_comment(&mut dbc, &statement).map_err(err)?;
-            }
-            "VAL_" => parse_values(&mut dbc, &mut c).map_err(err)?,
-            "BA_" => parse_attribute(&mut dbc, &mut formats, &mut c, line_no).map_err(err)?,
-            "BA_DEF_" => formats.definition(&mut c, line_no).map_err(err)?,
-            "BA_DEF_DEF_" => formats.default_value(&mut c).map_err(err)?,
-            k if SKIPPED.contains(&k) => {}
-            k => return Err(err(format!("unexpected {k:?}"))),
-        }
-    }
-    formats.apply(&mut dbc)?;
-    let mut ids: Vec<(u32, bool)> = dbc.messages.iter().map(|m| (m.id, m.extended)).collect();
-    ids.sort_unstable();
-    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-        return Err(DbcError {
-            line: 0,
-            message: format!("duplicate message id {:#x}", w[0].0),
-        });
-    }
-    Ok(dbc)
-}
-
-fn parse_message(c: &mut Cursor, line: usize) -> Result<DbcMessage, String> {
-    let raw_id = c.uint("message id")?;
-    let raw_id = u32::try_from(raw_id).map_err(|_| format!("message id {raw_id} too large"))?;
-    let name = c.ident("message name")?;
-    c.expect(':')?;
-    let dlc = c.uint("DLC")?;
-    let dlc = u8::try_from(dlc)
-        .ok()
-        .filter(|&d| usize::from(d) <= MAX_PAYLOAD)
-        .ok_or_else(|| format!("DLC {dlc} over {MAX_PAYLOAD} bytes"))?;
-    let sender = c.ident("sender")?;
-    c.end()?;
-    Ok(DbcMessage {
-        id: raw_id & !EXTENDED_FLAG,
-        extended: raw_id & EXTENDED_FLAG != 0,
-        name,
-        dlc,
-        fd: false,
-        line,
-        sender,
-        signals: Vec::new(),
-        comment: None,
-        cycle_time_ms: None,
-    })
-}
-
-fn parse_signal(c: &mut Cursor) -> Result<DbcSignal, String> {
-    let name = c.ident("signal name")?;
-    c.skip_ws();
-    let multiplex = if c.peek() == Some(':') {
-        None
-    } else {
-        Some(c.ident("multiplexer indicator")?)
-    };
-    c.expect(':')?;
-    let start_bit = u16::try_from(c.uint("start bit")?).map_err(|_| "start bit too large")?;
-    c.expect('|')?;
-    let length = u16::try_from(c.uint("length")?).map_err(|_| "length too large")?;
-    c.expect('@')?;
-    let byte_order = match c.next_char() {
-        Some('1') => ByteOrder::LittleEndian,
-        Some('0') => ByteOrder::BigEndian,
-        other => return Err(format!("byte order must be 0 or 1, found {other:?}")),
-    };
-    let signed = match c.next_char() {
-        Some('-') => true,
-        Some('+') => false,
-        other => return Err(format!("sign must be + or -, found {other:?}")),
-    };
-    c.expect('(')?;
-    let factor = c.float("factor")?;
-    c.expect(',')?;
-    let offset = c.float("offset")?;
-    c.expect(')')?;
-    c.expect('[')?;
-    let min = c.float("minimum")?;
-    c.expect('|')?;
-    let max = c.float("maximum")?;
-    c.expect(']')?;
-    let unit = c.quoted()?;
-    let receivers = c
-        .rest()
-        .split([',', ' ', '\t'])
-        .filter(|s| !s.is_empty())
-        .map(str::to_owned)
-        .collect();
-    if length == 0 {
-        return Err(format!("signal {name} has length 0"));
-    }
-    Ok(DbcSignal {
-        name,
-        multiplex,
-        start_bit,
-        length,
-        byte_order,
-        signed,
-        factor,
-        offset,
-        min,
-        max,
-        unit,
-        receivers,
-        values: Vec::new(),
-        comment: None,
-    })
-}
-
-/// True once `s` (starting with `CM_`) has its closing quote and `;`.
-fn comment_complete(s: &str) -> bool {
-    let mut in_quote = false;
-    let mut escaped = false;
-    let mut last_outside = None;
-    for ch in s.chars() {
-        if in_quote {
-            match ch {
-                _ if escaped => escaped = false,
-                '\\' => escaped = true,
-                '"' => in_quote = false,
-                _ => {}
-            }
-        } else if ch == '"' {
-            in_quote = true;
-        } else if !ch.is_whitespace() {
-            last_outside = Some(ch);
-        }
-    }
-    !in_quote && last_outside == Some(';')
-}
-
-fn find_message(dbc: &mut Dbc, raw_id: u64) -> Result<&mut DbcMessage, String> {
-    let id = u32::try_from(raw_id).map_err(|_| format!("message id {raw_id} too large"))?;
-    let (plain, ext) = (id & !EXTENDED_FLAG, id & EXTENDED_FLAG != 0);
-    dbc.messages
-        .iter_mut()
-        .find(|m| m.id == plain && m.extended == ext)
-        .ok_or_else(|| format!("unknown message id {raw_id}"))
-}
-
-fn find_signal<'a>(dbc: &'a mut Dbc, raw_id: u64, name: &str) -> Result<&'a mut DbcSignal, String> {
-    let msg = find_message(dbc, raw_id)?;
-    let msg_name = msg.name.clone();
-    msg.signals
-        .iter_mut()
-        .find(|s| s.name == name)
-        .ok_or_else(|| format!("unknown signal {name} in {msg_name}"))
-}
-
-fn parse_comment(dbc: &mut Dbc, statement: &str) -> Result<(), String> {
-    let mut c = Cursor::new(statement);
-    c.word(); // CM_
-    c.skip_ws();
-    if c.peek() == Some('"') {
-        dbc.comment = Some(c.quoted()?);
-    } else {
-        match c.word() {
-            "BU_" => {
-                let node = c.ident("node")?;
-                let text = c.quoted()?;
-                dbc.node_comments.push((node, text));
-            }
-            "BO_" => {
-                let id = c.uint("message id")?;
-                let text = c.quoted()?;
-                find_message(dbc, id)?.comment = Some(text);
-            }
-            "SG_" => {
-                let id = c.uint("message id")?;
-                let name = c.ident("signal name")?;
-                let text = c.quoted()?;
-                find_signal(dbc, id, &name)?.comment = Some(text);
-            }
-            // Environment-variable comments carry nothing we use.
-            "EV_" => return Ok(()),
-            other => return Err(format!("unexpected CM_ object {other:?}")),
-        }
-    }
-    c.expect(';')?;
-    c.end()
-}
-
-fn parse_values(dbc: &mut Dbc, c: &mut Cursor) -> Result<(), String> {
-    let id = c.uint("message id")?;
-    let name = c.ident("signal name")?;
-    let mut values = Vec::new();
-    loop {
-        c.skip_ws();
-        if c.peek() == Some(';') {
-            c.expect(';')?;
-            c.end()?;
-            break;
-        }
-        let value = c.int("value")?;
-        let text = c.quoted()?;
-        values.push((value, text));
-    }
-    find_signal(dbc, id, &name)?.values = values;
-    Ok(())
-}
-
-fn parse_attribute(
-    dbc: &mut Dbc,
-    formats: &mut FrameFormats,
-    c: &mut Cursor,
-    line: usize,
-) -> Result<(), String> {
-    let attr = c.quoted()?;
-    if attr == VFRAMEFORMAT {
-        if c.word() != "BO_" {
-            return Err("VFrameFormat must be a BO_ attribute".into());
-        }
-        let id = c.uint("message id")?;
-        let value = c.uint("VFrameFormat value")?;
-        c.expect(';')?;
-        c.end()?;
-        find_message(dbc, id)?;
-        formats.values.push((id, value, line));
-        return Ok(());
-    }
-    if attr != "GenMsgCycleTime" {
-        return Ok(());
-    }
-    if c.word() != "BO_" {
-        return Err("GenMsgCycleTime must be a BO_ attribute".into());
-    }
-    let id = c.uint("message id")?;
-    let ms = c.uint("cycle time")?;
-    let ms = u32::try_from(ms).map_err(|_| format!("cycle time {ms} too large"))?;
-    c.expect(';')?;
-    c.end()?;
-    find_message(dbc, id)?.cycle_time_ms = Some(ms);
-    Ok(())
-}
 
 /// The frame-format attribute.
 const VFRAMEFORMAT: &str = "VFrameFormat";
+
+/// The cycle-time attribute, ms.
+const GENMSGCYCLETIME: &str = "GenMsgCycleTime";
 
 /// The standard `VFrameFormat` choices (an INT definition indexes these).
 const VFRAMEFORMAT_CHOICES: [&str; 16] = [
@@ -489,74 +189,313 @@ const VFRAMEFORMAT_CHOICES: [&str; 16] = [
     "ExtendedCAN_FD",
 ];
 
+/// Parses DBC text.
+pub fn parse(text: &str) -> Result<Dbc, DbcError> {
+    let raw = can_dbc::Dbc::try_from(text).map_err(syntax_error)?;
+    let lines = Lines(text);
+    let mut dbc = Dbc {
+        version: Some(unescape(&raw.version.0)).filter(|v| !v.is_empty()),
+        nodes: raw.nodes.iter().map(|n| n.0.clone()).collect(),
+        ..Dbc::default()
+    };
+    for m in &raw.messages {
+        let raw_id = m.id.raw();
+        let line = lines.find(&["BO_", &raw_id.to_string()]);
+        let err = |message: String| DbcError { line, message };
+        let dlc = u8::try_from(m.size)
+            .map_err(|_| err(format!("{}: DLC {} too large", m.name, m.size)))?;
+        let mut msg = DbcMessage {
+            id: raw_id & !EXTENDED_FLAG,
+            extended: matches!(m.id, MessageId::Extended(_)),
+            name: m.name.clone(),
+            dlc,
+            fd: false,
+            line,
+            sender: m.transmitter.clone().unwrap_or_default(),
+            signals: Vec::new(),
+            comment: None,
+            cycle_time_ms: None,
+        };
+        for (k, s) in m.signals.iter().enumerate() {
+            let sig_line = || lines.find_after(line, &["SG_", &s.name], k);
+            if msg.signal(&s.name).is_some() {
+                return Err(DbcError {
+                    line: sig_line(),
+                    message: format!("duplicate signal {} in {}", s.name, m.name),
+                });
+            }
+            let bits = |v: u64, what: &str| {
+                u16::try_from(v).map_err(|_| DbcError {
+                    line: sig_line(),
+                    message: format!("{}: {what} {v} too large", s.name),
+                })
+            };
+            let length = bits(s.size, "length")?;
+            if length == 0 {
+                return Err(DbcError {
+                    line: sig_line(),
+                    message: format!("signal {} has length 0", s.name),
+                });
+            }
+            msg.signals.push(DbcSignal {
+                name: s.name.clone(),
+                multiplex: match &s.multiplexer_indicator {
+                    MultiplexIndicator::Plain => None,
+                    MultiplexIndicator::Multiplexor => Some("M".into()),
+                    MultiplexIndicator::MultiplexedSignal(v) => Some(format!("m{v}")),
+                    MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => {
+                        Some(format!("m{v}M"))
+                    }
+                },
+                start_bit: bits(s.start_bit, "start bit")?,
+                length,
+                byte_order: match s.byte_order {
+                    can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
+                    can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
+                },
+                signed: s.value_type == ValueType::Signed,
+                factor: s.factor,
+                offset: s.offset,
+                min: number(s.min),
+                max: number(s.max),
+                unit: unescape(&s.unit),
+                receivers: s.receivers.clone(),
+                values: Vec::new(),
+                comment: None,
+            });
+        }
+        dbc.messages.push(msg);
+    }
+    let mut ids: Vec<(u32, bool)> = dbc.messages.iter().map(|m| (m.id, m.extended)).collect();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        return Err(DbcError {
+            line: 0,
+            message: format!("duplicate message id {:#x}", w[0].0),
+        });
+    }
+    for c in &raw.comments {
+        match c {
+            Comment::Plain { comment } => dbc.comment = Some(unescape(comment)),
+            Comment::Node { name, comment } => {
+                dbc.node_comments.push((name.clone(), unescape(comment)));
+            }
+            Comment::Message { id, comment } => {
+                let line = || lines.find(&["CM_", "BO_", &id.raw().to_string()]);
+                find_message(&mut dbc, *id, line)?.comment = Some(unescape(comment));
+            }
+            Comment::Signal {
+                message_id,
+                name,
+                comment,
+            } => {
+                let line = || lines.find(&["CM_", "SG_", &message_id.raw().to_string(), name]);
+                find_signal(&mut dbc, *message_id, name, line)?.comment = Some(unescape(comment));
+            }
+            // Environment-variable comments carry nothing we use.
+            Comment::EnvVar { .. } => {}
+        }
+    }
+    for v in &raw.value_descriptions {
+        let ValueDescription::Signal {
+            message_id,
+            name,
+            value_descriptions,
+        } = v
+        else {
+            continue;
+        };
+        let line = || lines.find(&["VAL_", &message_id.raw().to_string(), name]);
+        find_signal(&mut dbc, *message_id, name, line)?.values = value_descriptions
+            .iter()
+            .map(|d| (d.id, unescape(&d.description)))
+            .collect();
+    }
+    let mut formats = FrameFormats::default();
+    for d in &raw.attribute_definitions {
+        if let AttributeDefinition::Message(name, kind) | AttributeDefinition::Plain(name, kind) = d
+        {
+            if name == VFRAMEFORMAT {
+                let line = lines.find(&["BA_DEF_", "BO_", &quoted(VFRAMEFORMAT)]);
+                formats.choices = Some((
+                    match kind {
+                        AttributeValueType::Enum(choices) => choices.clone(),
+                        AttributeValueType::Int(..) => {
+                            VFRAMEFORMAT_CHOICES.map(str::to_owned).to_vec()
+                        }
+                        other => {
+                            return Err(DbcError {
+                                line,
+                                message: format!(
+                                    "VFrameFormat must be ENUM or INT, found {other:?}"
+                                ),
+                            })
+                        }
+                    },
+                    line,
+                ));
+            }
+        }
+    }
+    formats.default = raw.attribute_default(VFRAMEFORMAT).cloned();
+    for a in &raw.attribute_values_message {
+        let raw_id = a.message_id.raw().to_string();
+        let line = lines.find(&["BA_", &quoted(&a.name), "BO_", &raw_id]);
+        let err = |message: String| DbcError { line, message };
+        if a.name == GENMSGCYCLETIME {
+            let ms = match a.value {
+                AttributeValue::Uint(v) => u32::try_from(v).ok(),
+                _ => None,
+            }
+            .ok_or_else(|| err(format!("cycle time {:?} is no u32 of ms", a.value)))?;
+            find_message(&mut dbc, a.message_id, || line)?.cycle_time_ms = Some(ms);
+        } else if a.name == VFRAMEFORMAT {
+            find_message(&mut dbc, a.message_id, || line)?;
+            formats.values.push((a.message_id, a.value.clone(), line));
+        }
+    }
+    formats.apply(&mut dbc)?;
+    Ok(dbc)
+}
+
+/// A can-dbc error as ours: pest's syntax errors with their line.
+fn syntax_error(e: can_dbc::DbcError) -> DbcError {
+    let line = match &e {
+        can_dbc::DbcError::Pest(p) => match p.line_col {
+            pest::error::LineColLocation::Pos((l, _))
+            | pest::error::LineColLocation::Span((l, _), _) => l,
+        },
+        _ => 0,
+    };
+    let message = match &e {
+        // pest's own text draws the line with a caret over several lines;
+        // its variant's message alone fits on one.
+        can_dbc::DbcError::Pest(p) => format!("syntax error: {}", p.variant.message()),
+        other => other.to_string(),
+    };
+    DbcError { line, message }
+}
+
+/// The numeric value as f64.
+fn number(v: can_dbc::NumericValue) -> f64 {
+    match v {
+        can_dbc::NumericValue::Uint(u) => u as f64,
+        can_dbc::NumericValue::Int(i) => i as f64,
+        can_dbc::NumericValue::Double(d) => d,
+    }
+}
+
+/// `"name"` as written in the file.
+fn quoted(name: &str) -> String {
+    format!("\"{name}\"")
+}
+
+/// A quoted string's text with `\"` and `\\` unescaped.
+fn unescape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut chars = s.chars();
+    while let Some(ch) = chars.next() {
+        match ch {
+            '\\' => out.extend(chars.next()),
+            ch => out.push(ch),
+        }
+    }
+    out
+}
+
+/// The text's lines, to name the line of a statement can-dbc parsed.
+struct Lines<'a>(&'a str);
+
+impl Lines<'_> {
+    /// The 1-based line of the first statement whose leading words are
+    /// `words` (0 if none).
+    fn find(&self, words: &[&str]) -> usize {
+        self.find_after(0, words, 0)
+    }
+
+    /// The 1-based line of the `nth` (0-based) statement after line
+    /// `after` whose leading words are `words` (0 if none).
+    fn find_after(&self, after: usize, words: &[&str], nth: usize) -> usize {
+        self.0
+            .lines()
+            .enumerate()
+            .skip(after)
+            .filter(|(_, l)| {
+                let mut w = l
+                    .split(|c: char| c.is_whitespace() || c == ':' || c == ';')
+                    .filter(|w| !w.is_empty());
+                words.iter().all(|want| w.next() == Some(want))
+            })
+            .nth(nth)
+            .map_or(0, |(i, _)| i + 1)
+    }
+}
+
+fn find_message(
+    dbc: &mut Dbc,
+    id: MessageId,
+    line: impl Fn() -> usize,
+) -> Result<&mut DbcMessage, DbcError> {
+    let raw = id.raw();
+    let (plain, ext) = (raw & !EXTENDED_FLAG, raw & EXTENDED_FLAG != 0);
+    dbc.messages
+        .iter_mut()
+        .find(|m| m.id == plain && m.extended == ext)
+        .ok_or_else(|| DbcError {
+            line: line(),
+            message: format!("unknown message id {raw}"),
+        })
+}
+
+fn find_signal<'a>(
+    dbc: &'a mut Dbc,
+    id: MessageId,
+    name: &str,
+    line: impl Fn() -> usize,
+) -> Result<&'a mut DbcSignal, DbcError> {
+    let msg = find_message(dbc, id, &line)?;
+    let msg_name = msg.name.clone();
+    msg.signals
+        .iter_mut()
+        .find(|s| s.name == name)
+        .ok_or_else(|| DbcError {
+            line: line(),
+            message: format!("unknown signal {name} in {msg_name}"),
+        })
+}
+
 /// What the file says about `VFrameFormat`, applied once it is all read.
 #[derive(Default)]
 struct FrameFormats {
     /// The choices of its `BA_DEF_` (the standard ones for an INT), and the
     /// line of that definition.
     choices: Option<(Vec<String>, usize)>,
-    /// Its `BA_DEF_DEF_` value, as written (a choice, or an index for INT).
-    default: Option<String>,
-    /// `BA_` values: (raw message id, value, line).
-    values: Vec<(u64, u64, usize)>,
+    /// Its `BA_DEF_DEF_` value (a choice, or an index for INT).
+    default: Option<AttributeValue>,
+    /// `BA_` values: (message, value, line).
+    values: Vec<(MessageId, AttributeValue, usize)>,
 }
 
 impl FrameFormats {
-    /// `BA_DEF_ [object] "name" type …;`: keeps VFrameFormat's choices.
-    fn definition(&mut self, c: &mut Cursor, line: usize) -> Result<(), String> {
-        c.skip_ws();
-        if c.peek() != Some('"') {
-            c.word(); // the object type: BO_, SG_, BU_, EV_ or none
-        }
-        if c.quoted()? != VFRAMEFORMAT {
-            return Ok(());
-        }
-        let choices = match c.word() {
-            "ENUM" => {
-                let mut v = vec![c.quoted()?];
-                loop {
-                    c.skip_ws();
-                    match c.peek() {
-                        Some(',') => {
-                            c.expect(',')?;
-                            v.push(c.quoted()?);
-                        }
-                        _ => break,
-                    }
-                }
-                v
-            }
-            "INT" => VFRAMEFORMAT_CHOICES.map(str::to_owned).to_vec(),
-            other => return Err(format!("VFrameFormat must be ENUM or INT, found {other:?}")),
-        };
-        self.choices = Some((choices, line));
-        Ok(())
-    }
-
-    /// `BA_DEF_DEF_ "name" value;`: keeps VFrameFormat's default.
-    fn default_value(&mut self, c: &mut Cursor) -> Result<(), String> {
-        if c.quoted()? != VFRAMEFORMAT {
-            return Ok(());
-        }
-        c.skip_ws();
-        self.default = Some(if c.peek() == Some('"') {
-            c.quoted()?
-        } else {
-            c.uint("VFrameFormat default")?.to_string()
-        });
-        Ok(())
-    }
-
     /// Sets every message's `fd` and checks its DLC against its format.
     fn apply(&self, dbc: &mut Dbc) -> Result<(), DbcError> {
         let choices = self.choices.as_ref();
-        let name = |index: u64, line: usize| -> Result<&str, DbcError> {
+        let name = |value: &AttributeValue, line: usize| -> Result<&str, DbcError> {
             let (choices, _) = choices.ok_or_else(|| DbcError {
                 line,
                 message: "VFrameFormat used without its BA_DEF_".into(),
             })?;
+            let index = match value {
+                AttributeValue::Uint(i) => usize::try_from(*i).unwrap_or(usize::MAX),
+                other => {
+                    return Err(DbcError {
+                        line,
+                        message: format!("VFrameFormat {other:?} is not a choice's index"),
+                    })
+                }
+            };
             choices
-                .get(usize::try_from(index).unwrap_or(usize::MAX))
+                .get(index)
                 .map(String::as_str)
                 .ok_or_else(|| DbcError {
                     line,
@@ -564,20 +503,18 @@ impl FrameFormats {
                 })
         };
         let default_fd = match (&self.default, choices) {
-            (Some(d), Some((choices, line))) => match d.parse::<u64>() {
-                Ok(i) => name(i, *line)?.ends_with("CAN_FD"),
-                Err(_) => d.ends_with("CAN_FD") && choices.contains(d),
-            },
+            (Some(AttributeValue::String(d)), Some((choices, _))) => {
+                d.ends_with("CAN_FD") && choices.contains(d)
+            }
+            (Some(d), Some((_, line))) => name(d, *line)?.ends_with("CAN_FD"),
             _ => false,
         };
         for m in &mut dbc.messages {
             m.fd = default_fd;
         }
-        for &(raw_id, value, line) in &self.values {
-            let fd = name(value, line)?.ends_with("CAN_FD");
-            let err = |message| DbcError { line, message };
-            let m = find_message(dbc, raw_id).map_err(err)?;
-            m.fd = fd;
+        for (id, value, line) in &self.values {
+            let fd = name(value, *line)?.ends_with("CAN_FD");
+            find_message(dbc, *id, || *line)?.fd = fd;
         }
         for m in &dbc.messages {
             let format = if m.fd {
@@ -593,112 +530,6 @@ impl FrameFormats {
             }
         }
         Ok(())
-    }
-}
-
-/// A character cursor over one statement.
-struct Cursor<'a> {
-    s: &'a str,
-    pos: usize,
-}
-
-impl<'a> Cursor<'a> {
-    fn new(s: &'a str) -> Self {
-        Self { s, pos: 0 }
-    }
-
-    fn rest(&self) -> &'a str {
-        &self.s[self.pos..]
-    }
-
-    fn peek(&self) -> Option<char> {
-        self.rest().chars().next()
-    }
-
-    fn next_char(&mut self) -> Option<char> {
-        let ch = self.peek()?;
-        self.pos += ch.len_utf8();
-        Some(ch)
-    }
-
-    fn skip_ws(&mut self) {
-        let rest = self.rest();
-        self.pos += rest.len() - rest.trim_start().len();
-    }
-
-    /// The next run of characters up to whitespace or punctuation.
-    fn take_while(&mut self, pred: impl Fn(char) -> bool) -> &'a str {
-        self.skip_ws();
-        let rest = self.rest();
-        let end = rest.find(|ch: char| !pred(ch)).unwrap_or(rest.len());
-        self.pos += end;
-        &rest[..end]
-    }
-
-    fn word(&mut self) -> &'a str {
-        self.take_while(|ch| ch.is_ascii_alphanumeric() || ch == '_')
-    }
-
-    fn ident(&mut self, what: &str) -> Result<String, String> {
-        let w = self.word();
-        if w.is_empty() || w.starts_with(|ch: char| ch.is_ascii_digit()) {
-            let found = self.rest().chars().take(12).collect::<String>();
-            return Err(format!("expected {what}, found {found:?}"));
-        }
-        Ok(w.to_owned())
-    }
-
-    fn uint(&mut self, what: &str) -> Result<u64, String> {
-        let t = self.take_while(|ch| ch.is_ascii_digit());
-        t.parse()
-            .map_err(|_| format!("expected {what} (unsigned integer), found {t:?}"))
-    }
-
-    fn int(&mut self, what: &str) -> Result<i64, String> {
-        let t = self.take_while(|ch| ch.is_ascii_digit() || ch == '-' || ch == '+');
-        t.parse()
-            .map_err(|_| format!("expected {what} (integer), found {t:?}"))
-    }
-
-    fn float(&mut self, what: &str) -> Result<f64, String> {
-        let t = self.take_while(|ch| ch.is_ascii_digit() || "+-.eE".contains(ch));
-        t.parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("expected {what} (number), found {t:?}"))
-    }
-
-    fn expect(&mut self, want: char) -> Result<(), String> {
-        self.skip_ws();
-        match self.next_char() {
-            Some(ch) if ch == want => Ok(()),
-            other => Err(format!("expected {want:?}, found {other:?}")),
-        }
-    }
-
-    /// A `"…"` string; `\"` and `\\` are unescaped.
-    fn quoted(&mut self) -> Result<String, String> {
-        self.expect('"')?;
-        let mut out = String::new();
-        loop {
-            match self.next_char() {
-                None => return Err("unterminated string".into()),
-                Some('"') => return Ok(out),
-                Some('\\') => match self.next_char() {
-                    Some(ch) => out.push(ch),
-                    None => return Err("unterminated string".into()),
-                },
-                Some(ch) => out.push(ch),
-            }
-        }
-    }
-
-    fn end(&mut self) -> Result<(), String> {
-        self.skip_ws();
-        match self.peek() {
-            None => Ok(()),
-            Some(_) => Err(format!("unexpected trailing {:?}", self.rest())),
-        }
     }
 }
 
@@ -789,6 +620,14 @@ VAL_ 2147484000 Mux 0 "zero" 1 "one \"q\"" ;
             4
         );
         assert!(parse("BO_ 1 M: 8 A\nBO_ 1 N: 8 A\n").is_err());
+        // can-dbc's syntax errors on one line; the checks' own errors.
+        let e = parse("BO_ x M: 8 A\n").unwrap_err().to_string();
+        assert!(e.starts_with("DBC line 1: syntax error: expected "), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+        let e = parse(&format!("{ok}VAL_ 1 Nope 0 \"a\" ;\n")).unwrap_err();
+        assert_eq!(e.to_string(), "DBC line 4: unknown signal Nope in M");
+        let e = parse(&format!("{ok} SG_ S : 8|8@1+ (1,0) [0|1] \"\" A\n")).unwrap_err();
+        assert_eq!(e.to_string(), "DBC line 4: duplicate signal S in M");
     }
 
     const FD: &str = r#"BU_: A
