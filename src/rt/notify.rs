@@ -30,6 +30,25 @@
 //! tokio side polls it at [`POLL_PERIOD`] in [`supervise`]. The decisions are
 //! made by the pure [`Plan::poll`], so they are tested without a clock or a
 //! socket.
+//!
+//! **Why not the `sd-notify` crate.** The datagrams are the sd_notify(3)
+//! protocol, which the `sd-notify` crate (0.5.0, the current release) also
+//! sends; it is not used because it does not do all of the protocol:
+//! - it cannot reach an abstract-namespace socket: a `$NOTIFY_SOCKET` of
+//!   `@name`, which sd_notify(3) defines and systemd may pass, is connected
+//!   to as a file called `@name` and fails (`NotFound`);
+//! - its `watchdog_enabled()` takes `WATCHDOG_USEC=0` as a watchdog of 0 s
+//!   (pings at every poll) and an unparsable `$WATCHDOG_PID` as none, where
+//!   libsystemd's `sd_watchdog_enabled` refuses both ([`watchdog_interval`]);
+//! - it reads `$NOTIFY_SOCKET` and opens and connects a socket for every
+//!   datagram, where [`Notifier`] opens one at start.
+//!
+//! `tests/sd_notify_crate.rs` shows the first two against the crate itself
+//! (and fails once a release sends to an abstract socket: then the swap is
+//! due). The code it would replace is the socket address and one
+//! `send_to_addr`; the liveness rule ([`Plan`], [`watchdog_due`]) is the
+//! project's either way. Allocation is not a reason: datagrams are sent
+//! from the tokio side, the cycle thread only stores two atomics.
 use crate::protocol::ControllerState;
 use std::ffi::OsStr;
 use std::io;
