@@ -2,7 +2,9 @@
 //! (counting only on the thread that asks, so the test harness's own threads
 //! do not disturb it) around `Core::on_frame` + `Core::tick` for 10 000
 //! cycles (each strategy, the LQG with the shipped gains file), the full car's CAN FD frames through `encode` and `decode`,
-//! `Histogram::record` and `Ticker::wait`.
+//! `Histogram::record` (and `reset`; also the `hdrhistogram` crate's own
+//! `record` after creation, the evidence for `src/rt/stats.rs`) and
+//! `Ticker::wait`.
 //!
 //! Its own integration-test binary, because the allocator is global.
 use hps::control::lqg::LqgGains;
@@ -199,6 +201,16 @@ fn histogram_record_does_not_allocate() {
     });
     assert_eq!(n, 0);
     assert_eq!(h.count(), 100_001);
+    // The window's histograms are reset in the cycle, not made anew.
+    let (n, p99) = allocations(|| {
+        let p99 = h.quantile_ns(0.99);
+        h.reset();
+        h.record(5);
+        p99
+    });
+    assert_eq!(n, 0);
+    assert!(p99 > 3_600_000, "{p99}");
+    assert_eq!(h.count(), 1);
 }
 
 #[test]
@@ -214,4 +226,25 @@ fn ticker_wait_does_not_allocate() {
     });
     assert_eq!(n, 0);
     assert!(last.is_some_and(|w| w.deadline_ns > 0));
+}
+
+/// The check behind `src/rt/stats.rs`'s choice: does the `hdrhistogram`
+/// crate record without allocating once created (fixed range, no
+/// auto-resize)?
+#[test]
+fn hdrhistogram_record_after_creation() {
+    let mut h = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 1 << 40, 2).unwrap();
+    h.auto(false);
+    h.record(1).unwrap();
+    let (n, ()) = allocations(|| {
+        for v in 0..100_000u64 {
+            h.saturating_record(v * 37);
+        }
+        std::hint::black_box(h.value_at_quantile(0.99));
+        h.reset();
+        h.saturating_record(1 << 45);
+    });
+    println!("hdrhistogram: {n} allocations in 100 000 records, a quantile and a reset");
+    assert_eq!(n, 0);
+    assert_eq!(h.len(), 1);
 }

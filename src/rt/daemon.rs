@@ -161,6 +161,25 @@ pub struct CycleStats {
 }
 
 impl CycleStats {
+    /// Back to no cycles, in place: the histograms keep their memory (a new
+    /// one allocates; this runs on the cycle thread).
+    fn reset(&mut self) {
+        // Every field named: a new one does not compile until it is reset.
+        let CycleStats {
+            cycles,
+            late,
+            sample_age,
+            fresh_age_max_ns,
+            reused_samples,
+            compute,
+            send,
+        } = self;
+        (*cycles, *fresh_age_max_ns, *reused_samples) = (0, 0, 0);
+        for h in [late, sample_age, compute, send] {
+            h.reset();
+        }
+    }
+
     fn log(
         &self,
         what: &str,
@@ -389,7 +408,7 @@ pub fn run_cycle(
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
             window.log("cycle summary", &ticker, core, &link, tick.state);
-            window = CycleStats::default();
+            window.reset();
             window_start = wake.woke_ns;
         }
     }

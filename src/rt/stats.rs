@@ -1,17 +1,31 @@
-//! Fixed-size latency histograms for the cycle: no allocation after creation.
+//! Latency histograms for the cycle: no allocation after creation.
 //!
-//! Log-linear buckets (8 per power of two, so a reported percentile is within
-//! 12.5 % of the true value) over 1 ns … 2⁴⁰ ns, plus exact count, sum, min and
-//! max. Recording is a few integer operations, cheap enough for every cycle.
+//! The distribution is kept by the `hdrhistogram` crate (HdrHistogram's
+//! Rust port): values from 1 ns to 2⁴⁰ ns (about 18 min) with two
+//! significant digits, so a reported percentile is within 1 % of the true
+//! value; larger values are counted at the top of the range. The range is
+//! fixed and auto-resizing off, so recording never allocates: checked by
+//! `tests/no_alloc.rs` (`hdrhistogram_record_after_creation`: no
+//! allocation in 100 000 records, a quantile and a reset, and
+//! `histogram_record_does_not_allocate` for this type). Creating one does
+//! allocate (its counts, about 35 kB), so the cycle [`reset`](Histogram::reset)s
+//! its window's histograms rather than making new ones.
+//!
+//! Beside it the exact count, sum, minimum and maximum are kept (the
+//! crate's own are those of its buckets). Negative values count as 0.
+use hdrhistogram::Histogram as Hdr;
 
-const SUB: usize = 8;
-const OCTAVES: usize = 41;
-const BUCKETS: usize = OCTAVES * SUB;
+/// Smallest value told apart, ns.
+const LOWEST_NS: u64 = 1;
+/// Largest value kept, ns (larger ones count as this).
+const HIGHEST_NS: u64 = 1 << 40;
+/// Significant decimal digits of the buckets.
+const SIGFIG: u8 = 2;
 
 /// A histogram of non-negative durations in ns.
 #[derive(Clone)]
 pub struct Histogram {
-    counts: [u32; BUCKETS],
+    hdr: Hdr<u64>,
     n: u64,
     sum_ns: i128,
     min_ns: i64,
@@ -30,8 +44,11 @@ impl std::fmt::Debug for Histogram {
 
 impl Default for Histogram {
     fn default() -> Self {
+        let mut hdr =
+            Hdr::new_with_bounds(LOWEST_NS, HIGHEST_NS, SIGFIG).expect("constant, valid bounds");
+        hdr.auto(false);
         Self {
-            counts: [0; BUCKETS],
+            hdr,
             n: 0,
             sum_ns: 0,
             min_ns: i64::MAX,
@@ -40,29 +57,11 @@ impl Default for Histogram {
     }
 }
 
-fn bucket(v: u64) -> usize {
-    if v < SUB as u64 {
-        return v as usize;
-    }
-    let octave = 63 - v.leading_zeros() as usize; // ≥ 3
-    let mantissa = ((v >> (octave - 3)) & 0b111) as usize;
-    ((octave - 2) * SUB + mantissa).min(BUCKETS - 1)
-}
-
-fn bucket_upper(i: usize) -> u64 {
-    if i < SUB {
-        return i as u64;
-    }
-    let octave = i / SUB + 2;
-    let mantissa = (i % SUB) as u64;
-    ((SUB as u64 + mantissa + 1) << (octave - 3)) - 1
-}
-
 impl Histogram {
     /// Record one value, ns (negative values count as 0).
     pub fn record(&mut self, v_ns: i64) {
         let v = v_ns.max(0);
-        self.counts[bucket(v as u64)] = self.counts[bucket(v as u64)].saturating_add(1);
+        self.hdr.saturating_record(v as u64);
         self.n += 1;
         self.sum_ns += v as i128;
         self.min_ns = self.min_ns.min(v);
@@ -93,20 +92,17 @@ impl Histogram {
         if self.n == 0 {
             return 0;
         }
-        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
-        let mut seen = 0u64;
-        for (i, &c) in self.counts.iter().enumerate() {
-            seen += c as u64;
-            if seen >= rank {
-                return (bucket_upper(i) as i64).min(self.max_ns);
-            }
-        }
-        self.max_ns
+        let v = self.hdr.value_at_quantile(q.clamp(0.0, 1.0));
+        i64::try_from(v).unwrap_or(i64::MAX).min(self.max_ns)
     }
 
-    /// Forget everything.
+    /// Forget everything, keeping the counts' memory (no allocation).
     pub fn reset(&mut self) {
-        *self = Self::default();
+        self.hdr.reset();
+        self.n = 0;
+        self.sum_ns = 0;
+        self.min_ns = i64::MAX;
+        self.max_ns = 0;
     }
 }
 
@@ -115,35 +111,36 @@ mod tests {
     use super::*;
 
     #[test]
-    fn buckets_are_monotonic_and_cover_their_values() {
-        let mut last = 0;
-        for v in (0..100_000u64).chain([1 << 20, 1 << 30, (1 << 39) + 5]) {
-            let b = bucket(v);
-            assert!(b >= last || v < 100_000, "{v}");
-            assert!(
-                bucket_upper(b) >= v,
-                "{v} above bucket {b} upper {}",
-                bucket_upper(b)
-            );
-            if b > 0 {
-                assert!(bucket_upper(b - 1) < v, "{v}");
-            }
-            last = b;
-        }
-    }
-
-    #[test]
-    fn quantiles_are_within_an_eighth() {
+    fn quantiles_are_within_a_hundredth() {
         let mut h = Histogram::default();
         for v in 1..=10_000 {
             h.record(v * 100);
         }
         let p50 = h.quantile_ns(0.5) as f64;
         let p99 = h.quantile_ns(0.99) as f64;
-        assert!((p50 / 500_000.0 - 1.0).abs() <= 0.125, "{p50}");
-        assert!((p99 / 990_000.0 - 1.0).abs() <= 0.125, "{p99}");
+        assert!((p50 / 500_000.0 - 1.0).abs() <= 0.01, "{p50}");
+        assert!((p99 / 990_000.0 - 1.0).abs() <= 0.01, "{p99}");
         assert_eq!(h.quantile_ns(1.0), 1_000_000);
         assert_eq!(h.count(), 10_000);
         assert!((h.mean_ns() - 500_050.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn small_negative_and_huge_values_and_reset() {
+        let mut h = Histogram::default();
+        for v in [-5, 0, 3, 7] {
+            h.record(v);
+        }
+        assert_eq!(h.quantile_ns(0.5), 0, "-5 and 0 count as 0");
+        assert_eq!(h.quantile_ns(0.75), 3, "small values are exact");
+        assert_eq!((h.count(), h.max_ns()), (4, 7));
+        h.record(1 << 50);
+        assert_eq!(h.max_ns(), 1 << 50, "the exact max is kept");
+        let top = h.quantile_ns(1.0) as f64;
+        assert!((top / (1u64 << 40) as f64 - 1.0).abs() <= 0.01, "{top}");
+        h.reset();
+        assert_eq!((h.count(), h.quantile_ns(0.5), h.mean_ns()), (0, 0, 0.0));
+        h.record(42);
+        assert_eq!((h.quantile_ns(0.5), h.max_ns()), (42, 42));
     }
 }
