@@ -1,6 +1,10 @@
 //! CLOCK_MONOTONIC and CLOCK_REALTIME in nanoseconds, and sleeping until an
 //! absolute monotonic deadline (`clock_nanosleep(TIMER_ABSTIME)`), which cannot
 //! drift the way relative sleeps do.
+//!
+//! std has no sleep to an absolute deadline; `nix::time::clock_nanosleep`
+//! would stand in for the one unsafe call with a dependency, so libc's is
+//! used directly.
 
 fn now_ns(clock: libc::clockid_t) -> i64 {
     let mut ts = libc::timespec {

@@ -22,6 +22,16 @@
 //! trace 7), `SYSLOG_IDENTIFIER`, `TARGET`, `CODE_FILE`, `CODE_LINE`, and every
 //! field of the event under its name upper-cased (`rate_hz` is `RATE_HZ`),
 //! characters journald does not allow in a name replaced by `_`.
+//!
+//! **Why not the `tracing-journald` crate.** It is the library this replaces
+//! (0.3.2, the current release): a tracing layer writing the same native
+//! protocol. It sends each entry from `on_event`, in the thread that logged,
+//! with a blocking `send_to` on a socket it keeps private, so the cycle
+//! thread would wait whenever journald's queue is full, and it has no way to
+//! hand the send to another thread or to count what it had to drop.
+//! `tracing-appender`'s `non_blocking` (used here for stderr) queues
+//! bytes for a `Write`r, and tracing-journald is a layer, not a writer, so
+//! the two do not compose.
 use std::fmt::Write as _;
 use std::io;
 use std::os::unix::net::UnixDatagram;

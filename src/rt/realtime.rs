@@ -2,6 +2,12 @@
 //! and locked memory. Each is optional; one that the system refuses (no
 //! CAP_SYS_NICE, RLIMIT_RTPRIO or RLIMIT_MEMLOCK too low, CPU absent) gives a
 //! warning and the daemon runs on without it.
+//!
+//! Straight libc (`sched_setscheduler`, `sched_setaffinity`, `mlockall`),
+//! not `nix` (all three) or `thread-priority` and `core_affinity` (one
+//! each): each call is a few lines with its SAFETY note, and what this
+//! module adds, the warning that says which limit refused and how to lift
+//! it, a wrapper crate would not give.
 use std::io;
 
 /// What to ask for.

@@ -9,6 +9,11 @@
 //! the file's range the first or last height is held. Errors name the file,
 //! the 1-based line and what is expected. Parsing only: the caller reads the
 //! file.
+//!
+//! Not the `csv` crate: the format has no quoting or escapes (numbers
+//! only), so what the crate would do here is the `split(',')`; the rest
+//! (which header, finite numbers, a strictly increasing abscissa, errors
+//! with the line) is this module's either way.
 use super::{RoadAxis, RoadError};
 use std::path::Path;
 
