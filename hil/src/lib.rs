@@ -13,7 +13,9 @@
 //! trade-off of an ideal force actuator on an ISO 8608 road (H2 norms, LQR).
 //! [`tune`] searches a controller family's weights on the simulation over a
 //! training set and keeps the Pareto set (`hps-tune`, sharded for a batch
-//! scheduler).
+//! scheduler). [`replay`] feeds a recorded bus log through the controller
+//! core and compares its commands with the recorded ones (`hps-replay`: a
+//! car's log made a regression test).
 pub mod bench;
 pub mod bound;
 pub mod cli;
@@ -25,6 +27,7 @@ pub mod output;
 pub mod phase;
 pub mod plants;
 pub mod plots;
+pub mod replay;
 pub mod road;
 pub mod rtplant;
 pub mod scenario;
