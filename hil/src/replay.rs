@@ -45,6 +45,8 @@
 //!   read and its send would be replayed one cycle early. The HIL plant keeps
 //!   its frames half a period from hpsd's ticks, so that does not happen on
 //!   the bench; on a car whose sensors drift in phase it can.
+//! - Input frames more than a period before the first command came before
+//!   hpsd's first cycle and are left out ([`ReplayStats::early_inputs`]).
 //! - A log that starts after hpsd did misses the state before it (PID
 //!   integrator, filters, counters): the replay is then only a
 //!   start-from-Init approximation.
@@ -236,6 +238,9 @@ pub struct ReplayStats {
     pub filtered: usize,
     /// Input frames after the last command (no cycle to deliver them to).
     pub trailing_inputs: usize,
+    /// Input frames more than a period before the first command (before
+    /// hpsd's first cycle), left out.
+    pub early_inputs: usize,
     /// Recorded commands that did not decode (CRC or length wrong).
     pub undecodable_commands: usize,
     /// The core's receive counters at the end.
@@ -414,7 +419,8 @@ pub fn replay(cfg: &Config, log: &str, opts: &ReplayOptions) -> Result<Replay, R
     // the status schedule (every `status_period_s` of the core's clock from
     // zero) falls on hpsd's cycles.
     let period_us = (1e6 / cfg.rate_hz).round() as i64;
-    let origin_us = events[first].time_us - period_us - period_us / 2;
+    let first_us = events[first].time_us;
+    let origin_us = first_us - period_us - period_us / 2;
     let core_s = |t_us: i64| (t_us - origin_us) as f64 * 1e-6;
     // The status hpsd sent after each command (before the next one).
     let mut recorded_status = vec![None; events.len()];
@@ -446,6 +452,10 @@ pub fn replay(cfg: &Config, log: &str, opts: &ReplayOptions) -> Result<Replay, R
     for (i, e) in events.iter().enumerate() {
         match e.role {
             Role::Input if i > last => stats.trailing_inputs += 1,
+            // Older than hpsd's first period: its socket (drained each
+            // cycle) did not exist yet, or the frame was drained by a cycle
+            // the log does not hold.
+            Role::Input if e.time_us < first_us - period_us => stats.early_inputs += 1,
             Role::Input => {
                 stats.inputs += 1;
                 core.on_frame(core_s(e.time_us), &e.frame);
@@ -974,6 +984,32 @@ mod tests {
         assert!(r.stats.filtered > 20);
         assert_eq!(r.corners, [0, 1, 2, 3]);
         let _ = Corner::ALL;
+    }
+
+    #[test]
+    fn inputs_before_the_first_cycle_are_left_out() {
+        let cfg = config("hpsd.toml");
+        let log = synthetic_log(&cfg, 100);
+        let f = protocol::encode(
+            &Message::StrutPressures(
+                cfg.core.corner,
+                StrutPressures {
+                    p_b_pa: 1e5,
+                    p_a_pa: 1e5,
+                    p_b_valid: true,
+                    p_a_valid: true,
+                },
+            ),
+            // The counter before the log's first (0): a step of one.
+            14,
+        );
+        // 1.001 periods and 0.999 periods before the first command.
+        let early = candump::format_line((T0_US + 700 - 1001) as f64 * 1e-6, "vcan0", &f);
+        let late = candump::format_line((T0_US + 700 - 999) as f64 * 1e-6, "vcan0", &f);
+        let r = replay(&cfg, &format!("{early}\n{log}"), &ReplayOptions::default()).unwrap();
+        assert_eq!((r.stats.early_inputs, r.stats.rx.ok), (1, 2 * 95));
+        let r = replay(&cfg, &format!("{late}\n{log}"), &ReplayOptions::default()).unwrap();
+        assert_eq!((r.stats.early_inputs, r.stats.rx.ok), (0, 2 * 95 + 1));
     }
 
     #[test]

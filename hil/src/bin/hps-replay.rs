@@ -72,19 +72,19 @@ fn run(args: Args) -> Result<bool> {
     };
     let r = replay::replay(&cfg, &log, &opts)?;
     // Problems: each group's first occurrence in full, then its count.
-    let mut groups: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    let mut groups: BTreeMap<String, usize> = BTreeMap::new();
     let mut printed = 0;
-    for (k, p) in r.problems.iter().enumerate() {
-        let g = groups.entry(p.group()).or_insert((k, 0));
-        g.1 += 1;
-        if g.1 == 1 {
+    for p in &r.problems {
+        let n = groups.entry(p.group()).or_insert(0);
+        *n += 1;
+        if *n == 1 {
             printed += 1;
             if printed <= MAX_PROBLEM_LINES {
                 eprintln!("hps-replay: {}: {p}", args.log.display());
             }
         }
     }
-    for (g, (_, n)) in &groups {
+    for (g, n) in &groups {
         if *n > 1 {
             eprintln!("hps-replay: {g}: {n} lines in all");
         }
@@ -106,12 +106,14 @@ fn run(args: Args) -> Result<bool> {
     let s = &r.stats;
     let rx = &s.rx;
     println!(
-        "hps-replay: {} lines on {}: {} cycles, {} input frames, {} filtered, {} problems; \
+        "hps-replay: {} lines on {}: {} cycles, {} input frames ({} before the first cycle, {} after the last left out), {} filtered, {} problems; \
          core rx ok {} crc {} counter {}+{} length {} invalid {} implausible {}; wrote {} and {}",
         s.lines,
         r.iface,
         r.cycles.len(),
         s.inputs,
+        s.early_inputs,
+        s.trailing_inputs,
         s.filtered,
         r.problems.len(),
         rx.ok,
@@ -128,6 +130,12 @@ fn run(args: Args) -> Result<bool> {
         return Ok(true);
     }
     let c = replay::compare(&r);
+    if s.undecodable_commands > 0 {
+        println!(
+            "compare: {} recorded commands do not decode (CRC or length): not compared",
+            s.undecodable_commands
+        );
+    }
     for (corner, d) in &c.spool {
         println!(
             "compare: corner {corner} spool: max |diff| {:.3e} at line {} (t {:.6} s): replayed {:.6}, recorded {:.6}",
