@@ -34,6 +34,10 @@
 //! last command says that hpsd's last cycle was its stop tick
 //! ([`CycleCore::stop`]).
 //!
+//! (Ticks on a fixed grid of periods through the first command instead do
+//! worse: the whole four-corner HIL session then has 141 frames one step or
+//! two off, against 48 one step off from the command times.)
+//!
 //! What this cannot see, and what it costs:
 //! - The tick time is the command's send time, a few microseconds (the tick's
 //!   own compute and the send) after hpsd read its clock; the PID's dt is the
@@ -94,12 +98,14 @@ pub enum ReplayError {
     Core(String),
     /// Not one valve command of this configuration's core in the log.
     #[error(
-        "the log has no valve command of this configuration's core (id 0x{id:03X}): \
-         a log of another car or corner, or not of hpsd at all"
+        "the log has no valve command of this configuration's core (id 0x{id:03X}) on \
+         {iface:?}: a log of another car or corner, of another interface, or not of hpsd"
     )]
     NoCommands {
         /// The valve command id the core sends.
         id: u32,
+        /// The interface replayed.
+        iface: String,
     },
 }
 
@@ -411,7 +417,10 @@ pub fn replay(cfg: &Config, log: &str, opts: &ReplayOptions) -> Result<Replay, R
         .filter(|&i| events[i].role == Role::Command)
         .collect();
     let (Some(&first), Some(&last)) = (commands.first(), commands.last()) else {
-        return Err(ReplayError::NoCommands { id: valve_id });
+        return Err(ReplayError::NoCommands {
+            id: valve_id,
+            iface,
+        });
     };
     // hpsd's clock is zero one period before its first deadline, and each
     // tick comes a little after its deadline (wake-up lateness, the socket
@@ -918,7 +927,7 @@ mod tests {
             iface: Some("can0".into()),
         };
         match replay(&cfg, &log, &opts) {
-            Err(ReplayError::NoCommands { id: 0x0A0 }) => {}
+            Err(ReplayError::NoCommands { id: 0x0A0, iface }) => assert_eq!(iface, "can0"),
             other => panic!("{other:?}"),
         }
         let opts = ReplayOptions {
@@ -956,7 +965,7 @@ mod tests {
         let log = synthetic_log(&config("hpsd.toml"), 20);
         let car = config("hpsd-fullcar.toml");
         match replay(&car, &log, &ReplayOptions::default()) {
-            Err(e @ ReplayError::NoCommands { id: 0x0B0 }) => {
+            Err(e @ ReplayError::NoCommands { id: 0x0B0, .. }) => {
                 assert!(e.to_string().contains("0x0B0"), "{e}")
             }
             other => panic!("{other:?}"),

@@ -2,8 +2,9 @@
 //! `hil/run.sh --vm`, hpsd and hps-plant on vcan0, the shipped configs)
 //! reproduces hpsd's recorded valve commands within `DEFAULT_TOL`, for the
 //! one-corner classic config and the full car on CAN FD; a changed controller
-//! gain makes the comparison fail; and the `hps-replay` binary says so in
-//! its exit code, with one line per problem of a damaged log.
+//! gain makes the comparison fail; a log written from the offline lockstep
+//! replays too; and the `hps-replay` binary says so in its exit code, with
+//! one line per problem of a damaged log.
 use hps::config::Config;
 use hps::protocol::{ControllerState, ValveMode};
 use hps_hil::replay::{self, ReplayOptions, DEFAULT_TOL, SPOOL_LSB};
@@ -101,6 +102,62 @@ fn a_changed_gain_fails_the_comparison_of_either_log() {
     let c = replay::compare(&replay::replay(&car, &log(FULL), &ReplayOptions::default()).unwrap());
     assert!(!c.passes(DEFAULT_TOL), "{c:?}");
     assert!(c.max_spool_diff() > 10.0 * SPOOL_LSB, "{c:?}");
+}
+
+/// A log written from the offline lockstep (`hps_hil::sim`'s loop: the
+/// quarter-car bench and the core built as hpsd builds it, on the paper
+/// road), each command 400 µs after the sample it answers: its replay ticks
+/// at the same instants but for the clock's origin and the microsecond
+/// stamps, so what is left is float rounding of dt.
+#[test]
+fn a_log_of_the_lockstep_simulation_replays_within_float_rounding() {
+    use hps::protocol::candump;
+    use hps_hil::bench::Bench;
+    use hps_hil::model::params::PlantParams;
+    use hps_hil::scenario::{Scenario, Variant};
+    let params = PlantParams::load(&root().join("config/plant.toml")).unwrap();
+    let scenario = Scenario::load(&root().join("config/scenarios/paper.toml")).unwrap();
+    let road = scenario.road(params.tyre.radius_m).unwrap();
+    let plant = hps_hil::plants::build(Variant::HydroPid, &params, 0.0).unwrap();
+    let g = params.vehicle.g_m_s2;
+    let mut bench = Bench::new(plant, road, scenario, g, params.bench, params.sensors);
+    let cfg = config("hpsd.toml");
+    let mut core = replay::build_core(&cfg).unwrap();
+    let stamp = |t_s: f64, delay_us: i64| {
+        (1_700_000_000_000_000 + (t_s * 1e6).round() as i64 + delay_us) as f64 * 1e-6
+    };
+    let mut log = String::new();
+    let mut put = |t: f64, f: &hps::protocol::Frame| {
+        log.push_str(&candump::format_line(t, "vcan0", f));
+        log.push('\n');
+    };
+    while bench.time_s() < 2.0 {
+        let out = bench.advance();
+        let t = bench.time_s();
+        for f in std::iter::once(&out.sensors).chain(out.pressures.as_ref()) {
+            core.on_frame(t, f);
+            put(stamp(t, 0), f);
+        }
+        let tick = core.tick(t);
+        put(stamp(t, 400), &tick.valve_frame);
+        if let Some(f) = &tick.status_frame {
+            put(stamp(t, 409), f);
+        }
+        bench.on_frame(&tick.valve_frame);
+    }
+    let r = replay::replay(&cfg, &log, &ReplayOptions::default()).unwrap();
+    assert!(r.problems.is_empty(), "{:?}", r.problems);
+    let c = replay::compare(&r);
+    println!("{c:?}");
+    assert!(c.cycles > 1900, "{c:?}");
+    let active = r
+        .cycles
+        .iter()
+        .filter(|c| c.out.state == ControllerState::Active)
+        .count();
+    assert!(active > 1500, "{active} active cycles");
+    assert!(c.passes(DEFAULT_TOL), "{c:?}");
+    assert!(c.frames_differ * 100 < c.cycles, "{c:?}");
 }
 
 fn hps_replay(args: &[&str]) -> std::process::Output {
