@@ -99,14 +99,30 @@ pub enum ReplayError {
     /// Not one valve command of this configuration's core in the log.
     #[error(
         "the log has no valve command of this configuration's core (id 0x{id:03X}) on \
-         {iface:?}: a log of another car or corner, of another interface, or not of hpsd"
+         {iface:?}{}: a log of another car or corner, of another interface, or not of hpsd",
+        others_note(.other_ifaces)
     )]
     NoCommands {
         /// The valve command id the core sends.
         id: u32,
         /// The interface replayed.
         iface: String,
+        /// The other interfaces the log has frames of.
+        other_ifaces: Vec<String>,
+        /// The log's problems (as [`Replay::problems`]).
+        problems: Vec<Problem>,
     },
+}
+
+fn others_note(others: &[String]) -> String {
+    if others.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " (the log has frames on {}: --iface chooses)",
+            others.join(", ")
+        )
+    }
 }
 
 /// What is wrong with one line of the log (which is then left out).
@@ -417,9 +433,20 @@ pub fn replay(cfg: &Config, log: &str, opts: &ReplayOptions) -> Result<Replay, R
         .filter(|&i| events[i].role == Role::Command)
         .collect();
     let (Some(&first), Some(&last)) = (commands.first(), commands.last()) else {
+        let mut other_ifaces: Vec<String> = problems
+            .iter()
+            .filter_map(|p| match &p.kind {
+                ProblemKind::WrongInterface { got, .. } => Some(got.clone()),
+                _ => None,
+            })
+            .collect();
+        other_ifaces.sort();
+        other_ifaces.dedup();
         return Err(ReplayError::NoCommands {
             id: valve_id,
             iface,
+            other_ifaces,
+            problems,
         });
     };
     // hpsd's clock is zero one period before its first deadline, and each
@@ -927,7 +954,14 @@ mod tests {
             iface: Some("can0".into()),
         };
         match replay(&cfg, &log, &opts) {
-            Err(ReplayError::NoCommands { id: 0x0A0, iface }) => assert_eq!(iface, "can0"),
+            Err(e @ ReplayError::NoCommands { id: 0x0A0, .. }) => {
+                assert_eq!(
+                    e.to_string(),
+                    "the log has no valve command of this configuration's core (id 0x0A0) on \
+                     \"can0\" (the log has frames on vcan0: --iface chooses): a log of another \
+                     car or corner, of another interface, or not of hpsd"
+                );
+            }
             other => panic!("{other:?}"),
         }
         let opts = ReplayOptions {

@@ -13,9 +13,9 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::config::Config;
-use hps_hil::replay::{self, ReplayOptions, DEFAULT_TOL};
+use hps_hil::replay::{self, Problem, ReplayError, ReplayOptions, DEFAULT_TOL};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Problem lines printed in full; the rest only counted.
@@ -70,31 +70,16 @@ fn run(args: Args) -> Result<bool> {
     let opts = ReplayOptions {
         iface: args.iface.clone(),
     };
-    let r = replay::replay(&cfg, &log, &opts)?;
-    // Problems: each group's first occurrence in full, then its count.
-    let mut groups: BTreeMap<String, usize> = BTreeMap::new();
-    let mut printed = 0;
-    for p in &r.problems {
-        let n = groups.entry(p.group()).or_insert(0);
-        *n += 1;
-        if *n == 1 {
-            printed += 1;
-            if printed <= MAX_PROBLEM_LINES {
-                eprintln!("hps-replay: {}: {p}", args.log.display());
+    let r = match replay::replay(&cfg, &log, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            if let ReplayError::NoCommands { problems, .. } = &e {
+                print_problems(&args.log, problems);
             }
+            return Err(e.into());
         }
-    }
-    for (g, n) in &groups {
-        if *n > 1 {
-            eprintln!("hps-replay: {g}: {n} lines in all");
-        }
-    }
-    if printed > MAX_PROBLEM_LINES {
-        eprintln!(
-            "hps-replay: {} more problems not shown",
-            printed - MAX_PROBLEM_LINES
-        );
-    }
+    };
+    print_problems(&args.log, &r.problems);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let csv = args.out.join("replay.csv");
@@ -172,4 +157,32 @@ fn run(args: Args) -> Result<bool> {
         if pass { "PASS" } else { "FAIL" }
     );
     Ok(pass)
+}
+
+/// Each group of problems: its first occurrence in full (up to
+/// [`MAX_PROBLEM_LINES`] groups), then the count of a repeated one.
+fn print_problems(log: &Path, problems: &[Problem]) {
+    let mut groups: BTreeMap<String, usize> = BTreeMap::new();
+    let mut printed = 0;
+    for p in problems {
+        let n = groups.entry(p.group()).or_insert(0);
+        *n += 1;
+        if *n == 1 {
+            printed += 1;
+            if printed <= MAX_PROBLEM_LINES {
+                eprintln!("hps-replay: {}: {p}", log.display());
+            }
+        }
+    }
+    for (g, n) in &groups {
+        if *n > 1 {
+            eprintln!("hps-replay: {g}: {n} lines in all");
+        }
+    }
+    if printed > MAX_PROBLEM_LINES {
+        eprintln!(
+            "hps-replay: {} more problems not shown",
+            printed - MAX_PROBLEM_LINES
+        );
+    }
 }
