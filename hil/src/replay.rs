@@ -39,8 +39,8 @@
 //! two off, against 48 one step off from the command times.)
 //!
 //! What this cannot see, and what it costs:
-//! - The tick time is the command's send time, a few microseconds (the tick's
-//!   own compute and the send) after hpsd read its clock; the PID's dt is the
+//! - The tick time is the command's send time, some microseconds (the
+//!   tick's own compute and the send) after hpsd read its clock; the PID's dt is the
 //!   difference of two such times, so the variation of that latency from
 //!   cycle to cycle (not the latency itself) is error in dt.
 //! - candump's stamps have 1 µs resolution; times are taken to the whole
@@ -49,6 +49,9 @@
 //!   read and its send would be replayed one cycle early. The HIL plant keeps
 //!   its frames half a period from hpsd's ticks, so that does not happen on
 //!   the bench; on a car whose sensors drift in phase it can.
+//! - A cycle whose command did not reach the bus (transmit queue full, the
+//!   bus lost) leaves no mark: the replay runs one tick fewer, with the
+//!   next dt spanning both, and the bus fault hpsd's shell saw is not known.
 //! - Input frames more than a period before the first command came before
 //!   hpsd's first cycle and are left out ([`ReplayStats::early_inputs`]).
 //! - A log that starts after hpsd did misses the state before it (PID

@@ -8,8 +8,9 @@
 //! (`candump -L` of the replayed valve and status frames), prints one line
 //! per problem of the log (grouped: a repeated one once, with its count) and
 //! a summary. `--compare` prints the largest spool difference per corner and
-//! where it is, the mode and status mismatches, and exits 1 beyond `--tol`.
-//! How the cycles are reconstructed: `hps_hil::replay`.
+//! where it is, the mode and status mismatches, and exits 1 beyond `--tol`
+//! (2 when the replay cannot run: no config, no log, no command of the
+//! config's core in it). How the cycles are reconstructed: `hps_hil::replay`.
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::config::Config;
