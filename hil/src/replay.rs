@@ -86,7 +86,9 @@ pub const SPOOL_LSB: f64 = 1.0 / 32767.0;
 /// their jitter of a few microseconds in the PID's dt moves a result that
 /// lies near a rounding boundary of the wire format by one step. Measured on
 /// the HIL logs in `tests/data/`: one step in 1 of 2879 commands (one
-/// corner) and in 37 of 1300 four-corner frames, never two. That this is
+/// corner) and in 37 of 1300 four-corner frames, never two (a second
+/// recording of each session: 1 of 2891, and 36 of the whole four-corner
+/// session's 1847). That this is
 /// the tick times: with ±1 µs of alternating jitter added to them, the
 /// one-corner session has 2 frames one step off, and the whole four-corner
 /// session (1885 cycles, of which the log keeps the first 1300) 207 instead
