@@ -391,3 +391,41 @@ impl FullPlant for PassiveFullCar {
         body_truth(corner, &self.sim.y.q, &self.sim.y.qd, &r.f.qd)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::hydro::dense::check_solve;
+    use crate::model::hydro::GAMMA;
+    use crate::model::strut::{VU, X};
+
+    #[test]
+    fn structured_solve_matches_dense_lu_for_the_full_car() {
+        // A state off equilibrium: the body heaving, rolling and pitching,
+        // each corner's wheel moving, chamber B off static, spool open.
+        let p = PlantParams::default();
+        let (geo, model, mut y) = hydro_model(&p).unwrap();
+        y.q = [0.01, 0.005, -0.003];
+        y.qd = [0.3, 0.2, -0.1];
+        for (i, c) in y.c.iter_mut().enumerate() {
+            let k = i as f64;
+            c[VU] = -0.4 + 0.2 * k;
+            c[WB] *= 1.0 + (10e5 + 5e5 * k) / 1.2e9;
+            c[X] = 0.3 - 0.2 * k;
+        }
+        let inp = geo.inputs(&FullInputs {
+            a_y_m_s2: 3.0,
+            ..Default::default()
+        });
+        let h = model.evals(&y);
+        let r = model.rhs(&y, &h, 0.0, &inp);
+        let jac = model.jac(&h, &r.tyre);
+        for c in [1e-5, 2.5e-4 * GAMMA, 1e-2] {
+            let mut rr = r.f;
+            for k in 0..VState::<3, CORNERS>::LEN {
+                *rr.at_mut(k) *= 1e-3 * (1.0 + k as f64);
+            }
+            check_solve(&model, &jac, c, &rr);
+        }
+    }
+}

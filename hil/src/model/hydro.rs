@@ -284,10 +284,44 @@ impl CornerBlock {
     }
 }
 
-/// Invert a small `B×B` matrix by Gauss–Jordan with partial pivoting.
+/// Invert a small `B×B` matrix: a reciprocal for `B = 1`, the adjugate over
+/// the determinant for `B = 3` (one division; the body's Schur complement is
+/// symmetric and dominated by its diagonal, the mass matrix), Gauss–Jordan
+/// with partial pivoting otherwise. `None` if singular.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
 fn invert_small<const B: usize>(m: &[[f64; B]; B]) -> Option<[[f64; B]; B]> {
+    if B == 1 {
+        let d = m[0][0];
+        if d.abs() <= 1e-300 || !d.is_finite() {
+            return None;
+        }
+        let mut inv = [[0.0; B]; B];
+        inv[0][0] = 1.0 / d;
+        return Some(inv);
+    }
+    if B == 3 {
+        let a = |r: usize, k: usize| m[r][k];
+        let c00 = a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1);
+        let c01 = a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2);
+        let c02 = a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0);
+        let det = a(0, 0) * c00 + a(0, 1) * c01 + a(0, 2) * c02;
+        if det.abs() <= 1e-300 || !det.is_finite() {
+            return None;
+        }
+        let r = 1.0 / det;
+        let mut inv = [[0.0; B]; B];
+        inv[0][0] = c00 * r;
+        inv[1][0] = c01 * r;
+        inv[2][0] = c02 * r;
+        inv[0][1] = (a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2)) * r;
+        inv[1][1] = (a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0)) * r;
+        inv[2][1] = (a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1)) * r;
+        inv[0][2] = (a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1)) * r;
+        inv[1][2] = (a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2)) * r;
+        inv[2][2] = (a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0)) * r;
+        return Some(inv);
+    }
     let mut a = *m;
     let mut inv = [[0.0; B]; B];
     for (j, row) in inv.iter_mut().enumerate() {
@@ -336,7 +370,8 @@ pub(crate) struct IterMatrix<const B: usize, const C: usize> {
     v: [[f64; 5]; C],
     /// The block's force row `a_i` (over the block unknowns) and `e_F,i`.
     a: [[f64; 3]; C],
-    den_xd: [f64; C],
+    /// `1/(1 − c·∂ẍ/∂ẋ − c²·∂ẍ/∂x)` of each spool.
+    inv_den_xd: [f64; C],
     s_inv: [[f64; B]; B],
     ok: bool,
 }
@@ -468,7 +503,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             } else {
                 (0.0, 0.0)
             };
-            let mu = w.m_u;
+            let inv_mu = 1.0 / w.m_u;
             let mut j = CornerJac {
                 df_ds: hh.df_ds,
                 df_dsd: hh.df_dsd,
@@ -483,11 +518,11 @@ impl<const B: usize, const C: usize> Model<B, C> {
                 ..Default::default()
             };
             // Wheel row.
-            j.r_s[0] = -hh.df_ds / mu;
-            j.r_sd[0] = -hh.df_dsd / mu;
-            j.dzu[0] = -kt / mu;
-            j.dvu[0] = -ct / mu;
-            j.dw[0] = [-sj.f_wb / mu, -sj.f_wa / mu, 0.0, 0.0];
+            j.r_s[0] = -hh.df_ds * inv_mu;
+            j.r_sd[0] = -hh.df_dsd * inv_mu;
+            j.dzu[0] = -kt * inv_mu;
+            j.dvu[0] = -ct * inv_mu;
+            j.dw[0] = [-sj.f_wb * inv_mu, -sj.f_wa * inv_mu, 0.0, 0.0];
             // Hydraulic rows.
             for r in 0..4 {
                 j.r_s[r + 1] = sj.ds[r];
@@ -524,7 +559,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
         let mut blk = [CornerBlock::default(); C];
         let mut v = [[0.0; 5]; C];
         let mut a = [[0.0; 3]; C];
-        let mut den_xd = [0.0; C];
+        let mut inv_den_xd = [0.0; C];
         let mut s: [[f64; B]; B] = [[0.0; B]; B];
         for j in 0..B {
             s[j][j] = self.chassis.mass[j];
@@ -568,8 +603,9 @@ impl<const B: usize, const C: usize> Model<B, C> {
                     s[r][k] -= c * sigma * g[r] * g[k];
                 }
             }
-            den_xd[i] = 1.0 - c * jc.xd_xd - c2 * jc.xd_x;
-            ok &= den_xd[i] != 0.0;
+            let den_xd = 1.0 - c * jc.xd_xd - c2 * jc.xd_x;
+            ok &= den_xd != 0.0;
+            inv_den_xd[i] = 1.0 / den_xd;
         }
         let s_inv = match invert_small(&s) {
             Some(inv) => inv,
@@ -584,7 +620,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             blk,
             v,
             a,
-            den_xd,
+            inv_den_xd,
             s_inv,
             ok,
         }
@@ -606,7 +642,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             let jc = &m.rows[i];
             let ri = &r.c[i];
             let ki = &mut k.c[i];
-            ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) / m.den_xd[i];
+            ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) * m.inv_den_xd[i];
             ki[X] = ri[X] + c * ki[XD];
             let rs = ch.at(i, &r.q) - ri[ZU];
             let rhs: [f64; 5] = std::array::from_fn(|a| {

@@ -162,9 +162,8 @@ fn chamber<const P: bool>(
     beta: f64,
     p_min: f64,
 ) -> (f64, f64, f64) {
-    let r = w / v;
-    if r > r_min {
-        let p = p_ref + beta * ln_near_one(r);
+    if w > r_min * v {
+        let p = p_ref + beta * ln_ratio(w, v);
         if P {
             (p, beta / w, -beta * dv_ds / v)
         } else {
@@ -175,23 +174,25 @@ fn chamber<const P: bool>(
     }
 }
 
-/// `ln r`, by the series of `2·atanh((r − 1)/(r + 1))` when `r` is within
-/// 1/64 of 1 (a chamber within ≈190 bar of its static pressure: nearly always),
-/// libm's `ln` otherwise. The series is truncated where its next term is below
-/// 1e-22 of the result, so both agree to round-off (see the test); it costs
-/// one division instead of a `ln` call.
+/// `ln(w/v)` for positive `w`, `v`: by the series of `2·atanh(u)`,
+/// `u = (w − v)/(w + v)`, when `w/v` is within 1/64 of 1 (a chamber within
+/// ≈190 bar of its static pressure: nearly always), libm's `ln(w/v)`
+/// otherwise. One division (`w − v` is exact there), where `ln(r)` of the
+/// rounded ratio `r = w/v` takes two and loses the low digits of `r − 1`.
+/// The series is truncated where its next term is below 1e-22 of the
+/// result, so it agrees with `ln` to round-off (see the test).
 #[inline(always)]
-pub(crate) fn ln_near_one(r: f64) -> f64 {
-    let d = r - 1.0;
-    if d.abs() < 1.0 / 64.0 {
-        let u = d / (r + 1.0);
+pub(crate) fn ln_ratio(w: f64, v: f64) -> f64 {
+    let d = w - v;
+    if d.abs() < v * (1.0 / 64.0) {
+        let u = d / (w + v);
         let u2 = u * u;
         let poly = 1.0
             + u2 * (1.0 / 3.0
                 + u2 * (1.0 / 5.0 + u2 * (1.0 / 7.0 + u2 * (1.0 / 9.0 + u2 * (1.0 / 11.0)))));
         2.0 * u * poly
     } else {
-        r.ln()
+        (w / v).ln()
     }
 }
 
@@ -219,9 +220,11 @@ fn gas<const P: bool>(v_o: f64, v0: f64, pgs: f64, vgs: f64, n: f64) -> (f64, f6
     } else {
         (vg_min, 0.0)
     };
-    // (V_gs/V_g)^n as exp(n·ln(V_gs/V_g)): two cheap libm calls instead of powf.
-    let p = pgs * (n * (vgs / vg).ln()).exp();
-    (p, if P { live * n * p / vg } else { 0.0 }, vg)
+    // (V_gs/V_g)^n as exp(n·ln(V_gs/V_g)): two cheap libm calls instead of
+    // powf; one division for the ratio and the stiffness.
+    let inv_vg = 1.0 / vg;
+    let p = pgs * (n * (vgs * inv_vg).ln()).exp();
+    (p, if P { live * n * p * inv_vg } else { 0.0 }, vg)
 }
 
 impl Strut {
@@ -528,21 +531,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ln_near_one_is_ln_to_round_off() {
+    fn ln_ratio_is_ln_to_round_off() {
+        let v = 1.7e-4;
         let mut worst = 0.0f64;
         let mut r = 1.0 - 1.0 / 60.0;
         while r < 1.0 + 1.0 / 60.0 {
-            let (a, b) = (ln_near_one(r), r.ln());
-            if b != 0.0 {
-                worst = worst.max(((a - b) / b).abs());
+            let w = v * r;
+            let (a, b) = (ln_ratio(w, v), (w / v).ln());
+            if (w - v).abs() < v / 64.0 {
+                // The series, against ln of the exact ratio (`w − v` is
+                // exact): a few ulps; and within an ulp of `r` of ln of the
+                // rounded ratio `r = w/v`.
+                let exact = ((w - v) / v).ln_1p();
+                if exact != 0.0 {
+                    worst = worst.max(((a - exact) / exact).abs());
+                }
+                assert!((a - b).abs() <= 4e-16, "{r}: {a} vs {b}");
+            } else {
+                assert_eq!(a, b, "{r}");
             }
             r += 1.37e-6;
         }
-        // A few ulps: β times the absolute error is below 1e-8 Pa.
+        // A few ulps.
         assert!(worst < 1e-15, "relative error {worst:e}");
-        assert_eq!(ln_near_one(1.0), 0.0);
+        assert_eq!(ln_ratio(v, v), 0.0);
         for r in [0.5, 0.98, 1.02, 3.0] {
-            assert_eq!(ln_near_one(r), f64::ln(r));
+            assert_eq!(ln_ratio(v * r, v), f64::ln(v * r / v));
         }
     }
 }
