@@ -9,7 +9,8 @@
 //! front's delayed by the wheelbase, a slow a_y sine and a spool sine per
 //! corner; its truth (all four corners and the body) is read every step too.
 //! `cargo bench -p hps-hil --bench plant`; `HPS_BENCH=FullCar` (any part
-//! of a name) runs only the plants whose names contain it.
+//! of a name) runs only the plants whose names contain it, `HPS_BENCH='FullCar$'`
+//! only the one of that exact name.
 use hps_hil::model::{
     FullCar, FullInputs, FullPlant, HydroCar, Inputs, PassiveCar, PassiveFullCar, Plant,
     PlantParams,
@@ -113,9 +114,13 @@ fn run_once<P: ?Sized, I>(
     (wall, cpu)
 }
 
-/// Whether `HPS_BENCH` selects the plant `name`.
+/// Whether `HPS_BENCH` selects the plant `name`: any part of it, or all of
+/// it with a trailing `$` (`HPS_BENCH='FullCar$'` is the full car alone).
 fn selected(name: &str) -> bool {
-    std::env::var("HPS_BENCH").map_or(true, |f| name.contains(&f))
+    std::env::var("HPS_BENCH").map_or(true, |f| match f.strip_suffix('$') {
+        Some(exact) => name == exact,
+        None => name.contains(&f),
+    })
 }
 
 /// A warm-up (caches, branch predictors, CPU clock), then `REPS` timed runs

@@ -170,13 +170,15 @@ pub(crate) struct CornerJac {
     /// `∂row/∂s`, `∂row/∂ṡ`.
     r_s: [f64; 5],
     r_sd: [f64; 5],
-    /// Direct `∂row/∂z_u`, `∂row/∂ż_u` (the tyre), beyond the stroke's.
-    dzu: [f64; 5],
-    dvu: [f64; 5],
+    /// The wheel row's direct `∂/∂z_u`, `∂/∂ż_u` (the tyre), beyond the
+    /// stroke's: the tyre enters no other row, so these are all the solver
+    /// stores of it (no multiplications by structural zeros).
+    dzu: f64,
+    dvu: f64,
     /// `∂row/∂(W_B, W_A, V_oB, V_oA)`.
     dw: [[f64; 4]; 5],
-    /// `∂row/∂x`.
-    dx: [f64; 5],
+    /// `∂Ẇ_B/∂x`, `∂Ẇ_A/∂x` (the valve): the spool enters no other row.
+    dx: [f64; 2],
     /// Strut force partials: `∂F/∂s`, `∂F/∂ṡ`, `∂F/∂W_B`, `∂F/∂W_A`.
     df_ds: f64,
     df_dsd: f64,
@@ -381,8 +383,8 @@ pub(crate) struct IterMatrix<const B: usize, const C: usize> {
 #[derive(Debug, Clone, Copy, Default)]
 struct SolveRows {
     r_s: [f64; 5],
-    dzu: [f64; 5],
-    dx: [f64; 5],
+    dzu: f64,
+    dx: [f64; 2],
     df_ds: f64,
     q_s: f64,
     q_wb: f64,
@@ -520,14 +522,14 @@ impl<const B: usize, const C: usize> Model<B, C> {
             // Wheel row.
             j.r_s[0] = -hh.df_ds * inv_mu;
             j.r_sd[0] = -hh.df_dsd * inv_mu;
-            j.dzu[0] = -kt * inv_mu;
-            j.dvu[0] = -ct * inv_mu;
+            j.dzu = -kt * inv_mu;
+            j.dvu = -ct * inv_mu;
             j.dw[0] = [-sj.f_wb * inv_mu, -sj.f_wa * inv_mu, 0.0, 0.0];
-            // Hydraulic rows.
+            // Hydraulic rows (`sj.dx` is 0 beyond the chambers).
+            j.dx = [sj.dx[0], sj.dx[1]];
             for r in 0..4 {
                 j.r_s[r + 1] = sj.ds[r];
                 j.dw[r + 1] = sj.dh[r];
-                j.dx[r + 1] = sj.dx[r];
             }
             j
         }
@@ -580,7 +582,12 @@ impl<const B: usize, const C: usize> Model<B, C> {
             let mut m = [[0.0; 5]; 5];
             let mut bcol = [0.0; 5];
             for r in 0..5 {
-                m[r][0] = -c * (-jc.r_sd[r] + jc.dvu[r]) - c2 * (-jc.r_s[r] + jc.dzu[r]);
+                // The tyre's direct terms are the wheel row's alone.
+                m[r][0] = if r == 0 {
+                    -c * (-jc.r_sd[0] + jc.dvu) - c2 * (-jc.r_s[0] + jc.dzu)
+                } else {
+                    c * jc.r_sd[r] + c2 * jc.r_s[r]
+                };
                 for k in 0..4 {
                     m[r][k + 1] = -c * jc.dw[r][k];
                 }
@@ -645,9 +652,14 @@ impl<const B: usize, const C: usize> Model<B, C> {
             ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) * m.inv_den_xd[i];
             ki[X] = ri[X] + c * ki[XD];
             let rs = ch.at(i, &r.q) - ri[ZU];
-            let rhs: [f64; 5] = std::array::from_fn(|a| {
-                ri[BLK[a]] + c * (jc.r_s[a] * rs + jc.dzu[a] * ri[ZU] + jc.dx[a] * ki[X])
-            });
+            // Only the wheel row sees the tyre, only the chambers the spool.
+            let rhs = [
+                ri[VU] + c * (jc.r_s[0] * rs + jc.dzu * ri[ZU]),
+                ri[WB] + c * (jc.r_s[1] * rs + jc.dx[0] * ki[X]),
+                ri[WA] + c * (jc.r_s[2] * rs + jc.dx[1] * ki[X]),
+                ri[VOB] + c * (jc.r_s[3] * rs),
+                ri[VOA] + c * (jc.r_s[4] * rs),
+            ];
             u[i] = m.blk[i].solve(&rhs);
             let alpha = m.a[i][0] * u[i][0] + m.a[i][1] * u[i][1] + m.a[i][2] * u[i][2];
             let t = c * (jc.df_ds * rs + alpha);
@@ -982,12 +994,15 @@ pub(crate) mod dense {
                     j[(o + row, k)] = jc.r_s[a] * g[k];
                     j[(o + row, B + k)] = jc.r_sd[a] * g[k];
                 }
-                j[(o + row, o + ZU)] = -jc.r_s[a] + jc.dzu[a];
-                j[(o + row, o + VU)] = -jc.r_sd[a] + jc.dvu[a];
+                let (dzu, dvu) = if a == 0 { (jc.dzu, jc.dvu) } else { (0.0, 0.0) };
+                j[(o + row, o + ZU)] = -jc.r_s[a] + dzu;
+                j[(o + row, o + VU)] = -jc.r_sd[a] + dvu;
                 for (w, &col) in [WB, WA, VOB, VOA].iter().enumerate() {
                     j[(o + row, o + col)] = jc.dw[a][w];
                 }
-                j[(o + row, o + X)] = jc.dx[a];
+                if a == 1 || a == 2 {
+                    j[(o + row, o + X)] = jc.dx[a - 1];
+                }
             }
             j[(o + X, o + XD)] = 1.0;
             j[(o + XD, o + X)] = jc.xd_x;
@@ -1139,7 +1154,8 @@ mod tests {
     fn structured_solve_matches_dense_lu_on_a_random_jacobian() {
         // A pseudo-random corner Jacobian, dense wherever the strut's
         // structure allows (chamber B and its accumulator do not see chamber
-        // A or its accumulator; the wheel row sees no accumulator).
+        // A or its accumulator; the wheel row sees no accumulator; only the
+        // wheel row sees the tyre, only the chambers the spool).
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
@@ -1152,9 +1168,13 @@ mod tests {
         for a in 0..5 {
             jc.r_s[a] = 3.0 * rnd();
             jc.r_sd[a] = 3.0 * rnd();
-            jc.dzu[a] = 3.0 * rnd();
-            jc.dvu[a] = 3.0 * rnd();
-            jc.dx[a] = 3.0 * rnd();
+            if a == 0 {
+                jc.dzu = 3.0 * rnd();
+                jc.dvu = 3.0 * rnd();
+            }
+            if a == 1 || a == 2 {
+                jc.dx[a - 1] = 3.0 * rnd();
+            }
             for w in 0..4 {
                 let structural = match a {
                     0 => w < 2,
