@@ -56,12 +56,16 @@
 //! its strut force. Each block is itself an arrow (the two chambers with
 //! their accumulators meet only at the wheel) and is eliminated as two 2×2s
 //! and a scalar; the body's `B×B` Schur complement `M − c·Σ σ_i·G_iᵀG_i`
-//! is assembled from one extra block solve per corner, and a solve is: one
-//! block solve per corner, the small body solve, one update per corner. The
-//! cost grows linearly with the number of corners.
+//! is assembled from one extra block solve per corner (and inverted by its
+//! adjugate for `B = 3`), and a solve is: one block solve per corner, the
+//! small body solve, one update per corner. The Jacobian's structural zeros
+//! are neither stored nor multiplied: the tyre enters only the wheel row,
+//! the spool only the chamber rows. The cost grows linearly with the number
+//! of corners.
 //!
-//! Cost: every transcendental of an evaluation (the chambers' `ln`, by its
-//! series near the static fill; an `ln`+`exp` per gas spring; the square roots
+//! Cost: every transcendental of an evaluation (the chambers' `ln(W/V)`, by
+//! its series in `(W − V)/(W + V)` near the static fill; an `ln`+`exp` per
+//! gas spring, libm's: inlined polynomials were slower; the square roots
 //! of the four turbulent laws, in one four-lane call; one `exp` for the
 //! friction `tanh`) sits in the strut's state part
 //! ([`super::strut::StrutEval`]), evaluated twice per sub-step; the vehicle
