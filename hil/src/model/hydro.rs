@@ -56,12 +56,16 @@
 //! its strut force. Each block is itself an arrow (the two chambers with
 //! their accumulators meet only at the wheel) and is eliminated as two 2×2s
 //! and a scalar; the body's `B×B` Schur complement `M − c·Σ σ_i·G_iᵀG_i`
-//! is assembled from one extra block solve per corner, and a solve is: one
-//! block solve per corner, the small body solve, one update per corner. The
-//! cost grows linearly with the number of corners.
+//! is assembled from one extra block solve per corner (and inverted by its
+//! adjugate for `B = 3`), and a solve is: one block solve per corner, the
+//! small body solve, one update per corner. The Jacobian's structural zeros
+//! are neither stored nor multiplied: the tyre enters only the wheel row,
+//! the spool only the chamber rows. The cost grows linearly with the number
+//! of corners.
 //!
-//! Cost: every transcendental of an evaluation (the chambers' `ln`, by its
-//! series near the static fill; an `ln`+`exp` per gas spring; the square roots
+//! Cost: every transcendental of an evaluation (the chambers' `ln(W/V)`, by
+//! its series in `(W − V)/(W + V)` near the static fill; an `ln`+`exp` per
+//! gas spring, libm's: inlined polynomials were slower; the square roots
 //! of the four turbulent laws, in one four-lane call; one `exp` for the
 //! friction `tanh`) sits in the strut's state part
 //! ([`super::strut::StrutEval`]), evaluated twice per sub-step; the vehicle
@@ -170,13 +174,15 @@ pub(crate) struct CornerJac {
     /// `∂row/∂s`, `∂row/∂ṡ`.
     r_s: [f64; 5],
     r_sd: [f64; 5],
-    /// Direct `∂row/∂z_u`, `∂row/∂ż_u` (the tyre), beyond the stroke's.
-    dzu: [f64; 5],
-    dvu: [f64; 5],
+    /// The wheel row's direct `∂/∂z_u`, `∂/∂ż_u` (the tyre), beyond the
+    /// stroke's: the tyre enters no other row, so these are all the solver
+    /// stores of it (no multiplications by structural zeros).
+    dzu: f64,
+    dvu: f64,
     /// `∂row/∂(W_B, W_A, V_oB, V_oA)`.
     dw: [[f64; 4]; 5],
-    /// `∂row/∂x`.
-    dx: [f64; 5],
+    /// `∂Ẇ_B/∂x`, `∂Ẇ_A/∂x` (the valve): the spool enters no other row.
+    dx: [f64; 2],
     /// Strut force partials: `∂F/∂s`, `∂F/∂ṡ`, `∂F/∂W_B`, `∂F/∂W_A`.
     df_ds: f64,
     df_dsd: f64,
@@ -284,10 +290,44 @@ impl CornerBlock {
     }
 }
 
-/// Invert a small `B×B` matrix by Gauss–Jordan with partial pivoting.
+/// Invert a small `B×B` matrix: a reciprocal for `B = 1`, the adjugate over
+/// the determinant for `B = 3` (one division; the body's Schur complement is
+/// symmetric and dominated by its diagonal, the mass matrix), Gauss–Jordan
+/// with partial pivoting otherwise. `None` if singular.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
 fn invert_small<const B: usize>(m: &[[f64; B]; B]) -> Option<[[f64; B]; B]> {
+    if B == 1 {
+        let d = m[0][0];
+        if d.abs() <= 1e-300 || !d.is_finite() {
+            return None;
+        }
+        let mut inv = [[0.0; B]; B];
+        inv[0][0] = 1.0 / d;
+        return Some(inv);
+    }
+    if B == 3 {
+        let a = |r: usize, k: usize| m[r][k];
+        let c00 = a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1);
+        let c01 = a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2);
+        let c02 = a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0);
+        let det = a(0, 0) * c00 + a(0, 1) * c01 + a(0, 2) * c02;
+        if det.abs() <= 1e-300 || !det.is_finite() {
+            return None;
+        }
+        let r = 1.0 / det;
+        let mut inv = [[0.0; B]; B];
+        inv[0][0] = c00 * r;
+        inv[1][0] = c01 * r;
+        inv[2][0] = c02 * r;
+        inv[0][1] = (a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2)) * r;
+        inv[1][1] = (a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0)) * r;
+        inv[2][1] = (a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1)) * r;
+        inv[0][2] = (a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1)) * r;
+        inv[1][2] = (a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2)) * r;
+        inv[2][2] = (a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0)) * r;
+        return Some(inv);
+    }
     let mut a = *m;
     let mut inv = [[0.0; B]; B];
     for (j, row) in inv.iter_mut().enumerate() {
@@ -336,7 +376,8 @@ pub(crate) struct IterMatrix<const B: usize, const C: usize> {
     v: [[f64; 5]; C],
     /// The block's force row `a_i` (over the block unknowns) and `e_F,i`.
     a: [[f64; 3]; C],
-    den_xd: [f64; C],
+    /// `1/(1 − c·∂ẍ/∂ẋ − c²·∂ẍ/∂x)` of each spool.
+    inv_den_xd: [f64; C],
     s_inv: [[f64; B]; B],
     ok: bool,
 }
@@ -346,8 +387,8 @@ pub(crate) struct IterMatrix<const B: usize, const C: usize> {
 #[derive(Debug, Clone, Copy, Default)]
 struct SolveRows {
     r_s: [f64; 5],
-    dzu: [f64; 5],
-    dx: [f64; 5],
+    dzu: f64,
+    dx: [f64; 2],
     df_ds: f64,
     q_s: f64,
     q_wb: f64,
@@ -468,7 +509,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             } else {
                 (0.0, 0.0)
             };
-            let mu = w.m_u;
+            let inv_mu = 1.0 / w.m_u;
             let mut j = CornerJac {
                 df_ds: hh.df_ds,
                 df_dsd: hh.df_dsd,
@@ -483,16 +524,16 @@ impl<const B: usize, const C: usize> Model<B, C> {
                 ..Default::default()
             };
             // Wheel row.
-            j.r_s[0] = -hh.df_ds / mu;
-            j.r_sd[0] = -hh.df_dsd / mu;
-            j.dzu[0] = -kt / mu;
-            j.dvu[0] = -ct / mu;
-            j.dw[0] = [-sj.f_wb / mu, -sj.f_wa / mu, 0.0, 0.0];
-            // Hydraulic rows.
+            j.r_s[0] = -hh.df_ds * inv_mu;
+            j.r_sd[0] = -hh.df_dsd * inv_mu;
+            j.dzu = -kt * inv_mu;
+            j.dvu = -ct * inv_mu;
+            j.dw[0] = [-sj.f_wb * inv_mu, -sj.f_wa * inv_mu, 0.0, 0.0];
+            // Hydraulic rows (`sj.dx` is 0 beyond the chambers).
+            j.dx = [sj.dx[0], sj.dx[1]];
             for r in 0..4 {
                 j.r_s[r + 1] = sj.ds[r];
                 j.dw[r + 1] = sj.dh[r];
-                j.dx[r + 1] = sj.dx[r];
             }
             j
         }
@@ -524,7 +565,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
         let mut blk = [CornerBlock::default(); C];
         let mut v = [[0.0; 5]; C];
         let mut a = [[0.0; 3]; C];
-        let mut den_xd = [0.0; C];
+        let mut inv_den_xd = [0.0; C];
         let mut s: [[f64; B]; B] = [[0.0; B]; B];
         for j in 0..B {
             s[j][j] = self.chassis.mass[j];
@@ -545,7 +586,12 @@ impl<const B: usize, const C: usize> Model<B, C> {
             let mut m = [[0.0; 5]; 5];
             let mut bcol = [0.0; 5];
             for r in 0..5 {
-                m[r][0] = -c * (-jc.r_sd[r] + jc.dvu[r]) - c2 * (-jc.r_s[r] + jc.dzu[r]);
+                // The tyre's direct terms are the wheel row's alone.
+                m[r][0] = if r == 0 {
+                    -c * (-jc.r_sd[0] + jc.dvu) - c2 * (-jc.r_s[0] + jc.dzu)
+                } else {
+                    c * jc.r_sd[r] + c2 * jc.r_s[r]
+                };
                 for k in 0..4 {
                     m[r][k + 1] = -c * jc.dw[r][k];
                 }
@@ -568,8 +614,9 @@ impl<const B: usize, const C: usize> Model<B, C> {
                     s[r][k] -= c * sigma * g[r] * g[k];
                 }
             }
-            den_xd[i] = 1.0 - c * jc.xd_xd - c2 * jc.xd_x;
-            ok &= den_xd[i] != 0.0;
+            let den_xd = 1.0 - c * jc.xd_xd - c2 * jc.xd_x;
+            ok &= den_xd != 0.0;
+            inv_den_xd[i] = 1.0 / den_xd;
         }
         let s_inv = match invert_small(&s) {
             Some(inv) => inv,
@@ -584,7 +631,7 @@ impl<const B: usize, const C: usize> Model<B, C> {
             blk,
             v,
             a,
-            den_xd,
+            inv_den_xd,
             s_inv,
             ok,
         }
@@ -606,12 +653,17 @@ impl<const B: usize, const C: usize> Model<B, C> {
             let jc = &m.rows[i];
             let ri = &r.c[i];
             let ki = &mut k.c[i];
-            ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) / m.den_xd[i];
+            ki[XD] = (ri[XD] + c * jc.xd_x * ri[X]) * m.inv_den_xd[i];
             ki[X] = ri[X] + c * ki[XD];
             let rs = ch.at(i, &r.q) - ri[ZU];
-            let rhs: [f64; 5] = std::array::from_fn(|a| {
-                ri[BLK[a]] + c * (jc.r_s[a] * rs + jc.dzu[a] * ri[ZU] + jc.dx[a] * ki[X])
-            });
+            // Only the wheel row sees the tyre, only the chambers the spool.
+            let rhs = [
+                ri[VU] + c * (jc.r_s[0] * rs + jc.dzu * ri[ZU]),
+                ri[WB] + c * (jc.r_s[1] * rs + jc.dx[0] * ki[X]),
+                ri[WA] + c * (jc.r_s[2] * rs + jc.dx[1] * ki[X]),
+                ri[VOB] + c * (jc.r_s[3] * rs),
+                ri[VOA] + c * (jc.r_s[4] * rs),
+            ];
             u[i] = m.blk[i].solve(&rhs);
             let alpha = m.a[i][0] * u[i][0] + m.a[i][1] * u[i][1] + m.a[i][2] * u[i][2];
             let t = c * (jc.df_ds * rs + alpha);
@@ -946,12 +998,15 @@ pub(crate) mod dense {
                     j[(o + row, k)] = jc.r_s[a] * g[k];
                     j[(o + row, B + k)] = jc.r_sd[a] * g[k];
                 }
-                j[(o + row, o + ZU)] = -jc.r_s[a] + jc.dzu[a];
-                j[(o + row, o + VU)] = -jc.r_sd[a] + jc.dvu[a];
+                let (dzu, dvu) = if a == 0 { (jc.dzu, jc.dvu) } else { (0.0, 0.0) };
+                j[(o + row, o + ZU)] = -jc.r_s[a] + dzu;
+                j[(o + row, o + VU)] = -jc.r_sd[a] + dvu;
                 for (w, &col) in [WB, WA, VOB, VOA].iter().enumerate() {
                     j[(o + row, o + col)] = jc.dw[a][w];
                 }
-                j[(o + row, o + X)] = jc.dx[a];
+                if a == 1 || a == 2 {
+                    j[(o + row, o + X)] = jc.dx[a - 1];
+                }
             }
             j[(o + X, o + XD)] = 1.0;
             j[(o + XD, o + X)] = jc.xd_x;
@@ -1103,7 +1158,8 @@ mod tests {
     fn structured_solve_matches_dense_lu_on_a_random_jacobian() {
         // A pseudo-random corner Jacobian, dense wherever the strut's
         // structure allows (chamber B and its accumulator do not see chamber
-        // A or its accumulator; the wheel row sees no accumulator).
+        // A or its accumulator; the wheel row sees no accumulator; only the
+        // wheel row sees the tyre, only the chambers the spool).
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
@@ -1116,9 +1172,13 @@ mod tests {
         for a in 0..5 {
             jc.r_s[a] = 3.0 * rnd();
             jc.r_sd[a] = 3.0 * rnd();
-            jc.dzu[a] = 3.0 * rnd();
-            jc.dvu[a] = 3.0 * rnd();
-            jc.dx[a] = 3.0 * rnd();
+            if a == 0 {
+                jc.dzu = 3.0 * rnd();
+                jc.dvu = 3.0 * rnd();
+            }
+            if a == 1 || a == 2 {
+                jc.dx[a - 1] = 3.0 * rnd();
+            }
             for w in 0..4 {
                 let structural = match a {
                     0 => w < 2,
