@@ -97,6 +97,8 @@ fn scheduled_lqg() -> LqgGains {
         wheel_accel_rms_m_s2: [20.0, 40.0, 0.0, 0.0],
         k,
         k_integral: [g.k_integral, 0.8 * g.k_integral, 0.0, 0.0],
+        // The second regulator feeds the previous command back.
+        k_previous: [0.0, -0.2, 0.0, 0.0],
         nominal: 0,
     });
     g

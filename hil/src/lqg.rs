@@ -101,13 +101,14 @@ pub enum DesignError {
 /// The names of the design options, in the order of
 /// [`DesignOptions::entries`] (what [`DesignOptions::set`] takes, and the
 /// tuner's `lqg` family searches).
-pub const OPTION_NAMES: [&str; 14] = [
+pub const OPTION_NAMES: [&str; 15] = [
     "rho_wk",
     "rho_accel",
     "rho_dtl",
     "rho_stroke",
     "rho_integral",
     "r_spool",
+    "r_spool_step",
     "road_gd0_m3",
     "speed_m_s",
     "load_intensity_n2_s",
@@ -135,6 +136,11 @@ pub struct DesignOptions {
     pub rho_integral: f64,
     /// Weight on the spool command.
     pub r_spool: f64,
+    /// Weight on the command's change from one period to the next (0:
+    /// none). It keeps the command inside the supervisor's rate limit and
+    /// the sensors' noise off the valve; with it the regulator feeds the
+    /// previous command back.
+    pub r_spool_step: f64,
     /// ISO 8608 `G_d(n0)` of the design road, m³ (class C: 256e-6).
     pub road_gd0_m3: f64,
     /// Speed of the design road, m/s.
@@ -163,6 +169,7 @@ impl Default for DesignOptions {
             rho_stroke: 2000.0,
             rho_integral: 2000.0,
             r_spool: 0.02,
+            r_spool_step: 0.0,
             road_gd0_m3: 256e-6,
             speed_m_s: 20.0,
             load_intensity_n2_s: 1e5,
@@ -205,6 +212,7 @@ impl DesignOptions {
         nonneg("rho_stroke", self.rho_stroke)?;
         pos("rho_integral", self.rho_integral)?;
         pos("r_spool", self.r_spool)?;
+        nonneg("r_spool_step", self.r_spool_step)?;
         pos("road_gd0_m3", self.road_gd0_m3)?;
         pos("speed_m_s", self.speed_m_s)?;
         pos("load_intensity_n2_s", self.load_intensity_n2_s)?;
@@ -224,6 +232,7 @@ impl DesignOptions {
             "rho_stroke" => &mut self.rho_stroke,
             "rho_integral" => &mut self.rho_integral,
             "r_spool" => &mut self.r_spool,
+            "r_spool_step" => &mut self.r_spool_step,
             "road_gd0_m3" => &mut self.road_gd0_m3,
             "speed_m_s" => &mut self.speed_m_s,
             "load_intensity_n2_s" => &mut self.load_intensity_n2_s,
@@ -247,6 +256,7 @@ impl DesignOptions {
             ("rho_stroke", self.rho_stroke),
             ("rho_integral", self.rho_integral),
             ("r_spool", self.r_spool),
+            ("r_spool_step", self.r_spool_step),
             ("road_gd0_m3", self.road_gd0_m3),
             ("speed_m_s", self.speed_m_s),
             ("load_intensity_n2_s", self.load_intensity_n2_s),
@@ -760,6 +770,7 @@ fn load_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     k: &SMatrix<f64, 1, NX>,
+    k_previous: f64,
 ) -> Result<f64, DesignError> {
     let n = NX;
     let free: Vec<usize> = (0..n).filter(|&i| i != idx::D).collect();
@@ -796,7 +807,8 @@ fn load_gain(
         kx += k[(0, j)] * sol[c];
     }
     let u_star = sol[m - 1];
-    let g = -(kx + u_star);
+    // u* = −k_x x* − k_d − k_p u* at the steady state.
+    let g = -(kx + (1.0 + k_previous) * u_star);
     if !g.is_finite() {
         return Err(DesignError::Check {
             what: "load feed-forward",
@@ -809,13 +821,14 @@ fn load_gain(
 /// The design options a scheduled regulator may change (the rest, the
 /// model's and the filter's, are the nominal design's: one estimator serves
 /// every regulator).
-pub const SCHEDULE_OPTION_NAMES: [&str; 6] = [
+pub const SCHEDULE_OPTION_NAMES: [&str; 7] = [
     "rho_wk",
     "rho_accel",
     "rho_dtl",
     "rho_stroke",
     "rho_integral",
     "r_spool",
+    "r_spool_step",
 ];
 
 /// A gain schedule to design (`hps-tune design --schedule FILE`): the
@@ -935,7 +948,7 @@ fn scheduled_regulators(
     b_si: &DMatrix<f64>,
     o: &DesignOptions,
     so: &ScheduleOptions,
-    nominal: (SMatrix<f64, 1, NX>, f64),
+    nominal: rt::Feedback,
     dt_s: f64,
 ) -> Result<(rt::Schedule, Vec<BTreeMap<String, f64>>), DesignError> {
     if so.point.is_empty() || so.point.len() > rt::MAX_SCHEDULE - 1 {
@@ -950,15 +963,14 @@ fn scheduled_regulators(
     }
     let mut all = vec![(
         so.nominal_wheel_accel_rms_m_s2,
-        nominal.0,
-        nominal.1,
+        nominal,
         BTreeMap::new(),
         true,
     )];
     for (i, pt) in so.point.iter().enumerate() {
         let oi = so.point_options(o, i)?;
-        let (k, ki) = regulator(dm, a_si, b_si, &oi, dt_s)?;
-        all.push((pt.wheel_accel_rms_m_s2, k, ki, pt.weights.clone(), false));
+        let f = regulator(dm, a_si, b_si, &oi, dt_s)?;
+        all.push((pt.wheel_accel_rms_m_s2, f, pt.weights.clone(), false));
     }
     all.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut s = rt::Schedule {
@@ -968,13 +980,15 @@ fn scheduled_regulators(
         wheel_accel_rms_m_s2: [0.0; rt::MAX_SCHEDULE],
         k: [SMatrix::zeros(); rt::MAX_SCHEDULE],
         k_integral: [0.0; rt::MAX_SCHEDULE],
+        k_previous: [0.0; rt::MAX_SCHEDULE],
         nominal: 0,
     };
     let mut designs = Vec::new();
-    for (i, (rms, k, ki, w, is_nominal)) in all.into_iter().enumerate() {
+    for (i, (rms, f, w, is_nominal)) in all.into_iter().enumerate() {
         s.wheel_accel_rms_m_s2[i] = rms;
-        s.k[i] = k;
-        s.k_integral[i] = ki;
+        s.k[i] = f.k;
+        s.k_integral[i] = f.k_integral;
+        s.k_previous[i] = f.k_previous;
         if is_nominal {
             s.nominal = i;
         }
@@ -992,7 +1006,7 @@ fn regulator(
     b_si: &DMatrix<f64>,
     o: &DesignOptions,
     dt_s: f64,
-) -> Result<(SMatrix<f64, 1, NX>, f64), DesignError> {
+) -> Result<rt::Feedback, DesignError> {
     let m = &dm.model;
     let (ad, bd, t) = (&dm.ad, &dm.bd, &dm.t);
     let n = NX;
@@ -1035,15 +1049,40 @@ fn regulator(
         + c_dtl.transpose() * &c_dtl * o.rho_dtl
         + c_s_row.transpose() * &c_s_row * o.rho_stroke
         + c_z.transpose() * &c_z * o.rho_integral;
-    let rr = DMatrix::from_element(1, 1, o.r_spool);
-    let x = dare(&ar, &br, &qr, &rr, "regulator")?;
-    let s = &rr + br.transpose() * &x * &br;
-    let k_r = s
-        .try_inverse()
-        .ok_or(DesignError::NoConvergence("regulator"))?
-        * br.transpose()
-        * &x
-        * &ar;
+    let lqr = |a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: f64| {
+        let rr = DMatrix::from_element(1, 1, r);
+        let x = dare(a, b, q, &rr, "regulator")?;
+        let s = &rr + b.transpose() * &x * b;
+        Ok::<_, DesignError>(
+            s.try_inverse()
+                .ok_or(DesignError::NoConvergence("regulator"))?
+                * b.transpose()
+                * &x
+                * a,
+        )
+    };
+    // Without a weight on the command's change: u = −k_r x_r. With one,
+    // the previous command is a state and its change the input,
+    // u = u_prev + v, v = −K [x_r; u_prev], the spool weight on u_prev
+    // (the cost shifted by one period, so no cross term):
+    // u = −K_x x_r − (K_u − 1) u_prev.
+    let (k_r, k_previous) = if o.r_spool_step > 0.0 {
+        let na = nr + 1;
+        let mut aa = DMatrix::zeros(na, na);
+        aa.view_mut((0, 0), (nr, nr)).copy_from(&ar);
+        aa.view_mut((0, nr), (nr, 1)).copy_from(&br);
+        aa[(nr, nr)] = 1.0;
+        let mut ba = DMatrix::zeros(na, 1);
+        ba.view_mut((0, 0), (nr, 1)).copy_from(&br);
+        ba[(nr, 0)] = 1.0;
+        let mut qa = DMatrix::zeros(na, na);
+        qa.view_mut((0, 0), (nr, nr)).copy_from(&qr);
+        qa[(nr, nr)] = o.r_spool;
+        let ka = lqr(&aa, &ba, &qa, o.r_spool_step)?;
+        (ka.columns(0, nr).clone_owned(), ka[(0, nr)] - 1.0)
+    } else {
+        (lqr(&ar, &br, &qr, o.r_spool)?, 0.0)
+    };
     // Back to SI: x̃ = T⁻¹ x, so k_SI = k̃ T⁻¹, L_SI = T L̃ Y⁻¹, A_SI = T Ã T⁻¹.
     let mut k = SMatrix::<f64, 1, NX>::zeros();
     for (c, &j) in keep.iter().enumerate() {
@@ -1054,8 +1093,12 @@ fn regulator(
     // the estimated load at the stroke setpoint, not to the unloaded one
     // (else the feedback fights a payload or a load transfer until the
     // integral, or the full car's levelling, undoes it).
-    k[(0, idx::D)] = load_gain(a_si, b_si, &k)?;
-    Ok((k, k_integral))
+    k[(0, idx::D)] = load_gain(a_si, b_si, &k, k_previous)?;
+    Ok(rt::Feedback {
+        k,
+        k_integral,
+        k_previous,
+    })
 }
 
 /// Design the LQG of the quarter car of `p` at the control period `dt_s`
@@ -1102,11 +1145,12 @@ pub fn design_scheduled(
     )?;
     let plant_si = dm.si();
     let (a_si, b_si, c_si, _, _) = &plant_si;
-    let (k, k_integral) = regulator(&dm, a_si, b_si, o, dt_s)?;
+    let nominal = regulator(&dm, a_si, b_si, o, dt_s)?;
+    let (k, k_integral, k_previous) = (nominal.k, nominal.k_integral, nominal.k_previous);
     let (schedule, schedule_design) = match schedule {
         None => (None, Vec::new()),
         Some(so) => {
-            let (s, d) = scheduled_regulators(&dm, a_si, b_si, o, so, (k, k_integral), dt_s)?;
+            let (s, d) = scheduled_regulators(&dm, a_si, b_si, o, so, nominal, dt_s)?;
             (Some(s), d)
         }
     };
@@ -1130,6 +1174,7 @@ pub fn design_scheduled(
         l,
         k,
         k_integral,
+        k_previous,
         integral_limit_m_s: o.integral_limit_m_s,
         load_filter_s: o.load_filter_s,
         schedule,
@@ -1410,6 +1455,9 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
     }
     let _ = writeln!(s, "]\n\n[regulator]\nk = {}", fmt_row(g.k.iter().copied()));
     let _ = writeln!(s, "k_integral = {:e}", g.k_integral);
+    if g.k_previous != 0.0 {
+        let _ = writeln!(s, "k_previous_command = {:e}", g.k_previous);
+    }
     let _ = writeln!(s, "integral_limit_m_s = {:e}", g.integral_limit_m_s);
     let _ = writeln!(s, "load_filter_s = {:e}", g.load_filter_s);
     if let Some(sc) = &g.schedule {
@@ -1426,6 +1474,9 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
             let _ = writeln!(s, "wheel_accel_rms_m_s2 = {:e}", sc.wheel_accel_rms_m_s2[i]);
             let _ = writeln!(s, "k = {}", fmt_row(sc.k[i].iter().copied()));
             let _ = writeln!(s, "k_integral = {:e}", sc.k_integral[i]);
+            if sc.k_previous[i] != 0.0 {
+                let _ = writeln!(s, "k_previous_command = {:e}", sc.k_previous[i]);
+            }
             if let Some(d) = g.schedule_design.get(i).filter(|d| !d.is_empty()) {
                 let v: Vec<String> = d.iter().map(|(k, v)| format!("{k} = {v:e}")).collect();
                 let _ = writeln!(s, "design = {{ {} }}", v.join(", "));

@@ -312,3 +312,57 @@ fn the_schedule_rides_a_rough_road_with_its_grip_regulator() {
         a.wk_rms_m_s2
     );
 }
+
+/// Share of periods in which the applied spool command moved at (97 % of)
+/// the supervisor's rate limit.
+fn at_rate_limit(records: &[hps_hil::bench::Record], cfg: &Config) -> f64 {
+    let step = 0.97 * cfg.core.supervisor.spool_rate_limit_per_s * cfg.core.period_s;
+    let n = records
+        .windows(2)
+        .filter(|w| (w[1].truth.spool_u - w[0].truth.spool_u).abs() >= step)
+        .count();
+    n as f64 / (records.len() - 1) as f64
+}
+
+#[test]
+fn a_weight_on_the_commands_step_keeps_it_inside_the_rate_limit() {
+    let p = params();
+    let g = shipped();
+    let mut o = options_of(&g);
+    o.set("r_spool_step", 0.1).unwrap();
+    let d = lqg::design(&p, &o, g.dt_s, g.pressure_every).unwrap();
+    assert!(
+        d.gains.k_previous < 0.0 && d.gains.k_previous > -1.0,
+        "{}",
+        d.gains.k_previous
+    );
+    let back = LqgGains::from_toml_str(&lqg::to_toml(&d.gains, ""), "t").unwrap();
+    assert_eq!(back.k_previous, d.gains.k_previous);
+    let weighted = scheduled_config(d.gains);
+    let plain = config();
+    let paper = Scenario::load(&repo().join("config/scenarios/paper.toml")).unwrap();
+    let road = paper.road(p.tyre.radius_m).unwrap();
+    let share = |cfg: &Config| {
+        let r = sim::run(&paper, &road, &p, cfg, Variant::HydroLqg).unwrap();
+        (at_rate_limit(&r.records, cfg), r.metrics)
+    };
+    let (plain_share, plain_m) = share(&plain);
+    let (weighted_share, weighted_m) = share(&weighted);
+    // Measured: 32.8 % of the periods at the limit without the weight,
+    // 0.9 % with it; the ride about the same.
+    assert!(plain_share > 0.2, "{plain_share}");
+    assert!(weighted_share < 0.03, "{weighted_share}");
+    assert!(
+        weighted_m.wk_rms_m_s2 < 1.02 * plain_m.wk_rms_m_s2,
+        "Wk {} against {}",
+        weighted_m.wk_rms_m_s2,
+        plain_m.wk_rms_m_s2
+    );
+    // The payload is still levelled (the load feed-forward with the
+    // previous command fed back).
+    let step = Scenario::load(&repo().join("config/scenarios/payload-step.toml")).unwrap();
+    let m = run(&step, &p, &weighted, Variant::HydroLqg);
+    assert!(m.levelling_error_m.abs() < 5e-4, "{}", m.levelling_error_m);
+    let settle = m.settling_time_s.expect("levelled");
+    assert!(settle < 10.0, "{settle}");
+}

@@ -21,7 +21,9 @@
 //!   pressure frame, phase `j` the `j`-th period after one. Periods beyond
 //!   the last phase (pressures late or gone) keep the last gain, which uses
 //!   the corner sensors only;
-//! - the state feedback `u = −k·x̂ − k_i·z`, the LQR of the model with the
+//! - the state feedback `u = −k·x̂ − k_i·z − k_p·u_prev` (`k_p`, the
+//!   feedback of the command sent the period before, only when the design
+//!   weighs the command's change per period), the LQR of the model with the
 //!   Wk-weighted body acceleration, the dynamic tyre load, the stroke, the
 //!   spool and the stroke integral `z` (levelling) in its cost; its entry
 //!   on the load state is the load's feed-forward (aim at the steady state
@@ -164,6 +166,9 @@ pub struct LqgGains {
     pub k: SMatrix<f64, 1, NX>,
     /// Feedback of the stroke integral, 1/(m·s).
     pub k_integral: f64,
+    /// Feedback of the command sent the period before, `u = … − k_p·u_prev`
+    /// (0 unless the design weighs the command's change per period).
+    pub k_previous: f64,
     /// Largest magnitude of the stroke integral, m·s.
     pub integral_limit_m_s: f64,
     /// Time constant of the low-pass on the load estimate the feedback's
@@ -208,6 +213,8 @@ pub struct Schedule {
     pub k: [SMatrix<f64, 1, NX>; MAX_SCHEDULE],
     /// Integral feedback of each, 1/(m·s).
     pub k_integral: [f64; MAX_SCHEDULE],
+    /// Feedback of the previous command of each.
+    pub k_previous: [f64; MAX_SCHEDULE],
     /// Which of them is the file's `[regulator]`.
     pub nominal: usize,
 }
@@ -230,12 +237,27 @@ impl Schedule {
         (self.len - 2, 1.0)
     }
 
-    /// The regulator `(k, k_i)` of the blend `(i, w)`.
-    pub fn blend(&self, i: usize, w: f64) -> (SMatrix<f64, 1, NX>, f64) {
-        let k = self.k[i] * (1.0 - w) + self.k[i + 1] * w;
-        let ki = self.k_integral[i] * (1.0 - w) + self.k_integral[i + 1] * w;
-        (k, ki)
+    /// The regulator of the blend `(i, w)`.
+    pub fn blend(&self, i: usize, w: f64) -> Feedback {
+        let mix = |a: f64, b: f64| a * (1.0 - w) + b * w;
+        Feedback {
+            k: self.k[i] * (1.0 - w) + self.k[i + 1] * w,
+            k_integral: mix(self.k_integral[i], self.k_integral[i + 1]),
+            k_previous: mix(self.k_previous[i], self.k_previous[i + 1]),
+        }
     }
+}
+
+/// A regulator: `u = −k·x̂ − k_i·z − k_p·u_prev` (the load term of `k`
+/// through the load filter).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feedback {
+    /// State feedback.
+    pub k: SMatrix<f64, 1, NX>,
+    /// Integral feedback, 1/(m·s).
+    pub k_integral: f64,
+    /// Feedback of the previous period's sent command.
+    pub k_previous: f64,
 }
 
 #[derive(Deserialize)]
@@ -272,6 +294,8 @@ struct RawPoint {
     wheel_accel_rms_m_s2: f64,
     k: Vec<f64>,
     k_integral: f64,
+    #[serde(default)]
+    k_previous_command: f64,
     /// The design weights of this regulator (for reports).
     #[serde(default)]
     design: BTreeMap<String, f64>,
@@ -296,6 +320,8 @@ struct RawEstimator {
 struct RawRegulator {
     k: Vec<f64>,
     k_integral: f64,
+    #[serde(default)]
+    k_previous_command: f64,
     integral_limit_m_s: f64,
     #[serde(default)]
     load_filter_s: f64,
@@ -336,12 +362,21 @@ fn matrix<const R: usize, const C: usize>(
 /// model's entries span some twenty decades (pressures per stroke rate
 /// against strokes per pressure), and unbalanced the eigenvalues near the
 /// unit circle come out wrong in the fourth decimal.
+///
+/// NaN if the eigenvalues do not converge within a bounded number of QR
+/// sweeps (nalgebra's default is to iterate without limit, which a
+/// pathological file could turn into a hang at load): the checks treat NaN
+/// as unstable.
 pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
-    balance(m)
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max)
+    let n = m.nrows().max(1);
+    match nalgebra::linalg::Schur::try_new(balance(m), f64::EPSILON, 1000 * n) {
+        Some(schur) => schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max),
+        None => f64::NAN,
+    }
 }
 
 /// Osborne's balancing: `D⁻¹ M D` with `D` diagonal (powers of 2, so
@@ -400,8 +435,7 @@ fn to_dyn<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64
 fn parse_schedule(
     origin: &str,
     rs: RawSchedule,
-    k: SMatrix<f64, 1, NX>,
-    k_integral: f64,
+    nominal: Feedback,
 ) -> Result<(Schedule, Vec<BTreeMap<String, f64>>), LqgError> {
     let invalid = |what: String| LqgError::Invalid {
         origin: origin.into(),
@@ -428,14 +462,13 @@ fn parse_schedule(
             Err(invalid(format!("{key} = {v}: must be above 0 m/s²")))
         }
     };
-    // (rms, k, k_i, design, nominal?)
+    // (rms, feedback, design, nominal?)
     let mut all = vec![(
         rms_ok(
             "schedule.nominal_wheel_accel_rms_m_s2".into(),
             rs.nominal_wheel_accel_rms_m_s2,
         )?,
-        k,
-        k_integral,
+        nominal,
         BTreeMap::new(),
         true,
     )];
@@ -446,16 +479,23 @@ fn parse_schedule(
             p.wheel_accel_rms_m_s2,
         )?;
         let kp = matrix::<1, NX>(origin, &format!("{key}.k"), std::slice::from_ref(&p.k))?;
-        if !p.k_integral.is_finite() {
-            return Err(invalid(format!(
-                "{key}.k_integral = {}: not finite",
-                p.k_integral
-            )));
+        for (name, v) in [
+            ("k_integral", p.k_integral),
+            ("k_previous_command", p.k_previous_command),
+        ] {
+            if !v.is_finite() {
+                return Err(invalid(format!("{key}.{name} = {v}: not finite")));
+            }
         }
         if let Some((name, v)) = p.design.iter().find(|(_, v)| !v.is_finite()) {
             return Err(invalid(format!("{key}.design.{name} = {v}: not finite")));
         }
-        all.push((rms, kp, p.k_integral, p.design, false));
+        let fb = Feedback {
+            k: kp,
+            k_integral: p.k_integral,
+            k_previous: p.k_previous_command,
+        };
+        all.push((rms, fb, p.design, false));
     }
     all.sort_by(|a, b| a.0.total_cmp(&b.0));
     for w in all.windows(2) {
@@ -473,13 +513,15 @@ fn parse_schedule(
         wheel_accel_rms_m_s2: [0.0; MAX_SCHEDULE],
         k: [SMatrix::zeros(); MAX_SCHEDULE],
         k_integral: [0.0; MAX_SCHEDULE],
+        k_previous: [0.0; MAX_SCHEDULE],
         nominal: 0,
     };
     let mut designs = Vec::with_capacity(all.len());
-    for (i, (rms, kp, ki, d, nominal)) in all.into_iter().enumerate() {
+    for (i, (rms, fb, d, nominal)) in all.into_iter().enumerate() {
         s.wheel_accel_rms_m_s2[i] = rms;
-        s.k[i] = kp;
-        s.k_integral[i] = ki;
+        s.k[i] = fb.k;
+        s.k_integral[i] = fb.k_integral;
+        s.k_previous[i] = fb.k_previous;
         if nominal {
             s.nominal = i;
         }
@@ -545,11 +587,13 @@ impl LqgGains {
             }
         }
         let r = &raw.regulator;
-        if !(r.k_integral.is_finite()) {
-            return Err(invalid(format!(
-                "regulator.k_integral = {}: not finite",
-                r.k_integral
-            )));
+        for (name, v) in [
+            ("k_integral", r.k_integral),
+            ("k_previous_command", r.k_previous_command),
+        ] {
+            if !v.is_finite() {
+                return Err(invalid(format!("regulator.{name} = {v}: not finite")));
+            }
         }
         if !(r.load_filter_s.is_finite() && (0.0..=100.0).contains(&r.load_filter_s)) {
             return Err(invalid(format!(
@@ -590,7 +634,12 @@ impl LqgGains {
         let (schedule, schedule_design) = match raw.schedule {
             None => (None, Vec::new()),
             Some(rs) => {
-                let (s, d) = parse_schedule(origin, rs, k, r.k_integral)?;
+                let nominal = Feedback {
+                    k,
+                    k_integral: r.k_integral,
+                    k_previous: r.k_previous_command,
+                };
+                let (s, d) = parse_schedule(origin, rs, nominal)?;
                 (Some(s), d)
             }
         };
@@ -605,6 +654,7 @@ impl LqgGains {
             l,
             k,
             k_integral: r.k_integral,
+            k_previous: r.k_previous_command,
             integral_limit_m_s: r.integral_limit_m_s,
             load_filter_s: r.load_filter_s,
             schedule,
@@ -629,6 +679,7 @@ impl LqgGains {
         self.l = other.l;
         self.k = other.k;
         self.k_integral = other.k_integral;
+        self.k_previous = other.k_previous;
         self.integral_limit_m_s = other.integral_limit_m_s;
         self.load_filter_s = other.load_filter_s;
         self.schedule = other.schedule;
@@ -637,23 +688,61 @@ impl LqgGains {
     /// The regulator's closed loop on the model, with the stroke integral
     /// and without the load state (which no input moves).
     pub fn regulator_loop(&self) -> DMatrix<f64> {
-        self.regulator_loop_with(&self.k, self.k_integral)
+        self.regulator_loop_with(&self.nominal_feedback())
     }
 
-    /// [`LqgGains::regulator_loop`] with the feedback `(k, k_i)`.
-    pub fn regulator_loop_with(&self, k: &SMatrix<f64, 1, NX>, k_integral: f64) -> DMatrix<f64> {
+    /// The file's `[regulator]`.
+    pub fn nominal_feedback(&self) -> Feedback {
+        Feedback {
+            k: self.k,
+            k_integral: self.k_integral,
+            k_previous: self.k_previous,
+        }
+    }
+
+    /// [`LqgGains::regulator_loop`] with the feedback `f`: the states
+    /// without the load, the stroke integral, and (if it is fed back) the
+    /// previous command.
+    pub fn regulator_loop_with(&self, f: &Feedback) -> DMatrix<f64> {
         let keep: Vec<usize> = (0..NX).filter(|&i| i != LOAD_STATE).collect();
-        let n = keep.len() + 1;
+        if f.k_previous == 0.0 {
+            let n = keep.len() + 1;
+            let mut m = DMatrix::zeros(n, n);
+            for (r, &i) in keep.iter().enumerate() {
+                for (c, &j) in keep.iter().enumerate() {
+                    m[(r, c)] = self.a[(i, j)] - self.b[i] * f.k[(0, j)];
+                }
+                m[(r, n - 1)] = -self.b[i] * f.k_integral;
+            }
+            // z⁺ = z + dt·s (the stroke is state 0).
+            m[(n - 1, 0)] = self.dt_s;
+            m[(n - 1, n - 1)] = 1.0;
+            return m;
+        }
+        let n = keep.len() + 2;
+        let (iz, iu) = (n - 2, n - 1);
         let mut m = DMatrix::zeros(n, n);
+        // u = −k x − k_i z − k_p u_prev: its row, then x⁺ = A x + b u.
+        let mut u_row = DMatrix::zeros(1, n);
+        for (c, &j) in keep.iter().enumerate() {
+            u_row[(0, c)] = -f.k[(0, j)];
+        }
+        u_row[(0, iz)] = -f.k_integral;
+        u_row[(0, iu)] = -f.k_previous;
         for (r, &i) in keep.iter().enumerate() {
             for (c, &j) in keep.iter().enumerate() {
-                m[(r, c)] = self.a[(i, j)] - self.b[i] * k[(0, j)];
+                m[(r, c)] = self.a[(i, j)];
             }
-            m[(r, n - 1)] = -self.b[i] * k_integral;
+            for c in 0..n {
+                m[(r, c)] += self.b[i] * u_row[(0, c)];
+            }
         }
-        // z⁺ = z + dt·s (the stroke is state 0).
-        m[(n - 1, 0)] = self.dt_s;
-        m[(n - 1, n - 1)] = 1.0;
+        // z⁺ = z + dt·s (the stroke is state 0); u_prev⁺ = u.
+        m[(iz, 0)] = self.dt_s;
+        m[(iz, iz)] = 1.0;
+        for c in 0..n {
+            m[(iu, c)] = u_row[(0, c)];
+        }
         m
     }
 
@@ -682,7 +771,12 @@ impl LqgGains {
         }
         if let Some(s) = &self.schedule {
             for i in 0..s.len {
-                let r = spectral_radius(&self.regulator_loop_with(&s.k[i], s.k_integral[i]));
+                let f = Feedback {
+                    k: s.k[i],
+                    k_integral: s.k_integral[i],
+                    k_previous: s.k_previous[i],
+                };
+                let r = spectral_radius(&self.regulator_loop_with(&f));
                 if r.is_nan() || r >= 1.0 {
                     return Err(unstable(
                         &format!(
@@ -695,8 +789,7 @@ impl LqgGains {
             }
             for i in 0..s.len - 1 {
                 for w in SCHEDULE_CHECKS {
-                    let (k, ki) = s.blend(i, w);
-                    let r = spectral_radius(&self.regulator_loop_with(&k, ki));
+                    let r = spectral_radius(&self.regulator_loop_with(&s.blend(i, w)));
                     if r.is_nan() || r >= 1.0 {
                         return Err(unstable(
                             &format!(
@@ -764,6 +857,8 @@ pub struct LqgState {
     /// The wheel acceleration's mean-square envelope of the gain schedule,
     /// m²/s⁴ (None: not started; it starts at the nominal regulator's).
     au2_m2_s4: Option<f64>,
+    /// The command sent the period before (after the supervisor).
+    prev_sent: f64,
 }
 
 impl Default for LqgState {
@@ -776,6 +871,7 @@ impl Default for LqgState {
             since_pressure: MAX_PHASES,
             requested: 0.0,
             au2_m2_s4: None,
+            prev_sent: 0.0,
         }
     }
 }
@@ -809,20 +905,22 @@ impl LqgState {
 
     /// The feedback in use: the file's regulator, or the schedule's blend at
     /// the roughness envelope.
-    pub fn feedback(&self, g: &LqgGains) -> (SMatrix<f64, 1, NX>, f64) {
+    pub fn feedback(&self, g: &LqgGains) -> Feedback {
         match (&g.schedule, self.au2_m2_s4) {
             (Some(s), Some(au2)) => {
                 let (i, w) = s.position(au2);
                 s.blend(i, w)
             }
-            _ => (g.k, g.k_integral),
+            _ => g.nominal_feedback(),
         }
     }
 
     fn command(&self, g: &LqgGains) -> f64 {
-        let (k, k_integral) = self.feedback(g);
-        let kd = k[(0, LOAD_STATE)];
-        -(k * self.x)[(0, 0)] + kd * (self.x[LOAD_STATE] - self.load_n()) - k_integral * self.z_m_s
+        let f = self.feedback(g);
+        let kd = f.k[(0, LOAD_STATE)];
+        -(f.k * self.x)[(0, 0)] + kd * (self.x[LOAD_STATE] - self.load_n())
+            - f.k_integral * self.z_m_s
+            - f.k_previous * self.prev_sent
     }
 
     /// Move the schedule's envelope by one sample of the wheel acceleration.
@@ -884,6 +982,7 @@ impl LqgState {
     pub fn commit_without_integral(&mut self, g: &LqgGains, sent: f64) {
         self.z_m_s = 0.0;
         self.x = g.a * self.x + g.b * sent;
+        self.prev_sent = sent;
     }
 
     /// The command sent this period (after the supervisor): predict the next
@@ -893,12 +992,13 @@ impl LqgState {
         let dz = g.dt_s * self.x[0];
         let limited = (sent - self.requested).abs() > 1e-12;
         // The integral's share of the command moves by −k_i·dz.
-        let k_integral = self.feedback(g).1;
+        let k_integral = self.feedback(g).k_integral;
         let pushes_into_limit = limited && (-k_integral * dz) * (self.requested - sent) > 0.0;
         if !pushes_into_limit {
             self.z_m_s = (self.z_m_s + dz).clamp(-g.integral_limit_m_s, g.integral_limit_m_s);
         }
         self.x = g.a * self.x + g.b * sent;
+        self.prev_sent = sent;
     }
 
     /// New gains at a cycle boundary, bumpless: the estimate is kept (the
@@ -910,7 +1010,7 @@ impl LqgState {
         self.z_m_s = 0.0;
         let feedback = self.command(new);
         self.z_m_s = saved;
-        let new_k_integral = self.feedback(new).1;
+        let new_k_integral = self.feedback(new).k_integral;
         self.z_m_s = if new_k_integral != 0.0 {
             ((feedback - before) / new_k_integral)
                 .clamp(-new.integral_limit_m_s, new.integral_limit_m_s)
@@ -1173,8 +1273,8 @@ mod tests {
         assert!((w - 0.5).abs() < 1e-12, "{w}");
         assert_eq!(s.position(1.0), (0, 0.0));
         assert_eq!(s.position(1e6), (0, 1.0));
-        let (k, ki) = s.blend(0, 0.5);
-        assert_eq!((k[(0, 0)], ki), (20.0, 3.0));
+        let f = s.blend(0, 0.5);
+        assert_eq!((f.k[(0, 0)], f.k_integral), (20.0, 3.0));
     }
 
     #[test]
@@ -1235,7 +1335,7 @@ mod tests {
         let plain = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
         let mut s = LqgState::default();
         // Before any sample: the nominal regulator.
-        assert_eq!(s.feedback(&g), (g.k, g.k_integral));
+        assert_eq!(s.feedback(&g), g.nominal_feedback());
         assert_eq!(s.wheel_accel_rms_m_s2(), None);
         let mut y = LqgInput {
             sensors_fresh: true,
@@ -1250,7 +1350,7 @@ mod tests {
         }
         let rms = s.wheel_accel_rms_m_s2().unwrap();
         assert!((rms - 80.0).abs() < 0.1, "{rms}");
-        assert_eq!(s.feedback(&g).0[(0, 0)], 30.0);
+        assert_eq!(s.feedback(&g).k[(0, 0)], 30.0);
         // Smooth again: it falls with the 1 s release, not at once.
         y.wheel_accel_m_s2 = 0.0;
         for _ in 0..100 {
@@ -1263,7 +1363,7 @@ mod tests {
             let u = s.update(&g, &y);
             s.commit(&g, u);
         }
-        assert_eq!(s.feedback(&g).0[(0, 0)], 10.0);
+        assert_eq!(s.feedback(&g).k[(0, 0)], 10.0);
         // Without a schedule the envelope is not kept.
         let mut p = LqgState::default();
         p.update(&plain, &y);
@@ -1291,5 +1391,60 @@ mod tests {
         let before = s.command(&g1);
         s.retune(&g1, &g2);
         assert!((s.command(&g2) - before).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_previous_command_is_fed_back_and_checked() {
+        let text = toml_text(0.9, 10.0).replace(
+            "k_integral = 2.0",
+            "k_integral = 2.0\nk_previous_command = -0.5",
+        );
+        let g = LqgGains::from_toml_str(&text, "t.toml").unwrap();
+        assert_eq!(g.k_previous, -0.5);
+        let mut s = LqgState::default();
+        let y = LqgInput {
+            sensors_fresh: true,
+            ..LqgInput::default()
+        };
+        // Nothing measured: the command is −k_p times the one sent before.
+        assert_eq!(s.update(&g, &y), 0.0);
+        s.commit(&g, 0.4);
+        let u = s.update(&g, &y);
+        assert!(
+            (u - (0.5 * 0.4 - 10.0 * s.estimate()[0])).abs() < 1e-12,
+            "{u}"
+        );
+        // |k_p| > 1 alone makes the command grow each period: refused.
+        let bad = toml_text(0.9, 0.0).replace(
+            "k_integral = 2.0",
+            "k_integral = 0.0\nk_previous_command = -1.5",
+        );
+        let e = LqgGains::from_toml_str(&bad, "g.toml").unwrap_err();
+        assert!(matches!(e, LqgError::Unstable { .. }), "{e}");
+        let nan = text.replace("k_previous_command = -0.5", "k_previous_command = nan");
+        let e = LqgGains::from_toml_str(&nan, "g.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("regulator.k_previous_command"), "{e}");
+    }
+
+    #[test]
+    fn eigenvalues_that_do_not_converge_give_nan_not_a_hang() {
+        // 19 decoupled poles at 0.9, the first fed to a last state whose
+        // column is empty: nalgebra's unbounded Schur iteration never ended
+        // on this (a file could hang hpsd at load); bounded, it answers.
+        let n = 20;
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n - 1 {
+            m[(i, i)] = 0.9;
+        }
+        m[(0, 0)] = 0.87;
+        m[(0, n - 2)] = -0.004;
+        m[(n - 2, 0)] = 0.001;
+        m[(n - 2, n - 2)] = 1.0;
+        m[(n - 1, 0)] = -30.0;
+        m[(n - 1, n - 2)] = -4.0;
+        let r = spectral_radius(&m);
+        assert!(r.is_nan() || (0.0..2.0).contains(&r), "{r}");
     }
 }
