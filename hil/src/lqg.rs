@@ -821,15 +821,8 @@ fn load_gain(
 /// The design options a scheduled regulator may change (the rest, the
 /// model's and the filter's, are the nominal design's: one estimator serves
 /// every regulator).
-pub const SCHEDULE_OPTION_NAMES: [&str; 7] = [
-    "rho_wk",
-    "rho_accel",
-    "rho_dtl",
-    "rho_stroke",
-    "rho_integral",
-    "r_spool",
-    "r_spool_step",
-];
+/// (The first seven of [`OPTION_NAMES`].)
+pub const SCHEDULE_OPTION_NAMES: &[&str] = OPTION_NAMES.split_at(7).0;
 
 /// A gain schedule to design (`hps-tune design --schedule FILE`): the
 /// roughness envelope's time constants, where the nominal design sits, and
@@ -951,50 +944,25 @@ fn scheduled_regulators(
     nominal: rt::Feedback,
     dt_s: f64,
 ) -> Result<(rt::Schedule, Vec<BTreeMap<String, f64>>), DesignError> {
-    if so.point.is_empty() || so.point.len() > rt::MAX_SCHEDULE - 1 {
-        return Err(DesignError::Check {
-            what: "schedule",
-            detail: format!(
-                "{} points: 1 to {} besides the nominal design",
-                so.point.len(),
-                rt::MAX_SCHEDULE - 1
-            ),
-        });
-    }
-    let mut all = vec![(
-        so.nominal_wheel_accel_rms_m_s2,
-        nominal,
-        BTreeMap::new(),
-        true,
-    )];
+    let mut all = vec![rt::ScheduledRegulator {
+        wheel_accel_rms_m_s2: so.nominal_wheel_accel_rms_m_s2,
+        feedback: nominal,
+        design: BTreeMap::new(),
+        nominal: true,
+    }];
     for (i, pt) in so.point.iter().enumerate() {
         let oi = so.point_options(o, i)?;
-        let f = regulator(dm, a_si, b_si, &oi, dt_s)?;
-        all.push((pt.wheel_accel_rms_m_s2, f, pt.weights.clone(), false));
+        all.push(rt::ScheduledRegulator {
+            wheel_accel_rms_m_s2: pt.wheel_accel_rms_m_s2,
+            feedback: regulator(dm, a_si, b_si, &oi, dt_s)?,
+            design: pt.weights.clone(),
+            nominal: false,
+        });
     }
-    all.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut s = rt::Schedule {
-        attack_s: so.attack_s,
-        release_s: so.release_s,
-        len: all.len(),
-        wheel_accel_rms_m_s2: [0.0; rt::MAX_SCHEDULE],
-        k: [SMatrix::zeros(); rt::MAX_SCHEDULE],
-        k_integral: [0.0; rt::MAX_SCHEDULE],
-        k_previous: [0.0; rt::MAX_SCHEDULE],
-        nominal: 0,
-    };
-    let mut designs = Vec::new();
-    for (i, (rms, f, w, is_nominal)) in all.into_iter().enumerate() {
-        s.wheel_accel_rms_m_s2[i] = rms;
-        s.k[i] = f.k;
-        s.k_integral[i] = f.k_integral;
-        s.k_previous[i] = f.k_previous;
-        if is_nominal {
-            s.nominal = i;
-        }
-        designs.push(w);
-    }
-    Ok((s, designs))
+    rt::Schedule::assemble(so.attack_s, so.release_s, all).map_err(|detail| DesignError::Check {
+        what: "schedule",
+        detail,
+    })
 }
 
 /// The LQR of the weights of `o` on the discretised model `dm` (SI model

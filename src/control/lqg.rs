@@ -219,7 +219,68 @@ pub struct Schedule {
     pub nominal: usize,
 }
 
+/// One regulator of a schedule being put together ([`Schedule::assemble`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScheduledRegulator {
+    /// Wheel-acceleration rms at which it applies, m/s².
+    pub wheel_accel_rms_m_s2: f64,
+    /// The regulator.
+    pub feedback: Feedback,
+    /// Its design weights (for reports).
+    pub design: BTreeMap<String, f64>,
+    /// Whether it is the file's `[regulator]`.
+    pub nominal: bool,
+}
+
 impl Schedule {
+    /// The schedule of `regulators` (the nominal one among them), sorted by
+    /// their points, with each one's design weights in that order; on error,
+    /// what is wrong (the count, or two at one point).
+    pub fn assemble(
+        attack_s: f64,
+        release_s: f64,
+        mut regulators: Vec<ScheduledRegulator>,
+    ) -> Result<(Schedule, Vec<BTreeMap<String, f64>>), String> {
+        if regulators.len() < 2 || regulators.len() > MAX_SCHEDULE {
+            return Err(format!(
+                "schedule.point: {} points, must be 1 to {} (besides the nominal regulator)",
+                regulators.len().saturating_sub(1),
+                MAX_SCHEDULE - 1
+            ));
+        }
+        regulators.sort_by(|a, b| a.wheel_accel_rms_m_s2.total_cmp(&b.wheel_accel_rms_m_s2));
+        for w in regulators.windows(2) {
+            if w[1].wheel_accel_rms_m_s2 <= w[0].wheel_accel_rms_m_s2 * (1.0 + 1e-9) {
+                return Err(format!(
+                    "schedule: two regulators at wheel_accel_rms_m_s2 = {}: each point needs its own",
+                    w[0].wheel_accel_rms_m_s2
+                ));
+            }
+        }
+        let mut s = Schedule {
+            attack_s,
+            release_s,
+            len: regulators.len(),
+            wheel_accel_rms_m_s2: [0.0; MAX_SCHEDULE],
+            k: [SMatrix::zeros(); MAX_SCHEDULE],
+            k_integral: [0.0; MAX_SCHEDULE],
+            k_previous: [0.0; MAX_SCHEDULE],
+            nominal: 0,
+        };
+        let mut designs = Vec::with_capacity(regulators.len());
+        for (i, r) in regulators.into_iter().enumerate() {
+            s.wheel_accel_rms_m_s2[i] = r.wheel_accel_rms_m_s2;
+            s.k[i] = r.feedback.k;
+            s.k_integral[i] = r.feedback.k_integral;
+            s.k_previous[i] = r.feedback.k_previous;
+            if r.nominal {
+                s.nominal = i;
+            }
+            designs.push(r.design);
+        }
+        Ok((s, designs))
+    }
+
     /// The blend at the wheel-acceleration mean square `au2`: the lower
     /// regulator's index and the weight of the next one.
     pub fn position(&self, au2_m2_s4: f64) -> (usize, f64) {
@@ -448,7 +509,8 @@ fn parse_schedule(
             )));
         }
     }
-    if rs.point.is_empty() || rs.point.len() > MAX_SCHEDULE - 1 {
+    if rs.point.len() > MAX_SCHEDULE - 1 {
+        // Before reading the points: a long list is refused as a whole.
         return Err(invalid(format!(
             "schedule.point: {} points, must be 1 to {} (besides the nominal regulator)",
             rs.point.len(),
@@ -462,16 +524,15 @@ fn parse_schedule(
             Err(invalid(format!("{key} = {v}: must be above 0 m/s²")))
         }
     };
-    // (rms, feedback, design, nominal?)
-    let mut all = vec![(
-        rms_ok(
+    let mut all = vec![ScheduledRegulator {
+        wheel_accel_rms_m_s2: rms_ok(
             "schedule.nominal_wheel_accel_rms_m_s2".into(),
             rs.nominal_wheel_accel_rms_m_s2,
         )?,
-        nominal,
-        BTreeMap::new(),
-        true,
-    )];
+        feedback: nominal,
+        design: BTreeMap::new(),
+        nominal: true,
+    }];
     for (i, p) in rs.point.into_iter().enumerate() {
         let key = format!("schedule.point[{i}]");
         let rms = rms_ok(
@@ -490,44 +551,18 @@ fn parse_schedule(
         if let Some((name, v)) = p.design.iter().find(|(_, v)| !v.is_finite()) {
             return Err(invalid(format!("{key}.design.{name} = {v}: not finite")));
         }
-        let fb = Feedback {
-            k: kp,
-            k_integral: p.k_integral,
-            k_previous: p.k_previous_command,
-        };
-        all.push((rms, fb, p.design, false));
+        all.push(ScheduledRegulator {
+            wheel_accel_rms_m_s2: rms,
+            feedback: Feedback {
+                k: kp,
+                k_integral: p.k_integral,
+                k_previous: p.k_previous_command,
+            },
+            design: p.design,
+            nominal: false,
+        });
     }
-    all.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for w in all.windows(2) {
-        if w[1].0 <= w[0].0 * (1.0 + 1e-9) {
-            return Err(invalid(format!(
-                "schedule: two regulators at wheel_accel_rms_m_s2 = {}: each point needs its own",
-                w[0].0
-            )));
-        }
-    }
-    let mut s = Schedule {
-        attack_s: rs.attack_s,
-        release_s: rs.release_s,
-        len: all.len(),
-        wheel_accel_rms_m_s2: [0.0; MAX_SCHEDULE],
-        k: [SMatrix::zeros(); MAX_SCHEDULE],
-        k_integral: [0.0; MAX_SCHEDULE],
-        k_previous: [0.0; MAX_SCHEDULE],
-        nominal: 0,
-    };
-    let mut designs = Vec::with_capacity(all.len());
-    for (i, (rms, fb, d, nominal)) in all.into_iter().enumerate() {
-        s.wheel_accel_rms_m_s2[i] = rms;
-        s.k[i] = fb.k;
-        s.k_integral[i] = fb.k_integral;
-        s.k_previous[i] = fb.k_previous;
-        if nominal {
-            s.nominal = i;
-        }
-        designs.push(d);
-    }
-    Ok((s, designs))
+    Schedule::assemble(rs.attack_s, rs.release_s, all).map_err(invalid)
 }
 
 impl LqgGains {
