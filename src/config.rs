@@ -114,6 +114,10 @@ pub struct RawCycle {
     /// Deadlines that passed during an overrun and are still served at once
     /// (0: skip them all). Beyond this many, deadlines are skipped.
     pub max_catch_up: u32,
+    /// What starts a cycle: `"deadline"` (the default: a fixed rate on
+    /// absolute deadlines) or `"sensor"` (the sensor frame that completes a
+    /// sample, with a deadline as the timeout; see [`crate::rt::cycle`]).
+    pub trigger: String,
     /// SCHED_FIFO priority of the cycle thread, 1..=99; 0 = normal scheduling.
     pub sched_fifo_priority: u8,
     /// CPUs the cycle thread is pinned to (empty: any).
@@ -127,11 +131,23 @@ impl Default for RawCycle {
         Self {
             rate_hz: 1000.0,
             max_catch_up: 4,
+            trigger: "deadline".into(),
             sched_fifo_priority: 0,
             cpu_affinity: Vec::new(),
             lock_memory: false,
         }
     }
+}
+
+/// What starts a cycle of hpsd (`cycle.trigger`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Trigger {
+    /// A fixed rate on absolute deadlines (the default).
+    #[default]
+    Deadline,
+    /// The sensor frame that completes a sample, with a deadline one and a
+    /// half periods after the last sample as the timeout.
+    Sensor,
 }
 
 /// `[control]`: what the loop regulates.
@@ -414,6 +430,8 @@ pub struct Config {
     pub rate_hz: f64,
     /// Passed deadlines served at once after an overrun.
     pub max_catch_up: u64,
+    /// What starts a cycle (`cycle.trigger`).
+    pub trigger: Trigger,
     /// Real-time settings of the cycle thread.
     pub realtime: crate::rt::realtime::RtSettings,
     /// Everything the controller core needs.
@@ -1160,6 +1178,18 @@ impl Config {
         let period_s = 1.0 / rate;
         let mc = raw.cycle.max_catch_up as f64;
         check(o, "cycle.max_catch_up", mc, mc <= 10.0, "0 to 10 deadlines")?;
+        let trigger = match raw.cycle.trigger.as_str() {
+            "deadline" => Trigger::Deadline,
+            "sensor" => Trigger::Sensor,
+            other => {
+                return Err(ConfigError::Invalid {
+                    origin: o.into(),
+                    key: "cycle.trigger".into(),
+                    value: format!("{other:?}"),
+                    allowed: "\"deadline\" (a fixed rate on absolute deadlines) or \"sensor\" (each sensor sample starts the cycle, a deadline is the timeout)".into(),
+                })
+            }
+        };
         let prio = raw.cycle.sched_fifo_priority as f64;
         check(
             o,
@@ -1426,6 +1456,7 @@ impl Config {
             bus_load_warn: w,
             rate_hz: rate,
             max_catch_up: raw.cycle.max_catch_up as u64,
+            trigger,
             realtime: crate::rt::realtime::RtSettings {
                 fifo_priority: (raw.cycle.sched_fifo_priority > 0)
                     .then_some(raw.cycle.sched_fifo_priority as i32),
@@ -1480,6 +1511,24 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("supervisor.sensor_timeout_s = 0.001"), "{e}");
+    }
+
+    #[test]
+    fn cycle_trigger_is_deadline_by_default_sensor_on_request_else_an_error() {
+        let c = Config::from_toml_str("", "t.toml").unwrap();
+        assert_eq!(c.trigger, Trigger::Deadline);
+        let c = Config::from_toml_str("[cycle]\ntrigger = \"sensor\"\n", "t.toml").unwrap();
+        assert_eq!(c.trigger, Trigger::Sensor);
+        let c = Config::from_toml_str("[cycle]\ntrigger = \"deadline\"\n", "t.toml").unwrap();
+        assert_eq!(c.trigger, Trigger::Deadline);
+        let e = Config::from_toml_str("[cycle]\ntrigger = \"frame\"\n", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.toml: cycle.trigger = \"frame\" is not allowed: \"deadline\""),
+            "{e}"
+        );
+        assert!(e.contains("\"sensor\"") && !e.contains('\n'), "{e}");
     }
 
     #[test]

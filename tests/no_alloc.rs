@@ -4,7 +4,8 @@
 //! cycles (each strategy, the LQG with the shipped gains file), the full car's CAN FD frames through `encode` and `decode`,
 //! `Histogram::record` (and `reset`; also the `hdrhistogram` crate's own
 //! `record` after creation, the evidence for `src/rt/stats.rs`) and
-//! `Ticker::wait`.
+//! `Ticker::wait`, and the sensor-triggered cycle's wait (`clock::wait_readable_until_ns`
+//! on a descriptor, here a pipe, with `SensorPace::serve`).
 //!
 //! Its own integration-test binary, because the allocator is global.
 use hps::control::lqg::{LqgGains, Schedule, MAX_SCHEDULE};
@@ -14,7 +15,8 @@ use hps::protocol::{
     self, AliveCounter, ControllerState, Corner, CornerFaults, CornerSample, CornerSensors, Faults,
     FullCarStatus, Message, SensorGroup, StrutPressures, ValveCommand, ValveMode, VehicleDynamics,
 };
-use hps::rt::cycle::Ticker;
+use hps::rt::clock;
+use hps::rt::cycle::{SensorPace, Served, Ticker};
 use hps::rt::stats::Histogram;
 
 #[path = "support/counting_alloc.rs"]
@@ -283,4 +285,45 @@ fn hdrhistogram_record_after_creation() {
     println!("hdrhistogram: {n} allocations in 100 000 records, a quantile and a reset");
     assert_eq!(n, 0);
     assert_eq!(h.len(), 1);
+}
+
+#[test]
+fn sensor_triggered_wait_does_not_allocate() {
+    use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+    let mut fds = [0; 2];
+    // SAFETY: `fds` has room for the two descriptors pipe(2) writes.
+    assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+    // SAFETY: pipe(2) just opened both; each is owned once.
+    let (r, w) = unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+    let mut pace = SensorPace::new(200_000, 1);
+    let (n, (ready, timeouts)) = allocations(|| {
+        let (mut ready, mut timeouts) = (0, 0);
+        for k in 0..200 {
+            if k % 2 == 0 {
+                // SAFETY: one byte from a valid buffer to the pipe's write end.
+                unsafe { libc::write(w.as_raw_fd(), b"x".as_ptr().cast(), 1) };
+            }
+            let window = pace.window();
+            let served = if clock::wait_readable_until_ns(r.as_raw_fd(), window.timeout_ns).unwrap()
+            {
+                let mut b = [0u8; 1];
+                // SAFETY: reads one byte into a valid buffer.
+                unsafe { libc::read(r.as_raw_fd(), b.as_mut_ptr().cast(), 1) };
+                ready += 1;
+                let now = clock::monotonic_ns();
+                Served::Sample {
+                    trigger_rx_ns: now,
+                    sample_rx_ns: now,
+                }
+            } else {
+                timeouts += 1;
+                Served::Timeout
+            };
+            pace.serve(served, clock::monotonic_ns());
+        }
+        (ready, timeouts)
+    });
+    assert_eq!(n, 0, "{n} allocations in 200 waits");
+    assert_eq!((ready, timeouts), (100, 100));
+    assert_eq!((pace.triggered(), pace.timeouts()), (100, 100));
 }

@@ -558,6 +558,9 @@ impl CycleCore for CarCore {
     fn last_sensor_rx_s(&self) -> Option<f64> {
         worst_health(&self.corners).last_valid_s
     }
+    fn sample_complete(&self) -> bool {
+        self.sensor_new.iter().all(|&n| n)
+    }
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         CarCore::reconfigure(self, cfg)
     }
@@ -636,6 +639,28 @@ mod tests {
                 c.tick(t + 2e-4)
             })
             .collect()
+    }
+
+    #[test]
+    fn a_sample_is_complete_when_every_corner_is_new_and_valid_until_the_tick() {
+        let mut car = core();
+        let c: &mut dyn CycleCore = &mut car;
+        let mut tx = [AliveCounter::default(), AliveCounter::default()];
+        assert!(!c.sample_complete());
+        c.on_frame(0.0, &vehicle(0.0, tx[1].next()));
+        assert!(!c.sample_complete(), "the vehicle frame is not a sample");
+        c.on_frame(0.0001, &sensors([0.0; 4], [true; 4], tx[0].next()));
+        assert!(c.sample_complete());
+        c.tick(0.0002);
+        assert!(!c.sample_complete(), "the tick used it");
+        // One corner invalid: not complete.
+        c.on_frame(
+            0.001,
+            &sensors([0.0; 4], [true, true, false, true], tx[0].next()),
+        );
+        assert!(!c.sample_complete());
+        c.on_frame(0.002, &sensors([0.0; 4], [true; 4], tx[0].next()));
+        assert!(c.sample_complete());
     }
 
     #[test]

@@ -561,6 +561,11 @@ pub trait CycleCore {
     fn fault_memory(&self) -> &FaultMemory;
     /// Receive time of the (oldest corner's) last valid sensor frame, s.
     fn last_sensor_rx_s(&self) -> Option<f64>;
+    /// Whether a complete new sample has arrived since the last tick (one
+    /// corner: its sensor frame; the whole car: every corner's sensor data),
+    /// valid and accepted: what starts a sensor-triggered cycle
+    /// (`[cycle] trigger = "sensor"`). A tick clears it.
+    fn sample_complete(&self) -> bool;
     /// New shared tunables at a cycle boundary, bumpless.
     fn reconfigure(&mut self, cfg: &CoreConfig);
     /// A new LQG design at a cycle boundary, bumpless (the one-corner core;
@@ -616,6 +621,9 @@ impl CycleCore for Core {
     }
     fn last_sensor_rx_s(&self) -> Option<f64> {
         Core::last_sensor_rx_s(self)
+    }
+    fn sample_complete(&self) -> bool {
+        self.sensor_fresh
     }
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         Core::reconfigure(self, cfg)
@@ -675,6 +683,28 @@ mod tests {
             Message::ControllerStatus(s) => s,
             m => panic!("not a status frame: {m:?}"),
         }
+    }
+
+    #[test]
+    fn a_sample_is_complete_on_a_valid_sensor_frame_only_until_the_tick() {
+        let mut core = Core::new(CoreConfig::default());
+        let c: &mut dyn CycleCore = &mut core;
+        assert!(!c.sample_complete());
+        let (mut tx, mut ptx) = (AliveCounter::default(), AliveCounter::default());
+        // A pressure frame does not complete a sample.
+        c.on_frame(0.0, &protocol::encode(&pressures(), ptx.next()));
+        assert!(!c.sample_complete());
+        c.on_frame(0.0001, &protocol::encode(&sensors(0.0), tx.next()));
+        assert!(c.sample_complete());
+        c.tick(0.0002);
+        assert!(!c.sample_complete(), "the tick used it");
+        // A corrupted sensor frame (CRC) does not either.
+        let mut bad = protocol::encode(&sensors(0.0), tx.next());
+        bad.data[0] ^= 0xff;
+        c.on_frame(0.001, &bad);
+        assert!(!c.sample_complete());
+        c.on_frame(0.0011, &protocol::encode(&sensors(0.0), tx.next()));
+        assert!(c.sample_complete());
     }
 
     #[test]

@@ -334,7 +334,9 @@ impl CanBus {
         matches!(self.sock, Sock::Fd(_))
     }
 
-    fn raw_fd(&self) -> std::os::fd::RawFd {
+    /// The socket's descriptor (to wait on it, e.g. with
+    /// [`super::clock::wait_readable_until_ns`]); owned by `self`.
+    pub fn raw_fd(&self) -> std::os::fd::RawFd {
         use std::os::fd::AsRawFd;
         with_sock!(&self.sock, s => s.as_raw_fd())
     }

@@ -2,6 +2,10 @@
 //! absolute monotonic deadline (`clock_nanosleep(TIMER_ABSTIME)`), which cannot
 //! drift the way relative sleeps do.
 //!
+//! [`wait_readable_until_ns`] waits for a descriptor to become readable, at
+//! most until an absolute monotonic deadline (ppoll with the remaining time,
+//! re-armed after early returns), for the sensor-triggered cycle.
+//!
 //! std has no sleep to an absolute deadline; `nix::time::clock_nanosleep`
 //! would stand in for the one unsafe call with a dependency, so libc's is
 //! used directly.
@@ -72,6 +76,41 @@ pub fn sleep_until_ns(deadline_ns: i64) {
     }
 }
 
+/// Wait until `fd` is readable (or has an error or hang-up pending) or
+/// CLOCK_MONOTONIC reaches `deadline_ns`, whichever comes first: `Ok(true)`
+/// when the descriptor is ready, `Ok(false)` at the deadline (at once if it
+/// has passed). ppoll with the remaining time, re-armed after a signal or an
+/// early return, so it never returns `false` before the deadline; no
+/// allocation.
+pub fn wait_readable_until_ns(fd: std::os::fd::RawFd, deadline_ns: i64) -> std::io::Result<bool> {
+    loop {
+        let left_ns = deadline_ns - monotonic_ns();
+        if left_ns <= 0 {
+            return Ok(false);
+        }
+        let ts = libc::timespec {
+            tv_sec: left_ns / 1_000_000_000,
+            tv_nsec: left_ns % 1_000_000_000,
+        };
+        let mut pfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if rc > 0 {
+            return Ok(true);
+        }
+        if rc < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(e);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -81,6 +120,41 @@ mod tests {
         let off = realtime_minus_monotonic_ns();
         let direct = realtime_ns() - monotonic_ns();
         assert!((off - direct).abs() < 5_000_000, "{off} vs {direct}");
+    }
+
+    fn pipe() -> (std::os::fd::OwnedFd, std::os::fd::OwnedFd) {
+        use std::os::fd::FromRawFd;
+        let mut fds = [0; 2];
+        // SAFETY: `fds` has room for the two descriptors pipe(2) writes.
+        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+        // SAFETY: pipe(2) just opened both; each is owned once.
+        unsafe {
+            (
+                std::os::fd::OwnedFd::from_raw_fd(fds[0]),
+                std::os::fd::OwnedFd::from_raw_fd(fds[1]),
+            )
+        }
+    }
+
+    #[test]
+    fn waits_for_readable_or_the_deadline() {
+        use std::os::fd::AsRawFd;
+        let (r, w) = pipe();
+        // Nothing to read: returns false, not before the deadline.
+        let t0 = monotonic_ns();
+        assert!(!wait_readable_until_ns(r.as_raw_fd(), t0 + 3_000_000).unwrap());
+        assert!(monotonic_ns() >= t0 + 3_000_000);
+        // A deadline in the past: at once.
+        assert!(!wait_readable_until_ns(r.as_raw_fd(), t0).unwrap());
+        // Readable: true well before a far deadline.
+        // SAFETY: writes one byte from a valid buffer to the pipe's write end.
+        assert_eq!(
+            unsafe { libc::write(w.as_raw_fd(), b"x".as_ptr().cast(), 1) },
+            1
+        );
+        let t1 = monotonic_ns();
+        assert!(wait_readable_until_ns(r.as_raw_fd(), t1 + 5_000_000_000).unwrap());
+        assert!(monotonic_ns() - t1 < 1_000_000_000);
     }
 
     #[test]

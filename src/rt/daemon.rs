@@ -1,5 +1,16 @@
 //! hpsd's real-time cycle: drain the socket, tick the core, send — on absolute
-//! deadlines, in its own thread.
+//! deadlines or on each sensor sample, in its own thread.
+//!
+//! What starts a cycle is `[cycle] trigger` (see [`super::cycle`] for the
+//! rules): `"deadline"` (the default), a [`Ticker`] on a fixed grid; or
+//! `"sensor"`, where the cycle waits on the socket (ppoll with the
+//! [`TriggerWindow`]'s absolute timeout on CLOCK_MONOTONIC; no busy loop, no
+//! allocation), feeds every frame to the core as it arrives, and ticks as
+//! soon as [`CycleCore::sample_complete`] (or at the timeout without one),
+//! so the command goes out within its compute time of the sample. Lateness
+//! of a triggered cycle is measured from the kernel receive time of the
+//! frame that completed the sample. The statistics and the summary are the
+//! same in both modes; `triggered` counts the cycles a sample started.
 //!
 //! The loop owns the [`CanBus`] and the core, a [`CycleCore`]: the
 //! one-corner `Core` or, with `[can] corners = [0, 1, 2, 3]`, the
@@ -29,10 +40,10 @@
 //! re-read configuration can be applied that way.
 use super::bus::{CanBus, ErrorFrameCounts, LinkFault, Reopen};
 use super::clock;
-use super::cycle::Ticker;
+use super::cycle::{SensorPace, Served, Ticker, TriggerWindow};
 use super::realtime;
 use super::stats::Histogram;
-use crate::config::Config;
+use crate::config::{Config, Trigger};
 use crate::control::faults::FaultEvent;
 use crate::control::lqg::LqgGains;
 use crate::control::supervisor::SupervisorConfig;
@@ -113,6 +124,40 @@ impl Link {
         );
     }
 
+    /// Feed every queued frame to the core, receive times mapped from the
+    /// kernel's CLOCK_REALTIME stamps onto the core's time base (monotonic
+    /// ns since `t0_ns`, in s); after each frame `seen(core, rx_mono_ns)`.
+    fn drain(
+        &mut self,
+        core: &mut dyn CycleCore,
+        t0_ns: i64,
+        mut seen: impl FnMut(&dyn CycleCore, i64),
+    ) -> Drained {
+        let Some(bus) = self.bus.as_mut() else {
+            return Drained::Empty;
+        };
+        let mono = clock::monotonic_ns();
+        let real_minus_mono = clock::realtime_minus_monotonic_ns();
+        loop {
+            match bus.recv() {
+                Ok(Some(f)) => {
+                    let rx_mono = f.rx_monotonic_ns(real_minus_mono).min(mono);
+                    core.on_frame((rx_mono - t0_ns) as f64 * 1e-9, &f.frame);
+                    seen(&*core, rx_mono);
+                }
+                Ok(None) => return Drained::Empty,
+                Err(e) if e.needs_reopen() => return Drained::Lost(e),
+                Err(e) => {
+                    self.recv_errors += 1;
+                    if self.recv_errors.is_power_of_two() {
+                        tracing::warn!(error = %e, count = self.recv_errors, "CAN receive error");
+                    }
+                    return Drained::Error;
+                }
+            }
+        }
+    }
+
     /// While lost: reopen when an attempt is due and the interface is up.
     /// Returns whether the bus came back just now.
     fn poll_reopen(&mut self, now_ns: i64, core: &mut dyn CycleCore) -> bool {
@@ -135,6 +180,98 @@ impl Link {
         );
         self.bus = Some(bus);
         true
+    }
+}
+
+/// How a drain of the socket ended.
+enum Drained {
+    /// The queue is empty (or there is no socket).
+    Empty,
+    /// A receive error that does not need a reopen (counted).
+    Error,
+    /// The bus is lost.
+    Lost(LinkFault),
+}
+
+/// What paces the cycle: `[cycle] trigger`.
+enum Pace {
+    /// A fixed rate on absolute deadlines.
+    Deadline(Ticker),
+    /// Each complete sensor sample, with a timeout.
+    Sensor(SensorPace),
+}
+
+impl Pace {
+    fn overruns(&self) -> u64 {
+        match self {
+            Pace::Deadline(t) => t.overruns(),
+            Pace::Sensor(p) => p.overruns(),
+        }
+    }
+
+    fn skipped(&self) -> u64 {
+        match self {
+            Pace::Deadline(t) => t.skipped(),
+            Pace::Sensor(p) => p.skipped(),
+        }
+    }
+
+    /// Cycles started by a sample (0 at a fixed rate).
+    fn triggered(&self) -> u64 {
+        match self {
+            Pace::Deadline(_) => 0,
+            Pace::Sensor(p) => p.triggered(),
+        }
+    }
+}
+
+/// Wait in `window` for the frames that complete a sample, feeding every
+/// frame to the core as it comes: the sample (at the window's hold-off if
+/// it came sooner), or the timeout. Waits with ppoll on the socket up to
+/// the absolute timeout; without a socket (bus lost) or after a receive
+/// error it sleeps to the timeout. A bus lost meanwhile is handled here.
+fn wait_for_sample(
+    window: TriggerWindow,
+    link: &mut Link,
+    core: &mut dyn CycleCore,
+    t0_ns: i64,
+) -> Served {
+    let mut trigger_rx_ns = None;
+    loop {
+        let drained = link.drain(core, t0_ns, |c, rx_ns| {
+            if trigger_rx_ns.is_none() && c.sample_complete() {
+                trigger_rx_ns = Some(rx_ns);
+            }
+        });
+        if let Some(rx_ns) = trigger_rx_ns {
+            // The sample's own time (the car: its oldest corner's), on the
+            // monotonic clock, phases the next window.
+            let sample_rx_ns = core
+                .last_sensor_rx_s()
+                .map_or(rx_ns, |s| t0_ns + (s * 1e9).round() as i64);
+            clock::sleep_until_ns(window.due_ns(rx_ns));
+            return Served::Sample {
+                trigger_rx_ns: rx_ns,
+                sample_rx_ns,
+            };
+        }
+        let ready = match drained {
+            Drained::Lost(e) => {
+                link.lose(e, clock::monotonic_ns(), core);
+                false
+            }
+            Drained::Error => false,
+            Drained::Empty => match link.bus.as_ref() {
+                Some(bus) => {
+                    clock::wait_readable_until_ns(bus.raw_fd(), window.timeout_ns).unwrap_or(false)
+                }
+                None => false,
+            },
+        };
+        if !ready {
+            clock::sleep_until_ns(window.timeout_ns);
+            return Served::Timeout;
+        }
     }
 }
 
@@ -183,7 +320,7 @@ impl CycleStats {
     fn log(
         &self,
         what: &str,
-        ticker: &Ticker,
+        pace: &Pace,
         core: &dyn CycleCore,
         link: &Link,
         state: ControllerState,
@@ -193,8 +330,9 @@ impl CycleStats {
         let e = link.error_frames();
         tracing::info!(
             cycles = self.cycles,
-            overruns = ticker.overruns(),
-            skipped = ticker.skipped(),
+            overruns = pace.overruns(),
+            skipped = pace.skipped(),
+            triggered = pace.triggered(),
             late_p50_us = us(&self.late, 0.5),
             late_p99_us = us(&self.late, 0.99),
             late_max_us = self.late.max_ns() as f64 / 1e3,
@@ -253,7 +391,10 @@ pub fn run_cycle(
     let core = core.as_mut();
     let mut link = Link::new(bus, core.rx_ids());
     let period_ns = (1e9 / cfg.rate_hz).round() as i64;
-    let mut ticker = Ticker::new(period_ns, cfg.max_catch_up);
+    let mut pace = match cfg.trigger {
+        Trigger::Deadline => Pace::Deadline(Ticker::new(period_ns, cfg.max_catch_up)),
+        Trigger::Sensor => Pace::Sensor(SensorPace::new(period_ns, cfg.max_catch_up)),
+    };
     let t0 = clock::monotonic_ns();
     let to_s = |mono_ns: i64| (mono_ns - t0) as f64 * 1e-9;
     let mut last_state = ControllerState::Init;
@@ -264,7 +405,13 @@ pub fn run_cycle(
     // Receive time of the sample the previous Active cycle used.
     let mut used_rx_s: Option<f64> = None;
     loop {
-        let wake = ticker.wait();
+        let wake = match &mut pace {
+            Pace::Deadline(t) => t.wait(),
+            Pace::Sensor(p) => {
+                let served = wait_for_sample(p.window(), &mut link, core, t0);
+                p.serve(served, clock::monotonic_ns())
+            }
+        };
         if let Ok(new) = reload.try_recv() {
             core.reconfigure(&new.core);
             if let Some(g) = &new.lqg {
@@ -285,42 +432,19 @@ pub fn run_cycle(
                 "configuration applied"
             );
         }
-        // Kernel receive timestamps are CLOCK_REALTIME: map them onto the
-        // monotonic time base of the core.
         let mono = clock::monotonic_ns();
-        let real_minus_mono = clock::realtime_minus_monotonic_ns();
         // The cycle that gets the bus back sends before it receives: its
         // status frame (due at once) tells the bus the state the outage left.
         let reopened = link.poll_reopen(mono, core);
-        let mut lost = None;
-        if let Some(bus) = link.bus.as_mut().filter(|_| !reopened) {
-            loop {
-                match bus.recv() {
-                    Ok(Some(f)) => {
-                        let rx_mono = f.rx_monotonic_ns(real_minus_mono).min(mono);
-                        core.on_frame(to_s(rx_mono), &f.frame);
-                    }
-                    Ok(None) => break,
-                    Err(e) if e.needs_reopen() => {
-                        lost = Some(e);
-                        break;
-                    }
-                    Err(e) => {
-                        link.recv_errors += 1;
-                        if link.recv_errors.is_power_of_two() {
-                            tracing::warn!(error = %e, count = link.recv_errors, "CAN receive error");
-                        }
-                        break;
-                    }
-                }
+        if !reopened {
+            if let Drained::Lost(e) = link.drain(core, t0, |_, _| {}) {
+                link.lose(e, mono, core);
             }
         }
-        if let Some(e) = lost.take() {
-            link.lose(e, mono, core);
-        }
+        let mut lost = None;
         worst_late_window_ns = worst_late_window_ns.max(wake.late_ns());
         core.set_cycle_stats(
-            ticker.overruns().min(u32::MAX as u64) as u32,
+            pace.overruns().min(u32::MAX as u64) as u32,
             worst_late_window_ns as f64 * 1e-9,
         );
         let now_ns = clock::monotonic_ns();
@@ -400,14 +524,14 @@ pub fn run_cycle(
             } else {
                 "stopping without the bus: neutral not sent"
             };
-            total.log(what, &ticker, core, &link, tick.state);
+            total.log(what, &pace, core, &link, tick.state);
             return total;
         }
         if dump.swap(false, Ordering::Relaxed) {
-            total.log("counters", &ticker, core, &link, tick.state);
+            total.log("counters", &pace, core, &link, tick.state);
         }
         if (wake.woke_ns - window_start) as f64 * 1e-9 >= SUMMARY_PERIOD_S {
-            window.log("cycle summary", &ticker, core, &link, tick.state);
+            window.log("cycle summary", &pace, core, &link, tick.state);
             window.reset();
             window_start = wake.woke_ns;
         }
@@ -507,6 +631,7 @@ impl Reload {
         fixed("CAN FD", running.data_bitrate_bps != new.data_bitrate_bps);
         fixed("rate", running.rate_hz != new.rate_hz);
         fixed("max_catch_up", running.max_catch_up != new.max_catch_up);
+        fixed("trigger", running.trigger != new.trigger);
         fixed("real-time settings", running.realtime != new.realtime);
         fixed("corner", a.corner != b.corner);
         fixed("max counter jump", a.max_counter_jump != b.max_counter_jump);
