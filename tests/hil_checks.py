@@ -8,6 +8,11 @@
                                                 E2E receiver, overruns, the plant's counters, lockstep
   hil_checks.py fullcar-agree DIR SIM_REPORT    full-car HIL vs hps-sim (peak roll, seat Wk), 1e-3
   hil_checks.py failsafe DIR [--limit S]        neutral after the plant was killed
+  hil_checks.py trigger SENSOR_DIR DEADLINE_DIR  hpsd's sensor-triggered cycle against the fixed
+                                                rate on the same scenario: every sample starts a
+                                                cycle, sample age at use p99 (<= 0.1 ms on the
+                                                virtual clock, far below the fixed rate's), no
+                                                overruns, the same command rate
   hil_checks.py dbc-decode DBC LOG...           every frame decodes with cantools
 
 Each prints the measured figures and exits nonzero when one is out of bounds.
@@ -288,6 +293,45 @@ def cmd_failsafe(a):
     check(f["active_commands_after_neutral"] == 0, f"active commands after neutral = {f['active_commands_after_neutral']}")
 
 
+def cmd_trigger(a):
+    """The sensor-triggered run (SENSOR_DIR) beside the fixed-rate one
+    (DEADLINE_DIR) of the same scenario, back to back in the same VM setup."""
+    runs = {}
+    for name, d in (("sensor", a.sensor_dir), ("deadline", a.deadline_dir)):
+        r = load(f"{d}/report.json")
+        h = closing_summary(f"{d}/hpsd.log")
+        check(h is not None, f"{name}: hpsd's closing summary in {d}/hpsd.log")
+        if h is None:
+            return
+        runs[name] = (r, h)
+        msgs = r["bus"]["messages"]
+        ls = r.get("lockstep") or {}
+        print(f"  info  {name} ({r.get('mode')}, {r.get('kernel')} kernel, {r.get('clock')} clock): "
+              f"{h['cycles']:.0f} cycles, {h.get('triggered', 0):.0f} started by a sample, {h['overruns']:.0f} overruns, "
+              f"{h['skipped']:.0f} skipped; sample age at use p50 {h['age_p50_us']:.1f} us, p99 {h['age_p99_us']:.1f} us, "
+              f"largest at first use {h['fresh_age_max_us']:.1f} us; wake-up late p99 {h['late_p99_us']:.1f} us, "
+              f"max {h['late_max_us']:.1f} us; compute p50 {h['compute_p50_us']:.1f} us, p99 {h['compute_p99_us']:.1f} us; "
+              f"valve commands {msgs['ValveCommand0']['rate_hz']:.1f} Hz; sensor frame to command on the bus "
+              f"(candump) p50 {1e6 * (ls.get('sample_age_p50_s') or float('nan')):.1f} us, "
+              f"max {1e6 * (ls.get('sample_age_max_s') or float('nan')):.1f} us")
+    (rs, s), (rd, d) = runs["sensor"], runs["deadline"]
+    sensors = rs["bus"]["messages"]["CornerSensors0"]["count"]
+    check(abs(s.get("triggered", 0) - sensors) <= 2,
+          f"sensor: {s.get('triggered', 0):.0f} cycles started by a sample, of {sensors} sensor frames on the bus (all but 2 at most)")
+    check(d.get("triggered", 0) == 0, f"deadline: {d.get('triggered', 0):.0f} cycles started by a sample (0)")
+    for name, h in (("sensor", s), ("deadline", d)):
+        check(h["overruns"] == 0 and h["skipped"] == 0,
+              f"{name}: {h['overruns']:.0f} overruns, {h['skipped']:.0f} skipped deadlines (0 and 0)")
+    rate_s = rs["bus"]["messages"]["ValveCommand0"]["rate_hz"]
+    rate_d = rd["bus"]["messages"]["ValveCommand0"]["rate_hz"]
+    check(abs(rate_s / rate_d - 1) <= 0.01, f"valve command rate {rate_s:.1f} Hz against the fixed rate's {rate_d:.1f} Hz (within 1 %)")
+    check(s["age_p99_us"] <= a.max_age_ratio * d["age_p99_us"],
+          f"sample age at use p99 {s['age_p99_us']:.1f} us, at most {a.max_age_ratio} x the fixed rate's {d['age_p99_us']:.1f} us")
+    if rs.get("clock") == "virtual":
+        check(s["age_p99_us"] <= a.max_age_p99_us,
+              f"sample age at use p99 {s['age_p99_us']:.1f} us on the virtual clock (at most {a.max_age_p99_us:.0f} us)")
+
+
 def cmd_dbc_decode(a):
     import cantools
 
@@ -349,12 +393,17 @@ def main():
     f = sub.add_parser("failsafe")
     f.add_argument("dir")
     f.add_argument("--limit", type=float, default=0.020)
+    t = sub.add_parser("trigger")
+    t.add_argument("sensor_dir")
+    t.add_argument("deadline_dir")
+    t.add_argument("--max-age-p99-us", type=float, default=100.0)
+    t.add_argument("--max-age-ratio", type=float, default=0.25)
     d = sub.add_parser("dbc-decode")
     d.add_argument("dbc")
     d.add_argument("logs", nargs="+")
     a = p.parse_args()
     {"run": cmd_run, "agree": cmd_agree, "fullcar-run": cmd_fullcar_run, "fullcar-agree": cmd_fullcar_agree,
-     "failsafe": cmd_failsafe, "dbc-decode": cmd_dbc_decode}[a.cmd](a)
+     "failsafe": cmd_failsafe, "trigger": cmd_trigger, "dbc-decode": cmd_dbc_decode}[a.cmd](a)
     if failures:
         print(f"{len(failures)} check(s) failed")
         sys.exit(1)

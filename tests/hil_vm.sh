@@ -3,7 +3,8 @@
 # the plant's own counters and the lockstep phase, agreement with hps-sim
 # (with the default and with a non-zero stroke setpoint), the fail-safe when
 # the plant dies, the full car on CAN FD (step steer: FD rates, E2E, overruns,
-# agreement with hps-sim), and hpsd's error for a missing interface. Figures go to out/ci/*/report.json.
+# agreement with hps-sim), the sensor-triggered cycle against the fixed rate
+# (sample age, overruns, rate, fail-safe), and hpsd's error for a missing interface. Figures go to out/ci/*/report.json.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -62,6 +63,24 @@ run "${checks[@]}" fullcar-agree "$out/fullcar-step-steer" "$out/fullcar-step-st
 
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
 run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
+
+# The sensor-triggered cycle ([cycle] trigger = "sensor") on the paper road,
+# beside the fixed-rate run above ($out/paper, same VM setup): every sensor
+# frame starts a cycle, the sample age at use p99 at most 0.1 ms on the
+# virtual clock and a quarter of the fixed rate's, no overruns, the same
+# command rate, agreement with hps-sim; and the fail-safe when the plant dies.
+mkdir -p "$out/sensor-trigger-cfg"
+sed 's/^trigger = "deadline" /trigger = "sensor"   /' config/hpsd.toml > "$out/sensor-trigger-cfg/hpsd.toml"
+grep -q '^trigger = "sensor" ' "$out/sensor-trigger-cfg/hpsd.toml"
+run hil/run.sh --vm --controller "$out/sensor-trigger-cfg/hpsd.toml" config/scenarios/paper.toml --out "$out/sensor-trigger"
+run "${checks[@]}" run "$out/sensor-trigger" --max-overruns 0
+run "${checks[@]}" trigger "$out/sensor-trigger" "$out/paper"
+run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
+    --config "$out/sensor-trigger/in/config/hpsd.toml" --params "$out/sensor-trigger/in/config/plant.toml" --out "$out/sensor-trigger-sim"
+run "${checks[@]}" agree "$out/sensor-trigger" "$out/sensor-trigger-sim/report.json"
+run hil/run.sh --vm --controller "$out/sensor-trigger-cfg/hpsd.toml" --kill-plant-at 5 config/scenarios/paper.toml \
+    --out "$out/sensor-trigger-kill-plant"
+run "${checks[@]}" failsafe "$out/sensor-trigger-kill-plant" --limit 0.020
 
 # A missing interface in a kernel that has CAN: one line naming it and the
 # commands that create it, nonzero exit.
