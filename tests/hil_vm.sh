@@ -81,6 +81,18 @@ run "${checks[@]}" agree "$out/sensor-trigger" "$out/sensor-trigger-sim/report.j
 run hil/run.sh --vm --controller "$out/sensor-trigger-cfg/hpsd.toml" --kill-plant-at 5 config/scenarios/paper.toml \
     --out "$out/sensor-trigger-kill-plant"
 run "${checks[@]}" failsafe "$out/sensor-trigger-kill-plant" --limit 0.020
+# The full car's step steer on trigger = "sensor" (the FD sensor frame starts
+# the cycle, which waits for the vehicle-dynamics frame of its period): its
+# checks and agreement with hps-sim as for the fixed rate.
+mkdir -p "$out/fullcar-sensor-trigger-cfg"
+{ cat config/hpsd-fullcar.toml; printf '\n[cycle]\ntrigger = "sensor"\n'; } > "$out/fullcar-sensor-trigger-cfg/hpsd.toml"
+run hil/run.sh --vm --controller "$out/fullcar-sensor-trigger-cfg/hpsd.toml" config/scenarios/step-steer.toml \
+    --out "$out/fullcar-sensor-trigger"
+run "${checks[@]}" fullcar-run "$out/fullcar-sensor-trigger"
+run target/release/hps-sim config/scenarios/step-steer.toml --variant active \
+    --config "$out/fullcar-sensor-trigger/in/config/hpsd.toml" --params "$out/fullcar-sensor-trigger/in/config/plant.toml" \
+    --out "$out/fullcar-sensor-trigger-sim"
+run "${checks[@]}" fullcar-agree "$out/fullcar-sensor-trigger" "$out/fullcar-sensor-trigger-sim/report.json"
 
 # A missing interface in a kernel that has CAN: one line naming it and the
 # commands that create it, nonzero exit.

@@ -75,6 +75,8 @@ pub struct CarCore {
     /// Per corner: a valid sample / valid pressures arrived since the last tick.
     sensor_new: [bool; CORNERS],
     pressure_new: [bool; CORNERS],
+    /// A vehicle-dynamics frame was accepted since the last tick.
+    vehicle_new: bool,
     vehicle: Option<VehicleSample>,
     /// The last accepted vehicle-dynamics frame: its counter, sample time
     /// and receive time (see [`VehicleSample::sample_s`]).
@@ -132,6 +134,7 @@ impl CarCore {
             last_pressure_s: [None; CORNERS],
             sensor_new: [false; CORNERS],
             pressure_new: [false; CORNERS],
+            vehicle_new: false,
             vehicle: None,
             vehicle_clock: None,
             last_spool: [0.0; CORNERS],
@@ -290,6 +293,7 @@ impl CarCore {
                     return;
                 }
                 self.book.counters.ok += 1;
+                self.vehicle_new = true;
                 let sample_s = self.vehicle_sample_time(rx_time_s, decoded.counter);
                 self.vehicle = Some(VehicleSample {
                     rx_s: rx_time_s,
@@ -374,6 +378,7 @@ impl CarCore {
         };
         self.sensor_new = [false; CORNERS];
         self.pressure_new = [false; CORNERS];
+        self.vehicle_new = false;
         let requested = if state == ControllerState::Active {
             if before != ControllerState::Active {
                 self.ctl.reset();
@@ -559,7 +564,17 @@ impl CycleCore for CarCore {
         worst_health(&self.corners).last_valid_s
     }
     fn sample_complete(&self) -> bool {
-        self.sensor_new.iter().all(|&n| n)
+        let vehicle_cycle_s =
+            f64::from(protocol::message_spec(MessageKind::VehicleDynamics).cycle_time_ms) * 1e-3;
+        let vehicle_due = worst_health(&self.corners).last_valid_s.is_some_and(|rx| {
+            super::shared::slow_frame_due(
+                rx,
+                self.vehicle.map(|v| v.rx_s),
+                vehicle_cycle_s,
+                self.cfg.period_s,
+            )
+        });
+        self.sensor_new.iter().all(|&n| n) && (self.vehicle_new || !vehicle_due)
     }
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         CarCore::reconfigure(self, cfg)
@@ -660,6 +675,20 @@ mod tests {
         );
         assert!(!c.sample_complete());
         c.on_frame(0.002, &sensors([0.0; 4], [true; 4], tx[0].next()));
+        assert!(c.sample_complete());
+        c.tick(0.0021);
+        // Ten periods after the vehicle frame: the sample waits for the
+        // vehicle frame of its period.
+        c.on_frame(0.0101, &sensors([0.0; 4], [true; 4], tx[0].next()));
+        assert!(!c.sample_complete(), "the vehicle frame is due");
+        c.on_frame(0.01012, &vehicle(0.0, tx[1].next()));
+        assert!(c.sample_complete());
+        c.tick(0.0102);
+        c.on_frame(0.0111, &sensors([0.0; 4], [true; 4], tx[0].next()));
+        assert!(c.sample_complete(), "not due a period later");
+        c.tick(0.0112);
+        // The vehicle sender gone (16 periods): no longer waited for.
+        c.on_frame(0.0261, &sensors([0.0; 4], [true; 4], tx[0].next()));
         assert!(c.sample_complete());
     }
 

@@ -563,7 +563,10 @@ pub trait CycleCore {
     fn last_sensor_rx_s(&self) -> Option<f64>;
     /// Whether a complete new sample has arrived since the last tick (one
     /// corner: its sensor frame; the whole car: every corner's sensor data),
-    /// valid and accepted: what starts a sensor-triggered cycle
+    /// valid and accepted, with the slower frame of its period when one is
+    /// due ([`shared::slow_frame_due`]: the corner's pressures if the
+    /// strategy is the LQG, which uses them; the car's vehicle dynamics, for
+    /// its feed-forward): what starts a sensor-triggered cycle
     /// (`[cycle] trigger = "sensor"`). A tick clears it.
     fn sample_complete(&self) -> bool;
     /// New shared tunables at a cycle boundary, bumpless.
@@ -623,7 +626,20 @@ impl CycleCore for Core {
         Core::last_sensor_rx_s(self)
     }
     fn sample_complete(&self) -> bool {
+        let pressure_cycle_s =
+            f64::from(protocol::message_spec(MessageKind::StrutPressures).cycle_time_ms) * 1e-3;
+        // Only the LQG uses the pressures: the other strategies do not wait.
         self.sensor_fresh
+            && (self.pressure_fresh
+                || self.cfg.strategy != Strategy::Lqg
+                || !self.sensor.health.last_valid_s.is_some_and(|rx| {
+                    shared::slow_frame_due(
+                        rx,
+                        self.last_pressure_s,
+                        pressure_cycle_s,
+                        self.cfg.period_s,
+                    )
+                }))
     }
     fn reconfigure(&mut self, cfg: &CoreConfig) {
         Core::reconfigure(self, cfg)
@@ -687,7 +703,19 @@ mod tests {
 
     #[test]
     fn a_sample_is_complete_on_a_valid_sensor_frame_only_until_the_tick() {
+        // The PID does not use the pressures: a sensor frame alone completes
+        // the sample whenever it comes.
         let mut core = Core::new(CoreConfig::default());
+        let (mut tx, mut ptx) = (AliveCounter::default(), AliveCounter::default());
+        core.on_frame(0.0, &protocol::encode(&pressures(), ptx.next()));
+        core.on_frame(0.0101, &protocol::encode(&sensors(0.0), tx.next()));
+        assert!(CycleCore::sample_complete(&core));
+        // The LQG does: it waits for the pressures of the period.
+        let cfg = CoreConfig {
+            strategy: Strategy::Lqg,
+            ..CoreConfig::default()
+        };
+        let mut core = Core::new(cfg);
         let c: &mut dyn CycleCore = &mut core;
         assert!(!c.sample_complete());
         let (mut tx, mut ptx) = (AliveCounter::default(), AliveCounter::default());
@@ -704,6 +732,17 @@ mod tests {
         c.on_frame(0.001, &bad);
         assert!(!c.sample_complete());
         c.on_frame(0.0011, &protocol::encode(&sensors(0.0), tx.next()));
+        assert!(c.sample_complete());
+        c.tick(0.0012);
+        // Ten periods after the pressures: a sensor frame waits for the
+        // pressure frame of its period.
+        c.on_frame(0.0101, &protocol::encode(&sensors(0.0), tx.next()));
+        assert!(!c.sample_complete(), "the pressures are due");
+        c.on_frame(0.01012, &protocol::encode(&pressures(), ptx.next()));
+        assert!(c.sample_complete());
+        c.tick(0.0102);
+        // The pressure sender gone (16 periods): no longer waited for.
+        c.on_frame(0.0261, &protocol::encode(&sensors(0.0), tx.next()));
         assert!(c.sample_complete());
     }
 

@@ -2,10 +2,33 @@
 //! [`super::car::CarCore`] share around their controllers: the shell's cycle
 //! statistics and bus state, the event faults (present when their counter
 //! moved since the previous update), latching every fault with its reason,
-//! and the status frame's schedule. Pure: no clock, no allocation.
+//! and the status frame's schedule; and [`slow_frame_due`], when a sample
+//! of the sensor-triggered cycle waits for a slower frame. Pure: no clock,
+//! no allocation.
 use super::faults::{FaultMemory, Reason, Rejection};
 use super::rx::RxBook;
 use crate::protocol::Faults;
+
+/// Whether a sensor sample received at `sample_rx_s` should wait for a
+/// slower periodic frame (cycle `slow_cycle_s`, last received at
+/// `last_slow_rx_s`) before it is complete: when that frame is due in the
+/// same control period (`period_s`), i.e. at least `slow_cycle_s - period_s/2`
+/// has passed since the last one, while its sender is alive (less than 1.5
+/// of its cycles since). A sender that puts the slow frame right after the
+/// sensor frame of a period (the plant's pressures, the car's vehicle
+/// dynamics) then has it used in that period, as the fixed-rate cycle does;
+/// one that is lost or never sent is not waited for.
+pub(crate) fn slow_frame_due(
+    sample_rx_s: f64,
+    last_slow_rx_s: Option<f64>,
+    slow_cycle_s: f64,
+    period_s: f64,
+) -> bool {
+    last_slow_rx_s.is_some_and(|last| {
+        let since_s = sample_rx_s - last;
+        since_s >= slow_cycle_s - 0.5 * period_s && since_s < 1.5 * slow_cycle_s
+    })
+}
 
 /// What the live faults latch with (the event faults' reasons come from the
 /// receive book and the cycle statistics).
@@ -109,5 +132,28 @@ impl CycleBook {
             _ => Reason::Bus,
         });
         self.memory.latched()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slow_frame_is_waited_for_in_its_period_while_its_sender_lives() {
+        let due = |rx, last| slow_frame_due(rx, last, 0.010, 0.001);
+        // Never received: not waited for.
+        assert!(!due(1.0, None));
+        // Just received (before the sensor frame, or a period ago): no.
+        assert!(!due(1.0, Some(1.0)));
+        assert!(!due(1.0, Some(0.999)));
+        // Ten periods after the last one: due, with half a period of jitter.
+        assert!(due(1.010, Some(1.0)));
+        assert!(due(1.0096, Some(1.0)));
+        assert!(!due(1.0094, Some(1.0)));
+        assert!(due(1.0149, Some(1.0)));
+        // Its sender gone for 1.5 cycles: no longer waited for.
+        assert!(!due(1.0151, Some(1.0)));
+        assert!(!due(2.0, Some(1.0)));
     }
 }

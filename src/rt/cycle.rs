@@ -16,7 +16,8 @@
 //!
 //! The cycle waits on the socket (the daemon's ppoll, no busy loop) for the
 //! frames that complete a sample (one corner: its sensor frame; the whole
-//! car: every corner's sensor data of the period) and ticks at once, so the
+//! car: every corner's sensor data of the period; with the slower frame of
+//! the period when one is due and used, `CycleCore::sample_complete`) and ticks at once, so the
 //! command follows the sample within its compute time instead of at a fixed
 //! phase. Other frames that arrive meanwhile are delivered without
 //! triggering. [`TriggerWindow`] is the pure rule of when the next cycle may
