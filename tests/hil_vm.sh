@@ -48,7 +48,13 @@ run hil/run.sh --vm --controller "$out/lqg-cfg/hpsd.toml" config/scenarios/paper
 run "${checks[@]}" run "$out/lqg" --max-overruns 0
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-lqg \
     --config "$out/lqg/in/config/hpsd.toml" --params "$out/lqg/in/config/plant.toml" --out "$out/lqg-sim"
-run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg
+# Agreement within 5e-3, not the PID's 1e-3: the supervisor's spool rate
+# limit holds the LQG's request back in a third of the cycles, and its step
+# is the rate times the tick interval, which jitters by microseconds in the
+# VM and is exactly one period in hps-sim (README, "The LQG"); the Wk
+# difference so measured is 1.7e-4 to 9.1e-4 over five CI runs, the issue's
+# goal 5 %.
+run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg --tol 5e-3
 
 # The full car on CAN FD: hpsd's four-corner core (config/hpsd-fullcar.toml)
 # and the full-car plant in a step steer (4 s); FD rates, the independent E2E
