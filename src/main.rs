@@ -16,8 +16,7 @@
 use anyhow::Result;
 use clap::Parser;
 use hps::config::Config;
-use hps::control::car::CarCore;
-use hps::control::{Core, CycleCore};
+
 use hps::rt::bus::CanBus;
 use hps::rt::daemon::Reload;
 use hps::rt::notify::{Notifier, LIVENESS};
@@ -71,18 +70,7 @@ fn run(args: Args) -> Result<ExitCode> {
     let _log_flush = init_tracing(&cfg.log_level);
     let bus = CanBus::open_with(&cfg.interface, cfg.fd())?;
     // `[can] corners = [0, 1, 2, 3]`: the whole car in one cycle; else one corner.
-    let core: Box<dyn CycleCore + Send> = if cfg.four_corners {
-        let mut car = CarCore::new(cfg.core, cfg.car)?;
-        if let Some(g) = &cfg.lqg {
-            car.set_lqg_gains(g);
-        }
-        Box::new(car)
-    } else {
-        match &cfg.lqg {
-            Some(g) => Box::new(Core::with_lqg(cfg.core, g)),
-            None => Box::new(Core::new(cfg.core)),
-        }
-    };
+    let core = hps::control::core_of(&cfg)?;
     tracing::info!(
         interface = %cfg.interface,
         can_fd = cfg.fd(),

@@ -66,8 +66,7 @@
 //! the core, whose receive path rejects them as hpsd's does (and counts them
 //! in [`ReplayStats::rx`]).
 use hps::config::Config;
-use hps::control::car::CarCore;
-use hps::control::{Core, CycleCore, CycleOut, RxCounters};
+use hps::control::{CycleCore, CycleOut, RxCounters};
 use hps::protocol::{
     self, candump, ControllerState, Faults, Frame, Message, ValveCommand, ValveMode,
 };
@@ -291,19 +290,9 @@ pub struct Replay {
 
 /// The core hpsd runs for `cfg` (as `hpsd`'s `main` builds it).
 pub fn build_core(cfg: &Config) -> Result<Box<dyn CycleCore>, ReplayError> {
-    if cfg.four_corners {
-        let mut car =
-            CarCore::new(cfg.core, cfg.car).map_err(|e| ReplayError::Core(e.to_string()))?;
-        if let Some(g) = &cfg.lqg {
-            car.set_lqg_gains(g);
-        }
-        Ok(Box::new(car))
-    } else {
-        Ok(match &cfg.lqg {
-            Some(g) => Box::new(Core::with_lqg(cfg.core, g)),
-            None => Box::new(Core::new(cfg.core)),
-        })
-    }
+    let core: Box<dyn CycleCore> =
+        hps::control::core_of(cfg).map_err(|e| ReplayError::Core(e.to_string()))?;
+    Ok(core)
 }
 
 /// The commands of a valve frame, per corner (`None` if it is not one).

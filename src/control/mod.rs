@@ -538,6 +538,27 @@ pub struct CycleOut {
     pub faults: Faults,
 }
 
+/// The core a configuration runs: the four-corner [`car::CarCore`] for
+/// `[can] corners = [0, 1, 2, 3]`, else the one-corner [`Core`]; with the
+/// LQG design if the configuration loaded one (what hpsd and `hps-replay`
+/// build).
+pub fn core_of(
+    cfg: &crate::config::Config,
+) -> Result<Box<dyn CycleCore + Send>, modal::ModalError> {
+    if cfg.four_corners {
+        let mut car = car::CarCore::new(cfg.core, cfg.car)?;
+        if let Some(g) = &cfg.lqg {
+            car.set_lqg_gains(g);
+        }
+        Ok(Box::new(car))
+    } else {
+        Ok(match &cfg.lqg {
+            Some(g) => Box::new(Core::with_lqg(cfg.core, g)),
+            None => Box::new(Core::new(cfg.core)),
+        })
+    }
+}
+
 /// What the real-time shell drives: the one-corner [`Core`] or the
 /// four-corner [`car::CarCore`], frames in and out with time passed in.
 pub trait CycleCore {
