@@ -64,6 +64,18 @@
 //! size n², cheap at n = 12. A sweep over `(ρ_t, ρ_s, r)` with `ρ_a = 1`
 //! gives the closed loops' `(Wk rms, DTL rms, stroke rms)`; the points no
 //! other point beats in all three are the Pareto front ([`pareto`]).
+//!
+//! # Grip: the tyre off the road
+//! A linear model has no lift-off, but its dynamic tyre load does tell how
+//! often the tyre leaves the road: with the load Gaussian of rms `σ` (as a
+//! fraction of the static load), the fraction of time below −1 is
+//! `Φ(−1/σ) = erfc(1/(σ√2))/2` ([`gaussian_liftoff_fraction`]). A rare
+//! event's time grows much faster than the rms: on a rough road where the
+//! passive car lifts off, a DTL rms a few per cent higher raises the
+//! lift-off time by tens of per cent. [`dtl_for_liftoff_ratio`] inverts it:
+//! the largest rms whose lift-off stays within a ratio of a reference's;
+//! the front at that DTL is then the most comfort any controller can have
+//! with its tyre off the road no longer than that.
 use nalgebra::{Complex, DMatrix, DVector};
 use std::f64::consts::{PI, TAU};
 
@@ -656,6 +668,46 @@ pub fn front_wk_at_dtl(front: &[FrontPoint], dtl: f64) -> Option<f64> {
     })
 }
 
+/// The fraction of time a Gaussian dynamic tyre load of rms `dtl_rms` (a
+/// fraction of the static load) spends below −1, the tyre off the road:
+/// `Φ(−1/σ) = erfc(1/(σ√2))/2`. 0 at `σ = 0`.
+pub fn gaussian_liftoff_fraction(dtl_rms: f64) -> f64 {
+    if dtl_rms <= 0.0 {
+        return 0.0;
+    }
+    0.5 * libm::erfc(1.0 / (dtl_rms * std::f64::consts::SQRT_2))
+}
+
+/// The largest DTL rms whose Gaussian lift-off fraction is at most `ratio`
+/// times that of `dtl_ref` (bisection; the fraction rises with the rms).
+/// None unless `dtl_ref > 0` and `ratio ≥ 1` are finite, or if the fraction at
+/// `dtl_ref` is too small to be represented (a smooth road: below 1e-300).
+pub fn dtl_for_liftoff_ratio(dtl_ref: f64, ratio: f64) -> Option<f64> {
+    if !(dtl_ref.is_finite() && dtl_ref > 0.0 && ratio.is_finite() && ratio >= 1.0) {
+        return None;
+    }
+    let target = ratio * gaussian_liftoff_fraction(dtl_ref);
+    if target < 1e-300 {
+        return None;
+    }
+    let (mut lo, mut hi) = (dtl_ref, dtl_ref);
+    while gaussian_liftoff_fraction(hi) <= target {
+        hi *= 2.0;
+        if !hi.is_finite() || gaussian_liftoff_fraction(hi) >= 0.5 {
+            return (gaussian_liftoff_fraction(hi) <= target).then_some(hi);
+        }
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if gaussian_liftoff_fraction(mid) <= target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(lo)
+}
+
 /// Weights on stroke of the sweep, 1/m² (0: stroke free).
 pub const RHO_S_GRID: [f64; 6] = [0.0, 1e1, 1e2, 1e3, 1e4, 1e5];
 
@@ -754,6 +806,26 @@ pub fn best_at_dtl(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gaussian_liftoff_matches_the_normal_tail_and_inverts() {
+        // Φ(−2) = 0.02275 (σ = 0.5), Φ(−1) = 0.15866 (σ = 1).
+        assert!((gaussian_liftoff_fraction(0.5) - 0.022_750_13).abs() < 1e-8);
+        assert!((gaussian_liftoff_fraction(1.0) - 0.158_655_25).abs() < 1e-8);
+        assert_eq!(gaussian_liftoff_fraction(0.0), 0.0);
+        for (sigma, ratio) in [(0.32, 1.1), (0.47, 1.1), (0.56, 1.5), (0.3, 1.0)] {
+            let d = dtl_for_liftoff_ratio(sigma, ratio).unwrap();
+            let got = gaussian_liftoff_fraction(d) / gaussian_liftoff_fraction(sigma);
+            assert!((got - ratio).abs() < 1e-9, "σ {sigma}: ratio {got}");
+            assert!(d >= sigma);
+        }
+        // The tail is steep: 10 % more lift-off is 1-3 % more rms there.
+        let d = dtl_for_liftoff_ratio(0.469, 1.1).unwrap();
+        assert!(d / 0.469 > 1.01 && d / 0.469 < 1.03, "{d}");
+        assert_eq!(dtl_for_liftoff_ratio(0.3, 0.9), None);
+        assert_eq!(dtl_for_liftoff_ratio(0.0, 1.1), None);
+        assert_eq!(dtl_for_liftoff_ratio(0.01, 1.1), None);
+    }
 
     #[test]
     fn lyapunov_matches_a_first_order_and_a_second_order_case() {

@@ -429,6 +429,9 @@ fn bound_writes_json_csv_svg_and_rejects_a_road_that_is_not_iso8608() {
     assert_eq!(csv.lines().count(), front.len() + 1);
     let svg = std::fs::read_to_string(out.join("bound.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("hydro-pid"));
+    // Class C: the passive car's tyre stays on the road, no grip bound.
+    assert!(j["grip"].is_null(), "{}", j["grip"]);
+    assert!(stdout.contains("never leaves the road"), "{stdout}");
 
     let o = sim(&[
         "bound",
@@ -438,6 +441,50 @@ fn bound_writes_json_csv_svg_and_rejects_a_road_that_is_not_iso8608() {
     ]);
     let err = one_line_error(&o);
     assert!(err.contains("not `iso8608`"), "{err}");
+}
+
+#[test]
+fn bound_grip_on_class_d_predicts_the_lift_off_ratio_from_the_dtl() {
+    // Class D at 20 m/s, 30 s: the passive car's tyre is off the road
+    // 0.64 s. The Gaussian tail of each car's DTL rms must predict its
+    // lift-off against the passive car's (the simulated ratio is nonlinear
+    // and sampled, so within 10 %), and the DTL that keeps lift-off within
+    // 10 % of the passive car's lies a few per cent above the passive DTL.
+    let out = tmp("bound-grip");
+    let o = sim_ok(&[
+        "bound",
+        "config/scenarios/iso8608-d-20ms.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--rho-t-points",
+        "7",
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("lift-off within 10 %"), "{stdout}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("bound.json")).unwrap()).unwrap();
+    let grip = &j["grip"];
+    let cars = grip["cars"].as_array().unwrap();
+    let car = |name: &str| cars.iter().find(|c| c["name"] == name).unwrap();
+    let passive = car("passive");
+    assert!(passive["liftoff_s"].as_f64().unwrap() > 0.3, "{passive}");
+    for name in ["hydro-neutral", "hydro-lqg"] {
+        let c = car(name);
+        let sim = c["liftoff_ratio_to_passive"].as_f64().unwrap();
+        let gauss = c["gaussian_liftoff_ratio_to_passive"].as_f64().unwrap();
+        assert!(sim > 1.1, "{name}: {c}");
+        assert!((gauss / sim - 1.0).abs() < 0.10, "{name}: {c}");
+    }
+    let passive_dtl = j["variants"][0]["point"]["dtl_rms"].as_f64().unwrap();
+    let dtl_max = grip["dtl_rms_max"].as_f64().unwrap();
+    assert!(
+        dtl_max / passive_dtl > 1.005 && dtl_max / passive_dtl < 1.05,
+        "{dtl_max} against {passive_dtl}"
+    );
+    let cut = grip["bound_wk_cut_pct"].as_f64().unwrap();
+    assert!(cut > 0.0 && cut < 50.0, "{cut}");
+    let at = grip["bound_at_dtl_max"]["dtl_rms"].as_f64().unwrap();
+    assert!((at / dtl_max - 1.0).abs() < 1e-3, "{at} against {dtl_max}");
 }
 
 /// Data rows of `DIR/<variant>.csv`.

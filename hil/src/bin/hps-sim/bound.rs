@@ -5,12 +5,18 @@
 //! variant's simulated point and its distance from the bound at its own DTL
 //! and stroke), `DIR/bound.csv` (the front's points) and `DIR/bound.svg`
 //! (Wk rms against DTL), and prints a table.
+//!
+//! Where the simulated passive car's tyre leaves the road, it adds the grip
+//! bound (`grip` in the JSON): each car's lift-off time against the Gaussian
+//! tail of its DTL rms, the largest DTL rms at which lift-off stays within
+//! [`LIFTOFF_ALLOWANCE`] of the passive car's, and the bound's Wk there: the
+//! most comfort any controller can buy without lifting the tyre longer.
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use hps::config::Config;
 use hps_hil::bound::{
-    best_at_dtl, logspace, pareto, sweep, sweep_weights, Augmented, FrontPoint, H2Point,
-    QuarterCar, RoadInput, RHO_S_GRID,
+    best_at_dtl, dtl_for_liftoff_ratio, gaussian_liftoff_fraction, logspace, pareto, sweep,
+    sweep_weights, Augmented, FrontPoint, H2Point, QuarterCar, RoadInput, RHO_S_GRID,
 };
 use hps_hil::model::params::PlantParams;
 use hps_hil::plots;
@@ -20,6 +26,10 @@ use hps_hil::sim;
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::PathBuf;
+
+/// The lift-off the grip bound allows, as a ratio of the passive car's
+/// (issue 10's "no metric more than 10 % worse than passive").
+pub const LIFTOFF_ALLOWANCE: f64 = 1.10;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -185,6 +195,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
     };
     let passive_entry = row("passive (H2, linear)", &passive_h2, None, &mut table)?;
     let mut passive_wk = None;
+    let mut liftoffs = Vec::new();
     for &v in &scenario.variants {
         let r = sim::run(&scenario, &road, &pc, &cfg, v)
             .with_context(|| format!("simulating {}", v.name()))?;
@@ -205,8 +216,92 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         )?;
         e["simulated_s"] = json!(scenario.duration_s);
         e["point"]["force_rms_n"] = serde_json::Value::Null;
+        e["liftoff_s"] = json!(r.metrics.liftoff_s);
+        liftoffs.push(r.metrics.liftoff_s);
         variants.push((v.name(), p, e));
     }
+    let passive_sim = variants
+        .iter()
+        .zip(&liftoffs)
+        .find(|(v, _)| v.0 == Variant::Passive.name())
+        .map(|(v, &l)| (v.1, l));
+    let mut grip_text = String::new();
+    let grip = match passive_sim {
+        Some((p0, l0)) if l0 > 0.0 => {
+            let f0 = gaussian_liftoff_fraction(p0.dtl_rms);
+            let dtl_max = dtl_for_liftoff_ratio(p0.dtl_rms, LIFTOFF_ALLOWANCE);
+            let at = match dtl_max {
+                Some(d) => best_at_dtl(&sys, d, stroke_limit_m, args.r)?,
+                None => None,
+            };
+            let cut = at.map(|a| (1.0 - a.h2.wk_rms_m_s2 / p0.wk_rms_m_s2) * 100.0);
+            writeln!(
+                grip_text,
+                "grip: lift-off against the Gaussian tail of the DTL (fraction of time Φ(−1/DTL rms))"
+            )?;
+            writeln!(
+                grip_text,
+                "{:<22} {:>10} {:>11} {:>12} {:>12} {:>9}",
+                "car", "lift-off s", "Gaussian s", "× passive", "Gaussian ×", "Wk cut %"
+            )?;
+            let mut cars = Vec::new();
+            for ((name, p, _), &l) in variants.iter().zip(&liftoffs) {
+                let g = gaussian_liftoff_fraction(p.dtl_rms) * scenario.duration_s;
+                let gr = gaussian_liftoff_fraction(p.dtl_rms) / f0;
+                let wk_cut = (1.0 - p.wk_rms_m_s2 / p0.wk_rms_m_s2) * 100.0;
+                writeln!(
+                    grip_text,
+                    "{:<22} {:>10.3} {:>11.3} {:>12.2} {:>12.2} {:>9.1}",
+                    name,
+                    l,
+                    g,
+                    l / l0,
+                    gr,
+                    wk_cut
+                )?;
+                cars.push(json!({
+                    "name": name,
+                    "liftoff_s": l,
+                    "gaussian_liftoff_s": g,
+                    "liftoff_ratio_to_passive": l / l0,
+                    "gaussian_liftoff_ratio_to_passive": gr,
+                    "wk_cut_pct": wk_cut,
+                    "dtl_ratio_to_passive": p.dtl_rms / p0.dtl_rms,
+                }));
+            }
+            match (dtl_max, cut) {
+                (Some(d), Some(c)) => writeln!(
+                    grip_text,
+                    "lift-off within {:.0} % of the passive car's needs DTL rms ≤ {:.4} ({:+.1} %); the bound's Wk there, stroke rms within {:.0} mm, is a cut of {:.1} %: no controller does better without lifting the tyre longer",
+                    (LIFTOFF_ALLOWANCE - 1.0) * 100.0,
+                    d,
+                    (d / p0.dtl_rms - 1.0) * 100.0,
+                    stroke_limit_m * 1e3,
+                    c
+                )?,
+                _ => writeln!(
+                    grip_text,
+                    "the bound's front does not reach the DTL that keeps lift-off within {:.0} % of the passive car's",
+                    (LIFTOFF_ALLOWANCE - 1.0) * 100.0
+                )?,
+            }
+            json!({
+                "liftoff_allowance": LIFTOFF_ALLOWANCE,
+                "dtl_rms_max": dtl_max,
+                "bound_at_dtl_max": at.as_ref().map(front_json),
+                "bound_wk_cut_pct": cut,
+                "cars": cars,
+            })
+        }
+        Some(_) => {
+            writeln!(
+                grip_text,
+                "grip: the passive car's tyre never leaves the road here (no lift-off to bound)"
+            )?;
+            serde_json::Value::Null
+        }
+        None => serde_json::Value::Null,
+    };
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
@@ -224,6 +319,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         "front_within_stroke_limit": front_limited.iter().map(front_json).collect::<Vec<_>>(),
         "passive_h2": passive_entry,
         "variants": variants.iter().map(|v| v.2.clone()).collect::<Vec<_>>(),
+        "grip": grip,
     });
     let json_path = args.out.join("bound.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
@@ -286,6 +382,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         stroke_limit_m * 1e3,
         scenario.duration_s
     );
+    print!("{grip_text}");
     for p in [&json_path, &csv_path, &svg_path] {
         println!("wrote {}", p.display());
     }
