@@ -18,6 +18,22 @@
 //!   padded to its DLC's length, so any other length is an error).
 //!
 //! Offline tooling for logs and replays: allocates, not for the control cycle.
+//!
+//! # Why not `socketcan::dump`
+//! The socketcan crate (already a dependency, for the sockets) has a candump
+//! reader behind its `dump` feature, with CAN FD, error and remote frames
+//! since 3.5, and a writer (`CanDumpRecord`'s `Display`). It does not fit
+//! here:
+//! - it reads a stream ([`std::io::BufRead`]) and has no entry for one line
+//!   ([`parse_line`], which hps-replay and hps-report call per line of a log
+//!   they read whole) or for the bare `ID#DATA` of `cansend` ([`parse_frame`]);
+//! - its errors are kinds without the text at fault (`InvalidCanFrame`,
+//!   `InvalidTimestamp`), while hps-replay prints one line per bad log line
+//!   saying which field is wrong ([`CandumpError`] carries it) and replays
+//!   the rest;
+//! - it turns frames into socketcan's frame types; the protocol layer
+//!   decodes its own [`Frame`] (with its E2E), so every use would convert;
+//! - it rejects the `.` byte separators `cansend` accepts.
 
 use std::fmt::Write as _;
 
