@@ -250,10 +250,10 @@ fn full_car_scenario_writes_report_csv_and_figures() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "t,a_y,a_x,heave,roll,pitch,s_FL,s_FR,s_RL,s_RR,x_spool_FL,x_spool_FR,x_spool_RL,x_spool_RR,F_t_FL,F_t_FR,F_t_RL,F_t_RR,z_r_FL,z_r_FR,z_r_RL,z_r_RR"
+            "t,a_y,a_x,heave,roll,pitch,s_FL,s_FR,s_RL,s_RR,x_spool_FL,x_spool_FR,x_spool_RL,x_spool_RR,F_t_FL,F_t_FR,F_t_RL,F_t_RR,z_r_FL,z_r_FR,z_r_RL,z_r_RR,z_u_FL,z_u_FR,z_u_RL,z_u_RR"
         );
         let last: Vec<&str> = lines.clone().last().unwrap().split(',').collect();
-        assert_eq!(last.len(), 22);
+        assert_eq!(last.len(), 26);
         // 0.6 g at the end, as m/s².
         assert!((last[1].parse::<f64>().unwrap() - 0.6 * 9.81).abs() < 1e-6);
         assert_eq!(

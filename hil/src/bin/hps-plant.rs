@@ -5,7 +5,9 @@
 //! deadlines (`hps_hil::rtplant`, the loop both cars share), applies the
 //! valve commands it receives (through the same E2E checks as a valve
 //! driver), and at the end (or on SIGINT/SIGTERM) writes its ground truth to
-//! `OUT/plant.csv` and its metrics to `OUT/plant-metrics.json`.
+//! `OUT/plant.csv` (one row per period, `hps_hil::output`'s columns) and its
+//! metrics to `OUT/plant-metrics.json` (the full car's with its `geometry`:
+//! g and the tracks, which `hps-report`'s figures need).
 //!
 //! The quarter car (a scenario without `car = "full"`) sends its corner's
 //! sensor frame every period and its strut pressures at their rate, on a
@@ -225,6 +227,12 @@ fn run() -> Result<()> {
             .with_context(|| format!("writing {}", csv.display()))?;
         let mut report = common.report(&bench, &out, json!(metrics), json!(static_state));
         report["car"] = json!("full");
+        // What hps-report's figures need besides plant.csv.
+        report["geometry"] = json!({
+            "g_m_s2": pc.vehicle.g_m_s2,
+            "track_front_m": f.track_front_m,
+            "track_rear_m": f.track_rear_m,
+        });
         report["final"] = json!(bench.records().last().map(|r| r.truth));
         report["vehicle_frames"] = json!(bench.vehicle_frames());
         if faults != FrameFaults::default() {
