@@ -14,6 +14,11 @@
 //! | `stroke_spool.svg`  | stroke `s` (mm) and spool position `x` (−1…1), all runs        |
 //! | `comparison.svg`    | ride metrics of every run relative to the passive car (100 %)   |
 //!
+//! The first six are the ground truth's alone ([`TRACE_FIGURES`]): a run's
+//! [`Trace`] (its name and records) is all they need, so
+//! [`write_trace_plots`] draws them for a HIL run too, from the plant's
+//! `plant.csv` (`hps-report`); the comparison needs two runs' metrics.
+//!
 //! A run counts as hydropneumatic for the gas figures when it has any finite
 //! gas pressure (the passive car records NaN pressures). A figure no run has
 //! data for is skipped, and a file of that name left by an earlier call is
@@ -33,6 +38,9 @@
 //! The full car's figures (roll against a_y, roll and pitch, the four
 //! strokes, the comparison) are [`write_full_plots`]'s.
 //!
+//! The bus's figures of a HIL run (each message's rate over time, the age
+//! of the sample at each valve command) are [`write_bus_plots`]'s.
+//!
 //! Text is written as SVG `<text>` elements (plotters' SVG backend without a
 //! font engine), so the viewer's sans-serif font renders it.
 use crate::bench::Record;
@@ -46,13 +54,19 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 mod bound;
+mod bus;
 mod fullcar;
 mod pareto;
+
+pub use bus::{write_bus_plots, BusTiming, BUS_FIGURES};
 
 pub use bound::{write_bound_plot, LabelledPoint};
 pub use pareto::write_pareto_plot;
 
-pub use fullcar::{write_full_plots, FullRunPlot, FULL_FIGURES};
+pub use fullcar::{
+    write_full_plots, write_full_trace_plots, FullRunPlot, FullTrace, FULL_FIGURES,
+    FULL_TRACE_FIGURES,
+};
 
 /// Most points drawn per line: two per pixel column of a figure.
 pub const MAX_POINTS_PER_LINE: usize = 2400;
@@ -68,6 +82,26 @@ pub const FIGURES: [&str; 7] = [
     "comparison.svg",
 ];
 
+/// The figures of [`FIGURES`] drawn from the ground truth alone
+/// ([`write_trace_plots`]'s): all but the comparison.
+pub const TRACE_FIGURES: [&str; 6] = [
+    "displacement.svg",
+    "acceleration.svg",
+    "gas_pressure.svg",
+    "gas_stiffness.svg",
+    "damping.svg",
+    "stroke_spool.svg",
+];
+
+/// One run's ground truth as the time figures need it.
+#[derive(Debug, Clone, Copy)]
+pub struct Trace<'a> {
+    /// The run's name, e.g. `"hydro-pid"`, or a HIL run's.
+    pub name: &'a str,
+    /// Ground truth of the run, in time order.
+    pub records: &'a [Record],
+}
+
 /// One run of a scenario as the figures need it.
 #[derive(Debug, Clone, Copy)]
 pub struct RunPlot<'a> {
@@ -77,6 +111,16 @@ pub struct RunPlot<'a> {
     pub records: &'a [Record],
     /// Ride metrics of the run.
     pub metrics: &'a RideMetrics,
+}
+
+impl<'a> RunPlot<'a> {
+    /// The run's name and records.
+    pub fn trace(&self) -> Trace<'a> {
+        Trace {
+            name: self.name,
+            records: self.records,
+        }
+    }
 }
 
 /// Why a figure could not be written.
@@ -127,18 +171,35 @@ pub fn write_plots(
     scenario_name: &str,
     runs: &[RunPlot<'_>],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    type Fig = fn(&Path, &str, &[RunPlot<'_>]) -> FigResult;
-    let figs: [Fig; 7] = [
-        fig_displacement,
-        fig_acceleration,
-        fig_gas_pressure,
-        fig_gas_stiffness,
-        fig_damping,
-        fig_stroke_spool,
-        fig_comparison,
-    ];
-    write_figures(out_dir, &FIGURES, |i, path| {
-        figs[i](path, scenario_name, runs)
+    let traces: Vec<Trace<'_>> = runs.iter().map(RunPlot::trace).collect();
+    write_figures(out_dir, &FIGURES, |i, path| match TRACE_FIGS.get(i) {
+        Some(fig) => fig(path, scenario_name, &traces),
+        None => fig_comparison(path, scenario_name, runs),
+    })
+}
+
+/// The figures of [`TRACE_FIGURES`], in its order.
+const TRACE_FIGS: [TraceFig; 6] = [
+    fig_displacement,
+    fig_acceleration,
+    fig_gas_pressure,
+    fig_gas_stiffness,
+    fig_damping,
+    fig_stroke_spool,
+];
+type TraceFig = fn(&Path, &str, &[Trace<'_>]) -> FigResult;
+
+/// Write the figures of [`TRACE_FIGURES`] of `runs` into `out_dir` (created
+/// if missing) and return the paths written, in that order. A figure
+/// without data is skipped and a stale file of its name removed, as by
+/// [`write_plots`]; the comparison's file is left alone.
+pub fn write_trace_plots(
+    out_dir: &Path,
+    scenario_name: &str,
+    runs: &[Trace<'_>],
+) -> Result<Vec<PathBuf>, PlotError> {
+    write_figures(out_dir, &TRACE_FIGURES, |i, path| {
+        TRACE_FIGS[i](path, scenario_name, runs)
     })
 }
 
@@ -230,11 +291,11 @@ fn segments_of(points: impl Iterator<Item = Pt>, max_points: usize) -> Vec<Vec<P
         .collect()
 }
 
-fn has_data(run: &RunPlot<'_>, f: impl Fn(&Truth) -> f64) -> bool {
+fn has_data(run: &Trace<'_>, f: impl Fn(&Truth) -> f64) -> bool {
     run.records.iter().any(|r| f(&r.truth).is_finite())
 }
 
-fn is_hydro(run: &RunPlot<'_>) -> bool {
+fn is_hydro(run: &Trace<'_>) -> bool {
     has_data(run, |t| t.p_gb_pa) || has_data(run, |t| t.p_ga_pa)
 }
 
@@ -488,7 +549,7 @@ fn canvas<'a>(path: &'a Path, height: u32, title: &str) -> Result<(Area<'a>, Are
     Ok((root, body))
 }
 
-fn fig_displacement(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
+fn fig_displacement(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
     let road = RGBColor(110, 110, 110);
     let body = RGBColor(31, 119, 180);
     let wheel = RGBColor(214, 39, 40);
@@ -532,10 +593,40 @@ fn fig_displacement(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigRes
     Ok(true)
 }
 
+/// Panels of `panel_h` pixels stacked under one legend, sharing the time
+/// axis: `(caption, y axis, lines)` each; empty panels are left out, and
+/// with none left the figure is not drawn.
+fn stacked(
+    path: &Path,
+    title: &str,
+    legend: &[(&str, RGBColor)],
+    panels: &[(String, &str, Vec<Line>)],
+    panel_h: u32,
+) -> FigResult {
+    let shown: Vec<&(String, &str, Vec<Line>)> = panels
+        .iter()
+        .filter(|p| p.2.iter().any(|l| !l.is_empty()))
+        .collect();
+    if shown.is_empty() {
+        return Ok(false);
+    }
+    let (root, area) = canvas(path, 120 + panel_h * shown.len() as u32, title)?;
+    let area = with_legend(&area, legend, false)?;
+    let t = time_range(shown.iter().flat_map(|p| p.2.iter()));
+    for (panel, (caption, desc, lines)) in area.split_evenly((shown.len(), 1)).iter().zip(shown) {
+        let panel = panel.titled(caption, caption_font())?;
+        let y = value_range(lines.iter());
+        let lines: Vec<&Line> = lines.iter().filter(|l| !l.is_empty()).collect();
+        time_panel(&panel, t.clone(), y, desc, &lines)?;
+    }
+    root.present()?;
+    Ok(true)
+}
+
 /// One line per run that has data for `f`, coloured by the run's index.
 fn run_lines(
-    runs: &[RunPlot<'_>],
-    keep: impl Fn(&RunPlot<'_>) -> bool,
+    runs: &[Trace<'_>],
+    keep: impl Fn(&Trace<'_>) -> bool,
     f: fn(&Truth) -> f64,
 ) -> Vec<Line> {
     runs.iter()
@@ -574,7 +665,7 @@ fn single_panel(
     Ok(true)
 }
 
-fn fig_acceleration(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
+fn fig_acceleration(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
     let lines = run_lines(runs, |_| true, |t| t.a_s_m_s2);
     let title = format!("{scenario}: body (sprung mass) acceleration");
     single_panel(
@@ -587,7 +678,7 @@ fn fig_acceleration(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigRes
     )
 }
 
-fn fig_gas_pressure(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
+fn fig_gas_pressure(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
     let b = run_lines(runs, is_hydro, |t| t.p_gb_pa * 1e-5);
     let a = run_lines(runs, is_hydro, |t| t.p_ga_pa * 1e-5);
     if a.is_empty() && b.is_empty() {
@@ -618,7 +709,7 @@ fn fig_gas_pressure(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigRes
     Ok(true)
 }
 
-fn fig_gas_stiffness(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
+fn fig_gas_stiffness(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
     let lines = run_lines(runs, is_hydro, |t| t.stiffness_n_m * 1e-3);
     let title = format!("{scenario}: gas stiffness of the hydropneumatic strut");
     single_panel(path, &title, None, "stiffness K (kN/m)", &lines, None)
@@ -634,8 +725,8 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[i.min(v.len() - 1)]
 }
 
-fn fig_damping(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
-    let hydro: Vec<&RunPlot<'_>> = runs.iter().filter(|r| is_hydro(r)).collect();
+fn fig_damping(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
+    let hydro: Vec<&Trace<'_>> = runs.iter().filter(|r| is_hydro(r)).collect();
     let mut all: Vec<f64> = hydro
         .iter()
         .flat_map(|r| r.records.iter().map(|x| x.truth.damping_n_s_m * 1e-3))
@@ -684,7 +775,7 @@ fn fig_damping(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
     )
 }
 
-fn fig_stroke_spool(path: &Path, scenario: &str, runs: &[RunPlot<'_>]) -> FigResult {
+fn fig_stroke_spool(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResult {
     let stroke = run_lines(runs, |_| true, |t| t.stroke_m * 1e3);
     let spool = run_lines(runs, |_| true, |t| t.spool_x);
     if stroke.is_empty() && spool.is_empty() {

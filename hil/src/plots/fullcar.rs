@@ -10,9 +10,14 @@
 //!
 //! A figure no run has data for is skipped (and a stale file of its name
 //! removed), as for the quarter car.
+//!
+//! The first three need a run's ground truth only, and its roll gradients
+//! for the first ([`FullTrace`], [`write_full_trace_plots`]): a HIL run's
+//! figures (`hps-report`, from the plant's `plant.csv` and
+//! `plant-metrics.json`).
 use super::{
-    canvas, caption_font, colour, draw_comparison, padded, time_panel, time_range, value_range,
-    with_legend, write_figures, xy_panel, Compared, FigResult, Line, PlotError, PANEL_H,
+    canvas, colour, draw_comparison, padded, stacked, with_legend, write_figures, xy_panel,
+    Compared, FigResult, Line, PlotError, PANEL_H,
 };
 use crate::fullsim::{FullRecord, VehicleMetrics};
 use crate::model::fullcar::CORNER_NAMES;
@@ -26,6 +31,26 @@ pub const FULL_FIGURES: [&str; 4] = [
     "strokes.svg",
     "comparison.svg",
 ];
+
+/// The figures of [`FULL_FIGURES`] drawn from the ground truth alone
+/// ([`write_full_trace_plots`]'s): all but the comparison.
+pub const FULL_TRACE_FIGURES: [&str; 3] = ["roll_gradient.svg", "roll_pitch.svg", "strokes.svg"];
+
+/// One full-car run's ground truth as the time figures need it.
+#[derive(Debug, Clone, Copy)]
+pub struct FullTrace<'a> {
+    /// The run's name.
+    pub name: &'a str,
+    /// Ground truth of the run, in time order.
+    pub records: &'a [FullRecord],
+    /// Gravity the accelerations are expressed in, m/s².
+    pub g_m_s2: f64,
+    /// Front and rear track, m (the axle rolls of the suspension's share).
+    pub tracks_m: (f64, f64),
+    /// The fitted roll gradients, body to ground and in the suspension, °/g
+    /// ([`VehicleMetrics`]'), when the run had a quasi-steady ramp.
+    pub roll_gradients_deg_per_g: Option<(f64, f64)>,
+}
 
 /// One run of a full-car scenario as the figures need it.
 #[derive(Debug, Clone, Copy)]
@@ -42,6 +67,22 @@ pub struct FullRunPlot<'a> {
     pub tracks_m: (f64, f64),
 }
 
+impl<'a> FullRunPlot<'a> {
+    /// The run's ground truth and roll gradients.
+    pub fn trace(&self) -> FullTrace<'a> {
+        let m = self.metrics;
+        FullTrace {
+            name: self.name,
+            records: self.records,
+            g_m_s2: self.g_m_s2,
+            tracks_m: self.tracks_m,
+            roll_gradients_deg_per_g: m
+                .roll_gradient_deg_per_g
+                .zip(m.roll_gradient_suspension_deg_per_g),
+        }
+    }
+}
+
 /// Write the scenario's full-car figures into `out_dir` (created if
 /// missing) and return the paths written, in the order of [`FULL_FIGURES`].
 pub fn write_full_plots(
@@ -49,15 +90,27 @@ pub fn write_full_plots(
     scenario_name: &str,
     runs: &[FullRunPlot<'_>],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    type Fig = fn(&Path, &str, &[FullRunPlot<'_>]) -> FigResult;
-    let figs: [Fig; 4] = [
-        fig_roll_gradient,
-        fig_roll_pitch,
-        fig_strokes,
-        fig_comparison,
-    ];
-    write_figures(out_dir, &FULL_FIGURES, |i, path| {
-        figs[i](path, scenario_name, runs)
+    let traces: Vec<FullTrace<'_>> = runs.iter().map(FullRunPlot::trace).collect();
+    write_figures(out_dir, &FULL_FIGURES, |i, path| match TRACE_FIGS.get(i) {
+        Some(fig) => fig(path, scenario_name, &traces),
+        None => fig_comparison(path, scenario_name, runs),
+    })
+}
+
+type TraceFig = fn(&Path, &str, &[FullTrace<'_>]) -> FigResult;
+/// The figures of [`FULL_TRACE_FIGURES`], in its order.
+const TRACE_FIGS: [TraceFig; 3] = [fig_roll_gradient, fig_roll_pitch, fig_strokes];
+
+/// Write the figures of [`FULL_TRACE_FIGURES`] of `runs` into `out_dir`
+/// (created if missing) and return the paths written, in that order; a
+/// figure without data is skipped and a stale file of its name removed.
+pub fn write_full_trace_plots(
+    out_dir: &Path,
+    scenario_name: &str,
+    runs: &[FullTrace<'_>],
+) -> Result<Vec<PathBuf>, PlotError> {
+    write_figures(out_dir, &FULL_TRACE_FIGURES, |i, path| {
+        TRACE_FIGS[i](path, scenario_name, runs)
     })
 }
 
@@ -74,59 +127,26 @@ fn lighter(c: RGBColor) -> RGBColor {
 fn over_time(
     label: &str,
     c: RGBColor,
-    run: &FullRunPlot<'_>,
+    run: &FullTrace<'_>,
     f: impl Fn(&FullRecord) -> f64,
 ) -> Line {
     Line::from_points(label, c, run.records.iter().map(|r| (r.t_s, f(r))))
 }
 
-/// Panels stacked under one legend, sharing the time axis: `(caption,
-/// y axis, lines)` each; empty panels are left out.
-fn stacked(
-    path: &Path,
-    title: &str,
-    legend: &[(&str, RGBColor)],
-    panels: &[(String, &str, Vec<Line>)],
-) -> FigResult {
-    let shown: Vec<&(String, &str, Vec<Line>)> = panels
-        .iter()
-        .filter(|p| p.2.iter().any(|l| !l.is_empty()))
-        .collect();
-    if shown.is_empty() {
-        return Ok(false);
-    }
-    let (root, area) = canvas(path, 120 + PANEL_H * shown.len() as u32, title)?;
-    let area = with_legend(&area, legend, false)?;
-    let t = time_range(shown.iter().flat_map(|p| p.2.iter()));
-    for (panel, (caption, desc, lines)) in area.split_evenly((shown.len(), 1)).iter().zip(shown) {
-        let panel = panel.titled(caption, caption_font())?;
-        let y = value_range(lines.iter());
-        let lines: Vec<&Line> = lines.iter().filter(|l| !l.is_empty()).collect();
-        time_panel(&panel, t.clone(), y, desc, &lines)?;
-    }
-    root.present()?;
-    Ok(true)
-}
-
-fn run_legend<'a>(runs: &'a [FullRunPlot<'_>]) -> Vec<(&'a str, RGBColor)> {
+fn run_legend<'a>(runs: &'a [FullTrace<'_>]) -> Vec<(&'a str, RGBColor)> {
     runs.iter()
         .enumerate()
         .map(|(i, r)| (r.name, colour(i)))
         .collect()
 }
 
-fn fig_roll_gradient(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResult {
-    let with: Vec<(usize, &FullRunPlot<'_>, f64, f64)> = runs
+fn fig_roll_gradient(path: &Path, scenario: &str, runs: &[FullTrace<'_>]) -> FigResult {
+    let with: Vec<(usize, &FullTrace<'_>, f64, f64)> = runs
         .iter()
         .enumerate()
         .filter_map(|(i, r)| {
-            let m = r.metrics;
-            Some((
-                i,
-                r,
-                m.roll_gradient_deg_per_g?,
-                m.roll_gradient_suspension_deg_per_g?,
-            ))
+            let (body, susp) = r.roll_gradients_deg_per_g?;
+            Some((i, r, body, susp))
         })
         .collect();
     if with.is_empty() {
@@ -198,7 +218,7 @@ fn fig_roll_gradient(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> F
     Ok(true)
 }
 
-fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResult {
+fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullTrace<'_>]) -> FigResult {
     let Some(first) = runs.first() else {
         return Ok(false);
     };
@@ -241,10 +261,10 @@ fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigR
         ),
     ];
     let title = format!("{scenario}: roll and pitch of the body");
-    stacked(path, &title, &legend, &panels)
+    stacked(path, &title, &legend, &panels, PANEL_H)
 }
 
-fn fig_strokes(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResult {
+fn fig_strokes(path: &Path, scenario: &str, runs: &[FullTrace<'_>]) -> FigResult {
     let panels: Vec<(String, &str, Vec<Line>)> = (0..CORNER_NAMES.len())
         .map(|c| {
             let lines = runs
@@ -264,7 +284,7 @@ fn fig_strokes(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResu
         })
         .collect();
     let title = format!("{scenario}: strut strokes (extension +)");
-    stacked(path, &title, &run_legend(runs), &panels)
+    stacked(path, &title, &run_legend(runs), &panels, PANEL_H)
 }
 
 fn fig_comparison(path: &Path, scenario: &str, runs: &[FullRunPlot<'_>]) -> FigResult {
