@@ -26,14 +26,28 @@
 //! ran: under emulation, the VM not running the guest. The report counts them
 //! (`bus.stalls`), which tells a rate lost to the machine from one lost by the
 //! code.
+//!
+//! Figures: into the directory it draws hps-sim's figures of the plant's
+//! ground truth, `DIR/plant.csv` (the quarter car's
+//! [`hps_hil::plots::TRACE_FIGURES`], or the full car's
+//! [`hps_hil::plots::FULL_TRACE_FIGURES`], with its roll gradients and
+//! geometry from `plant-metrics.json`), and the bus's
+//! ([`hps_hil::plots::BUS_FIGURES`]: each message's rate over time, the
+//! histogram of the lockstep's sample ages). It reads nothing else, so run
+//! again on a directory it redraws them from its files. A missing or
+//! unreadable `plant.csv` is said in one line (its stale figures removed) and
+//! the rest is still drawn and reported; the figures written are named in the
+//! summary and in `report.json` (`figures`, and `figure_problems`).
 use anyhow::{Context, Result};
 use clap::Parser;
 use hps::protocol::{
     self, candump, ControllerState, DecodeError, E2eRx, Faults, Message, ValveMode,
 };
+use hps_hil::output::{self, CsvError, PlantTrace};
+use hps_hil::plots;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A silence on the whole bus longer than this is a stall (4 periods of the
 /// 1 kHz senders).
@@ -78,6 +92,8 @@ struct MsgStats {
     counter_repeats: u64,
     counter_jumps: u64,
     e2e: Option<E2eRx>,
+    /// Time of each frame, s from the log's first.
+    times_s: Vec<f64>,
 }
 
 /// The gaps longer than [`STALL_S`] between consecutive frames of any ID:
@@ -94,9 +110,22 @@ fn bus_stalls(all_s: &[f64]) -> (usize, f64, f64) {
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    let plant: Value = std::fs::read_to_string(args.dir.join("plant-metrics.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null);
+    let title = figure_title(&args, &plant);
+    // The plant's figures need no bus log: drawn first, so that a run
+    // without one still has them.
+    let mut figures = plant_figures(&args.dir, &title, &plant);
     let log_path = args.dir.join("candump.log");
-    let text = std::fs::read_to_string(&log_path)
-        .with_context(|| format!("reading {}", log_path.display()))?;
+    let text = match std::fs::read_to_string(&log_path) {
+        Ok(t) => t,
+        Err(e) => {
+            figures.print(&args.dir);
+            return Err(e).with_context(|| format!("reading {}", log_path.display()));
+        }
+    };
 
     let mut stats: BTreeMap<String, MsgStats> = BTreeMap::new();
     let mut unknown = 0u64;
@@ -140,6 +169,7 @@ fn main() -> Result<()> {
                 });
                 s.count += 1;
                 s.last_s = t;
+                s.times_s.push(t);
                 if let Some(e2e) = s.e2e.as_mut() {
                     match e2e.check(d.counter) {
                         Ok(()) => {}
@@ -265,16 +295,25 @@ fn main() -> Result<()> {
         Value::Null
     };
 
-    let lockstep = lockstep(&sensor_s, &commands);
+    let (lockstep, sample_ages_s) = lockstep(&sensor_s, &commands);
+    let timing_messages: Vec<(String, Vec<f64>)> = stats
+        .iter()
+        .filter(|(_, s)| !s.times_s.is_empty())
+        .map(|(n, s)| (n.clone(), s.times_s.clone()))
+        .collect();
+    figures.bus(
+        &args.dir,
+        &title,
+        &plots::BusTiming {
+            messages: &timing_messages,
+            sample_ages_s: &sample_ages_s,
+            sensor_period_s: median_interval_s(&sensor_s),
+        },
+    );
 
     let baseline = std::fs::read_to_string(args.dir.join("baseline.log"))
         .ok()
         .map(|t| valve_rate(&t));
-
-    let plant: Value = std::fs::read_to_string(args.dir.join("plant-metrics.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(Value::Null);
 
     let report = json!({
         "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
@@ -310,6 +349,8 @@ fn main() -> Result<()> {
             "span_s": span,
             "valve_rate_hz": rate,
         })),
+        "figures": figures.names(),
+        "figure_problems": figures.problems,
     });
     let out = args.dir.join("report.json");
     std::fs::write(&out, serde_json::to_string_pretty(&report)? + "\n")
@@ -388,7 +429,187 @@ fn main() -> Result<()> {
             failsafe["fault_status_latency_s"].as_f64().unwrap_or(f64::NAN) * 1e3
         );
     }
+    figures.print(&args.dir);
     Ok(())
+}
+
+/// The figures drawn into the run's directory, and what kept any from
+/// being drawn.
+#[derive(Default)]
+struct Figures {
+    written: Vec<PathBuf>,
+    problems: Vec<String>,
+}
+
+impl Figures {
+    /// The files written, by name (they are in the run's directory).
+    fn names(&self) -> Vec<String> {
+        self.written
+            .iter()
+            .filter_map(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .collect()
+    }
+
+    /// Keep what a figure writer gave.
+    fn add(&mut self, what: &str, r: Result<Vec<PathBuf>, plots::PlotError>) {
+        match r {
+            Ok(w) => self.written.extend(w),
+            Err(e) => self.problems.push(format!("{what} not drawn: {e}")),
+        }
+    }
+
+    fn bus(&mut self, dir: &Path, title: &str, timing: &plots::BusTiming<'_>) {
+        self.add("bus figures", plots::write_bus_plots(dir, title, timing));
+    }
+
+    fn print(&self, dir: &Path) {
+        if self.written.is_empty() {
+            println!("  figures: none");
+        } else {
+            println!(
+                "  figures (in {}): {}",
+                dir.display(),
+                self.names().join(", ")
+            );
+        }
+        for p in &self.problems {
+            println!("  {p}");
+        }
+    }
+}
+
+/// What the figures' titles name: the plant's scenario, else the scenario
+/// file's name, else the run directory's.
+fn figure_title(args: &Args, plant: &Value) -> String {
+    let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let name = plant["scenario"]
+        .as_str()
+        .map(str::to_string)
+        .or_else(|| args.scenario.as_deref().and_then(stem))
+        .or_else(|| {
+            std::fs::canonicalize(&args.dir)
+                .ok()
+                .as_deref()
+                .and_then(stem)
+        })
+        .unwrap_or_else(|| "HIL run".to_string());
+    format!("{name} (HIL)")
+}
+
+/// Draw the plant's figures of `DIR/plant.csv` (the quarter car's or the
+/// full car's, by its header); a missing or unreadable file, or a full car
+/// without its geometry, is a problem said in one line, and the stale
+/// figures of either car are removed.
+fn plant_figures(dir: &Path, title: &str, plant: &Value) -> Figures {
+    let mut figs = Figures::default();
+    let csv = dir.join("plant.csv");
+    let name = match plant["model"].as_str() {
+        Some(m) => format!("HIL, {m} plant"),
+        None => "HIL".to_string(),
+    };
+    let trace = match output::read_plant_csv(&csv) {
+        Ok(t) => Some(t),
+        Err(CsvError::Io { error, .. }) if error.kind() == std::io::ErrorKind::NotFound => {
+            figs.problems.push(format!(
+                "plant figures not drawn: {} not found (the plant wrote no ground truth: killed, or it did not run)",
+                csv.display()
+            ));
+            None
+        }
+        Err(e) => {
+            figs.problems.push(format!("plant figures not drawn: {e}"));
+            None
+        }
+    };
+    let no_full: [plots::FullTrace<'_>; 0] = [];
+    match &trace {
+        Some(PlantTrace::Quarter(records)) => {
+            let runs = [plots::Trace {
+                name: &name,
+                records,
+            }];
+            figs.add("plant figures", plots::write_trace_plots(dir, title, &runs));
+            figs.add(
+                "stale figures",
+                plots::write_full_trace_plots(dir, title, &no_full),
+            );
+        }
+        Some(PlantTrace::Full(records)) => {
+            figs.add("stale figures", plots::write_trace_plots(dir, title, &[]));
+            match full_geometry(dir, plant) {
+                Ok((g_m_s2, tracks_m)) => {
+                    let m = &plant["metrics"];
+                    let gradients = m["roll_gradient_deg_per_g"]
+                        .as_f64()
+                        .zip(m["roll_gradient_suspension_deg_per_g"].as_f64());
+                    let runs = [plots::FullTrace {
+                        name: &name,
+                        records,
+                        g_m_s2,
+                        tracks_m,
+                        roll_gradients_deg_per_g: gradients,
+                    }];
+                    figs.add(
+                        "plant figures",
+                        plots::write_full_trace_plots(dir, title, &runs),
+                    );
+                }
+                Err(e) => {
+                    figs.problems
+                        .push(format!("plant figures not drawn: {e:#}"));
+                    figs.add(
+                        "stale figures",
+                        plots::write_full_trace_plots(dir, title, &no_full),
+                    );
+                }
+            }
+        }
+        None => {
+            figs.add("stale figures", plots::write_trace_plots(dir, title, &[]));
+            figs.add(
+                "stale figures",
+                plots::write_full_trace_plots(dir, title, &no_full),
+            );
+        }
+    }
+    figs
+}
+
+/// The full car's gravity (m/s²) and tracks (front, rear, m): from
+/// `plant-metrics.json`'s `geometry`, or for a run that predates it the
+/// plant parameters staged in `DIR/in/config/plant.toml`.
+fn full_geometry(dir: &Path, plant: &Value) -> Result<(f64, (f64, f64))> {
+    let g = &plant["geometry"];
+    if let (Some(g_m_s2), Some(front), Some(rear)) = (
+        g["g_m_s2"].as_f64(),
+        g["track_front_m"].as_f64(),
+        g["track_rear_m"].as_f64(),
+    ) {
+        return Ok((g_m_s2, (front, rear)));
+    }
+    let staged = dir.join("in/config/plant.toml");
+    let pc = hps_hil::model::params::PlantParams::load(&staged).with_context(|| {
+        format!(
+            "the full car's geometry: not in {} and not read from {}",
+            dir.join("plant-metrics.json").display(),
+            staged.display()
+        )
+    })?;
+    Ok((
+        pc.vehicle.g_m_s2,
+        (pc.fullcar.track_front_m, pc.fullcar.track_rear_m),
+    ))
+}
+
+/// The median interval between consecutive times, s (None for fewer than two).
+fn median_interval_s(times_s: &[f64]) -> Option<f64> {
+    let mut d: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).collect();
+    if d.is_empty() {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    Some(d[d.len() / 2])
 }
 
 /// The four corners' valve commands of the full car as one: `Active` if any
@@ -410,10 +631,10 @@ fn four_as_one(v: &[hps::protocol::ValveCommand; 4]) -> (ValveMode, f64) {
 /// The lockstep figures of the module doc: over the intervals between
 /// consecutive sensor frames, how many hold no valve command and how many
 /// more than one, and the age of the newest sensor frame at each command
-/// sent while the plant ran.
-fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
+/// sent while the plant ran; and those ages, s, in time order.
+fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> (Value, Vec<f64>) {
     let (Some(&first), Some(&last)) = (sensor_s.first(), sensor_s.last()) else {
-        return Value::Null;
+        return (Value::Null, Vec::new());
     };
     let cmd_s: Vec<f64> = commands
         .iter()
@@ -440,17 +661,19 @@ fn lockstep(sensor_s: &[f64], commands: &[(f64, ValveMode, f64)]) -> Value {
             _ => several += 1,
         }
     }
+    let in_order = ages.clone();
     ages.sort_by(f64::total_cmp);
     let q =
         |p: f64| (!ages.is_empty()).then(|| ages[((ages.len() - 1) as f64 * p).round() as usize]);
-    json!({
+    let v = json!({
         "what": "valve commands per interval between consecutive sensor frames (corner 0's, or the full car's FD frame) while the plant ran, and the age of the newest sensor frame at each command (kernel timestamps)",
         "intervals": sensor_s.len().saturating_sub(2),
         "intervals_without_command": without,
         "intervals_with_several_commands": several,
         "sample_age_p50_s": q(0.5),
         "sample_age_max_s": ages.last(),
-    })
+    });
+    (v, in_order)
 }
 
 /// `(frames, span, rate)` of the corner-0 valve commands (or the full car's
@@ -491,7 +714,9 @@ mod tests {
         // The first period is short and holds no command: not judged.
         let sensors = [-0.0004, 0.0, 0.001, 0.002, 0.003, 0.004];
         // One command 0.3 ms after each sample: in lockstep.
-        let ok = lockstep(&sensors, &cmds(&[0.0003, 0.0013, 0.0023, 0.0033, 0.0043]));
+        let (ok, ages) = lockstep(&sensors, &cmds(&[0.0003, 0.0013, 0.0023, 0.0033, 0.0043]));
+        assert_eq!(ages.len(), 4);
+        assert!(ages.iter().all(|a| (a - 0.0003).abs() < 1e-9), "{ages:?}");
         assert_eq!(ok["intervals"], 4);
         assert_eq!(ok["intervals_without_command"], 0);
         assert_eq!(ok["intervals_with_several_commands"], 0);
@@ -499,12 +724,12 @@ mod tests {
         assert!((max - 0.0003).abs() < 1e-9, "{max}");
         // A command missing in the second interval, two in the third; the
         // command after the last sample is outside the plant's span.
-        let bad = lockstep(&sensors, &cmds(&[0.0003, 0.0021, 0.0029, 0.0033, 0.0043]));
+        let (bad, _) = lockstep(&sensors, &cmds(&[0.0003, 0.0021, 0.0029, 0.0033, 0.0043]));
         assert_eq!(bad["intervals_without_command"], 1);
         assert_eq!(bad["intervals_with_several_commands"], 1);
         let max = bad["sample_age_max_s"].as_f64().unwrap();
         assert!((max - 0.0009).abs() < 1e-9, "{max}");
-        assert!(lockstep(&[], &cmds(&[0.1])).is_null());
+        assert!(lockstep(&[], &cmds(&[0.1])).0.is_null());
     }
 
     #[test]
