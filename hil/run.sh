@@ -125,7 +125,7 @@ if [ -n "$controller" ] && ! "$bin/hpsd" --check-config "$controller" >/dev/null
     echo "hil/run.sh: $controller is not a valid hpsd configuration" >&2
     exit 2
 fi
-rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
+rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/plant.csv "$out"/guest.rc
 
 case $mode in
     host)

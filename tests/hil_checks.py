@@ -14,6 +14,8 @@
                                                 virtual clock, far below the fixed rate's), no
                                                 overruns, the same command rate
   hil_checks.py dbc-decode DBC LOG...           every frame decodes with cantools
+  hil_checks.py figures DIR                     the figures hps-report names (report.json) are
+                                                in DIR, well-formed SVG, the quarter car's all there
 
 Each prints the measured figures and exits nonzero when one is out of bounds.
 """
@@ -21,6 +23,7 @@ import argparse
 import json
 import os
 import sys
+import xml.etree.ElementTree as ET
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hil"))
 from e2e_oracle import FD_LENGTHS, counter_of, crc_ok, parse_frames  # noqa: E402
@@ -362,6 +365,27 @@ def cmd_dbc_decode(a):
         check(n > 0 and bad == 0, f"{log}: {n} frames ({n_fd} CAN FD), {bad} do not decode with {a.dbc} (cantools, format checked)")
 
 
+# What hps-report draws of a quarter-car run: hps-sim's ground-truth
+# figures (hydropneumatic plant) and the bus's.
+QUARTER_FIGURES = ["displacement.svg", "acceleration.svg", "gas_pressure.svg", "gas_stiffness.svg",
+                   "damping.svg", "stroke_spool.svg", "bus_rates.svg", "sample_age.svg"]
+
+
+def cmd_figures(a):
+    r = load(f"{a.dir}/report.json")
+    named = r.get("figures") or []
+    check(named == a.expect, f"figures named: {', '.join(named)} ({len(a.expect)} expected)")
+    check(not r.get("figure_problems"), f"figure problems: {r.get('figure_problems')}")
+    for f in named:
+        path = f"{a.dir}/{f}"
+        try:
+            root = ET.parse(path).getroot()
+            ok, what = root.tag.endswith("svg"), f"root <{root.tag}>, {os.path.getsize(path)} bytes"
+        except (OSError, ET.ParseError) as e:
+            ok, what = False, str(e)
+        check(ok, f"{f}: {what}")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -401,9 +425,13 @@ def main():
     d = sub.add_parser("dbc-decode")
     d.add_argument("dbc")
     d.add_argument("logs", nargs="+")
+    fi = sub.add_parser("figures")
+    fi.add_argument("dir")
+    fi.add_argument("--expect", nargs="+", default=QUARTER_FIGURES)
     a = p.parse_args()
     {"run": cmd_run, "agree": cmd_agree, "fullcar-run": cmd_fullcar_run, "fullcar-agree": cmd_fullcar_agree,
-     "failsafe": cmd_failsafe, "trigger": cmd_trigger, "dbc-decode": cmd_dbc_decode}[a.cmd](a)
+     "failsafe": cmd_failsafe, "trigger": cmd_trigger, "dbc-decode": cmd_dbc_decode,
+     "figures": cmd_figures}[a.cmd](a)
     if failures:
         print(f"{len(failures)} check(s) failed")
         sys.exit(1)

@@ -20,6 +20,8 @@ run "${checks[@]}" run "$out/offset-recovery" --final-stroke-mm 1
 
 run hil/run.sh --vm --baseline 3 config/scenarios/paper.toml --out "$out/paper"
 run "${checks[@]}" run "$out/paper"
+# The figures hps-report drew and named (plant.csv and the bus).
+run "${checks[@]}" figures "$out/paper"
 # The same plant parameters as the VM run (its staged copy).
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-pid \
     --params "$out/paper/in/config/plant.toml" --out "$out/paper-sim"

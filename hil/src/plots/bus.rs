@@ -196,9 +196,10 @@ mod tests {
 
     #[test]
     fn rates_are_counted_in_whole_bins() {
-        // 1 kHz for 0.35 s from 0.05 s: bins 0..3 of 0.1 s, the last short
-        // one (0.3..0.35) left out.
-        let t: Vec<f64> = (0..350).map(|i| 0.05 + i as f64 * 1e-3).collect();
+        // 1 kHz for 0.35 s from 0.0505 s (off the bins' edges, as kernel
+        // timestamps are): bins 0..3 of 0.1 s, the last short one
+        // (0.3..0.35) left out.
+        let t: Vec<f64> = (0..350).map(|i| 0.0505 + i as f64 * 1e-3).collect();
         let r = binned_rate_hz(&t, 0.1, 0.35);
         assert_eq!(r.len(), 3);
         assert!((r[0].0 - 0.05).abs() < 1e-12 && (r[0].1 - 500.0).abs() < 1e-9);

@@ -114,6 +114,10 @@ pub fn write_full_trace_plots(
     })
 }
 
+/// The manoeuvre's colours: greys, apart from every run's.
+const A_Y_GREY: RGBColor = RGBColor(40, 40, 40);
+const A_X_GREY: RGBColor = RGBColor(150, 150, 150);
+
 /// The colour of the fitted gradient lines.
 const FIT_GREY: RGBColor = RGBColor(90, 90, 90);
 
@@ -224,8 +228,8 @@ fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullTrace<'_>]) -> FigRes
     };
     let g = first.g_m_s2;
     let manoeuvre = vec![
-        over_time("a_y", RGBColor(31, 119, 180), first, |r| r.a_y_m_s2 / g).wide(),
-        over_time("a_x", RGBColor(214, 39, 40), first, |r| r.a_x_m_s2 / g).wide(),
+        over_time("a_y", A_Y_GREY, first, |r| r.a_y_m_s2 / g).wide(),
+        over_time("a_x", A_X_GREY, first, |r| r.a_x_m_s2 / g).wide(),
     ];
     let per_run = |f: fn(&FullRecord) -> f64| -> Vec<Line> {
         runs.iter()
@@ -240,8 +244,8 @@ fn fig_roll_pitch(path: &Path, scenario: &str, runs: &[FullTrace<'_>]) -> FigRes
         .any(|r| r.a_y_m_s2 != 0.0 || r.a_x_m_s2 != 0.0);
     let mut legend = run_legend(runs);
     if driven {
-        legend.push(("manoeuvre a_y", RGBColor(31, 119, 180)));
-        legend.push(("manoeuvre a_x", RGBColor(214, 39, 40)));
+        legend.push(("manoeuvre a_y", A_Y_GREY));
+        legend.push(("manoeuvre a_x", A_X_GREY));
     }
     let panels = [
         (
