@@ -30,7 +30,8 @@
 #                     host (wall clock, 2 vCPUs, timing varies with the host)
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
-# counts and rates per message, fail-safe timing) and prints a summary.
+# counts and rates per message, fail-safe timing), the figures (hps-report:
+# the plant's ground truth and the bus timing, as SVG) and prints a summary.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)

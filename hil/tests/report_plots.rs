@@ -6,7 +6,8 @@
 //! files; a garbled or missing plant.csv is said in one line, its stale
 //! figures go, and the bus figures and the report are still made. The full
 //! car's figures are drawn from hps-sim's full-car CSV beside the recorded
-//! CAN FD log.
+//! CAN FD log: a step steer's (roll and pitch, strokes), and a steer ramp's
+//! roll gradient with the suspension's share (the wheels' `z_u` columns).
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -495,4 +496,80 @@ fn the_svg_check_refuses_what_is_not_well_formed() {
         let r = std::panic::catch_unwind(|| well_formed_svg("bad", bad));
         assert!(r.is_err(), "{bad:?} passed");
     }
+}
+
+#[test]
+fn a_steer_ramp_gets_the_roll_gradient_figure_with_the_suspension_share() {
+    let dir = std::env::temp_dir().join(format!("hps-report-plots-{}-ramp", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let sim = dir.join("sim");
+    let st = Command::new(env!("CARGO_BIN_EXE_hps-sim"))
+        .arg(root().join("config/scenarios/ramp-steer.toml"))
+        .args(["--variant", "active", "--config"])
+        .arg(root().join("config/hpsd-fullcar.toml"))
+        .arg("--plant")
+        .arg(root().join("config/plant.toml"))
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    std::fs::copy(sim.join("active.csv"), dir.join("plant.csv")).unwrap();
+    std::fs::copy(
+        root().join("tests/data/replay-fullcar-step-steer.log"),
+        dir.join("candump.log"),
+    )
+    .unwrap();
+    let sim_report: Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("report.json")).unwrap()).unwrap();
+    let m = &sim_report["runs"][0]["metrics"];
+    let (body, susp) = (
+        m["roll_gradient_deg_per_g"].as_f64().unwrap(),
+        m["roll_gradient_suspension_deg_per_g"].as_f64().unwrap(),
+    );
+    // As the plant writes it, with its geometry.
+    let plant = &sim_report["params"]["plant"];
+    let metrics = serde_json::json!({
+        "scenario": "ramp-steer",
+        "model": "hydro",
+        "car": "full",
+        "metrics": m,
+        "geometry": {
+            "g_m_s2": plant["vehicle"]["g_m_s2"],
+            "track_front_m": plant["fullcar"]["track_front_m"],
+            "track_rear_m": plant["fullcar"]["track_rear_m"],
+        },
+    });
+    std::fs::write(dir.join("plant-metrics.json"), metrics.to_string()).unwrap();
+    report(&dir, None);
+    let r = report_json(&dir);
+    assert_eq!(
+        names(&r["figures"]),
+        [
+            "roll_gradient.svg",
+            "roll_pitch.svg",
+            "strokes.svg",
+            "bus_rates.svg",
+            "sample_age.svg"
+        ]
+    );
+    let (text, _) = svg(
+        &dir,
+        "roll_gradient.svg",
+        &[
+            "ramp-steer (HIL)",
+            &format!("body to ground {body:.2} °/g, suspension {susp:.2} °/g"),
+        ],
+    );
+    // The body's roll (the run's blue) and the suspension's (lighter: the
+    // wheels' z_u from the CSV), each over the whole ramp.
+    for colour in ["#1F77B4", "#8FBBDA"] {
+        let n: usize = polylines(&text, colour).iter().map(Vec::len).sum();
+        assert!(n > 1000, "roll_gradient.svg: {n} points in {colour}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
