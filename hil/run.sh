@@ -30,7 +30,8 @@
 #                     host (wall clock, 2 vCPUs, timing varies with the host)
 #
 # Writes DIR/candump.log (candump -L), DIR/report.json (plant metrics, frame
-# counts and rates per message, fail-safe timing) and prints a summary.
+# counts and rates per message, fail-safe timing), the figures (hps-report:
+# the plant's ground truth and the bus timing, as SVG) and prints a summary.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -125,7 +126,7 @@ if [ -n "$controller" ] && ! "$bin/hpsd" --check-config "$controller" >/dev/null
     echo "hil/run.sh: $controller is not a valid hpsd configuration" >&2
     exit 2
 fi
-rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/guest.rc
+rm -f "$out"/candump.log "$out"/baseline.log "$out"/report.json "$out"/plant-metrics.json "$out"/plant.csv "$out"/guest.rc
 
 case $mode in
     host)
