@@ -294,6 +294,20 @@ impl Common<'_> {
         // The plant's valve driver listens to its valve command only.
         bus.accept_only(&[bench.command_id()])
             .context("setting the CAN receive filter")?;
+        // The socket was opened before the road and the plant were built
+        // (the two-track road of a class C run takes seconds in the VM): its
+        // queue holds the frames of that time, old, up to where it filled
+        // and dropped the rest. Read after them, the next command's alive
+        // counter jumps and the valve driver rejects it. Start from an
+        // empty queue.
+        let mut stale = 0u64;
+        while let Ok(Some(_)) = bus.recv() {
+            stale += 1;
+        }
+        tracing::info!(
+            frames = stale,
+            "discarded the frames queued while the plant was being built"
+        );
         for w in hps::rt::realtime::apply(self.rt) {
             tracing::warn!("{w}");
         }
