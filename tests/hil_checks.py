@@ -7,6 +7,7 @@
   hil_checks.py fullcar-run DIR                 the full car on CAN FD: FD rates, the independent
                                                 E2E receiver, overruns, the plant's counters, lockstep
   hil_checks.py fullcar-agree DIR SIM_REPORT    full-car HIL vs hps-sim (peak roll, seat Wk), 1e-3
+                [--keys KEY...] [--corner-keys KEY...]  [other metrics; metrics of every corner]
   hil_checks.py failsafe DIR [--limit S]        neutral after the plant was killed
   hil_checks.py trigger SENSOR_DIR DEADLINE_DIR  hpsd's sensor-triggered cycle against the fixed
                                                 rate on the same scenario: every sample starts a
@@ -268,10 +269,21 @@ def cmd_fullcar_agree(a):
     can = sim_report["params"]["controller"].get("can", {})
     check(can.get("fd") is True and can.get("corners") == [0, 1, 2, 3],
           f"hps-sim ran the four-corner controller's configuration (can.fd {can.get('fd')}, corners {can.get('corners')})")
-    for key in ("roll_peak_deg", "wk_rms_seat_m_s2"):
+    for key in a.keys:
         h, s = hil[key], sim[key]
         d = abs(h - s) / abs(s) if s else float("inf")
         check(d <= a.tol, f"{key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} (limit {a.tol:.0e})")
+    for key in a.info_keys:
+        h, s = hil[key], sim[key]
+        d = abs(h - s) / abs(s) if s else float("inf")
+        print(f"  info  {key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} (not judged)")
+    # Per corner (FL, FR, RL, RR), the keys asked for (e.g. stroke_peak_m).
+    for key in a.corner_keys:
+        for ch, cs in zip(hil["corners"], sim["corners"]):
+            h, s = ch[key], cs[key]
+            d = abs(h - s) / abs(s) if s else float("inf")
+            check(d <= a.tol, f"{cs['corner']} {key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} "
+                  f"(limit {a.tol:.0e})")
 
 
 def cmd_failsafe(a):
@@ -390,6 +402,12 @@ def main():
     fg.add_argument("sim_report")
     fg.add_argument("--variant", default="active")
     fg.add_argument("--tol", type=float, default=1e-3)
+    fg.add_argument("--keys", nargs="+", default=["roll_peak_deg", "wk_rms_seat_m_s2"], metavar="KEY",
+                    help="the vehicle metrics compared (default: roll_peak_deg wk_rms_seat_m_s2)")
+    fg.add_argument("--info-keys", nargs="+", default=[], metavar="KEY",
+                    help="vehicle metrics whose difference is printed, not judged")
+    fg.add_argument("--corner-keys", nargs="+", default=[], metavar="KEY",
+                    help="also compare these metrics of every corner (e.g. stroke_peak_m dtl_rms)")
     f = sub.add_parser("failsafe")
     f.add_argument("dir")
     f.add_argument("--limit", type=float, default=0.020)

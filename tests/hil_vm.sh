@@ -67,6 +67,28 @@ run target/release/hps-sim config/scenarios/step-steer.toml --variant active \
     --out "$out/fullcar-step-steer-sim"
 run "${checks[@]}" fullcar-agree "$out/fullcar-step-steer" "$out/fullcar-step-steer-sim/report.json"
 
+# The full car's LQG (config/hpsd-fullcar-lqg.toml: the per-corner design
+# config/lqg-fullcar.toml at every corner, the modal levelling and
+# feed-forward above it) on the two-track class C road at 20 m/s, cut to
+# 10 s for the suite's time: the full-car checks (0 overruns on the virtual
+# clock, compute p50/p99 printed) and agreement with hps-sim on the staged
+# files within 5e-2, the goal, on the seat and CG Wk and every
+# corner's peak stroke and DTL (the PID's is 1e-3: the LQG's spool sits at
+# the supervisor's rate limit in ~60 % of the cycles on this road, and the
+# limit's step follows the VM's tick jitter; README, "The LQG"). The peak
+# roll and pitch, small differences of the strokes, are printed, not judged.
+mkdir -p "$out/fullcar-lqg-cfg"
+sc="$out/fullcar-lqg-cfg/iso8608-c-20ms-two-track-10s.toml"
+sed -e 's/^duration_s = .*/duration_s = 10.0/' -e 's/^name = .*/name = "iso8608-c-20ms-two-track-10s"/' \
+    -e 's/, 30 s"$/, 10 s"/' config/scenarios/iso8608-c-20ms-two-track.toml > "$sc"
+grep -q '^duration_s = 10.0$' "$sc"
+run hil/run.sh --vm --controller config/hpsd-fullcar-lqg.toml "$sc" --out "$out/fullcar-lqg"
+run "${checks[@]}" fullcar-run "$out/fullcar-lqg"
+run target/release/hps-sim "$sc" --variant active \
+    --config "$out/fullcar-lqg/in/config/hpsd.toml" --params "$out/fullcar-lqg/in/config/plant.toml" --out "$out/fullcar-lqg-sim"
+run "${checks[@]}" fullcar-agree "$out/fullcar-lqg" "$out/fullcar-lqg-sim/report.json" --tol 5e-2 \
+    --keys wk_rms_seat_m_s2 wk_rms_cg_m_s2 --corner-keys stroke_peak_m dtl_rms --info-keys roll_peak_deg pitch_peak_deg
+
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"
 run "${checks[@]}" failsafe "$out/kill-plant" --limit 0.020
 

@@ -174,7 +174,7 @@ fn the_full_cars_per_corner_lqg_is_robust_to_mass_and_precharge() {
             1e3 * r.stroke_peak_m,
             1e3 * r.margin_m
         );
-        if !(radius < 1.0) {
+        if radius.is_nan() || radius >= 1.0 {
             failures.push(format!("{name}: linear closed loop radius {radius}"));
         }
         if !(r.wk_lqg.is_finite() && r.dtl_lqg.is_finite() && r.margin_m > 0.0) {
@@ -183,7 +183,7 @@ fn the_full_cars_per_corner_lqg_is_robust_to_mass_and_precharge() {
                 r.wk_lqg, r.dtl_lqg, r.margin_m
             ));
         }
-        if !(kept >= 0.5) {
+        if kept.is_nan() || kept < 0.5 {
             failures.push(format!(
                 "{name}: seat Wk {:.4} against passive {:.4}: {:.0} % of the nominal reduction (at least 50 %)",
                 r.wk_lqg,
