@@ -128,12 +128,16 @@ def check_loop(d, r, period_s, max_overruns=None):
     # A FailSafe before the first Active is right only when the plant's
     # frames were still missing at the end of hpsd's start-up grace
     # ([supervisor] startup_grace_s, 1 s), i.e. at least that long after
-    # hpsd's first status frame (Init).
+    # hpsd's first status frame (Init). The grace runs from hpsd's start
+    # and that frame leaves at its first cycle, so a FailSafe at the end of
+    # the grace (a plant that starts late, e.g. after building a long
+    # two-track road) comes 1 s +- one period after it: the window is the
+    # grace less one period.
     sc = ctl["state_changes"]
     if sc and sc[0]["state"] == "Init" and "Active" in states:
         before = sc[1:states.index("Active")]
-        early = [s for s in before if s["t_s"] - sc[0]["t_s"] < 1.0]
-        check(not early, f"start-up: no FailSafe within the 1 s grace before the first Active "
+        early = [s for s in before if s["t_s"] - sc[0]["t_s"] < 1.0 - period_s]
+        check(not early, f"start-up: no FailSafe within the 1 s grace (less one period) before the first Active "
               f"({' -> '.join(s['state'] for s in sc[:states.index('Active') + 1])})")
     check(ctl["active_valve_commands"] > 0, f"{ctl['active_valve_commands']} active non-zero valve commands (loop closed)")
     return h
