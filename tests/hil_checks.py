@@ -7,6 +7,7 @@
   hil_checks.py fullcar-run DIR                 the full car on CAN FD: FD rates, the independent
                                                 E2E receiver, overruns, the plant's counters, lockstep
   hil_checks.py fullcar-agree DIR SIM_REPORT    full-car HIL vs hps-sim (peak roll, seat Wk), 1e-3
+                [--keys KEY...] [--corner-keys KEY...]  [other metrics; metrics of every corner]
   hil_checks.py failsafe DIR [--limit S]        neutral after the plant was killed
   hil_checks.py trigger SENSOR_DIR DEADLINE_DIR  hpsd's sensor-triggered cycle against the fixed
                                                 rate on the same scenario: every sample starts a
@@ -130,12 +131,16 @@ def check_loop(d, r, period_s, max_overruns=None):
     # A FailSafe before the first Active is right only when the plant's
     # frames were still missing at the end of hpsd's start-up grace
     # ([supervisor] startup_grace_s, 1 s), i.e. at least that long after
-    # hpsd's first status frame (Init).
+    # hpsd's first status frame (Init). The grace runs from hpsd's start
+    # and that frame leaves at its first cycle, so a FailSafe at the end of
+    # the grace (a plant that starts late, e.g. after building a long
+    # two-track road) comes 1 s +- one period after it: the window is the
+    # grace less one period.
     sc = ctl["state_changes"]
     if sc and sc[0]["state"] == "Init" and "Active" in states:
         before = sc[1:states.index("Active")]
-        early = [s for s in before if s["t_s"] - sc[0]["t_s"] < 1.0]
-        check(not early, f"start-up: no FailSafe within the 1 s grace before the first Active "
+        early = [s for s in before if s["t_s"] - sc[0]["t_s"] < 1.0 - period_s]
+        check(not early, f"start-up: no FailSafe within the 1 s grace (less one period) before the first Active "
               f"({' -> '.join(s['state'] for s in sc[:states.index('Active') + 1])})")
     check(ctl["active_valve_commands"] > 0, f"{ctl['active_valve_commands']} active non-zero valve commands (loop closed)")
     return h
@@ -271,10 +276,21 @@ def cmd_fullcar_agree(a):
     can = sim_report["params"]["controller"].get("can", {})
     check(can.get("fd") is True and can.get("corners") == [0, 1, 2, 3],
           f"hps-sim ran the four-corner controller's configuration (can.fd {can.get('fd')}, corners {can.get('corners')})")
-    for key in ("roll_peak_deg", "wk_rms_seat_m_s2"):
+    for key in a.keys:
         h, s = hil[key], sim[key]
         d = abs(h - s) / abs(s) if s else float("inf")
         check(d <= a.tol, f"{key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} (limit {a.tol:.0e})")
+    for key in a.info_keys:
+        h, s = hil[key], sim[key]
+        d = abs(h - s) / abs(s) if s else float("inf")
+        print(f"  info  {key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} (not judged)")
+    # Per corner (FL, FR, RL, RR), the keys asked for (e.g. stroke_peak_m).
+    for key in a.corner_keys:
+        for ch, cs in zip(hil["corners"], sim["corners"]):
+            h, s = ch[key], cs[key]
+            d = abs(h - s) / abs(s) if s else float("inf")
+            check(d <= a.tol, f"{cs['corner']} {key}: HIL {h:.9g}, sim {s:.9g}, relative difference {d:.2e} "
+                  f"(limit {a.tol:.0e})")
 
 
 def cmd_failsafe(a):
@@ -414,6 +430,12 @@ def main():
     fg.add_argument("sim_report")
     fg.add_argument("--variant", default="active")
     fg.add_argument("--tol", type=float, default=1e-3)
+    fg.add_argument("--keys", nargs="+", default=["roll_peak_deg", "wk_rms_seat_m_s2"], metavar="KEY",
+                    help="the vehicle metrics compared (default: roll_peak_deg wk_rms_seat_m_s2)")
+    fg.add_argument("--info-keys", nargs="+", default=[], metavar="KEY",
+                    help="vehicle metrics whose difference is printed, not judged")
+    fg.add_argument("--corner-keys", nargs="+", default=[], metavar="KEY",
+                    help="also compare these metrics of every corner (e.g. stroke_peak_m dtl_rms)")
     f = sub.add_parser("failsafe")
     f.add_argument("dir")
     f.add_argument("--limit", type=float, default=0.020)
