@@ -3,12 +3,18 @@
 # wake-up lateness against cyclictest's, its reaction time against a bare C
 # reflector's.
 #
-#   hil/bench-vm.sh --out DIR [--kernel rt|stock] [--vm-clock virtual|host] [SCENARIO]
+#   hil/bench-vm.sh --out DIR [--kernel rt|stock] [--vm-clock virtual|host]
+#                   [--bins DIR] [SCENARIO]
 #
+# --bins DIR takes hpsd, hps-plant and hps-sim from DIR instead of building
+# them (a copy of another build, to set two builds side by side).
 # One VM boot (hil/vm/run-vm.sh; run it under `flock /tmp/hps-vm.lock`),
-# first the timer floor and hpsd alone, as long as SCENARIO lasts:
-#   cyclictest cyclictest -m -p 50 -i 1000 -l N -q -h 2000 (rt-tests, from the
-#              host's package with its libraries, via run-vm.sh --bin)
+# first the cost of the system calls on the receive-and-answer path
+# (hil/bench/syscalls.c, in the guest on vcan0 and on the host without CAN),
+# then the timer floor and hpsd alone, as long as SCENARIO lasts:
+#   cyclictest cyclictest -m -p 50 -i 1000 -l N -q -N -h 100000 (rt-tests,
+#              from the host's package with its libraries, via run-vm.sh
+#              --bin): a histogram of 1 ns buckets up to 100 us
 #   baseline   hpsd alone at SCHED_FIFO 50, trigger = "deadline", 1 kHz (the
 #              deadline session's BASELINE_S): its wake-up lateness
 # then the plant on SCENARIO (default config/scenarios/paper.toml) three times:
@@ -20,18 +26,19 @@
 # and writes DIR/perf-vm.json (hil/bench_vm.py): wake-up lateness p50/p99/max
 # of cyclictest and of hpsd alone with their ratios; sensor frame to answer
 # on the bus, p50/p99/max, for each of the three, the ratios to the
-# reflector's p99; and hpsd's closing summaries (sample age, wake-up
-# lateness, compute, overruns).
+# reflector's p99; hpsd's closing summaries (sample age, wake-up
+# lateness, compute, overruns); and the system calls' costs.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/.." && pwd)
-out="" kernel=rt vm_clock=${HPS_VM_CLOCK:-virtual} scenario="$root/config/scenarios/paper.toml"
+out="" bins="" kernel=rt vm_clock=${HPS_VM_CLOCK:-virtual} scenario="$root/config/scenarios/paper.toml"
 while [ $# -gt 0 ]; do
     case $1 in
         --out) out=${2:?--out needs a directory}; shift ;;
+        --bins) bins=${2:?--bins needs a directory}; shift ;;
         --kernel) kernel=${2:?--kernel needs rt or stock}; shift ;;
         --vm-clock) vm_clock=${2:?--vm-clock needs virtual or host}; shift ;;
-        -h|--help) sed -n '2,26p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
+        -h|--help) sed -n '2,34p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
         -*) echo "bench-vm.sh: unknown option $1" >&2; exit 2 ;;
         *) scenario=$1 ;;
     esac
@@ -65,14 +72,23 @@ fi
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 rm -rf "$out/in" "$out/reflector" "$out/deadline" "$out/sensor" "$out/bin" "$out/lib" "$out/perf-vm.json" \
-    "$out/cyclictest.txt"
-(cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
-bin="$root/target/release"
+    "$out/cyclictest.txt" "$out/syscalls.txt" "$out/syscalls-host.txt"
+if [ -n "$bins" ]; then
+    bin=$(cd "$bins" && pwd)
+    for b in hpsd hps-plant hps-sim; do
+        [ -x "$bin/$b" ] || { echo "bench-vm.sh: --bins $bins has no $b" >&2; exit 2; }
+    done
+else
+    (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
+    bin="$root/target/release"
+fi
 duration=$("$bin/hps-sim" --print-duration "$scenario")
 loops=$(awk -v d="$duration" 'BEGIN { printf "%d", d * 1000 }')
 seconds=$(awk -v d="$duration" 'BEGIN { printf "%d", d + 0.999 }')
 mkdir -p "$out/in" "$out/reflector"
 gcc -O2 -Wall -Wextra -Werror -o "$out/in/hps-reflector" "$here/bench/reflector.c"
+gcc -O2 -Wall -Wextra -Werror -o "$out/in/hps-syscalls" "$here/bench/syscalls.c"
+"$out/in/hps-syscalls" > "$out/syscalls-host.txt" 2> /dev/null || true
 cp -r "$root/config" "$out/in/config"
 cp -r "$root/config" "$out/in/sensor-config"
 sed -i 's/^trigger = "deadline" /trigger = "sensor"   /' "$out/in/sensor-config/hpsd.toml"
@@ -83,8 +99,11 @@ cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
 set -eu
 s=$guest_scenario
+# The system calls of the receive-and-answer path, on vcan0.
+hps-syscalls vcan0 > /share/syscalls.txt 2> /share/syscalls.err || true
 # The timer floor: cyclictest as long as the scenario, 1 kHz, SCHED_FIFO 50.
-cyclictest -m -p 50 -i 1000 -l $loops -q -h 2000 > /share/cyclictest.txt 2> /share/cyclictest.err || true
+cyclictest -m -p 50 -i 1000 -l $loops -q -N -h 100000 > /tmp/cyclictest.txt 2> /share/cyclictest.err || true
+mv /tmp/cyclictest.txt /share/cyclictest.txt
 # The reflector: the plant's sensor frames echoed, no hpsd.
 candump -L -r 4194304 vcan0 > /tmp/reflector.log &
 dump=\$!
@@ -103,5 +122,5 @@ GUEST
 timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", 5 * d * 12 + 240 }')
 "$here/vm/deps.sh"
 HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
-    --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$out/in/hps-reflector" --bin "$(command -v cyclictest)"
+    --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$out/in/hps-reflector" --bin "$out/in/hps-syscalls" --bin "$(command -v cyclictest)"
 python3 "$here/bench_vm.py" "$out" --kernel "$kernel" --clock "$vm_clock"
