@@ -6,7 +6,15 @@
 //! CAN FD frames, the full car: [`CanBus::open_fd`], which needs an
 //! interface with the CAN FD MTU of 72 bytes, e.g. `ip link set vcan0 mtu
 //! 72`). Frames come and go as [`Frame`]s with their format. Receiving never
-//! blocks the cycle: [`CanBus::recv`] returns `Ok(None)` when nothing is queued.
+//! blocks the cycle: [`CanBus::recv`] returns `Ok(None)` when nothing is queued,
+//! and [`CanBus::recv_queued`] hands out every frame queued now.
+//!
+//! Frames are read by `recvmmsg(2)`, up to [`RX_BATCH`] per call with their
+//! kernel receive timestamps (SO_TIMESTAMPNS), into buffers the bus owns (no
+//! allocation). A batch shorter than [`RX_BATCH`] means the queue was empty
+//! when it was read, so [`CanBus::recv_queued`] needs no further read that
+//! fails with EAGAIN: the sensor-triggered cycle's frame costs one system
+//! call, as a blocking `read` would.
 //!
 //! The socket subscribes to every CAN error frame. They are counted by class
 //! ([`ErrorFrameCounts`]: bus-off, controller problems such as error-passive,
@@ -21,7 +29,6 @@ use socketcan::{
     Frame as _, Socket, SocketOptions, StandardId,
 };
 use std::io;
-use std::time::UNIX_EPOCH;
 
 /// Bus errors.
 #[derive(Debug, thiserror::Error)]
@@ -238,6 +245,148 @@ impl RxFrame {
 /// canfd_frame)`).
 pub const CANFD_MTU: i32 = 72;
 
+/// Frames one `recvmmsg(2)` takes at most.
+pub const RX_BATCH: usize = 8;
+
+/// Room for one frame's control messages: SO_TIMESTAMPNS's `timespec` takes
+/// `CMSG_SPACE(16)` = 32 bytes on 64-bit Linux; a larger message would be
+/// cut (MSG_CTRUNC) and the frame refused.
+const RX_CTRL_BYTES: usize = 64;
+
+/// A control-message buffer, aligned for `cmsghdr`.
+#[repr(C, align(8))]
+#[derive(Clone, Copy)]
+struct CtrlBuf([u8; RX_CTRL_BYTES]);
+
+/// The frames of the last `recvmmsg` not yet handed out, in the bus's own
+/// buffers (a classic frame fills the first `CAN_MTU` bytes of its slot).
+struct RxQueue {
+    raw: [libc::canfd_frame; RX_BATCH],
+    ctrl: [CtrlBuf; RX_BATCH],
+    /// Bytes the kernel delivered (the frame's real size, MSG_TRUNC).
+    len: [usize; RX_BATCH],
+    /// The message's flags (MSG_CTRUNC).
+    flags: [i32; RX_BATCH],
+    /// Bytes of control messages.
+    ctrl_len: [usize; RX_BATCH],
+    /// Slots the last read filled.
+    filled: usize,
+    /// The next slot to hand out.
+    next: usize,
+}
+
+impl std::fmt::Debug for RxQueue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RxQueue")
+            .field("filled", &self.filled)
+            .field("next", &self.next)
+            .finish()
+    }
+}
+
+impl RxQueue {
+    fn new() -> Box<Self> {
+        // SAFETY: every field is plain data (integers and byte arrays), for
+        // which all zeroes is a valid value.
+        Box::new(unsafe { std::mem::zeroed() })
+    }
+
+    /// Read up to [`RX_BATCH`] frames without blocking into the slots:
+    /// how many (> 0), or the error (WouldBlock: none queued).
+    fn fill(&mut self, fd: std::os::fd::RawFd) -> io::Result<usize> {
+        // SAFETY (both): iovec and mmsghdr are plain data; all zeroes is valid.
+        let mut iov: [libc::iovec; RX_BATCH] = unsafe { std::mem::zeroed() };
+        let mut hdr: [libc::mmsghdr; RX_BATCH] = unsafe { std::mem::zeroed() };
+        for i in 0..RX_BATCH {
+            iov[i] = libc::iovec {
+                iov_base: (&mut self.raw[i] as *mut libc::canfd_frame).cast(),
+                iov_len: std::mem::size_of::<libc::canfd_frame>(),
+            };
+            let m = &mut hdr[i].msg_hdr;
+            m.msg_iov = &mut iov[i];
+            m.msg_iovlen = 1;
+            m.msg_control = self.ctrl[i].0.as_mut_ptr().cast();
+            m.msg_controllen = RX_CTRL_BYTES as _;
+        }
+        let n = loop {
+            // SAFETY: `hdr` holds RX_BATCH valid message headers, each with
+            // one iovec over its own slot and its own control buffer, all of
+            // which outlive the call; no timeout.
+            let n = unsafe {
+                libc::recvmmsg(
+                    fd,
+                    hdr.as_mut_ptr(),
+                    RX_BATCH as libc::c_uint,
+                    libc::MSG_DONTWAIT | libc::MSG_TRUNC,
+                    std::ptr::null_mut(),
+                )
+            };
+            if n >= 0 {
+                break n as usize;
+            }
+            let e = io::Error::last_os_error();
+            if e.kind() != io::ErrorKind::Interrupted {
+                return Err(e);
+            }
+        };
+        for (i, h) in hdr.iter().enumerate().take(n) {
+            self.len[i] = h.msg_len as usize;
+            self.flags[i] = h.msg_hdr.msg_flags;
+            self.ctrl_len[i] = h.msg_hdr.msg_controllen as usize;
+        }
+        (self.filled, self.next) = (n, 0);
+        Ok(n)
+    }
+
+    /// Slot `i`'s kernel receive time (SO_TIMESTAMPNS, CLOCK_REALTIME), ns
+    /// since the epoch, if it carries one.
+    fn stamp_ns(&self, i: usize) -> Option<i64> {
+        // SAFETY: msghdr is plain data; only its control fields are used.
+        let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
+        msg.msg_control = self.ctrl[i].0.as_ptr() as *mut libc::c_void;
+        msg.msg_controllen = self.ctrl_len[i] as _;
+        // SAFETY: `msg` describes the slot's control buffer as the kernel
+        // filled it (`ctrl_len` bytes); CMSG_FIRSTHDR/NXTHDR stay inside it.
+        let mut c = unsafe { libc::CMSG_FIRSTHDR(&msg) };
+        // SAFETY: a constant computation on a size.
+        let min_len = unsafe { libc::CMSG_LEN(std::mem::size_of::<libc::timespec>() as u32) };
+        while !c.is_null() {
+            // SAFETY: `c` points at a complete cmsghdr inside the buffer.
+            let h = unsafe { &*c };
+            if h.cmsg_level == libc::SOL_SOCKET
+                && h.cmsg_type == libc::SCM_TIMESTAMPNS
+                && h.cmsg_len as usize >= min_len as usize
+            {
+                // SAFETY: the message holds a whole timespec (cmsg_len).
+                let ts: libc::timespec =
+                    unsafe { std::ptr::read_unaligned(libc::CMSG_DATA(c).cast()) };
+                let ns = ts.tv_sec * 1_000_000_000 + ts.tv_nsec;
+                return (ns >= 0).then_some(ns);
+            }
+            // SAFETY: as for CMSG_FIRSTHDR.
+            c = unsafe { libc::CMSG_NXTHDR(&msg, c) };
+        }
+        None
+    }
+
+    /// Slot `i` as the socket's frame type: classic (`CAN_MTU` bytes) or, on
+    /// an FD socket, FD (`CANFD_MTU`); any other size is refused.
+    fn frame(&self, i: usize, fd_socket: bool) -> Option<CanAnyFrame> {
+        let raw = &self.raw[i];
+        match self.len[i] {
+            libc::CAN_MTU => {
+                // SAFETY: a classic frame is the first CAN_MTU bytes of the
+                // slot, laid out as can_frame (the kernel ABI), all written.
+                let classic: libc::can_frame =
+                    unsafe { std::ptr::read_unaligned((raw as *const libc::canfd_frame).cast()) };
+                Some(CanFrame::from(classic).into())
+            }
+            libc::CANFD_MTU if fd_socket => Some(CanFdFrame::from(*raw).into()),
+            _ => None,
+        }
+    }
+}
+
 /// The socket: classic frames only, or classic and FD.
 #[derive(Debug)]
 enum Sock {
@@ -262,6 +411,7 @@ pub struct CanBus {
     iface: String,
     /// Error frames seen on this socket, by class.
     pub error_frames: ErrorFrameCounts,
+    rx: Box<RxQueue>,
 }
 
 impl CanBus {
@@ -313,6 +463,7 @@ impl CanBus {
             sock,
             iface: iface.to_string(),
             error_frames: ErrorFrameCounts::default(),
+            rx: RxQueue::new(),
         };
         if fd {
             let mtu = bus.mtu().map_err(|error| BusError::Open {
@@ -407,22 +558,61 @@ impl CanBus {
     /// one is returned as [`LinkFault::BusOff`].
     pub fn recv(&mut self) -> Result<Option<RxFrame>, LinkFault> {
         loop {
-            let read = match &self.sock {
-                Sock::Classic(s) => s
-                    .read_frame_with_timestamps()
-                    .map(|(f, ts)| (CanAnyFrame::from(f), ts)),
-                Sock::Fd(s) => s.read_frame_with_timestamps(),
-            };
-            let (frame, ts) = match read {
-                Ok(x) => x,
+            if let Some(f) = self.next_buffered()? {
+                return Ok(Some(f));
+            }
+            match self.rx.fill(self.raw_fd()) {
+                Ok(_) => {}
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(LinkFault::from_io(&e)),
+            }
+        }
+    }
+
+    /// Every data frame queued now, in order, to `each`: the frames
+    /// [`recv`](Self::recv) would return until `None`, in as few reads as
+    /// that takes (a batch shorter than [`RX_BATCH`] ends it, without a read
+    /// that fails with EAGAIN). On an error the frames after it stay queued
+    /// for the next call.
+    pub fn recv_queued(&mut self, mut each: impl FnMut(RxFrame)) -> Result<(), LinkFault> {
+        // Left over from `recv` or an error: handed out first.
+        while let Some(f) = self.next_buffered()? {
+            each(f);
+        }
+        loop {
+            let n = match self.rx.fill(self.raw_fd()) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(()),
                 Err(e) => return Err(LinkFault::from_io(&e)),
             };
-            let rx_realtime_ns = ts
-                .socket
-                .and_then(|t| t.duration_since(UNIX_EPOCH).ok())
-                .map_or_else(super::clock::realtime_ns, |d| d.as_nanos() as i64);
+            while let Some(f) = self.next_buffered()? {
+                each(f);
+            }
+            if n < RX_BATCH {
+                return Ok(());
+            }
+        }
+    }
+
+    /// The next data frame of the last read, if any is left: error frames
+    /// are counted (a bus-off one returned as [`LinkFault::BusOff`]), remote
+    /// frames and lengths the format does not have skipped.
+    fn next_buffered(&mut self) -> Result<Option<RxFrame>, LinkFault> {
+        while self.rx.next < self.rx.filled {
+            let i = self.rx.next;
+            self.rx.next += 1;
+            // A frame whose control messages were cut, or of a size the
+            // socket does not carry: refused, as the kernel never sends one.
+            if self.rx.flags[i] & libc::MSG_CTRUNC != 0 {
+                return Err(LinkFault::Os(libc::EIO));
+            }
+            let Some(frame) = self.rx.frame(i, self.is_fd()) else {
+                return Err(LinkFault::Os(libc::EIO));
+            };
+            let rx_realtime_ns = self
+                .rx
+                .stamp_ns(i)
+                .unwrap_or_else(super::clock::realtime_ns);
             let frame = match frame {
                 CanAnyFrame::Normal(d) => Frame::new(d.raw_id(), FrameFormat::Classic, d.data()),
                 CanAnyFrame::Fd(d) => Frame::new(d.raw_id(), FrameFormat::Fd, d.data()),
@@ -444,6 +634,7 @@ impl CanBus {
                 }));
             }
         }
+        Ok(None)
     }
 
     /// Send one frame (standard 11-bit ID): classic, or FD with bit-rate
@@ -510,6 +701,106 @@ mod tests {
         assert!(!f(libc::ENOBUFS).needs_reopen());
         assert!(!f(libc::EIO).needs_reopen());
         assert!(LinkFault::Os(libc::EIO).to_string().contains("os error 5"));
+    }
+
+    /// A queue slot as the kernel fills it: `len` bytes of `raw`, with a
+    /// SO_TIMESTAMPNS message of `stamp` if given.
+    fn slot(
+        q: &mut RxQueue,
+        i: usize,
+        raw: libc::canfd_frame,
+        len: usize,
+        stamp: Option<(i64, i64)>,
+    ) {
+        q.raw[i] = raw;
+        q.len[i] = len;
+        q.flags[i] = 0;
+        q.ctrl[i] = CtrlBuf([0; RX_CTRL_BYTES]);
+        q.ctrl_len[i] = 0;
+        if let Some((sec, nsec)) = stamp {
+            // SAFETY: as in `stamp_ns`: a msghdr over the slot's buffer,
+            // which has room for one timespec message (CMSG_SPACE(16) = 32).
+            unsafe {
+                let mut msg: libc::msghdr = std::mem::zeroed();
+                msg.msg_control = q.ctrl[i].0.as_mut_ptr().cast();
+                msg.msg_controllen = RX_CTRL_BYTES as _;
+                let c = libc::CMSG_FIRSTHDR(&msg);
+                (*c).cmsg_level = libc::SOL_SOCKET;
+                (*c).cmsg_type = libc::SCM_TIMESTAMPNS;
+                (*c).cmsg_len = libc::CMSG_LEN(16) as _;
+                let ts = libc::timespec {
+                    tv_sec: sec,
+                    tv_nsec: nsec,
+                };
+                std::ptr::write_unaligned(libc::CMSG_DATA(c).cast(), ts);
+                q.ctrl_len[i] = libc::CMSG_SPACE(16) as usize;
+            }
+        }
+    }
+
+    fn raw(can_id: u32, data: &[u8]) -> libc::canfd_frame {
+        // SAFETY: plain data.
+        let mut f: libc::canfd_frame = unsafe { std::mem::zeroed() };
+        f.can_id = can_id;
+        f.len = data.len() as u8;
+        f.data[..data.len()].copy_from_slice(data);
+        f
+    }
+
+    #[test]
+    fn received_slots_give_their_frame_and_kernel_time() {
+        let mut q = RxQueue::new();
+        slot(
+            &mut q,
+            0,
+            raw(0x100, &[1, 2, 3, 4, 5, 6, 7, 8]),
+            libc::CAN_MTU,
+            Some((1_700_000_000, 123_456_789)),
+        );
+        assert_eq!(q.stamp_ns(0), Some(1_700_000_000_123_456_789));
+        match q.frame(0, false) {
+            Some(CanAnyFrame::Normal(d)) => {
+                assert_eq!(
+                    (d.raw_id(), d.data()),
+                    (0x100, &[1, 2, 3, 4, 5, 6, 7, 8][..])
+                )
+            }
+            f => panic!("{f:?}"),
+        }
+        // Without a timestamp message: none (the caller reads the clock).
+        slot(&mut q, 1, raw(0x0A0, &[0; 8]), libc::CAN_MTU, None);
+        assert_eq!(q.stamp_ns(1), None);
+        // An FD frame only on an FD socket; other sizes never.
+        slot(
+            &mut q,
+            2,
+            raw(0x110, &[9; 48]),
+            libc::CANFD_MTU,
+            Some((1, 2)),
+        );
+        assert!(matches!(q.frame(2, true), Some(CanAnyFrame::Fd(d)) if d.data() == [9; 48]));
+        assert!(q.frame(2, false).is_none());
+        slot(&mut q, 3, raw(0x100, &[0; 8]), 20, None);
+        assert!(q.frame(3, true).is_none());
+        // Error and remote frames keep their kind.
+        slot(
+            &mut q,
+            4,
+            raw(libc::CAN_ERR_FLAG | CAN_ERR_BUSOFF, &[0; 8]),
+            libc::CAN_MTU,
+            None,
+        );
+        assert!(
+            matches!(q.frame(4, false), Some(CanAnyFrame::Error(e)) if ErrorClass::of(e.error_bits()) == ErrorClass::BusOff)
+        );
+        slot(
+            &mut q,
+            5,
+            raw(0x100 | libc::CAN_RTR_FLAG, &[]),
+            libc::CAN_MTU,
+            None,
+        );
+        assert!(matches!(q.frame(5, false), Some(CanAnyFrame::Remote(_))));
     }
 
     #[test]

@@ -126,34 +126,34 @@ impl Link {
 
     /// Feed every queued frame to the core, receive times mapped from the
     /// kernel's CLOCK_REALTIME stamps onto the core's time base (monotonic
-    /// ns since `t0_ns`, in s); after each frame `seen(core, rx_mono_ns)`.
+    /// ns since `t0_ns`, in s) with `real_minus_mono_ns`
+    /// ([`clock::realtime_minus_monotonic_ns`]); after each frame
+    /// `seen(core, rx_mono_ns)`.
     fn drain(
         &mut self,
         core: &mut dyn CycleCore,
         t0_ns: i64,
+        real_minus_mono_ns: i64,
         mut seen: impl FnMut(&dyn CycleCore, i64),
     ) -> Drained {
         let Some(bus) = self.bus.as_mut() else {
             return Drained::Empty;
         };
         let mono = clock::monotonic_ns();
-        let real_minus_mono = clock::realtime_minus_monotonic_ns();
-        loop {
-            match bus.recv() {
-                Ok(Some(f)) => {
-                    let rx_mono = f.rx_monotonic_ns(real_minus_mono).min(mono);
-                    core.on_frame((rx_mono - t0_ns) as f64 * 1e-9, &f.frame);
-                    seen(&*core, rx_mono);
+        let read = bus.recv_queued(|f| {
+            let rx_mono = f.rx_monotonic_ns(real_minus_mono_ns).min(mono);
+            core.on_frame((rx_mono - t0_ns) as f64 * 1e-9, &f.frame);
+            seen(&*core, rx_mono);
+        });
+        match read {
+            Ok(()) => Drained::Empty,
+            Err(e) if e.needs_reopen() => Drained::Lost(e),
+            Err(e) => {
+                self.recv_errors += 1;
+                if self.recv_errors.is_power_of_two() {
+                    tracing::warn!(error = %e, count = self.recv_errors, "CAN receive error");
                 }
-                Ok(None) => return Drained::Empty,
-                Err(e) if e.needs_reopen() => return Drained::Lost(e),
-                Err(e) => {
-                    self.recv_errors += 1;
-                    if self.recv_errors.is_power_of_two() {
-                        tracing::warn!(error = %e, count = self.recv_errors, "CAN receive error");
-                    }
-                    return Drained::Error;
-                }
+                Drained::Error
             }
         }
     }
@@ -230,6 +230,11 @@ impl Pace {
 /// it came sooner), or the timeout. Waits with ppoll on the socket up to
 /// the absolute timeout; without a socket (bus lost) or after a receive
 /// error it sleeps to the timeout. A bus lost meanwhile is handled here.
+///
+/// Between the frame and the return nothing but its read (one recvmmsg,
+/// which also tells the queue is empty) and the core's `on_frame`: the
+/// clocks' offset is taken before the wait, and a sample past its hold-off
+/// returns without a sleep.
 fn wait_for_sample(
     window: TriggerWindow,
     link: &mut Link,
@@ -237,8 +242,9 @@ fn wait_for_sample(
     t0_ns: i64,
 ) -> Served {
     let mut trigger_rx_ns = None;
+    let mut real_minus_mono_ns = clock::realtime_minus_monotonic_ns();
     loop {
-        let drained = link.drain(core, t0_ns, |c, rx_ns| {
+        let drained = link.drain(core, t0_ns, real_minus_mono_ns, |c, rx_ns| {
             if trigger_rx_ns.is_none() && c.sample_complete() {
                 trigger_rx_ns = Some(rx_ns);
             }
@@ -249,7 +255,11 @@ fn wait_for_sample(
             let sample_rx_ns = core
                 .last_sensor_rx_s()
                 .map_or(rx_ns, |s| t0_ns + (s * 1e9).round() as i64);
-            clock::sleep_until_ns(window.due_ns(rx_ns));
+            // A receive time is past: only a later hold-off is slept to.
+            let due_ns = window.due_ns(rx_ns);
+            if due_ns > rx_ns {
+                clock::sleep_until_ns(due_ns);
+            }
             return Served::Sample {
                 trigger_rx_ns: rx_ns,
                 sample_rx_ns,
@@ -263,6 +273,7 @@ fn wait_for_sample(
             Drained::Error => false,
             Drained::Empty => match link.bus.as_ref() {
                 Some(bus) => {
+                    real_minus_mono_ns = clock::realtime_minus_monotonic_ns();
                     clock::wait_readable_until_ns(bus.raw_fd(), window.timeout_ns).unwrap_or(false)
                 }
                 None => false,
@@ -405,11 +416,13 @@ pub fn run_cycle(
     // Receive time of the sample the previous Active cycle used.
     let mut used_rx_s: Option<f64> = None;
     loop {
-        let wake = match &mut pace {
-            Pace::Deadline(t) => t.wait(),
+        // `sampled`: the wait just read the queue to its end (a sample).
+        let (wake, sampled) = match &mut pace {
+            Pace::Deadline(t) => (t.wait(), false),
             Pace::Sensor(p) => {
                 let served = wait_for_sample(p.window(), &mut link, core, t0);
-                p.serve(served, clock::monotonic_ns())
+                let sampled = matches!(served, Served::Sample { .. });
+                (p.serve(served, clock::monotonic_ns()), sampled)
             }
         };
         if let Ok(new) = reload.try_recv() {
@@ -435,9 +448,12 @@ pub fn run_cycle(
         let mono = clock::monotonic_ns();
         // The cycle that gets the bus back sends before it receives: its
         // status frame (due at once) tells the bus the state the outage left.
+        // After a sample the wait has just found the queue empty: the tick
+        // follows at once, without another read.
         let reopened = link.poll_reopen(mono, core);
-        if !reopened {
-            if let Drained::Lost(e) = link.drain(core, t0, |_, _| {}) {
+        if !reopened && !sampled {
+            let real_minus_mono_ns = clock::realtime_minus_monotonic_ns();
+            if let Drained::Lost(e) = link.drain(core, t0, real_minus_mono_ns, |_, _| {}) {
                 link.lose(e, mono, core);
             }
         }
