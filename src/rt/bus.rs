@@ -332,7 +332,7 @@ impl RxQueue {
         for (i, h) in hdr.iter().enumerate().take(n) {
             self.len[i] = h.msg_len as usize;
             self.flags[i] = h.msg_hdr.msg_flags;
-            self.ctrl_len[i] = h.msg_hdr.msg_controllen as usize;
+            self.ctrl_len[i] = h.msg_hdr.msg_controllen as _;
         }
         (self.filled, self.next) = (n, 0);
         Ok(n)
