@@ -206,7 +206,8 @@ enum LogGuard {
 /// summary) never waits on journald (`hps::rt::journal`) or on the pipe or
 /// file behind stderr (tracing-appender). In the VM, where stderr is a file
 /// on the 9p share, a blocking write once stalled the cycle for 224 ms. The
-/// returned guard drains the queue at exit.
+/// returned guard drains the queue at exit. Both queues hold
+/// [`hps::rt::journal::QUEUE_LEN`] lines.
 fn init_tracing(level: &str) -> LogGuard {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
@@ -226,7 +227,13 @@ fn init_tracing(level: &str) -> LogGuard {
         None
     };
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let (writer, guard) = tracing_appender::non_blocking(std::io::stderr());
+    // A queue as long as the journal's: tracing-appender's default of
+    // 128 000 lines is a channel whose slots are written at creation, 4 MiB
+    // resident, half of hpsd's footprint for a log of a few lines a second.
+    let (writer, guard) = tracing_appender::non_blocking::NonBlockingBuilder::default()
+        .buffered_lines_limit(hps::rt::journal::QUEUE_LEN)
+        .lossy(true)
+        .finish(std::io::stderr());
     registry
         .with(
             tracing_subscriber::fmt::layer()
