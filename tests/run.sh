@@ -57,6 +57,8 @@ if [ "$vm" -eq 1 ]; then
     step "fault injection in the VM (faults.json)" hil/run.sh --vm --faults --out out/ci/faults
     step "full-car fault injection in the VM (faults.json)" hil/run.sh --vm --faults --car full --out out/ci/faults-fullcar
     step "systemd as PID 1 in the VM (install, READY, watchdog, journal)" tests/systemd_vm.sh
+    step "performance figures: hil/bench.sh --short writes a complete perf.json (figures not judged)" \
+        hil/bench.sh --short --out out/ci/perf
 fi
 
 echo
