@@ -23,7 +23,7 @@
 # Writes DIR/perf.json (hil/perf.py assemble: every figure with its value,
 # unit, floor, ratio, goal and whether it is met; the machine; the commands)
 # and checks it is complete (hil/perf.py check). Without --short a run takes
-# about 10 minutes plus the wait for the VM lock; T = 20 s.
+# about 7 minutes plus the wait for the VM lock; T = 20 s.
 # --short (CI): T = 3 s, the VM boots on config/scenarios/speed-hump.toml
 # (6 s) and the footprint's short window; a few minutes. Its figures are
 # not judged (timing on a shared machine is noise), only the file's

@@ -76,11 +76,9 @@ def footprint(d, kernel):
 def machine(short):
     """The host's facts, printed as JSON (bench.sh writes DIR/machine.json)."""
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
     def git(*args):
         try:
-            return subprocess.run(["git", "-C", root, *args], capture_output=True, text=True, check=True).stdout.strip()
+            return subprocess.run(["git", "-C", ROOT, *args], capture_output=True, text=True, check=True).stdout.strip()
         except (OSError, subprocess.CalledProcessError):
             return None
 
@@ -131,6 +129,15 @@ def kernel_of(log):
         m = re.search(r"run-vm: booting (\S+)", line)
         if m:
             return m[1]
+    return None
+
+
+def vm_wall_s(log):
+    """The wall-clock seconds of run-vm.sh's boot (its `wall Ns` line), None if absent."""
+    for line in open(log):
+        m = re.search(r"run-vm: guest.sh exit status .* wall ([0-9.]+)s", line)
+        if m:
+            return float(m[1])
     return None
 
 
@@ -193,12 +200,15 @@ def assemble(d):
     m = json.load(open(f"{d}/machine.json"))
     m["guest_kernels"] = {k: kernel_of(f"{d}/vm-{k}.log") for k in KERNELS}
     m["footprint_kernel"] = kernel_of(f"{d}/footprint.log")
+    m["vm_boot_wall_s"] = {**{f"vm-{k}": vm_wall_s(f"{d}/vm-{k}.log") for k in KERNELS},
+                           "footprint": vm_wall_s(f"{d}/footprint.log")}
     m["load_average"] = {p: [float(x) for x in open(f"{d}/host/{p}.load").read().split()] for p in ("sim", "tune")}
     r = {
         "what": "hil/bench.sh: every performance figure beside its floor (a reference measured in the same run) "
                 "or its goal; ratio = value / floor; met: the ratio within the goal (null: a figure without a goal)",
         "machine": m,
-        "commands": open(f"{d}/commands.txt").read().splitlines(),
+        # The repository's own path is left out: the commands run from its root.
+        "commands": [c.replace(ROOT + "/", "").rstrip() for c in open(f"{d}/commands.txt").read().splitlines()],
         "figures": f,
         "raw": {"plant": {"quarter": q, "full": full}, "footprint": fp},
     }
@@ -207,8 +217,9 @@ def assemble(d):
 
 
 KERNELS = ("rt", "stock")
-EXPECTED = [f"{x}_{k}" for k in KERNELS for x in ("wakeup_p50", "wakeup_p99", "wakeup_max", "reaction_sensor_p99",
-                                                 "reaction_deadline_p99", "sample_age_p99_sensor")] + [
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+EXPECTED = [f"{x}_{k}" for x in ("wakeup_p50", "wakeup_p99", "wakeup_max") for k in KERNELS] + [
+    f"{x}_{k}" for x in ("reaction_sensor_p99", "reaction_deadline_p99", "sample_age_p99_sensor") for k in KERNELS] + [
     "plant_speed_quarter", "plant_speed_full", "rss_one", "rss_four", "cpu_one", "cpu_four", "compute_p99_four",
     "plant_cost_four", "sim_runs_2cores", "tune_runs_2cores"]
 MACHINE = ("cpu_model", "cpus", "host_kernel", "vm_clock", "commit", "guest_kernels", "footprint_kernel")
@@ -290,7 +301,7 @@ def render(r):
         goal = "" if g is None else (f"≤ {g['ratio_max']:g}" if "ratio_max" in g else f"≥ {g['ratio_min']:g}")
         met = "" if x["met"] is None else ("yes" if x["met"] else "**no**")
         lines.append(f"| {x['section']} | {x['what']} | {num(x['value'])} {x['unit']} | {num(x['floor'])} {x['unit']} "
-                     f"({x['floor_what']}) | {x['ratio']:.2f} | {goal} | {met} |")
+                     f"({x['floor_what']}) | {x['ratio']:.3g} | {goal} | {met} |")
     lines += ["", END]
     return lines
 
