@@ -52,6 +52,9 @@ fn the_committed_file_is_complete() {
     assert!(ok, "perf.py check refused hil/figures/perf.json:\n{err}");
 }
 
+/// A way of breaking a perf.json.
+type Breaker = Box<dyn Fn(&mut serde_json::Value)>;
+
 #[test]
 fn an_incomplete_or_inconsistent_file_is_refused() {
     let base = committed();
@@ -64,7 +67,7 @@ fn an_incomplete_or_inconsistent_file_is_refused() {
             .unwrap()
             .clone()
     };
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let cases: Vec<(&str, Breaker, &str)> = vec![
         (
             "missing",
             Box::new(move |d| {
