@@ -15,6 +15,8 @@
 #   four        hpsd with config/hpsd-fullcar.toml (four corners, CAN FD),
 #               the full-car plant on double-lane-change.toml (step-steer.toml
 #               with --short)
+#   locked      the same with lock_memory = true (mlockall: every mapped page
+#               resident, the README's PREEMPT_RT setting)
 # For each process: VmRSS sampled every 0.5 s (the largest kept), VmHWM
 # and the thread count at the end of the window, CPU time over the window
 # from /proc/PID/task/*/schedstat (ns, every thread) and /proc/PID/stat
@@ -50,14 +52,18 @@ else
 fi
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
-rm -rf "$out/in" "$out/one" "$out/four" "$out/bin" "$out/lib" "$out/footprint.txt" "$out/footprint.json"
+rm -rf "$out/in" "$out/one" "$out/four" "$out/locked" "$out/bin" "$out/lib" "$out/footprint.txt" "$out/footprint.json"
 (cd "$root" && cargo build --release --quiet -p hps -p hps-hil --bins)
 bin="$root/target/release"
-mkdir -p "$out/in" "$out/one" "$out/four"
+mkdir -p "$out/in" "$out/one" "$out/four" "$out/locked"
 cp -r "$root/config" "$out/in/config"
 mkdir -p "$out/in/fullcar"
 cp -r "$root/config/." "$out/in/fullcar/"
 cp "$root/config/hpsd-fullcar.toml" "$out/in/fullcar/hpsd.toml"
+mkdir -p "$out/in/locked"
+cp -r "$root/config/." "$out/in/locked/"
+{ cat "$root/config/hpsd-fullcar.toml"; printf '\n[cycle]\nlock_memory = true\n'; } > "$out/in/locked/hpsd.toml"
+"$bin/hpsd" --check-config "$out/in/locked/hpsd.toml" | grep -q '^lock_memory = true'
 loops=$((window * 1000 + 3000))
 cat > "$out/guest.sh" <<GUEST
 #!/bin/sh
@@ -102,9 +108,10 @@ run() {
 }
 run one config $one
 run four fullcar $four
+run locked locked $four
 GUEST
 # Each run: 1 s + W s measured and the rest of its scenario; generous for TCG.
-timeout=$(( (3 * window + 40) * 12 + 240 ))
+timeout=$(( (4 * window + 55) * 12 + 240 ))
 "$here/vm/deps.sh"
 HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock virtual \
     --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$(command -v cyclictest)"

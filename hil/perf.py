@@ -53,14 +53,14 @@ def footprint(d, kernel):
             "vmlck_kib": f["vmlck_kb"],
             "threads": f["threads"],
         }
-    for name in ("one", "four"):
+    for name in ("one", "four", "locked"):
         if name in runs:
             s = closing_summary(f"{d}/{name}/hpsd.log") or {}
             runs[name]["summary"] = s
             if s.get("cycles"):
                 runs[name]["cpu_per_cycle_us"] = runs[name]["cpu_s"] / runs[name]["window_s"] * 1e6 / 1000.0
     r = {"what": "hpsd's resident memory and CPU time at 1 kHz in the VM (virtual clock) beside cyclictest's, "
-         "one corner and four", "kernel": kernel, "runs": runs}
+         "one corner and four, four also with lock_memory = true", "kernel": kernel, "runs": runs}
     json.dump(r, open(f"{d}/footprint.json", "w"), indent=2)
     for name, x in runs.items():
         print(f"{name:10s} RSS max {x['rss_max_kib']:6.0f} KiB  HWM {x['hwm_kib']:6.0f} KiB  locked {x['vmlck_kib']:6.0f} KiB  "
@@ -186,6 +186,8 @@ def assemble(d):
         f[f"cpu_{n}"] = figure("4", f"hpsd CPU at 1 kHz, {label}, with the plant (all threads)",
                                100.0 * fp[n]["cpu_fraction"], "% of a core", 100.0 * ct["cpu_fraction"],
                                "cyclictest -m -p 50 -i 1000, same boot")
+    f["rss_four_locked"] = figure("4", "hpsd resident memory (VmHWM) at 1 kHz, four corners, lock_memory = true (mlockall)",
+                                  fp["locked"]["hwm_kib"] / 1024.0, "MiB", 8.0, "goal 8 MiB", ("max", 1.0))
     f["compute_p99_four"] = figure("4", "cycle compute p99, four corners (scaling)",
                                    fp["four"]["summary"]["compute_p99_us"], "µs",
                                    fp["one"]["summary"]["compute_p99_us"], "the same, one corner")
@@ -220,7 +222,7 @@ KERNELS = ("rt", "stock")
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXPECTED = [f"{x}_{k}" for x in ("wakeup_p50", "wakeup_p99", "wakeup_max") for k in KERNELS] + [
     f"{x}_{k}" for x in ("reaction_sensor_p99", "reaction_deadline_p99", "sample_age_p99_sensor") for k in KERNELS] + [
-    "plant_speed_quarter", "plant_speed_full", "rss_one", "rss_four", "cpu_one", "cpu_four", "compute_p99_four",
+    "plant_speed_quarter", "plant_speed_full", "rss_one", "rss_four", "rss_four_locked", "cpu_one", "cpu_four", "compute_p99_four",
     "plant_cost_four", "sim_runs_2cores", "tune_runs_2cores"]
 MACHINE = ("cpu_model", "cpus", "host_kernel", "vm_clock", "commit", "guest_kernels", "footprint_kernel")
 

@@ -44,7 +44,18 @@ struct Args {
     rt_priority: Option<i32>,
 }
 
+/// The stack of threads hpsd does not build itself (tracing-appender's
+/// stderr writer), bytes, through std's `RUST_MIN_STACK`: with
+/// `lock_memory = true` every page of a thread's stack is resident, and the
+/// writer, which formats a line at a time, needs far less than std's 2 MiB.
+const DEFAULT_THREAD_STACK_BYTES: usize = 64 * 1024;
+
 fn main() -> ExitCode {
+    // Read by std at the first thread spawned with the default stack size;
+    // no thread exists yet. A value the user set is kept.
+    if std::env::var_os("RUST_MIN_STACK").is_none() {
+        std::env::set_var("RUST_MIN_STACK", DEFAULT_THREAD_STACK_BYTES.to_string());
+    }
     let args = Args::parse();
     match run(args) {
         Ok(code) => code,
@@ -93,6 +104,7 @@ fn run(args: Args) -> Result<ExitCode> {
         let cfg = cfg.clone();
         std::thread::Builder::new()
             .name("hpsd-cycle".into())
+            .stack_size(hps::rt::daemon::CYCLE_STACK_BYTES)
             .spawn(move || hps::rt::daemon::run_cycle(&cfg, core, bus, &stop, &dump, &reload_rx))?
     };
 

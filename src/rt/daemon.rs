@@ -381,6 +381,12 @@ impl CycleStats {
 /// Seconds between cycle summaries in the log.
 pub const SUMMARY_PERIOD_S: f64 = 10.0;
 
+/// The cycle thread's stack, bytes. With `lock_memory = true`, mlockall
+/// makes every page of each thread's stack resident, so std's default of
+/// 2 MiB would be 2 MiB of hpsd's footprint; the cycle (four corners with
+/// the LQG included) touches a few tens of KiB.
+pub const CYCLE_STACK_BYTES: usize = 256 * 1024;
+
 /// Run the cycle of `core` (the one-corner `Core` or the four-corner
 /// `CarCore`, as the configuration says) until `stop` is set; returns the
 /// whole-run statistics.

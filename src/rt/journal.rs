@@ -50,6 +50,10 @@ pub const JOURNAL_SOCKET: &str = "/run/systemd/journal/socket";
 /// Entries the queue holds before new ones are dropped.
 pub const QUEUE_LEN: usize = 1024;
 
+/// The journal writer thread's stack, bytes: it formats one entry at a time
+/// (std's default of 2 MiB would all be resident under mlockall).
+pub const WRITER_STACK_BYTES: usize = 64 * 1024;
+
 /// The longest the [`JournalGuard`] waits at exit for the queue to drain.
 pub const DRAIN_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(1);
 
@@ -228,6 +232,7 @@ pub fn layer_with_queue(
         let pending = pending.clone();
         std::thread::Builder::new()
             .name("hpsd-journal".into())
+            .stack_size(WRITER_STACK_BYTES)
             .spawn(move || write_all(&sock, &rx, &pending))?
     };
     Ok((
