@@ -24,8 +24,9 @@
 # unit, floor, ratio, goal and whether it is met; the machine; the commands)
 # and checks it is complete (hil/perf.py check). Without --short a run takes
 # about 7 minutes plus the wait for the VM lock; T = 20 s.
-# --short (CI): T = 3 s, the VM boots on config/scenarios/speed-hump.toml
-# (6 s) and the footprint's short window; a few minutes. Its figures are
+# --short (CI): T = 3 s, the plant bench in the release profile, the VM
+# boots on config/scenarios/speed-hump.toml (6 s) and the footprint's short
+# window; a few minutes. Its figures are
 # not judged (timing on a shared machine is noise), only the file's
 # completeness.
 set -euo pipefail
@@ -63,9 +64,15 @@ cargo build --release --quiet -p hps -p hps-hil --bins
 bin="$root/target/release"
 
 echo "bench.sh: plant"
+# --short takes the release profile, which the tests have built, instead
+# of the bench profile's whole-program build (minutes in a fresh clone, for
+# figures --short does not judge).
+bench_profile=()
+[ "$short" -eq 0 ] || bench_profile=(--profile release)
 for p in HydroCar FullCar; do
-    note "HPS_BENCH='$p\$' cargo bench -p hps-hil --bench plant"
-    HPS_BENCH="$p\$" cargo bench --quiet -p hps-hil --bench plant > "$out/host/plant-$p.txt" 2> "$out/host/plant-$p.err"
+    note "HPS_BENCH='$p\$' cargo bench -p hps-hil --bench plant ${bench_profile[*]}"
+    HPS_BENCH="$p\$" cargo bench --quiet -p hps-hil --bench plant "${bench_profile[@]}" \
+        > "$out/host/plant-$p.txt" 2> "$out/host/plant-$p.err"
 done
 
 # loop_runs SECONDS CPUS CMD...: CMD run again and again on CPUS for
