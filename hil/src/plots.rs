@@ -84,14 +84,7 @@ pub const FIGURES: [&str; 7] = [
 
 /// The figures of [`FIGURES`] drawn from the ground truth alone
 /// ([`write_trace_plots`]'s): all but the comparison.
-pub const TRACE_FIGURES: [&str; 6] = [
-    "displacement.svg",
-    "acceleration.svg",
-    "gas_pressure.svg",
-    "gas_stiffness.svg",
-    "damping.svg",
-    "stroke_spool.svg",
-];
+pub const TRACE_FIGURES: &[&str] = FIGURES.split_at(6).0;
 
 /// One run's ground truth as the time figures need it.
 #[derive(Debug, Clone, Copy)]
@@ -198,7 +191,7 @@ pub fn write_trace_plots(
     scenario_name: &str,
     runs: &[Trace<'_>],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    write_figures(out_dir, &TRACE_FIGURES, |i, path| {
+    write_figures(out_dir, TRACE_FIGURES, |i, path| {
         TRACE_FIGS[i](path, scenario_name, runs)
     })
 }

@@ -389,15 +389,16 @@ fn a_missing_bus_log_fails_the_report_after_the_plant_figures() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn the_full_car_figures_from_its_csv_and_the_fd_log() {
-    let dir = std::env::temp_dir().join(format!("hps-report-plots-{}-full", std::process::id()));
+/// A full-car run directory: hps-sim's ground truth of `scenario` (the
+/// plant's CSV has its columns) as `plant.csv`, beside the recorded FD
+/// session of the step steer as `candump.log`. Returns the directory and
+/// hps-sim's own output directory in it.
+fn full_car_run_dir(tag: &str, scenario: &Path) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("hps-report-plots-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let sim = dir.join("sim");
-    // The full car's ground truth as hps-sim writes it (the plant's CSV has
-    // its columns), beside a recorded FD session of the same scenario.
     let st = Command::new(env!("CARGO_BIN_EXE_hps-sim"))
-        .arg(root().join("tests/data/replay-step-steer.toml"))
+        .arg(scenario)
         .args(["--variant", "active", "--config"])
         .arg(root().join("config/hpsd-fullcar.toml"))
         .arg("--plant")
@@ -417,6 +418,14 @@ fn the_full_car_figures_from_its_csv_and_the_fd_log() {
         dir.join("candump.log"),
     )
     .unwrap();
+    (dir, sim)
+}
+
+#[test]
+fn the_full_car_figures_from_its_csv_and_the_fd_log() {
+    // The full car's ground truth beside a recorded FD session of the same
+    // scenario.
+    let (dir, sim) = full_car_run_dir("full", &root().join("tests/data/replay-step-steer.toml"));
     // Its metrics as the plant writes them, without the geometry (a run
     // that predates it): the staged plant parameters give it.
     let sim_report: Value =
@@ -500,30 +509,7 @@ fn the_svg_check_refuses_what_is_not_well_formed() {
 
 #[test]
 fn a_steer_ramp_gets_the_roll_gradient_figure_with_the_suspension_share() {
-    let dir = std::env::temp_dir().join(format!("hps-report-plots-{}-ramp", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let sim = dir.join("sim");
-    let st = Command::new(env!("CARGO_BIN_EXE_hps-sim"))
-        .arg(root().join("config/scenarios/ramp-steer.toml"))
-        .args(["--variant", "active", "--config"])
-        .arg(root().join("config/hpsd-fullcar.toml"))
-        .arg("--plant")
-        .arg(root().join("config/plant.toml"))
-        .arg("--out")
-        .arg(&sim)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    std::fs::copy(sim.join("active.csv"), dir.join("plant.csv")).unwrap();
-    std::fs::copy(
-        root().join("tests/data/replay-fullcar-step-steer.log"),
-        dir.join("candump.log"),
-    )
-    .unwrap();
+    let (dir, sim) = full_car_run_dir("ramp", &root().join("config/scenarios/ramp-steer.toml"));
     let sim_report: Value =
         serde_json::from_str(&std::fs::read_to_string(sim.join("report.json")).unwrap()).unwrap();
     let m = &sim_report["runs"][0]["metrics"];
