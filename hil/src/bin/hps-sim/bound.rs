@@ -195,7 +195,6 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
     };
     let passive_entry = row("passive (H2, linear)", &passive_h2, None, &mut table)?;
     let mut passive_wk = None;
-    let mut liftoffs = Vec::new();
     for &v in &scenario.variants {
         let r = sim::run(&scenario, &road, &pc, &cfg, v)
             .with_context(|| format!("simulating {}", v.name()))?;
@@ -217,14 +216,12 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         e["simulated_s"] = json!(scenario.duration_s);
         e["point"]["force_rms_n"] = serde_json::Value::Null;
         e["liftoff_s"] = json!(r.metrics.liftoff_s);
-        liftoffs.push(r.metrics.liftoff_s);
-        variants.push((v.name(), p, e));
+        variants.push((v.name(), p, e, r.metrics.liftoff_s));
     }
     let passive_sim = variants
         .iter()
-        .zip(&liftoffs)
-        .find(|(v, _)| v.0 == Variant::Passive.name())
-        .map(|(v, &l)| (v.1, l));
+        .find(|v| v.0 == Variant::Passive.name())
+        .map(|v| (v.1, v.3));
     let mut grip_text = String::new();
     let grip = match passive_sim {
         Some((p0, l0)) if l0 > 0.0 => {
@@ -245,7 +242,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
                 "car", "lift-off s", "Gaussian s", "× passive", "Gaussian ×", "Wk cut %"
             )?;
             let mut cars = Vec::new();
-            for ((name, p, _), &l) in variants.iter().zip(&liftoffs) {
+            for &(name, p, _, l) in &variants {
                 let g = gaussian_liftoff_fraction(p.dtl_rms) * scenario.duration_s;
                 let gr = gaussian_liftoff_fraction(p.dtl_rms) / f0;
                 let wk_cut = (1.0 - p.wk_rms_m_s2 / p0.wk_rms_m_s2) * 100.0;
