@@ -710,10 +710,15 @@ fn fig_gas_stiffness(path: &Path, scenario: &str, runs: &[Trace<'_>]) -> FigResu
 
 /// The `q`-quantile (0…1) of finite `v`, by nearest rank; NaN when empty.
 fn quantile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    quantile_of_sorted(v, q)
+}
+
+/// [`quantile`] of `v` already sorted ascending.
+fn quantile_of_sorted(v: &[f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
-    v.sort_by(f64::total_cmp);
     let i = (q * (v.len() - 1) as f64).round() as usize;
     v[i.min(v.len() - 1)]
 }

@@ -132,7 +132,7 @@ fn fig_sample_age(path: &Path, name: &str, timing: &BusTiming<'_>) -> FigResult 
         return Ok(false);
     }
     ages_us.sort_by(f64::total_cmp);
-    let q = |p: f64| ages_us[((ages_us.len() - 1) as f64 * p).round() as usize];
+    let q = |p: f64| super::quantile_of_sorted(&ages_us, p);
     let (p50, p99, max) = (q(0.5), q(0.99), q(1.0));
     let period_us = timing.sensor_period_s.map(|p| p * 1e6);
     let top = max.max(period_us.unwrap_or(0.0) * 1.05);
