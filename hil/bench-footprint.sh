@@ -63,7 +63,9 @@ cp "$root/config/hpsd-fullcar.toml" "$out/in/fullcar/hpsd.toml"
 mkdir -p "$out/in/locked"
 cp -r "$root/config/." "$out/in/locked/"
 { cat "$root/config/hpsd-fullcar.toml"; printf '\n[cycle]\nlock_memory = true\n'; } > "$out/in/locked/hpsd.toml"
-"$bin/hpsd" --check-config "$out/in/locked/hpsd.toml" | grep -q '^lock_memory = true'
+# Into a file, not a pipe: grep -q would close the pipe at its first match.
+"$bin/hpsd" --check-config "$out/in/locked/hpsd.toml" > "$out/in/locked/resolved.toml"
+grep -q '^lock_memory = true' "$out/in/locked/resolved.toml"
 loops=$((window * 1000 + 3000))
 cat > "$out/guest.sh" <<GUEST
 #!/bin/sh

@@ -13,13 +13,14 @@
 //! to stderr; neither ever blocks the thread that logs.
 //! Under systemd (`Type=notify`) it reports READY, STATUS, WATCHDOG and
 //! STOPPING through `$NOTIFY_SOCKET` (see `hps::rt::notify`).
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Parser;
 use hps::config::Config;
 
 use hps::rt::bus::CanBus;
 use hps::rt::daemon::Reload;
 use hps::rt::notify::{Notifier, LIVENESS};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -69,13 +70,24 @@ fn main() -> ExitCode {
 fn run(args: Args) -> Result<ExitCode> {
     if let Some(path) = &args.check_config {
         let cfg = Config::load(path)?;
-        println!("# {}: valid; resolved configuration:", path.display());
-        print!("{}", toml::to_string_pretty(&cfg.raw)?);
+        let mut text = format!("# {}: valid; resolved configuration:\n", path.display());
+        text.push_str(&toml::to_string_pretty(&cfg.raw)?);
         match cfg.full_car_budget() {
-            Some(fd) => print!("{fd}"),
-            None => print!("{}", cfg.bus_budget()),
+            Some(fd) => text.push_str(&fd.to_string()),
+            None => text.push_str(&cfg.bus_budget().to_string()),
         }
-        return Ok(ExitCode::SUCCESS);
+        // A reader that stops early (`| grep -q`, `| head`) closes the pipe:
+        // that ends the listing, it is not an error of the configuration.
+        let mut stdout = std::io::stdout().lock();
+        return match stdout
+            .write_all(text.as_bytes())
+            .and_then(|()| stdout.flush())
+        {
+            Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                Err(e).context("writing the configuration to stdout")
+            }
+            _ => Ok(ExitCode::SUCCESS),
+        };
     }
     let mut cfg = load(&args)?;
     let _log_flush = init_tracing(&cfg.log_level);

@@ -197,3 +197,19 @@ fn check_config_of_the_full_car_reports_every_fd_layout() {
         "{err}"
     );
 }
+
+#[test]
+fn check_config_into_a_closed_pipe_ends_quietly() {
+    // The reader is gone before hpsd writes a byte, as with `| grep -q` when
+    // grep has already matched: hpsd stops listing, with no panic and exit 0.
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_hpsd"))
+        .args(["--check-config", "config/hpsd-fullcar.toml"])
+        .stdout(writer)
+        .output()
+        .expect("run hpsd");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+}
