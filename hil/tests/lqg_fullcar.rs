@@ -194,3 +194,60 @@ fn the_full_cars_per_corner_lqg_is_robust_to_mass_and_precharge() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// The rms of the spool's fast part at corner `i` over `[from_s, to_s)`:
+/// the spool minus its centred 21-period mean, which a limit cycle at the
+/// valve's rate limit (tens of Hz) fills and the manoeuvre's slow command
+/// does not.
+fn spool_chatter_rms(r: &FullRunResult, i: usize, from_s: f64, to_s: f64) -> f64 {
+    const HALF: usize = 10;
+    let x: Vec<f64> = r
+        .records
+        .iter()
+        .map(|k| k.truth.corner[i].spool_x)
+        .collect();
+    let mut sum2 = 0.0;
+    let mut n = 0usize;
+    for (j, rec) in r.records.iter().enumerate().skip(HALF) {
+        if j + HALF >= x.len() || rec.t_s < from_s || rec.t_s >= to_s {
+            continue;
+        }
+        let mean = x[j - HALF..=j + HALF].iter().sum::<f64>() / (2 * HALF + 1) as f64;
+        sum2 += (x[j] - mean).powi(2);
+        n += 1;
+    }
+    (sum2 / n.max(1) as f64).sqrt()
+}
+
+#[test]
+fn the_step_steers_hold_has_no_spool_limit_cycle_and_the_body_stays_level() {
+    // The design of r_spool_step = 0 fell into a limit cycle at the spool
+    // rate limit in this hold (about 70 Hz, a fast part of 0.38 rms); the
+    // shipped design weighs the command's change, and the ride term's
+    // previous-command feedback takes its own share of the spool only.
+    let s = Scenario::load(&repo().join("config/scenarios/step-steer.toml")).unwrap();
+    let p = params();
+    let cfg = config();
+    let active = full_run(&s, &p, &cfg, Variant::Active);
+    let passive = full_run(&s, &p, &cfg, Variant::Passive);
+    // The hold: from 0.5 s after the step's rise to its end (0.65 to 3.65 s).
+    let (from_s, to_s) = (1.15, 3.65);
+    for i in 0..4 {
+        let rms = spool_chatter_rms(&active, i, from_s, to_s);
+        eprintln!("corner {i}: spool's fast part in the hold {rms:.4} rms");
+        assert!(
+            rms < 0.1,
+            "corner {i}: spool's fast part {rms:.3} rms in the hold: a limit cycle"
+        );
+    }
+    let peak = |r: &FullRunResult| {
+        r.records
+            .iter()
+            .map(|k| k.truth.roll_rad.abs())
+            .fold(0.0, f64::max)
+            .to_degrees()
+    };
+    let (a, pa) = (peak(&active), peak(&passive));
+    eprintln!("peak roll {a:.4}° against passive {pa:.3}°");
+    assert!(a <= 0.05 * pa, "peak roll {a}° against passive {pa}°");
+}

@@ -371,6 +371,10 @@ pub struct CarController {
     /// The LQG ride term's design and per-corner filters ([`CarStrategy::Lqg`]).
     lqg_gains: Option<Box<LqgGains>>,
     lqg: [LqgState; CORNERS],
+    /// Each corner's request at the last step besides the LQG ride term
+    /// (levelling, warp, rate feed-forward): the ride term's share of the
+    /// spool sent is the rest.
+    other_request: [f64; CORNERS],
 }
 
 impl CarController {
@@ -399,6 +403,7 @@ impl CarController {
             static_p,
             lqg_gains: None,
             lqg: [LqgState::default(); CORNERS],
+            other_request: [0.0; CORNERS],
             cfg,
             t,
             lt,
@@ -494,8 +499,8 @@ impl CarController {
     /// term's filters predict with them. Neutral corners send 0.
     pub fn commit(&mut self, sent: &[f64; CORNERS]) {
         if let (CarStrategy::Lqg, Some(g)) = (self.cfg.strategy, self.lqg_gains.as_deref()) {
-            for (l, &u) in self.lqg.iter_mut().zip(sent) {
-                l.commit_without_integral(g, u);
+            for ((l, &u), &other) in self.lqg.iter_mut().zip(sent).zip(&self.other_request) {
+                l.commit_without_integral(g, u, u - other);
             }
         }
     }
@@ -510,6 +515,7 @@ impl CarController {
         self.corner_excess = [0.0; CORNERS];
         self.warp_force_n = None;
         self.lqg = [LqgState::default(); CORNERS];
+        self.other_request = [0.0; CORNERS];
     }
 
     /// Anti-windup of mode `k`: its integrator may not move the way that
@@ -666,6 +672,7 @@ impl CarController {
                 0.0
             }
         });
+        self.other_request = std::array::from_fn(|i| level[i] + spool_ff[i]);
         let request: [f64; CORNERS] = std::array::from_fn(|i| level[i] + ride[i] + spool_ff[i]);
         let spool = request.map(|u| u.clamp(-1.0, 1.0));
         self.corner_excess = std::array::from_fn(|i| request[i] - spool[i]);

@@ -1013,11 +1013,16 @@ impl LqgState {
     }
 
     /// [`LqgState::commit`] without the stroke integral (which stays 0):
-    /// the full car's ride term, whose levelling is the modal PIs'.
-    pub fn commit_without_integral(&mut self, g: &LqgGains, sent: f64) {
+    /// the full car's ride term, whose levelling is the modal PIs'. The
+    /// estimate predicts with the whole spool `sent`; the feedback of the
+    /// previous command (`k_previous_command`) takes `own_share`, the part
+    /// of `sent` that was this term's (sent minus the other terms' requests).
+    /// With the whole of it, that feedback would repeat the levelling's and
+    /// feed-forward's commands of the period before on top of this period's.
+    pub fn commit_without_integral(&mut self, g: &LqgGains, sent: f64, own_share: f64) {
         self.z_m_s = 0.0;
         self.x = g.a * self.x + g.b * sent;
-        self.prev_sent = sent;
+        self.prev_sent = own_share;
     }
 
     /// The command sent this period (after the supervisor): predict the next
@@ -1449,6 +1454,17 @@ mod tests {
             (u - (0.5 * 0.4 - 10.0 * s.estimate()[0])).abs() < 1e-12,
             "{u}"
         );
+        // The full car's ride term: the estimate predicts with the whole
+        // spool sent, the feedback takes the term's own share of it.
+        let mut whole = LqgState::default();
+        let mut share = LqgState::default();
+        whole.update(&g, &y);
+        share.update(&g, &y);
+        whole.commit_without_integral(&g, 0.4, 0.4);
+        share.commit_without_integral(&g, 0.4, 0.1);
+        assert_eq!(whole.estimate(), share.estimate());
+        let (uw, us) = (whole.update(&g, &y), share.update(&g, &y));
+        assert!((uw - us - 0.5 * (0.4 - 0.1)).abs() < 1e-12, "{uw} {us}");
         // |k_p| > 1 alone makes the command grow each period: refused.
         let bad = toml_text(0.9, 0.0).replace(
             "k_integral = 2.0",
