@@ -60,6 +60,48 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
         );
     }
     assert_eq!(d.gains.p_b_op_pa, g.p_b_op_pa);
+    // The shipped file carries the gain schedule of config/lqg-schedule.toml:
+    // each of its regulators is what the design makes of that file.
+    let shipped_s = g
+        .schedule
+        .expect("config/lqg-quarter.toml has a [schedule]");
+    let ds = lqg::design_scheduled(
+        &p,
+        &options_of(&g),
+        Some(&schedule()),
+        g.dt_s,
+        g.pressure_every,
+    )
+    .unwrap()
+    .gains
+    .schedule
+    .unwrap();
+    assert_eq!(
+        (
+            shipped_s.len,
+            shipped_s.nominal,
+            shipped_s.wheel_accel_rms_m_s2
+        ),
+        (ds.len, ds.nominal, ds.wheel_accel_rms_m_s2)
+    );
+    assert_eq!(
+        (shipped_s.attack_s, shipped_s.release_s),
+        (ds.attack_s, ds.release_s)
+    );
+    for i in 0..ds.len {
+        assert!(
+            rel(ds.k_integral[i], shipped_s.k_integral[i]) < 1e-9,
+            "point {i}"
+        );
+        for j in 0..19 {
+            let (a, b) = (ds.k[i][(0, j)], shipped_s.k[i][(0, j)]);
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1e-6),
+                "schedule point {i}, k[{j}]: designed {a}, shipped {b}: regenerate \
+                 config/lqg-quarter.toml with hps-tune design --schedule config/lqg-schedule.toml"
+            );
+        }
+    }
 }
 
 fn class_c() -> Scenario {
@@ -206,7 +248,7 @@ fn schedule() -> ScheduleOptions {
     ScheduleOptions::from_toml_str(&text, "config/lqg-schedule.toml").unwrap()
 }
 
-fn scheduled_config(g: LqgGains) -> Config {
+fn config_with(g: LqgGains) -> Config {
     let mut cfg = config();
     cfg.lqg = Some(std::sync::Arc::new(g));
     cfg
@@ -269,21 +311,18 @@ fn a_scheduled_design_is_the_plain_design_of_each_points_weights() {
 fn the_schedule_rides_a_rough_road_with_its_grip_regulator() {
     let p = params();
     let o = options_of(&shipped());
-    let d = lqg::design_scheduled(
-        &p,
-        &o,
-        Some(&schedule()),
-        0.001,
-        p.bench.pressure_every as usize,
-    )
-    .unwrap();
-    let sched = scheduled_config(d.gains);
-    let plain = config();
+    // The shipped configuration (its gains file has the schedule) against
+    // the comfort design alone (the nominal regulator without the schedule).
+    let sched = config();
+    assert!(sched.lqg.as_ref().unwrap().schedule.is_some());
+    let d = lqg::design(&p, &o, 0.001, p.bench.pressure_every as usize).unwrap();
+    assert!(d.gains.schedule.is_none());
+    let plain = config_with(d.gains);
     let load =
         |name: &str| Scenario::load(&repo().join(format!("config/scenarios/{name}.toml"))).unwrap();
     // Class D at 20 m/s: the wheel acceleration's rms (some 46 m/s²) lies
     // beyond the grip point; the tyre leaves the road less than with the
-    // comfort design alone (measured: 0.96 s against 0.65 s;
+    // comfort design alone (measured: 0.66 s against 0.96 s;
     // the passive car 0.64 s).
     let d20 = load("iso8608-d-20ms");
     let (a, b) = (
@@ -338,7 +377,7 @@ fn a_weight_on_the_commands_step_keeps_it_inside_the_rate_limit() {
     );
     let back = LqgGains::from_toml_str(&lqg::to_toml(&d.gains, ""), "t").unwrap();
     assert_eq!(back.k_previous, d.gains.k_previous);
-    let weighted = scheduled_config(d.gains);
+    let weighted = config_with(d.gains);
     let plain = config();
     let paper = Scenario::load(&repo().join("config/scenarios/paper.toml")).unwrap();
     let road = paper.road(p.tyre.radius_m).unwrap();
