@@ -585,7 +585,7 @@ pub trait CycleCore {
     /// Whether a complete new sample has arrived since the last tick (one
     /// corner: its sensor frame; the whole car: every corner's sensor data),
     /// valid and accepted, with the slower frame of its period when one is
-    /// due ([`shared::slow_frame_due`]: the corner's pressures if the
+    /// due (`shared::slow_frame_due`: the corner's pressures if the
     /// strategy is the LQG, which uses them; the car's vehicle dynamics, for
     /// its feed-forward): what starts a sensor-triggered cycle
     /// (`[cycle] trigger = "sensor"`). A tick clears it.

@@ -27,7 +27,7 @@
 //!
 //! The cycle thread publishes its progress through the process-wide
 //! [`LIVENESS`] (two atomics, no lock, nothing that can block the cycle); the
-//! tokio side polls it at [`POLL_PERIOD`] in [`supervise`]. The decisions are
+//! tokio side polls it at [`POLL_PERIOD`] in [`Notifier::supervise`]. The decisions are
 //! made by the pure [`Plan::poll`], so they are tested without a clock or a
 //! socket.
 //!

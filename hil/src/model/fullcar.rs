@@ -8,7 +8,7 @@
 //! heave `z` (up +), roll `φ` (about x, left side up +), pitch `θ` (about y,
 //! nose down +); the body's displacement over corner `i` is
 //! `z + y_i·φ − x_i·θ`. Each corner is the quarter car's corner (the same
-//! [`super::strut::Strut`] or [`super::passive::PassiveStrut`], wheel and
+//! `super::strut::Strut` or `super::passive::PassiveStrut`, wheel and
 //! tyre with lift-off); an anti-roll bar per axle; the same integrators as
 //! the quarter car (the quarter car is the one-corner vehicle of the same
 //! code). Loads:

@@ -6,12 +6,12 @@
 //!
 //! # Equations and state
 //! Each corner: a wheel with a tyre that can lift off, and one
-//! [`super::strut::Strut`] (double-acting cylinder, damping manifold —
+//! `super::strut::Strut` (double-acting cylinder, damping manifold —
 //! regularised bleed orifice + blow-off each way — to a diaphragm
 //! accumulator on each chamber, or on B only with `rod_accumulator = false`;
 //! 4/3 servo valve between an ideal pump and the reservoir, second-order
 //! spool with a stop at ±1, seal friction, end stops, cavitation floor). Body,
-//! wheels, tyres and bars: [`super::chassis`]. States: the body's `q, q̇`
+//! wheels, tyres and bars: `super::chassis`. States: the body's `q, q̇`
 //! (`z_s, ż_s` for the quarter car), and per corner `z_u, ż_u, W_B, W_A,
 //! V_oB, V_oA, x, ẋ` plus the integrated valve flow `∫Q_v dt` for the oil
 //! bookkeeping (ten states for the quarter car, 38 + 4 for the full car).
@@ -68,7 +68,7 @@
 //! gas spring, libm's: inlined polynomials were slower; the square roots
 //! of the four turbulent laws, in one four-lane call; one `exp` for the
 //! friction `tanh`) sits in the strut's state part
-//! ([`super::strut::StrutEval`]), evaluated twice per sub-step; the vehicle
+//! (`super::strut::StrutEval`), evaluated twice per sub-step; the vehicle
 //! keeps the one of its current state, so `truth()` and the next step's first
 //! stage cost no further evaluation. Accuracy against a Dormand–Prince
 //! reference at rtol 1e-9 ([`super::reference`]) and the step-halving order

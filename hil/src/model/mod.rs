@@ -1,6 +1,6 @@
 //! Pure physics of the plants the bench can simulate: the quarter car and the
-//! full car, built from one strut model ([`strut`]) with the body, wheels and
-//! tyres composed around it ([`chassis`]).
+//! full car, built from one strut model (`strut`) with the body, wheels and
+//! tyres composed around it (`chassis`).
 //!
 //! Every plant is a step function: [`Plant::step`] advances the state by `dt_s`
 //! under the given [`Inputs`] and touches no clock, socket or file. The real-time

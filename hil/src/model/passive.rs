@@ -6,7 +6,7 @@
 //! Each corner: same masses, tyre (with lift-off), end stops and seal friction
 //! as the hydropneumatic strut; a linear spring `k_s` preloaded to carry the
 //! corner's static load at `s = offset` and a linear damper `c_s`
-//! ([`PassiveStrut`]); body, wheels, tyres and bars are [`super::chassis`]'s.
+//! (`PassiveStrut`); body, wheels, tyres and bars are `super::chassis`'s.
 //! The plant is not stiff (fastest mode: the friction slope on the wheel,
 //! ≈ 230 /s), so each step takes `ceil(dt / solver.max_substep_s)` classic RK4
 //! sub-steps with the road ramped as `road_m + road_rate_m_s·τ`. Pure: no

@@ -59,7 +59,7 @@ pub struct DesignArgs {
     #[arg(long)]
     pressure_every: Option<usize>,
     /// A gain schedule on the road's roughness (TOML: attack_s, release_s,
-    /// nominal_wheel_accel_rms_m_s2, [[point]] wheel_accel_rms_m_s2 and
+    /// nominal_wheel_accel_rms_m_s2, `[[point]]` wheel_accel_rms_m_s2 and
     /// the regulator weights it changes).
     #[arg(long)]
     schedule: Option<PathBuf>,
