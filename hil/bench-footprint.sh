@@ -38,11 +38,9 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ -n "$out" ] || { echo "bench-footprint.sh: --out DIR is required" >&2; exit 2; }
-case $kernel in
-    rt) kernel_meta=linux-image-rt-amd64 ;;
-    stock) kernel_meta=linux-image-amd64 ;;
-    *) echo "bench-footprint.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
-esac
+# shellcheck source=vm/kernel.sh
+source "$here/vm/kernel.sh"
+hps_kernel_meta "$kernel" bench-footprint.sh > /dev/null || exit 2
 command -v cyclictest >/dev/null 2>&1 ||
     { echo "bench-footprint.sh: cyclictest missing; install with: sudo apt-get install rt-tests" >&2; exit 1; }
 if [ "$short" -eq 1 ]; then
@@ -115,6 +113,6 @@ GUEST
 # Each run: 1 s + W s measured and the rest of its scenario; generous for TCG.
 timeout=$(( (4 * window + 55) * 12 + 240 ))
 "$here/vm/deps.sh"
-HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock virtual \
+"$here/vm/run-vm.sh" --kernel "$kernel" --share "$out" --timeout "$timeout" --clock virtual \
     --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$(command -v cyclictest)"
 python3 "$here/perf.py" footprint "$out" --kernel "$kernel"

@@ -45,11 +45,9 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ -n "$out" ] || { echo "bench-vm.sh: --out DIR is required" >&2; exit 2; }
-case $kernel in
-    rt) kernel_meta=linux-image-rt-amd64 ;;
-    stock) kernel_meta=linux-image-amd64 ;;
-    *) echo "bench-vm.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
-esac
+# shellcheck source=vm/kernel.sh
+source "$here/vm/kernel.sh"
+hps_kernel_meta "$kernel" bench-vm.sh > /dev/null || exit 2
 [ -f "$scenario" ] || { echo "bench-vm.sh: scenario $scenario not found" >&2; exit 2; }
 case $scenario in
     "$root/config/"*) ;;
@@ -121,6 +119,6 @@ RT_PRIO=50 sh /share/in/session.sh /share/bin /share/in/sensor-config /share/in/
 GUEST
 timeout=$(awk -v d="$duration" 'BEGIN { printf "%d", 5 * d * 12 + 240 }')
 "$here/vm/deps.sh"
-HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
+"$here/vm/run-vm.sh" --kernel "$kernel" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
     --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$out/in/hps-reflector" --bin "$out/in/hps-syscalls" --bin "$(command -v cyclictest)"
 python3 "$here/bench_vm.py" "$out" --kernel "$kernel" --clock "$vm_clock"

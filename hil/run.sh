@@ -64,11 +64,9 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
-case $kernel in
-    rt) kernel_meta=linux-image-rt-amd64 ;;
-    stock) kernel_meta=linux-image-amd64 ;;
-    *) echo "hil/run.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
-esac
+# shellcheck source=vm/kernel.sh
+source "$here/vm/kernel.sh"
+hps_kernel_meta "$kernel" hil/run.sh > /dev/null || exit 2
 if [ "$faults" -eq 1 ]; then
     [ -z "$scenario" ] || { echo "hil/run.sh: --faults takes no SCENARIO" >&2; usage; }
     case $fault_car in
@@ -182,7 +180,7 @@ GUEST
         duration=$("$bin/hps-sim" --print-duration "$scenario")
         timeout=$(awk -v d="$duration" -v b="${baseline:-0}" 'BEGIN { printf "%d", (d + b) * 12 + 240 }')
         guest_rc=0
-        HPS_KERNEL_META=$kernel_meta "$here/vm/run-vm.sh" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
+        "$here/vm/run-vm.sh" --kernel "$kernel" --share "$out" --timeout "$timeout" --clock "$vm_clock" \
             --bin "$bin/hpsd" --bin "$bin/hps-plant" --bin "$bin/hps-inject" || guest_rc=$?
         # A fault session that stopped on a failed injection still gets its
         # report (which says so); a HIL session that failed ends here.

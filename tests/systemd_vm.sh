@@ -38,11 +38,11 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
-case $kernel in
-    rt) export HPS_KERNEL_META=linux-image-rt-amd64 ;;
-    stock) export HPS_KERNEL_META=linux-image-amd64 ;;
-    *) echo "systemd_vm.sh: --kernel $kernel: use rt or stock" >&2; exit 2 ;;
-esac
+# shellcheck source=../hil/vm/kernel.sh
+source hil/vm/kernel.sh
+# Exported: the rootfs (hil/vm/build-rootfs.sh) and the boot take this kernel.
+HPS_KERNEL_META=$(hps_kernel_meta "$kernel" systemd_vm.sh) || exit 2
+export HPS_KERNEL_META
 rm -rf "$out"
 layer=$out/layer share=$out/share
 mkdir -p "$layer" "$share/bin"

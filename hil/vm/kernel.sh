@@ -10,6 +10,18 @@
 # Sourced: defines hps_vm_kernel, which sets and exports the same variables.
 set -euo pipefail
 
+# hps_kernel_meta FLAVOUR [WHO]: the meta-package of one of the project's
+# kernel flavours (the scripts' --kernel): rt is linux-image-rt-amd64
+# (PREEMPT_RT), stock is linux-image-amd64 (PREEMPT_DYNAMIC). Anything else:
+# "WHO: --kernel FLAVOUR: use rt or stock" on stderr and status 2.
+hps_kernel_meta() {
+    case ${1-} in
+        rt) echo linux-image-rt-amd64 ;;
+        stock) echo linux-image-amd64 ;;
+        *) echo "${2:-hil/vm/kernel.sh}: --kernel ${1-}: use rt or stock" >&2; return 2 ;;
+    esac
+}
+
 hps_vm_kernel() {
     local cache=${HPS_CACHE:-$HOME/.cache/hps}
     local pkg=${HPS_KERNEL_PKG:-}

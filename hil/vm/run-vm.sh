@@ -6,6 +6,11 @@
 # usage: hil/vm/run-vm.sh --share DIR [--bin FILE]... [--timeout SECONDS]
 #                         [--smp N] [--mem MB] [--clock virtual|host]
 #                         [--userland busybox|systemd] [--layer DIR]
+#                         [--kernel rt|stock]
+#
+# --kernel boots that flavour of Debian's kernel (hil/vm/kernel.sh,
+# hps_kernel_meta); without it, the meta-package in $HPS_KERNEL_META, else
+# stock.
 #
 # --userland (default busybox) is what boots:
 #   busybox  the small image of build-initramfs.sh; its /init sets up vcan0,
@@ -36,13 +41,15 @@ set -euo pipefail
 HPS_VM_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 
 usage() {
-    sed -n '6,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+    sed -n '6,9p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
     exit 2
 }
 
 share="" timeout=600 smp="" mem="" clock=${HPS_VM_CLOCK:-virtual}
 userland=busybox layer=""
 bins=()
+# shellcheck source=SCRIPTDIR/kernel.sh
+source "$HPS_VM_DIR/kernel.sh"
 while (($#)); do
     case $1 in
         --share) share=${2:?--share needs DIR}; shift 2 ;;
@@ -53,6 +60,7 @@ while (($#)); do
         --clock) clock=${2:?--clock needs virtual or host}; shift 2 ;;
         --userland) userland=${2:?--userland needs busybox or systemd}; shift 2 ;;
         --layer) layer=${2:?--layer needs DIR}; shift 2 ;;
+        --kernel) HPS_KERNEL_META=$(hps_kernel_meta "${2-}" run-vm) || exit 2; export HPS_KERNEL_META; shift 2 ;;
         -h | --help) usage ;;
         *) echo "run-vm: unknown argument: $1" >&2; usage ;;
     esac
