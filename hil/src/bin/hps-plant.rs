@@ -309,8 +309,9 @@ impl Common<'_> {
         // counter jumps and the valve driver rejects it. Start from an
         // empty queue.
         let mut stale = 0u64;
-        while let Ok(Some(_)) = bus.recv() {
-            stale += 1;
+        if let Err(e) = bus.recv_queued(|_| stale += 1) {
+            // The loop meets the same link fault and handles it.
+            tracing::warn!(error = %e, "while discarding the frames queued at start");
         }
         tracing::info!(
             frames = stale,
