@@ -51,11 +51,12 @@ run "${checks[@]}" run "$out/lqg" --max-overruns 0
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-lqg \
     --config "$out/lqg/in/config/hpsd.toml" --params "$out/lqg/in/config/plant.toml" --out "$out/lqg-sim"
 # Agreement within 5e-3, not the PID's 1e-3: the supervisor's spool rate
-# limit holds the LQG's request back in a third of the cycles, and its step
+# limit holds the LQG's request back in 23 % of the cycles, and its step
 # is the rate times the tick interval, which jitters by microseconds in the
 # VM and is exactly one period in hps-sim (README, "The LQG"); the Wk
-# difference so measured is 1.7e-4 to 9.1e-4 over five CI runs, the issue's
-# goal 5 %.
+# difference so measured is 6.3e-5 and 1.6e-4 in two runs of the scheduled
+# design (1.7e-4 to 9.1e-4 over five CI runs of the comfort design alone),
+# the issue's goal 5 %.
 run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg --tol 5e-3
 
 # The full car on CAN FD: hpsd's four-corner core (config/hpsd-fullcar.toml)
@@ -75,9 +76,10 @@ run "${checks[@]}" fullcar-agree "$out/fullcar-step-steer" "$out/fullcar-step-st
 # 10 s for the suite's time: the full-car checks (0 overruns on the virtual
 # clock, compute p50/p99 printed) and agreement with hps-sim on the staged
 # files within 5e-2, the issue's goal, on the seat and CG Wk and every
-# corner's peak stroke and DTL (the PID's is 1e-3: the LQG's spool sits at
-# the supervisor's rate limit in ~60 % of the cycles on this road, and the
-# limit's step follows the VM's tick jitter; README, "The LQG"). The peak
+# corner's peak stroke and DTL (the PID's is 1e-3: where the LQG's spool
+# runs at the supervisor's rate limit the limit's step follows the VM's
+# tick jitter; README, "The full car's LQG"; measured 2.5e-4 on the seat Wk
+# over the whole 30 s road). The peak
 # roll and pitch, small differences of the strokes, are printed, not judged.
 mkdir -p "$out/fullcar-lqg-cfg"
 sc="$out/fullcar-lqg-cfg/iso8608-c-20ms-two-track-10s.toml"
