@@ -50,14 +50,10 @@ run hil/run.sh --vm --controller "$out/lqg-cfg/hpsd.toml" config/scenarios/paper
 run "${checks[@]}" run "$out/lqg" --max-overruns 0
 run target/release/hps-sim config/scenarios/paper.toml --variant hydro-lqg \
     --config "$out/lqg/in/config/hpsd.toml" --params "$out/lqg/in/config/plant.toml" --out "$out/lqg-sim"
-# Agreement within 5e-3, not the PID's 1e-3: the supervisor's spool rate
-# limit holds the LQG's request back in 23 % of the cycles, and its step
-# is the rate times the tick interval, which jitters by microseconds in the
-# VM and is exactly one period in hps-sim (README, "The LQG"); the Wk
-# difference so measured is 6.3e-5 and 1.6e-4 in two runs of the scheduled
-# design (1.7e-4 to 9.1e-4 over five CI runs of the comfort design alone),
-# the issue's goal 5 %.
-run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg --tol 5e-3
+# Agreement within the PID's 1e-3: the core counts the time between ticks
+# in whole periods, so the VM's tick jitter does not reach the commands
+# (measured 1.2e-14 on the Wk; README, "The LQG").
+run "${checks[@]}" agree "$out/lqg" "$out/lqg-sim/report.json" --variant hydro-lqg
 
 # The full car on CAN FD: hpsd's four-corner core (config/hpsd-fullcar.toml)
 # and the full-car plant in a step steer (4 s); FD rates, the independent E2E
@@ -75,12 +71,11 @@ run "${checks[@]}" fullcar-agree "$out/fullcar-step-steer" "$out/fullcar-step-st
 # feed-forward above it) on the two-track class C road at 20 m/s, cut to
 # 10 s for the suite's time: the full-car checks (0 overruns on the virtual
 # clock, compute p50/p99 printed) and agreement with hps-sim on the staged
-# files within 5e-2, the issue's goal, on the seat and CG Wk and every
-# corner's peak stroke and DTL (the PID's is 1e-3: where the LQG's spool
-# runs at the supervisor's rate limit the limit's step follows the VM's
-# tick jitter; README, "The full car's LQG"; measured 2.5e-4 on the seat Wk
-# over the whole 30 s road). The peak
-# roll and pitch, small differences of the strokes, are printed, not judged.
+# files within the PID's 1e-3 (the issue's goal is 5e-2) on the seat and CG
+# Wk and every corner's peak stroke and DTL: the core counts the time
+# between ticks in whole periods, so the run is hps-sim's to float rounding
+# (README, "The full car's LQG": 1.9e-15 on the seat Wk over the whole 30 s
+# road). The peak roll and pitch are printed, not judged.
 mkdir -p "$out/fullcar-lqg-cfg"
 sc="$out/fullcar-lqg-cfg/iso8608-c-20ms-two-track-10s.toml"
 sed -e 's/^duration_s = .*/duration_s = 10.0/' -e 's/^name = .*/name = "iso8608-c-20ms-two-track-10s"/' \
@@ -90,7 +85,7 @@ run hil/run.sh --vm --controller config/hpsd-fullcar-lqg.toml "$sc" --out "$out/
 run "${checks[@]}" fullcar-run "$out/fullcar-lqg"
 run target/release/hps-sim "$sc" --variant active \
     --config "$out/fullcar-lqg/in/config/hpsd.toml" --params "$out/fullcar-lqg/in/config/plant.toml" --out "$out/fullcar-lqg-sim"
-run "${checks[@]}" fullcar-agree "$out/fullcar-lqg" "$out/fullcar-lqg-sim/report.json" --tol 5e-2 \
+run "${checks[@]}" fullcar-agree "$out/fullcar-lqg" "$out/fullcar-lqg-sim/report.json" \
     --keys wk_rms_seat_m_s2 wk_rms_cg_m_s2 --corner-keys stroke_peak_m dtl_rms --info-keys roll_peak_deg pitch_peak_deg
 
 run hil/run.sh --vm --kill-plant-at 5 config/scenarios/paper.toml --out "$out/kill-plant"

@@ -80,18 +80,17 @@ pub const SPOOL_LSB: f64 = 1.0 / 32767.0;
 /// `hps-replay --compare`'s default tolerance on the spool: one wire step,
 /// with room for the float rounding of decoding (1.5 steps: one step
 /// passes, two fail). A replay of a log of the same core with the same tick
-/// times is bit for bit (the same code on the same inputs); what a real log
-/// adds is the tick times, which are not on the bus (see the module doc):
-/// their jitter of a few microseconds in the PID's dt moves a result that
-/// lies near a rounding boundary of the wire format by one step. Measured on
-/// the HIL logs in `tests/data/`: one step in 1 of 2879 commands (one
-/// corner) and in 37 of 1300 four-corner frames, never two (a second
-/// recording of each session: 1 of 2891, and 36 of the whole four-corner
-/// session's 1847). That this is
-/// the tick times: with ±1 µs of alternating jitter added to them, the
-/// one-corner session has 2 frames one step off, and the whole four-corner
-/// session (1885 cycles, of which the log keeps the first 1300) 207 instead
-/// of 48; with ±2 µs the full car has frames two steps off.
+/// times is bit for bit (the same code on the same inputs). What a real log
+/// adds is the tick times, which are not on the bus (see the module doc);
+/// the core counts the time between ticks in whole control periods
+/// (`Supervisor::in_whole_periods_s`), so their jitter of a few microseconds
+/// does not reach the commands: the HIL logs in `tests/data/` replay with no
+/// frame different (2883 one-corner commands, 1300 four-corner frames).
+/// The step of room is for a log where a sensor frame meets a tick (its
+/// place in the log's order against hpsd's read), and for logs of an hpsd
+/// that used the measured interval: there the jitter moved a result near a
+/// rounding boundary of the wire format by one step (1 of 2879 commands and
+/// 37 of 1300 four-corner frames, never two).
 pub const DEFAULT_TOL: f64 = 1.5 * SPOOL_LSB;
 
 /// Why a replay could not run at all.

@@ -60,8 +60,10 @@ fn the_quarter_car_hil_log_replays_within_a_wire_step() {
     println!("{c:?}");
     assert_eq!(c.cycles, r.cycles.len());
     assert!(c.passes(DEFAULT_TOL), "{c:?}");
-    // Not merely within a step: nearly every frame is the recorded one.
-    assert!(c.frames_differ * 100 < c.cycles, "{c:?}");
+    // Not merely within a step: every frame is the recorded one (the core
+    // counts tick intervals in whole periods; one in a thousand is room for
+    // a sensor frame that meets a tick in a recording).
+    assert!(c.frames_differ * 1000 <= c.cycles, "{c:?}");
 }
 
 #[test]
@@ -85,7 +87,7 @@ fn the_full_car_hil_log_replays_within_a_wire_step() {
     println!("{c:?}");
     assert_eq!(c.spool.len(), 4);
     assert!(c.passes(DEFAULT_TOL), "{c:?}");
-    assert!(c.frames_differ * 10 < c.cycles, "{c:?}");
+    assert!(c.frames_differ * 1000 <= c.cycles, "{c:?}");
 }
 
 #[test]

@@ -422,7 +422,10 @@ impl Core {
         let before = self.supervisor.state();
         let state = self.supervisor.update(now_s, &self.sensor.health);
         let dt_s = match self.prev_tick_s {
-            Some(p) => (now_s - p).clamp(1e-6, 0.1),
+            // In whole periods: the loops do not see the scheduler's jitter.
+            Some(p) => self
+                .supervisor
+                .in_whole_periods_s((now_s - p).clamp(1e-6, 0.1)),
             None => self.cfg.period_s,
         };
         self.prev_tick_s = Some(now_s);

@@ -40,7 +40,8 @@ pub struct SupervisorConfig {
     /// Largest spool command magnitude the supervisor lets through, (0, 1].
     pub spool_limit: f64,
     /// Largest rate of change of an active spool command, 1/s (0 = none).
-    /// Going to neutral is never rate limited.
+    /// Going to neutral is never rate limited. Counted in whole control
+    /// periods ([`Supervisor::gate`]).
     pub spool_rate_limit_per_s: f64,
     /// Time from the first update during which missing sensor data is not
     /// yet a fault (the state stays `Init`), s, ≥ 0.
@@ -178,12 +179,30 @@ impl Supervisor {
     /// Every valve command passes here: outside `Active`, or for a
     /// non-finite request, neutral at once; inside, clamped to the spool
     /// limit and moved from the last command by at most
-    /// `spool_rate_limit_per_s · dt_s`.
+    /// `spool_rate_limit_per_s` times `dt_s` in whole control periods
+    /// ([`Supervisor::in_whole_periods_s`]).
     pub fn gate(&mut self, requested_spool: f64, dt_s: f64) -> ValveCommand {
         let mut last = self.last_spool;
         let c = self.gate_valve(requested_spool, dt_s, &mut last);
         self.last_spool = last;
         c
+    }
+
+    /// The time since the last cycle, `dt_s`, as the loops count it:
+    /// rounded to whole control periods, at least one. A cycle that wakes
+    /// microseconds early or late is exactly one period after the last (its
+    /// integrators and filters step by one period, the rate limit allows one
+    /// period's step), so the commands do not depend on the scheduler's
+    /// jitter: a HIL run and hps-sim's lockstep run of the same inputs send
+    /// the same commands. A cycle after missed periods makes up for them.
+    /// With no period configured, `dt_s` itself.
+    pub fn in_whole_periods_s(&self, dt_s: f64) -> f64 {
+        let p = self.cfg.period_s;
+        if p > 0.0 {
+            p * (dt_s / p).round().max(1.0)
+        } else {
+            dt_s.max(0.0)
+        }
     }
 
     /// [`Supervisor::gate`] for one of several valves under this
@@ -200,7 +219,7 @@ impl Supervisor {
             let mut spool = requested_spool.clamp(-l, l);
             let r = self.cfg.spool_rate_limit_per_s;
             if r > 0.0 {
-                let step = r * dt_s.max(0.0);
+                let step = r * self.in_whole_periods_s(dt_s);
                 spool = spool.clamp(*last_spool - step, *last_spool + step);
             }
             *last_spool = spool;
@@ -287,6 +306,30 @@ mod tests {
         s.stop();
         assert_eq!(s.update(0.001, &healthy(0.001)), ControllerState::Stopping);
         assert_eq!(s.gate(1.0, 1.0).mode, ValveMode::Neutral);
+    }
+
+    #[test]
+    fn the_rate_limit_counts_whole_periods_not_the_jitter() {
+        let mut s = Supervisor::new(SupervisorConfig::default());
+        s.update(0.0, &healthy(0.0));
+        // 3 µs late, 3 µs early: one period's step, 0.2, each.
+        assert_eq!(s.gate(1.0, 1.003e-3).spool, 0.2);
+        assert_eq!(s.gate(1.0, 0.997e-3).spool, 0.2 + 0.2);
+        // A cycle after a missed period (2 ms, 1.6 ms): two periods' steps;
+        // 1.4 ms is one period, and so is an early one at 0.3 ms.
+        let last = s.gate(-1.0, 2e-3).spool;
+        assert!((last - (0.4 - 0.4)).abs() < 1e-15, "{last}");
+        assert!((s.gate(1.0, 1.6e-3).spool - 0.4).abs() < 1e-12);
+        assert!((s.gate(1.0, 1.4e-3).spool - 0.6).abs() < 1e-12);
+        assert!((s.gate(1.0, 0.3e-3).spool - 0.8).abs() < 1e-12);
+        assert_eq!(s.in_whole_periods_s(2.49e-3), 2e-3);
+        // No period configured: the time itself.
+        let free = Supervisor::new(SupervisorConfig {
+            period_s: 0.0,
+            ..SupervisorConfig::default()
+        });
+        assert_eq!(free.in_whole_periods_s(1.003e-3), 1.003e-3);
+        assert_eq!(free.in_whole_periods_s(-1.0), 0.0);
     }
 
     #[test]
