@@ -46,9 +46,9 @@ struct Args {
     compare: bool,
     /// Largest accepted spool difference (normalised, −1..=1). Default: one
     /// step of the wire's resolution (1/32767) with room for the rounding of
-    /// decoding, 1.5/32767: the tick times are not on the bus, and their
-    /// jitter moves a command near a rounding boundary by one step
-    /// (`hps_hil::replay::DEFAULT_TOL`).
+    /// decoding, 1.5/32767: room for a sensor frame that meets a tick in
+    /// the log's order, and for logs of an hpsd that took the measured time
+    /// between ticks (`hps_hil::replay::DEFAULT_TOL`).
     #[arg(long, default_value_t = DEFAULT_TOL)]
     tol: f64,
 }
