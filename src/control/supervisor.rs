@@ -195,6 +195,9 @@ impl Supervisor {
     /// period's step), so the commands do not depend on the scheduler's
     /// jitter: a HIL run and hps-sim's lockstep run of the same inputs send
     /// the same commands. A cycle after missed periods makes up for them.
+    /// This assumes the cycles come once a period, as both triggers make
+    /// them (the sensor trigger with the sensor frame at the cycle's rate):
+    /// a cycle less than half a period after the last still counts one.
     /// With no period configured, `dt_s` itself.
     pub fn in_whole_periods_s(&self, dt_s: f64) -> f64 {
         let p = self.cfg.period_s;
