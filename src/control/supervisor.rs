@@ -25,6 +25,11 @@
 //! on data older than `sensor_timeout_s` unless a cycle is later than that.
 use crate::protocol::{ControllerState, Faults, ValveCommand, ValveMode};
 
+/// How far beyond the measured time between two cycles the whole periods
+/// counted for it may go, in periods ([`Supervisor::in_whole_periods_s`]):
+/// more than any jitter of the cycle's wake-up, far less than a period.
+pub const JITTER_ALLOWANCE: f64 = 0.1;
+
 /// Supervisor tuning. All times in seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SupervisorConfig {
@@ -188,21 +193,23 @@ impl Supervisor {
         c
     }
 
-    /// The time since the last cycle, `dt_s`, as the loops count it:
-    /// rounded to whole control periods, at least one. A cycle that wakes
-    /// microseconds early or late is exactly one period after the last (its
-    /// integrators and filters step by one period, the rate limit allows one
-    /// period's step), so the commands do not depend on the scheduler's
-    /// jitter: a HIL run and hps-sim's lockstep run of the same inputs send
-    /// the same commands. A cycle after missed periods makes up for them.
-    /// This assumes the cycles come once a period, as both triggers make
-    /// them (the sensor trigger with the sensor frame at the cycle's rate):
-    /// a cycle less than half a period after the last still counts one.
+    /// The time since the last cycle, `dt_s`, as the loops count it: `dt_s`
+    /// rounded to whole control periods (at least one), but never more than
+    /// a tenth of a period beyond `dt_s`. A cycle that wakes microseconds
+    /// early or late is exactly one period after the last (its integrators
+    /// and filters step by one period, the rate limit allows one period's
+    /// step), so the commands do not depend on the scheduler's jitter: a HIL
+    /// run and hps-sim's lockstep run of the same inputs send the same
+    /// commands. A cycle after a missed period counts two. The cap keeps a
+    /// cycle that comes early by more than the jitter (a late sample's
+    /// catch-up, or the sensor trigger's hold-off of half a period under a
+    /// sender that babbles) from counting time that has not passed: the
+    /// spool then moves at most 1.2 times the rate limit, never twice it.
     /// With no period configured, `dt_s` itself.
     pub fn in_whole_periods_s(&self, dt_s: f64) -> f64 {
         let p = self.cfg.period_s;
         if p > 0.0 {
-            p * (dt_s / p).round().max(1.0)
+            (p * (dt_s / p).round().max(1.0)).min(dt_s + JITTER_ALLOWANCE * p)
         } else {
             dt_s.max(0.0)
         }
@@ -318,13 +325,17 @@ mod tests {
         // 3 µs late, 3 µs early: one period's step, 0.2, each.
         assert_eq!(s.gate(1.0, 1.003e-3).spool, 0.2);
         assert_eq!(s.gate(1.0, 0.997e-3).spool, 0.2 + 0.2);
-        // A cycle after a missed period (2 ms, 1.6 ms): two periods' steps;
-        // 1.4 ms is one period, and so is an early one at 0.3 ms.
+        // A cycle after a missed period (2 ms): two periods' steps; 1.4 ms
+        // is one period; 1.6 ms two, less what has not passed (1.7 ms).
         let last = s.gate(-1.0, 2e-3).spool;
         assert!((last - (0.4 - 0.4)).abs() < 1e-15, "{last}");
-        assert!((s.gate(1.0, 1.6e-3).spool - 0.4).abs() < 1e-12);
-        assert!((s.gate(1.0, 1.4e-3).spool - 0.6).abs() < 1e-12);
-        assert!((s.gate(1.0, 0.3e-3).spool - 0.8).abs() < 1e-12);
+        assert!((s.gate(1.0, 1.6e-3).spool - 0.34).abs() < 1e-12);
+        assert!((s.gate(1.0, 1.4e-3).spool - 0.54).abs() < 1e-12);
+        // Early by more than any jitter (0.3 ms, the sensor trigger's
+        // hold-off at 0.5 ms): the time itself and a tenth of a period, so a
+        // babbling sender moves the spool at most 1.2 times the limit.
+        assert!((s.gate(1.0, 0.3e-3).spool - 0.62).abs() < 1e-12);
+        assert!((s.in_whole_periods_s(0.5e-3) - 0.6e-3).abs() < 1e-15);
         assert_eq!(s.in_whole_periods_s(2.49e-3), 2e-3);
         // No period configured: the time itself.
         let free = Supervisor::new(SupervisorConfig {
