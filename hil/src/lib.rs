@@ -27,6 +27,7 @@ pub mod output;
 pub mod phase;
 pub mod plants;
 pub mod plots;
+pub mod reach;
 pub mod replay;
 pub mod road;
 pub mod rtplant;

@@ -7,7 +7,9 @@
 //! Writes `DIR/<variant>.csv` and `DIR/report.json` and prints a metrics table.
 //!
 //! `hps-sim bound SCENARIO` computes the ideal force actuator's bound on the
-//! scenario's ISO 8608 road instead (`bound.rs` beside this file).
+//! scenario's ISO 8608 road instead (`bound.rs` beside this file);
+//! `hps-sim reach SCENARIO` searches the best spool trajectory through the
+//! valve on a road of single obstacles (`reach.rs`).
 //!
 //! The run lasts the scenario's `duration_s`, or `--duration S`. A road
 //! given with `--road-csv` is driven to its end unless `--duration` says
@@ -110,6 +112,8 @@ impl From<VariantArg> for Variant {
 
 #[path = "hps-sim/bound.rs"]
 mod bound;
+#[path = "hps-sim/reach.rs"]
+mod reach;
 
 fn main() -> std::process::ExitCode {
     let mut argv = std::env::args();
@@ -119,6 +123,14 @@ fn main() -> std::process::ExitCode {
         return hps_hil::cli::exit_code(
             "hps-sim bound",
             bound::run(std::iter::once(format!("{name} bound")).chain(argv)),
+        );
+    }
+    if std::env::args().nth(1).as_deref() == Some("reach") {
+        let name = argv.next().unwrap_or_default();
+        argv.next();
+        return hps_hil::cli::exit_code(
+            "hps-sim reach",
+            reach::run(std::iter::once(format!("{name} reach")).chain(argv)),
         );
     }
     hps_hil::cli::exit_code("hps-sim", run())
