@@ -1069,6 +1069,49 @@ fn regulator(
     })
 }
 
+/// The lift-off reflex's settings ([`rt::Reflex`]); its masses and gravity
+/// come from the plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReflexOptions {
+    /// Share of the static tyre load below which the tyre is off the road.
+    pub liftoff_load_share: f64,
+    /// The spool requested while it is.
+    pub spool: f64,
+    /// Roughness envelope at and above which the reflex is off, m/s²
+    /// (infinite: always on).
+    pub max_wheel_accel_rms_m_s2: f64,
+}
+
+/// The reflex of `o` for the quarter car of `p`, checked as hpsd checks it.
+pub fn reflex(p: &PlantParams, o: &ReflexOptions) -> Result<rt::Reflex, DesignError> {
+    let r = rt::Reflex {
+        sprung_mass_kg: p.vehicle.m_s_kg,
+        unsprung_mass_kg: p.vehicle.m_u_kg,
+        g_m_s2: p.vehicle.g_m_s2,
+        liftoff_load_share: o.liftoff_load_share,
+        spool: o.spool,
+        max_wheel_accel_rms_m_s2: o.max_wheel_accel_rms_m_s2,
+    };
+    let mut text = String::from("[reflex]\n");
+    reflex_toml(&mut text, &r);
+    rt::parse_reflex_table(&text, "the reflex").map_err(|e| DesignError::Refused(e.to_string()))
+}
+
+fn reflex_toml(s: &mut String, r: &rt::Reflex) {
+    let _ = writeln!(s, "sprung_mass_kg = {:e}", r.sprung_mass_kg);
+    let _ = writeln!(s, "unsprung_mass_kg = {:e}", r.unsprung_mass_kg);
+    let _ = writeln!(s, "g_m_s2 = {:e}", r.g_m_s2);
+    let _ = writeln!(s, "liftoff_load_share = {:e}", r.liftoff_load_share);
+    let _ = writeln!(s, "spool = {:e}", r.spool);
+    if r.max_wheel_accel_rms_m_s2.is_finite() {
+        let _ = writeln!(
+            s,
+            "max_wheel_accel_rms_m_s2 = {:e}",
+            r.max_wheel_accel_rms_m_s2
+        );
+    }
+}
+
 /// Design the LQG of the quarter car of `p` at the control period `dt_s`
 /// with the pressure frame every `pressure_every` periods.
 pub fn design(
@@ -1146,6 +1189,7 @@ pub fn design_scheduled(
         integral_limit_m_s: o.integral_limit_m_s,
         load_filter_s: o.load_filter_s,
         schedule,
+        reflex: None,
         design: design_map,
         schedule_design,
     };
@@ -1450,6 +1494,10 @@ pub fn to_toml(g: &LqgGains, header: &str) -> String {
                 let _ = writeln!(s, "design = {{ {} }}", v.join(", "));
             }
         }
+    }
+    if let Some(r) = &g.reflex {
+        let _ = writeln!(s, "\n[reflex]");
+        reflex_toml(&mut s, r);
     }
     s
 }

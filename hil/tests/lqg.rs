@@ -102,6 +102,51 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
             );
         }
     }
+    // The lift-off reflex, with the plant's masses, off from the schedule's
+    // grip regulator up.
+    let r = g.reflex.expect("config/lqg-quarter.toml has a [reflex]");
+    let again = lqg::reflex(
+        &p,
+        &lqg::ReflexOptions {
+            liftoff_load_share: r.liftoff_load_share,
+            spool: r.spool,
+            max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2,
+        },
+    )
+    .unwrap();
+    assert_eq!(r, again);
+    let top = shipped_s.wheel_accel_rms_m_s2[shipped_s.len - 1];
+    assert_eq!(r.max_wheel_accel_rms_m_s2, top);
+}
+
+/// The paper road's metrics of hydro-neutral and hydro-lqg with `cfg`.
+fn paper_road(cfg: &Config) -> (hps_hil::metrics::RideMetrics, hps_hil::metrics::RideMetrics) {
+    let s = Scenario::load(&repo().join("config/scenarios/paper.toml")).unwrap();
+    let p = params();
+    (
+        run(&s, &p, cfg, Variant::HydroNeutral),
+        run(&s, &p, cfg, Variant::HydroLqg),
+    )
+}
+
+#[test]
+fn with_the_reflex_the_paper_road_rides_better_than_hydro_neutral_on_all_three() {
+    let cfg = config();
+    let (hn, lqg) = paper_road(&cfg);
+    for (name, a, b) in [
+        ("Wk", lqg.wk_rms_m_s2, hn.wk_rms_m_s2),
+        ("peak z_s", lqg.peak_body_disp_m, hn.peak_body_disp_m),
+        ("DTL", lqg.dtl_rms, hn.dtl_rms),
+    ] {
+        assert!(a < b, "{name}: LQG {a:.5}, hydro-neutral {b:.5}");
+    }
+    // Without it (the same file, its [reflex] taken out) the tyre lands
+    // on the regulator's push: DTL above hydro-neutral's.
+    let mut g = shipped();
+    g.reflex = None;
+    let (_, without) = paper_road(&config_with(g));
+    assert!(without.dtl_rms > hn.dtl_rms, "{without:?}");
+    assert!(lqg.dtl_rms < without.dtl_rms);
 }
 
 fn class_c() -> Scenario {

@@ -33,7 +33,12 @@
 //!   [`Schedule`]): further regulators of the same model and filter with
 //!   other weights (a grip design for rough roads, say), each at a
 //!   wheel-acceleration rms; the cycle blends the two that bracket an
-//!   envelope of the measured wheel acceleration.
+//!   envelope of the measured wheel acceleration;
+//! - optionally a lift-off reflex (`[reflex]`, [`Reflex`]): while the two
+//!   accelerometers say the tyre has left the road, a fixed spool instead
+//!   of the regulator's. The linear design's tyre is a spring that pulls
+//!   as well as pushes; off the road the regulator, seeing the tyre
+//!   "stretched", drives the wheel down hard, and the tyre lands on that.
 //!
 //! # One period
 //! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
@@ -180,12 +185,56 @@ pub struct LqgGains {
     /// The regulators scheduled on the road's roughness, if the file has a
     /// `[schedule]` (else `k`, `k_integral` always).
     pub schedule: Option<Schedule>,
+    /// The lift-off reflex, if the file has a `[reflex]`.
+    pub reflex: Option<Reflex>,
     /// What the file says about its design (weights, predicted figures),
     /// for the log and reports.
     pub design: BTreeMap<String, f64>,
     /// The design weights of each scheduled regulator, in the schedule's
     /// order (empty without a schedule).
     pub schedule_design: Vec<BTreeMap<String, f64>>,
+}
+
+/// The lift-off reflex: while the tyre is judged off the road, request
+/// `spool` instead of the regulator's command.
+///
+/// The tyre's load is the Newton estimate of the two accelerometers,
+/// `m_s·(a_s + g) + m_u·(a_u + g)` (the quarter car's masses; the
+/// accelerations with gravity removed, as the corner sensor sends them);
+/// the tyre is off the road while that is below `liftoff_load_share` of
+/// the static load `(m_s + m_u)·g`, judged at each fresh corner-sensor
+/// sample. The estimator, the integral and the schedule's envelope carry on
+/// (the estimate is predicted with the command sent, whatever it was). With
+/// a gain schedule, the reflex acts only while the roughness envelope is
+/// below `max_wheel_accel_rms_m_s2`: on a rough road the schedule's grip
+/// regulator has the tyre, and a reflex at every one of its many short
+/// lift-offs shakes the body (class D at 30 m/s: a 30 % higher peak
+/// acceleration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reflex {
+    /// Sprung mass of the estimate, kg.
+    pub sprung_mass_kg: f64,
+    /// Unsprung mass, kg.
+    pub unsprung_mass_kg: f64,
+    /// Gravity, m/s².
+    pub g_m_s2: f64,
+    /// Share of the static tyre load below which the tyre is off the road.
+    pub liftoff_load_share: f64,
+    /// The spool requested while it is.
+    pub spool: f64,
+    /// Roughness envelope (wheel-acceleration rms) at and above which the
+    /// reflex is off, m/s² (infinite: always on).
+    pub max_wheel_accel_rms_m_s2: f64,
+}
+
+impl Reflex {
+    /// Whether the tyre is off the road by these accelerations.
+    pub fn airborne(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
+        let g = self.g_m_s2;
+        let load = self.sprung_mass_kg * (body_accel_m_s2 + g)
+            + self.unsprung_mass_kg * (wheel_accel_m_s2 + g);
+        load < self.liftoff_load_share * (self.sprung_mass_kg + self.unsprung_mass_kg) * g
+    }
 }
 
 /// Regulators scheduled on the wheel acceleration's rms, the measure of the
@@ -338,6 +387,20 @@ struct RawGains {
     regulator: RawRegulator,
     #[serde(default)]
     schedule: Option<RawSchedule>,
+    #[serde(default)]
+    reflex: Option<RawReflex>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawReflex {
+    sprung_mass_kg: f64,
+    unsprung_mass_kg: f64,
+    g_m_s2: f64,
+    liftoff_load_share: f64,
+    spool: f64,
+    #[serde(default)]
+    max_wheel_accel_rms_m_s2: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -386,6 +449,63 @@ struct RawRegulator {
     integral_limit_m_s: f64,
     #[serde(default)]
     load_filter_s: f64,
+}
+
+/// Parse and check a `[reflex]` table alone (TOML text holding it), as the
+/// gains file's is checked; `origin` names it in errors.
+pub fn parse_reflex_table(text: &str, origin: &str) -> Result<Reflex, LqgError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Only {
+        reflex: RawReflex,
+    }
+    let raw: Only = toml::from_str(text).map_err(|e| LqgError::Parse {
+        origin: origin.into(),
+        message: e.to_string().trim().replace('\n', " "),
+    })?;
+    parse_reflex(origin, &raw.reflex)
+}
+
+fn parse_reflex(origin: &str, r: &RawReflex) -> Result<Reflex, LqgError> {
+    let invalid = |what: String| LqgError::Invalid {
+        origin: origin.into(),
+        what,
+    };
+    for (key, v) in [
+        ("sprung_mass_kg", r.sprung_mass_kg),
+        ("unsprung_mass_kg", r.unsprung_mass_kg),
+        ("g_m_s2", r.g_m_s2),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(format!("reflex.{key} = {v}: must be above 0")));
+        }
+    }
+    if !(r.liftoff_load_share.is_finite() && (0.0..1.0).contains(&r.liftoff_load_share)) {
+        return Err(invalid(format!(
+            "reflex.liftoff_load_share = {}: must be 0 to below 1 (a share of the static tyre load)",
+            r.liftoff_load_share
+        )));
+    }
+    if !(r.spool.is_finite() && (-1.0..=1.0).contains(&r.spool)) {
+        return Err(invalid(format!(
+            "reflex.spool = {}: must be −1 to 1",
+            r.spool
+        )));
+    }
+    let max = r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY);
+    if max.is_nan() || max <= 0.0 {
+        return Err(invalid(format!(
+            "reflex.max_wheel_accel_rms_m_s2 = {max}: must be above 0 (leave it out: always on)"
+        )));
+    }
+    Ok(Reflex {
+        sprung_mass_kg: r.sprung_mass_kg,
+        unsprung_mass_kg: r.unsprung_mass_kg,
+        g_m_s2: r.g_m_s2,
+        liftoff_load_share: r.liftoff_load_share,
+        spool: r.spool,
+        max_wheel_accel_rms_m_s2: max,
+    })
 }
 
 fn matrix<const R: usize, const C: usize>(
@@ -678,6 +798,10 @@ impl LqgGains {
                 (Some(s), d)
             }
         };
+        let reflex = match raw.reflex {
+            None => None,
+            Some(rr) => Some(parse_reflex(origin, &rr)?),
+        };
         let g = LqgGains {
             dt_s: raw.dt_s,
             pressure_every: raw.pressure_every,
@@ -693,6 +817,7 @@ impl LqgGains {
             integral_limit_m_s: r.integral_limit_m_s,
             load_filter_s: r.load_filter_s,
             schedule,
+            reflex,
             design: raw.design,
             schedule_design,
         };
@@ -718,6 +843,7 @@ impl LqgGains {
         self.integral_limit_m_s = other.integral_limit_m_s;
         self.load_filter_s = other.load_filter_s;
         self.schedule = other.schedule;
+        self.reflex = other.reflex;
     }
 
     /// The regulator's closed loop on the model, with the stroke integral
@@ -894,6 +1020,8 @@ pub struct LqgState {
     au2_m2_s4: Option<f64>,
     /// The command sent the period before (after the supervisor).
     prev_sent: f64,
+    /// The reflex judged the tyre off the road at the last sample.
+    airborne: bool,
 }
 
 impl Default for LqgState {
@@ -907,6 +1035,7 @@ impl Default for LqgState {
             requested: 0.0,
             au2_m2_s4: None,
             prev_sent: 0.0,
+            airborne: false,
         }
     }
 }
@@ -1000,6 +1129,9 @@ impl LqgState {
             }
             self.x += g.l[phase] * e;
             self.track_roughness(g, y.wheel_accel_m_s2);
+            if let Some(r) = &g.reflex {
+                self.airborne = r.airborne(y.body_accel_m_s2, y.wheel_accel_m_s2);
+            }
         }
         let d = self.x[LOAD_STATE];
         self.load_lp_n = Some(match self.load_lp_n {
@@ -1008,8 +1140,26 @@ impl LqgState {
             }
             _ => d,
         });
-        self.requested = self.command(g);
+        self.requested = match &g.reflex {
+            Some(r) if self.reflex_active(r) => r.spool,
+            _ => self.command(g),
+        };
         self.requested
+    }
+
+    /// Whether the reflex has the valve this period: the tyre is off the
+    /// road and the road is not rough (see [`Reflex`]).
+    fn reflex_active(&self, r: &Reflex) -> bool {
+        self.airborne
+            && self
+                .wheel_accel_rms_m_s2()
+                .is_none_or(|rms| rms < r.max_wheel_accel_rms_m_s2)
+    }
+
+    /// Whether the lift-off reflex judged the tyre off the road at the last
+    /// sample.
+    pub fn airborne(&self) -> bool {
+        self.airborne
     }
 
     /// [`LqgState::commit`] without the stroke integral (which stays 0):
@@ -1408,6 +1558,130 @@ mod tests {
         let mut p = LqgState::default();
         p.update(&plain, &y);
         assert_eq!(p.wheel_accel_rms_m_s2(), None);
+    }
+
+    const REFLEX: &str = "\n[reflex]\nsprung_mass_kg = 300.0\nunsprung_mass_kg = 40.0\n\
+         g_m_s2 = 9.81\nliftoff_load_share = 0.05\nspool = -0.5\n";
+
+    #[test]
+    fn the_reflex_judges_lift_off_by_the_tyre_load_of_the_two_accelerometers() {
+        let g = LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX), "r.toml").unwrap();
+        let r = g.reflex.unwrap();
+        assert_eq!(r.max_wheel_accel_rms_m_s2, f64::INFINITY);
+        // At rest the tyre carries (300 + 40)·9.81 = 3335 N.
+        assert!(!r.airborne(0.0, 0.0));
+        // Body and wheel falling freely: no load at all.
+        assert!(r.airborne(-9.81, -9.81));
+        // 5 % of 3335 N is 166.8 N: the body at −9.81 carries nothing, the
+        // wheel's 40 kg at a_u = −5.64 carries 166.8 N, just at the edge.
+        assert!(!r.airborne(-9.81, -5.6));
+        assert!(r.airborne(-9.81, -5.7));
+        // A hard push of the body up, the wheel falling: still loaded.
+        assert!(!r.airborne(5.0, -30.0));
+    }
+
+    #[test]
+    fn the_reflex_has_the_valve_while_the_tyre_is_off_and_the_road_not_rough() {
+        let g = LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX), "r.toml").unwrap();
+        let plain = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let on_road = LqgInput {
+            stroke_error_m: 0.01,
+            sensors_fresh: true,
+            p_b_pa: 68e5,
+            p_a_pa: 15e5,
+            ..LqgInput::default()
+        };
+        let off = LqgInput {
+            body_accel_m_s2: -9.81,
+            wheel_accel_m_s2: -9.81,
+            ..on_road
+        };
+        let (mut s, mut p) = (LqgState::default(), LqgState::default());
+        // On the road the reflex's file commands what the plain one does.
+        for _ in 0..5 {
+            let (u, v) = (s.update(&g, &on_road), p.update(&plain, &on_road));
+            assert_eq!(u, v);
+            assert!(!s.airborne());
+            s.commit(&g, u);
+            p.commit(&plain, v);
+        }
+        // Off the road: the reflex's spool; the estimate and the integral
+        // carry on with the command sent.
+        let z = s.integral_m_s();
+        let u = s.update(&g, &off);
+        assert!(s.airborne());
+        assert_eq!(u, -0.5);
+        s.commit(&g, u);
+        assert!(s.integral_m_s() != z);
+        // A period without a fresh sample keeps the judgement.
+        let stale = LqgInput {
+            sensors_fresh: false,
+            ..on_road
+        };
+        assert_eq!(s.update(&g, &stale), -0.5);
+        s.commit(&g, -0.5);
+        // Back on the road: the regulator again.
+        let u = s.update(&g, &on_road);
+        assert!(!s.airborne() && u != -0.5, "{u}");
+        // With a schedule, off at and above max_wheel_accel_rms_m_s2.
+        let gated = scheduled_text(10.0, 30.0, "") + REFLEX + "max_wheel_accel_rms_m_s2 = 20.0\n";
+        let g = LqgGains::from_toml_str(&gated, "r.toml").unwrap();
+        let mut s = LqgState::default();
+        let u = s.update(&g, &off);
+        assert_eq!(u, -0.5, "smooth (the nominal 10 m/s²)");
+        s.commit(&g, u);
+        let rough = LqgInput {
+            wheel_accel_m_s2: 80.0,
+            ..on_road
+        };
+        for _ in 0..200 {
+            let u = s.update(&g, &rough);
+            s.commit(&g, u);
+        }
+        let rough_off = LqgInput {
+            wheel_accel_m_s2: -9.81,
+            body_accel_m_s2: -9.81,
+            ..on_road
+        };
+        let u = s.update(&g, &rough_off);
+        assert!(s.airborne() && u != -0.5, "rough: the regulator ({u})");
+    }
+
+    #[test]
+    fn bad_reflexes_are_refused_and_a_reload_takes_the_reflex() {
+        let ok = toml_text(0.9, 10.0) + REFLEX;
+        for (text, want) in [
+            (ok.replace("spool = -0.5", "spool = -1.5"), "reflex.spool"),
+            (
+                ok.replace("liftoff_load_share = 0.05", "liftoff_load_share = 1.0"),
+                "reflex.liftoff_load_share",
+            ),
+            (
+                ok.replace("sprung_mass_kg = 300.0", "sprung_mass_kg = 0.0"),
+                "reflex.sprung_mass_kg",
+            ),
+            (ok.replace("g_m_s2 = 9.81", "g_m_s2 = nan"), "reflex.g_m_s2"),
+            (
+                ok.clone() + "max_wheel_accel_rms_m_s2 = -1.0\n",
+                "reflex.max_wheel_accel_rms_m_s2",
+            ),
+            (
+                ok.replace("spool = -0.5", "spool = -0.5\nextra = 1"),
+                "unknown field",
+            ),
+            (ok.replace("spool = -0.5\n", ""), "spool"),
+        ] {
+            let e = LqgGains::from_toml_str(&text, "g.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{want:?} not in {e}");
+        }
+        let mut g = LqgGains::from_toml_str(&toml_text(0.9, 10.0), "t.toml").unwrap();
+        let with = LqgGains::from_toml_str(&ok, "r.toml").unwrap();
+        g.copy_numbers_from(&with);
+        assert_eq!(g.reflex, with.reflex);
+        let table = parse_reflex_table(REFLEX, "table").unwrap();
+        assert_eq!(Some(table), with.reflex);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! hps-tune design --out config/lqg-quarter.toml [--plant config/plant.toml]
 //!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
 //!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
-//!     [--schedule FILE]
+//!     [--schedule FILE] [--reflex-spool S [--reflex-liftoff-share F]
+//!     [--reflex-max-rms R]]
 //! ```
 //! The control period is the config's (`cycle.rate_hz`), the pressure
 //! schedule the plant's (`[bench] pressure_every`, or `--pressure-every`:
@@ -20,6 +21,8 @@
 //! `attack_s`, `release_s`, `nominal_wheel_accel_rms_m_s2` and one
 //! `[[point]]` per further regulator, its `wheel_accel_rms_m_s2` and the
 //! regulator weights it changes), written to the file's `[schedule]`.
+//! `--reflex-spool S` adds the lift-off reflex (`[reflex]`, the plant's
+//! masses; `--reflex-liftoff-share`, `--reflex-max-rms`).
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hps::config::Config;
@@ -63,6 +66,18 @@ pub struct DesignArgs {
     /// the regulator weights it changes).
     #[arg(long)]
     schedule: Option<PathBuf>,
+    /// Add the lift-off reflex: the spool requested while the tyre is off
+    /// the road (−1 to 1), the file's `[reflex]`.
+    #[arg(long, allow_negative_numbers = true, value_name = "SPOOL")]
+    reflex_spool: Option<f64>,
+    /// With --reflex-spool: the share of the static tyre load below which
+    /// the tyre is off the road.
+    #[arg(long, default_value_t = 0.05, requires = "reflex_spool")]
+    reflex_liftoff_share: f64,
+    /// With --reflex-spool: the roughness envelope (wheel-acceleration rms,
+    /// m/s²) at and above which the reflex is off (default: always on).
+    #[arg(long, requires = "reflex_spool", value_name = "M_S2")]
+    reflex_max_rms: Option<f64>,
 }
 
 /// Parse `--options`, a result's weights and `--set`s over the defaults.
@@ -158,8 +173,24 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         schedule.as_mut(),
     )?;
     let pressure_every = a.pressure_every.unwrap_or(p.bench.pressure_every as usize);
-    let d = lqg::design_scheduled(&p, &o, schedule.as_ref(), cfg.core.period_s, pressure_every)
+    let mut d = lqg::design_scheduled(&p, &o, schedule.as_ref(), cfg.core.period_s, pressure_every)
         .with_context(|| format!("designing for {}", a.plant.display()))?;
+    let mut reflex_args = String::new();
+    if let Some(spool) = a.reflex_spool {
+        let ro = lqg::ReflexOptions {
+            liftoff_load_share: a.reflex_liftoff_share,
+            spool,
+            max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
+        };
+        d.gains.reflex = Some(lqg::reflex(&p, &ro).context("--reflex-spool")?);
+        reflex_args = format!(
+            " --reflex-spool {spool:e} --reflex-liftoff-share {:e}{}",
+            a.reflex_liftoff_share,
+            a.reflex_max_rms
+                .map(|m| format!(" --reflex-max-rms {m:e}"))
+                .unwrap_or_default()
+        );
+    }
     let header = format!(
         "LQG gains for hpsd (strategy = \"lqg\"), written by hps-tune design.\n\
          Plant: {}; control period {} s; pressure frame every {} periods.\n\
@@ -179,9 +210,14 @@ pub fn run(a: &DesignArgs) -> Result<()> {
             + &a.schedule
                 .as_ref()
                 .map(|s| format!(" --schedule {}", s.display()))
-                .unwrap_or_default(),
+                .unwrap_or_default()
+            + &reflex_args,
     );
     let text = lqg::to_toml(&d.gains, &header);
+    // hpsd's checks on what is written (the reflex is added after the
+    // design's own round trip).
+    hps::control::lqg::LqgGains::from_toml_str(&text, &a.out.display().to_string())
+        .context("the gains file hpsd would refuse")?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
