@@ -401,6 +401,20 @@ pub struct CmaesSettings {
     pub seed: u64,
 }
 
+impl CmaesSettings {
+    /// Refuse a step size that is not above 0 or an empty budget.
+    pub fn check(&self) -> Result<(), ReachError> {
+        if self.sigma0 > 0.0 && self.sigma0.is_finite() && self.max_evals > 0 {
+            Ok(())
+        } else {
+            Err(ReachError::Setting(format!(
+                "sigma0 {} must be above 0 and the evaluation budget {} at least 1",
+                self.sigma0, self.max_evals
+            )))
+        }
+    }
+}
+
 /// Hansen's CMA-ES, minimising. Deterministic for a seed: a generation's
 /// candidates are drawn before they are evaluated, and evaluated in parallel
 /// with their order kept.
@@ -595,12 +609,7 @@ pub fn search(
     settings: &CmaesSettings,
     mut progress: impl FnMut(usize, f64),
 ) -> Result<Reach, ReachError> {
-    if !(settings.sigma0 > 0.0 && settings.max_evals > 0) {
-        return Err(ReachError::Setting(format!(
-            "sigma0 {} must be > 0 and the evaluation budget {} ≥ 1",
-            settings.sigma0, settings.max_evals
-        )));
-    }
+    settings.check()?;
     let neutral = Trajectory::neutral(knot_s, windows);
     let reference = open.metrics(&neutral)?;
     let objective = Objective::against(&reference);
@@ -676,33 +685,26 @@ mod tests {
             }
             s
         };
-        let mut es = Cmaes::new(
-            &vec![0.0; n],
-            &CmaesSettings {
-                sigma0: 0.5,
-                lambda: 0,
-                max_evals: 0,
-                seed: 3,
-            },
-        );
-        for _ in 0..400 {
-            es.step(f);
-        }
-        assert!(es.best.1 < 1e-10, "best {}", es.best.1);
+        let best_after_400 = || {
+            let mut es = Cmaes::new(
+                &vec![0.0; n],
+                &CmaesSettings {
+                    sigma0: 0.5,
+                    lambda: 0,
+                    max_evals: 0,
+                    seed: 3,
+                },
+            );
+            for _ in 0..400 {
+                es.step(f);
+            }
+            es.best.1
+        };
+        let best = best_after_400();
+        assert!(best < 1e-10, "best {best}");
         // Deterministic for a seed.
-        let mut again = Cmaes::new(
-            &vec![0.0; n],
-            &CmaesSettings {
-                sigma0: 0.5,
-                lambda: 0,
-                max_evals: 0,
-                seed: 3,
-            },
-        );
-        for _ in 0..400 {
-            again.step(f);
-        }
-        assert_eq!(again.best.1, es.best.1);
+        let again = best_after_400();
+        assert_eq!(again, best);
     }
 
     #[test]

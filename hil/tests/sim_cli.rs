@@ -645,3 +645,62 @@ fn a_missing_scenario_names_its_cause_once() {
         format!("hps-sim: error: config/scenarios/no-such.toml: cannot read scenario: {cause}")
     );
 }
+
+#[test]
+fn reach_writes_json_and_csv_and_refuses_a_random_road_and_bad_settings() {
+    let out = tmp("reach");
+    let o = sim_ok(&[
+        "reach",
+        "config/scenarios/paper.toml",
+        "--duration",
+        "2.9",
+        "--evals",
+        "60",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("hydro-neutral") && stdout.contains("reach"),
+        "{stdout}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("reach.json")).unwrap()).unwrap();
+    assert_eq!(r["windows"].as_array().unwrap().len(), 1);
+    assert_eq!(r["knots"].as_array().unwrap().len(), 21);
+    let worst = r["reach"]["objective"].as_f64().unwrap();
+    assert!(worst <= 1.0, "{worst}");
+    assert_eq!(r["hydro_neutral"]["objective"].as_f64().unwrap(), 1.0);
+    assert_eq!(r["level_errors_m"].as_array().unwrap().len(), 1);
+    let csv = std::fs::read_to_string(out.join("reach.csv")).unwrap();
+    assert!(csv.starts_with("t,z_r,z_s,"), "{}", &csv[..40]);
+    assert_eq!(csv.lines().count(), 2 + 2900);
+    for (args, want) in [
+        (
+            vec!["reach", "config/scenarios/iso8608-c-20ms.toml"],
+            "hps-sim bound",
+        ),
+        (
+            vec!["reach", "config/scenarios/paper.toml", "--knot-s", "0.8"],
+            "two knot intervals",
+        ),
+        (
+            vec!["reach", "config/scenarios/paper.toml", "--window-s", "2.5"],
+            "closer than a window",
+        ),
+        (
+            vec!["reach", "config/scenarios/step-steer.toml"],
+            "full-car",
+        ),
+        (
+            vec!["reach", "config/scenarios/paper.toml", "--sigma0", "0"],
+            "sigma0",
+        ),
+    ] {
+        let mut a = args.clone();
+        let o_dir = out.join("bad");
+        a.extend(["--out", o_dir.to_str().unwrap()]);
+        let err = one_line_error(&sim(&a));
+        assert!(err.contains(want), "{args:?}: {want:?} not in {err}");
+    }
+}

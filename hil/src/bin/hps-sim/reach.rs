@@ -108,6 +108,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         max_evals: args.evals,
         seed: args.seed,
     };
+    settings.check().context("reach")?;
     if let Some(j) = args.jobs {
         rayon::ThreadPoolBuilder::new()
             .num_threads(j.max(1))
