@@ -23,12 +23,12 @@ use hps::rt::stats::Histogram;
 mod counting_alloc;
 use counting_alloc::allocations;
 
-fn sensors(stroke_m: f64, body_accel_m_s2: f64) -> Message {
+fn sensors(stroke_m: f64, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> Message {
     Message::CornerSensors(
         Corner::FrontLeft,
         CornerSensors {
             body_accel_m_s2,
-            wheel_accel_m_s2: -3.0 * body_accel_m_s2,
+            wheel_accel_m_s2,
             stroke_m,
             body_accel_valid: true,
             wheel_accel_valid: true,
@@ -50,16 +50,23 @@ fn pressures() -> Message {
 }
 
 /// `n` cycles at 1 kHz from `k0`: sensor frames (with a 50 ms gap, so the
-/// supervisor goes fail-safe and back), pressures at 100 Hz, a tick each.
-/// Returns the states seen.
-fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [bool; 2] {
-    let (mut active, mut failsafe) = (false, false);
+/// supervisor goes fail-safe and back, and 20 ms of free fall, so the
+/// LQG's lift-off reflex takes the valve), pressures at 100 Hz, a tick each.
+/// Returns whether Active, FailSafe and the LQG's reflex were seen.
+fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [bool; 3] {
+    let (mut active, mut failsafe, mut reflex) = (false, false, false);
     for k in k0..k0 + n {
         let t = k as f64 * 1e-3;
         let gap = (k % 2_000) >= 1_000 && (k % 2_000) < 1_050;
         if !gap {
             let stroke = 0.01 * (t * 3.0).sin();
-            let f = protocol::encode(&sensors(stroke, (t * 7.0).cos()), tx[0].next());
+            let airborne = (k % 2_000) >= 1_500 && (k % 2_000) < 1_520;
+            let (a_s, a_u) = if airborne {
+                (-9.81, -9.81)
+            } else {
+                ((t * 7.0).cos(), -3.0 * (t * 7.0).cos())
+            };
+            let f = protocol::encode(&sensors(stroke, a_s, a_u), tx[0].next());
             core.on_frame(t, &f);
         }
         if k % 10 == 0 {
@@ -70,8 +77,9 @@ fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [
         std::hint::black_box(&tick);
         active |= tick.state == ControllerState::Active;
         failsafe |= tick.state == ControllerState::FailSafe;
+        reflex |= core.lqg_state().airborne();
     }
-    [active, failsafe]
+    [active, failsafe, reflex]
 }
 
 #[test]
@@ -125,8 +133,8 @@ fn core_does_not_allocate_with(strategy: Strategy, lqg: LqgGains) {
     let (n, seen) = allocations(|| cycles(&mut core, &mut tx, 2_100, 10_000));
     assert_eq!(
         seen,
-        [true, true],
-        "both Active and FailSafe were exercised"
+        [true, true, strategy == Strategy::Lqg],
+        "Active, FailSafe and (for the LQG) its lift-off reflex were exercised"
     );
     assert_eq!(n, 0, "{n} allocations in 10 000 steady-state cycles");
 }
