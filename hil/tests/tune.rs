@@ -768,3 +768,63 @@ fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
         .unwrap();
     assert_eq!(g.schedule_design[rough]["rho_dtl"], 80.0);
 }
+
+/// The LQG family's reflex weights: a plan searches the reflex's spool,
+/// each candidate's design carries it, and `hps-tune design --from-result`
+/// writes it into the gains file; a reflex setting without its spool is
+/// refused at load.
+#[test]
+fn reflex_weights_reach_the_design_and_the_gains_file() {
+    let axes = "\"reflex.spool\" = [0.0, -0.5]\n\"reflex.max_wheel_accel_rms_m_s2\" = [32.0]";
+    let plan = parse(&schedule_plan("", axes)).unwrap();
+    assert_eq!(plan.n_candidates(), 2);
+    let ev = evaluate_plan(&plan);
+    // The reflex acts in the paper road's first 3 s (the sine bump's
+    // lift-off): the two spools ride it differently.
+    let m: Vec<_> = ev.iter().map(|c| c.cases[0].metrics.clone()).collect();
+    assert_ne!(m[0], m[1]);
+    let e = parse_err(&schedule_plan("", "\"reflex.liftoff_load_share\" = [0.1]"));
+    assert!(e.contains("reflex.spool"), "{e}");
+    let e = parse_err(&schedule_plan("", "\"reflex.spool\" = [-2.0]"));
+    assert!(e.contains("reflex.spool"), "{e}");
+
+    let dir = tmp("reflex");
+    let plan_file = dir.join("plan.toml");
+    let config_dir = format!("{}/", repo().join("config").display());
+    std::fs::write(
+        &plan_file,
+        schedule_plan("", axes).replace("../", &config_dir),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = tune(&[
+        "run",
+        plan_file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let gains = dir.join("g.toml");
+    let o = tune(&[
+        "design",
+        "--from-result",
+        out.join("result.json").to_str().unwrap(),
+        "--candidate",
+        "1",
+        "--schedule",
+        "config/lqg-schedule.toml",
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let g = hps::control::lqg::LqgGains::load(&gains).unwrap();
+    let r = g.reflex.expect("the candidate's reflex");
+    assert_eq!((r.spool, r.max_wheel_accel_rms_m_s2), (-0.5, 32.0));
+    assert_eq!(r.liftoff_load_share, 0.05);
+}
+
+fn evaluate_plan(plan: &Plan) -> Vec<hps_hil::tune::eval::CandidateResult> {
+    hps_hil::tune::eval::evaluate(plan, Shard::WHOLE, &|_, _| {})
+        .unwrap()
+        .candidates
+}

@@ -16,9 +16,12 @@
 //!   ([`crate::lqg::DesignOptions`]: the cost weights, the filter's noise
 //!   assumptions, the load filter). An option the plan does not search
 //!   takes its default. The design's period is the base configuration's,
-//!   its pressure schedule the plant's (`[bench] pressure_every`).
+//!   its pressure schedule the plant's (`[bench] pressure_every`). The
+//!   names [`REFLEX_WEIGHTS`] add the lift-off reflex to the design
+//!   (`reflex.spool` gives it; `reflex.liftoff_load_share` defaults to
+//!   0.05, `reflex.max_wheel_accel_rms_m_s2` to always on).
 use super::TuneError;
-use crate::lqg::{DesignOptions, ScheduleOptions};
+use crate::lqg::{DesignOptions, ReflexOptions, ScheduleOptions};
 use crate::model::params::PlantParams;
 use hps::config::{Config, RawConfig};
 use hps::control::strategy::Strategy;
@@ -148,6 +151,13 @@ impl Family for Skyhook {
     }
 }
 
+/// The `lqg` family's names of the lift-off reflex's settings.
+pub const REFLEX_WEIGHTS: [&str; 3] = [
+    "reflex.spool",
+    "reflex.liftoff_load_share",
+    "reflex.max_wheel_accel_rms_m_s2",
+];
+
 /// hpsd's LQG strategy; the weights are the design options.
 #[derive(Debug, Clone, Default)]
 pub struct Lqg {
@@ -157,23 +167,55 @@ pub struct Lqg {
 }
 
 impl Lqg {
+    #[allow(clippy::type_complexity)]
     fn options(
         &self,
         weights: &BTreeMap<String, f64>,
-    ) -> Result<(DesignOptions, Option<ScheduleOptions>), TuneError> {
+        params: &PlantParams,
+    ) -> Result<
+        (
+            DesignOptions,
+            Option<ScheduleOptions>,
+            Option<hps::control::lqg::Reflex>,
+        ),
+        TuneError,
+    > {
         let err = |e: crate::lqg::DesignError| TuneError::Family {
             family: "lqg",
             message: e.to_string(),
         };
         let mut o = DesignOptions::default();
         let mut schedule = self.schedule.clone();
+        let mut reflex = ReflexOptions {
+            liftoff_load_share: 0.05,
+            spool: f64::NAN,
+            max_wheel_accel_rms_m_s2: f64::INFINITY,
+        };
+        let mut reflex_named = false;
         for (name, &v) in weights {
-            match (name.strip_prefix("schedule."), schedule.as_mut()) {
-                (Some(rest), Some(s)) => s.set(rest, v).map_err(err)?,
-                _ => o.set(name, v).map_err(err)?,
+            match name.as_str() {
+                "reflex.spool" => reflex.spool = v,
+                "reflex.liftoff_load_share" => reflex.liftoff_load_share = v,
+                "reflex.max_wheel_accel_rms_m_s2" => reflex.max_wheel_accel_rms_m_s2 = v,
+                _ => match (name.strip_prefix("schedule."), schedule.as_mut()) {
+                    (Some(rest), Some(s)) => s.set(rest, v).map_err(err)?,
+                    _ => o.set(name, v).map_err(err)?,
+                },
             }
+            reflex_named |= name.starts_with("reflex.");
         }
-        Ok((o, schedule))
+        let reflex = match (reflex_named, reflex.spool.is_nan()) {
+            (false, _) => None,
+            (true, true) => {
+                return Err(TuneError::Family {
+                    family: "lqg",
+                    message: "a reflex setting without `reflex.spool`: the reflex needs its spool"
+                        .into(),
+                })
+            }
+            (true, false) => Some(crate::lqg::reflex(params, &reflex).map_err(err)?),
+        };
+        Ok((o, schedule, reflex))
     }
 }
 
@@ -188,6 +230,7 @@ impl Family for Lqg {
 
     fn accepts(&self, name: &str) -> bool {
         self.weights().contains(&name)
+            || REFLEX_WEIGHTS.contains(&name)
             || self
                 .schedule
                 .as_ref()
@@ -196,6 +239,7 @@ impl Family for Lqg {
 
     fn weight_names(&self) -> String {
         let mut v: Vec<String> = self.weights().iter().map(|s| s.to_string()).collect();
+        v.extend(REFLEX_WEIGHTS.iter().map(|s| s.to_string()));
         if let Some(s) = &self.schedule {
             v.extend(s.names());
         }
@@ -208,8 +252,8 @@ impl Family for Lqg {
         params: &PlantParams,
         base: &Config,
     ) -> Result<Config, TuneError> {
-        let (o, schedule) = self.options(weights)?;
-        let d = crate::lqg::design_scheduled(
+        let (o, schedule, reflex) = self.options(weights, params)?;
+        let mut d = crate::lqg::design_scheduled(
             params,
             &o,
             schedule.as_ref(),
@@ -220,6 +264,7 @@ impl Family for Lqg {
             family: self.name(),
             message: e.to_string(),
         })?;
+        d.gains.reflex = reflex;
         let mut cfg = base.clone();
         cfg.raw.control.strategy = "lqg".into();
         cfg.core.strategy = Strategy::Lqg;
@@ -231,10 +276,10 @@ impl Family for Lqg {
     fn check(
         &self,
         weights: &BTreeMap<String, f64>,
-        _params: &PlantParams,
+        params: &PlantParams,
         _base: &Config,
     ) -> Result<(), TuneError> {
-        self.options(weights).map(|_| ())
+        self.options(weights, params).map(|_| ())
     }
 }
 

@@ -80,13 +80,15 @@ pub struct DesignArgs {
     reflex_max_rms: Option<f64>,
 }
 
-/// Parse `--options`, a result's weights and `--set`s over the defaults.
+/// Parse `--options`, a result's weights and `--set`s over the defaults;
+/// also returns the result candidate's reflex settings (`reflex.…`), if any.
 pub fn options(
     options: Option<&PathBuf>,
     result: Option<(&PathBuf, Option<usize>)>,
     sets: &[String],
     mut schedule: Option<&mut lqg::ScheduleOptions>,
-) -> Result<DesignOptions> {
+) -> Result<(DesignOptions, std::collections::BTreeMap<String, f64>)> {
+    let mut reflex = std::collections::BTreeMap::new();
     let mut o = match options {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -121,6 +123,10 @@ pub fn options(
             )
         })?;
         for (name, &v) in &c.weights {
+            if name.starts_with("reflex.") {
+                reflex.insert(name.clone(), v);
+                continue;
+            }
             match (name.strip_prefix("schedule."), schedule.as_deref_mut()) {
                 (Some(rest), Some(s)) => s.set(rest, v),
                 (Some(_), None) => bail!(
@@ -148,7 +154,7 @@ pub fn options(
         }
         .with_context(|| format!("--set {s:?}"))?;
     }
-    Ok(o)
+    Ok((o, reflex))
 }
 
 /// Run `hps-tune design`.
@@ -166,7 +172,7 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         }
         None => None,
     };
-    let o = options(
+    let (o, result_reflex) = options(
         a.options.as_ref(),
         a.from_result.as_ref().map(|r| (r, a.candidate)),
         &a.sets,
@@ -176,18 +182,38 @@ pub fn run(a: &DesignArgs) -> Result<()> {
     let mut d = lqg::design_scheduled(&p, &o, schedule.as_ref(), cfg.core.period_s, pressure_every)
         .with_context(|| format!("designing for {}", a.plant.display()))?;
     let mut reflex_args = String::new();
-    if let Some(spool) = a.reflex_spool {
+    // --reflex-spool, else a tuner candidate's reflex.
+    let reflex = match a.reflex_spool {
+        Some(spool) => Some((spool, a.reflex_liftoff_share, a.reflex_max_rms)),
+        None => match result_reflex.get("reflex.spool") {
+            Some(&spool) => Some((
+                spool,
+                result_reflex
+                    .get("reflex.liftoff_load_share")
+                    .copied()
+                    .unwrap_or(0.05),
+                result_reflex
+                    .get("reflex.max_wheel_accel_rms_m_s2")
+                    .copied(),
+            )),
+            None if result_reflex.is_empty() => None,
+            None => bail!("the candidate has reflex settings without reflex.spool"),
+        },
+    };
+    if let Some((spool, share, max_rms)) = reflex {
         let ro = lqg::ReflexOptions {
-            liftoff_load_share: a.reflex_liftoff_share,
+            liftoff_load_share: share,
             spool,
-            max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
+            max_wheel_accel_rms_m_s2: max_rms.unwrap_or(f64::INFINITY),
         };
         d.gains.reflex = Some(lqg::reflex(&p, &ro).context("--reflex-spool")?);
         reflex_args = format!(
-            " --reflex-spool {spool:e} --reflex-liftoff-share {:e}{}",
-            a.reflex_liftoff_share,
-            a.reflex_max_rms
-                .map(|m| format!(" --reflex-max-rms {m:e}"))
+            // `=`: a negative number in exponent form is no flag's value
+            // to the parser otherwise.
+            " --reflex-spool={spool:e} --reflex-liftoff-share={share:e}{}",
+            max_rms
+                .filter(|m| m.is_finite())
+                .map(|m| format!(" --reflex-max-rms={m:e}"))
                 .unwrap_or_default()
         );
     }
