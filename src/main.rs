@@ -106,6 +106,17 @@ fn run(args: Args) -> Result<ExitCode> {
         sensor_timeout_s = cfg.core.supervisor.sensor_timeout_s,
         "hpsd starting"
     );
+    if let Some(g) = &cfg.lqg {
+        // What the journal should show of the gains file: the schedule's
+        // size and whether the lift-off reflex is in it.
+        tracing::info!(
+            regulators = g.schedule.as_ref().map_or(1, |s| s.len),
+            reflex_spool = g.reflex.map(|r| r.spool),
+            reflex_liftoff_load_share = g.reflex.map(|r| r.liftoff_load_share),
+            reflex_max_wheel_accel_rms_m_s2 = g.reflex.map(|r| r.max_wheel_accel_rms_m_s2),
+            "LQG gains loaded"
+        );
+    }
 
     let stop = Arc::new(AtomicBool::new(false));
     let dump = Arc::new(AtomicBool::new(false));

@@ -604,6 +604,42 @@ fn lqg_plan_runs_and_its_choice_becomes_a_gains_file() {
     assert!(!o.status.success() && err.contains("not of `lqg`"), "{err}");
 }
 
+/// Write `plan` (its `../` paths made the repository's config folder) to
+/// `dir/plan.toml`, `hps-tune run` it into `dir/run`, which must succeed;
+/// returns `dir/run`.
+fn run_plan_file(dir: &Path, plan: &str) -> PathBuf {
+    let plan_file = dir.join("plan.toml");
+    let config_dir = format!("{}/", repo().join("config").display());
+    std::fs::write(&plan_file, plan.replace("../", &config_dir)).unwrap();
+    let out = dir.join("run");
+    let o = tune(&[
+        "run",
+        plan_file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// `hps-tune design` of candidate 1 of `result` with the shipped schedule
+/// into `gains`, which must succeed; the file as hpsd loads it.
+fn design_candidate_1(result: &Path, gains: &Path) -> hps::control::lqg::LqgGains {
+    let o = tune(&[
+        "design",
+        "--from-result",
+        result.to_str().unwrap(),
+        "--candidate",
+        "1",
+        "--schedule",
+        "config/lqg-schedule.toml",
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    hps::control::lqg::LqgGains::load(gains).unwrap()
+}
+
 /// A one-case LQG plan with a gain schedule and a limit on its case.
 fn schedule_plan(limit: &str, axes: &str) -> String {
     format!(
@@ -718,21 +754,7 @@ fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
 
     // The command line: run, then design the choice with the plan's schedule.
     let dir = tmp("sched");
-    let plan_file = dir.join("plan.toml");
-    let config_dir = format!("{}/", repo().join("config").display());
-    std::fs::write(
-        &plan_file,
-        schedule_plan(limit, axes).replace("../", &config_dir),
-    )
-    .unwrap();
-    let out = dir.join("run");
-    let o = tune(&[
-        "run",
-        plan_file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_plan_file(&dir, &schedule_plan(limit, axes));
     let result = out.join("result.json");
     let gains = dir.join("g.toml");
     let o = tune(&[
@@ -749,19 +771,7 @@ fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
         !o.status.success() && err.contains("give the plan's schedule file with --schedule"),
         "{err}"
     );
-    let o = tune(&[
-        "design",
-        "--from-result",
-        result.to_str().unwrap(),
-        "--candidate",
-        "1",
-        "--schedule",
-        "config/lqg-schedule.toml",
-        "--out",
-        gains.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let g = hps::control::lqg::LqgGains::load(&gains).unwrap();
+    let g = design_candidate_1(&result, &gains);
     let s = g.schedule.expect("a schedule");
     let rough = (0..s.len)
         .max_by(|&a, &b| s.wheel_accel_rms_m_s2[a].total_cmp(&s.wheel_accel_rms_m_s2[b]))
@@ -789,35 +799,9 @@ fn reflex_weights_reach_the_design_and_the_gains_file() {
     assert!(e.contains("reflex.spool"), "{e}");
 
     let dir = tmp("reflex");
-    let plan_file = dir.join("plan.toml");
-    let config_dir = format!("{}/", repo().join("config").display());
-    std::fs::write(
-        &plan_file,
-        schedule_plan("", axes).replace("../", &config_dir),
-    )
-    .unwrap();
-    let out = dir.join("run");
-    let o = tune(&[
-        "run",
-        plan_file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_plan_file(&dir, &schedule_plan("", axes));
     let gains = dir.join("g.toml");
-    let o = tune(&[
-        "design",
-        "--from-result",
-        out.join("result.json").to_str().unwrap(),
-        "--candidate",
-        "1",
-        "--schedule",
-        "config/lqg-schedule.toml",
-        "--out",
-        gains.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let g = hps::control::lqg::LqgGains::load(&gains).unwrap();
+    let g = design_candidate_1(&out.join("result.json"), &gains);
     let r = g.reflex.expect("the candidate's reflex");
     assert_eq!((r.spool, r.max_wheel_accel_rms_m_s2), (-0.5, 32.0));
     assert_eq!(r.liftoff_load_share, 0.05);
