@@ -1082,6 +1082,41 @@ pub struct ReflexOptions {
     pub max_wheel_accel_rms_m_s2: f64,
 }
 
+/// The load share of [`ReflexOptions`] unless one is given.
+pub const DEFAULT_LIFTOFF_LOAD_SHARE: f64 = 0.05;
+
+/// The names of [`ReflexOptions`]' settings among a tuner candidate's
+/// weights.
+pub const REFLEX_WEIGHTS: [&str; 3] = [
+    "reflex.spool",
+    "reflex.liftoff_load_share",
+    "reflex.max_wheel_accel_rms_m_s2",
+];
+
+impl ReflexOptions {
+    /// The reflex the `reflex.…` entries of `weights` give (other entries
+    /// are ignored): none without any; `reflex.spool` is needed, the load
+    /// share defaults to [`DEFAULT_LIFTOFF_LOAD_SHARE`], the roughness
+    /// limit to always on. Errs naming the missing spool.
+    pub fn from_weights(weights: &BTreeMap<String, f64>) -> Result<Option<Self>, String> {
+        let get = |name: &str| weights.get(name).copied();
+        let named = weights.keys().any(|k| REFLEX_WEIGHTS.contains(&k.as_str()));
+        match get("reflex.spool") {
+            None if named => {
+                Err("a reflex setting without `reflex.spool`: the reflex needs its spool".into())
+            }
+            None => Ok(None),
+            Some(spool) => Ok(Some(Self {
+                liftoff_load_share: get("reflex.liftoff_load_share")
+                    .unwrap_or(DEFAULT_LIFTOFF_LOAD_SHARE),
+                spool,
+                max_wheel_accel_rms_m_s2: get("reflex.max_wheel_accel_rms_m_s2")
+                    .unwrap_or(f64::INFINITY),
+            })),
+        }
+    }
+}
+
 /// The reflex of `o` for the quarter car of `p`, checked as hpsd checks it.
 pub fn reflex(p: &PlantParams, o: &ReflexOptions) -> Result<rt::Reflex, DesignError> {
     let r = rt::Reflex {
@@ -1092,9 +1127,9 @@ pub fn reflex(p: &PlantParams, o: &ReflexOptions) -> Result<rt::Reflex, DesignEr
         spool: o.spool,
         max_wheel_accel_rms_m_s2: o.max_wheel_accel_rms_m_s2,
     };
-    let mut text = String::from("[reflex]\n");
-    reflex_toml(&mut text, &r);
-    rt::parse_reflex_table(&text, "the reflex").map_err(|e| DesignError::Refused(e.to_string()))
+    r.check("the reflex")
+        .map_err(|e| DesignError::Refused(e.to_string()))?;
+    Ok(r)
 }
 
 fn reflex_toml(s: &mut String, r: &rt::Reflex) {

@@ -228,6 +228,43 @@ pub struct Reflex {
 }
 
 impl Reflex {
+    /// The checks a gains file's `[reflex]` gets on load; `origin` names
+    /// the file in the error, which names the key.
+    pub fn check(&self, origin: &str) -> Result<(), LqgError> {
+        let invalid = |what: String| LqgError::Invalid {
+            origin: origin.into(),
+            what,
+        };
+        for (key, v) in [
+            ("sprung_mass_kg", self.sprung_mass_kg),
+            ("unsprung_mass_kg", self.unsprung_mass_kg),
+            ("g_m_s2", self.g_m_s2),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(format!("reflex.{key} = {v}: must be above 0")));
+            }
+        }
+        let share = self.liftoff_load_share;
+        if !(share.is_finite() && (0.0..1.0).contains(&share)) {
+            return Err(invalid(format!(
+                "reflex.liftoff_load_share = {share}: must be 0 to below 1 (a share of the static tyre load)"
+            )));
+        }
+        if !(self.spool.is_finite() && (-1.0..=1.0).contains(&self.spool)) {
+            return Err(invalid(format!(
+                "reflex.spool = {}: must be −1 to 1",
+                self.spool
+            )));
+        }
+        let max = self.max_wheel_accel_rms_m_s2;
+        if max.is_nan() || max <= 0.0 {
+            return Err(invalid(format!(
+                "reflex.max_wheel_accel_rms_m_s2 = {max}: must be above 0 (leave it out: always on)"
+            )));
+        }
+        Ok(())
+    }
+
     /// Whether the tyre is off the road by these accelerations.
     pub fn airborne(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
         let g = self.g_m_s2;
@@ -451,61 +488,17 @@ struct RawRegulator {
     load_filter_s: f64,
 }
 
-/// Parse and check a `[reflex]` table alone (TOML text holding it), as the
-/// gains file's is checked; `origin` names it in errors.
-pub fn parse_reflex_table(text: &str, origin: &str) -> Result<Reflex, LqgError> {
-    #[derive(Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Only {
-        reflex: RawReflex,
-    }
-    let raw: Only = toml::from_str(text).map_err(|e| LqgError::Parse {
-        origin: origin.into(),
-        message: e.to_string().trim().replace('\n', " "),
-    })?;
-    parse_reflex(origin, &raw.reflex)
-}
-
 fn parse_reflex(origin: &str, r: &RawReflex) -> Result<Reflex, LqgError> {
-    let invalid = |what: String| LqgError::Invalid {
-        origin: origin.into(),
-        what,
-    };
-    for (key, v) in [
-        ("sprung_mass_kg", r.sprung_mass_kg),
-        ("unsprung_mass_kg", r.unsprung_mass_kg),
-        ("g_m_s2", r.g_m_s2),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(invalid(format!("reflex.{key} = {v}: must be above 0")));
-        }
-    }
-    if !(r.liftoff_load_share.is_finite() && (0.0..1.0).contains(&r.liftoff_load_share)) {
-        return Err(invalid(format!(
-            "reflex.liftoff_load_share = {}: must be 0 to below 1 (a share of the static tyre load)",
-            r.liftoff_load_share
-        )));
-    }
-    if !(r.spool.is_finite() && (-1.0..=1.0).contains(&r.spool)) {
-        return Err(invalid(format!(
-            "reflex.spool = {}: must be −1 to 1",
-            r.spool
-        )));
-    }
-    let max = r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY);
-    if max.is_nan() || max <= 0.0 {
-        return Err(invalid(format!(
-            "reflex.max_wheel_accel_rms_m_s2 = {max}: must be above 0 (leave it out: always on)"
-        )));
-    }
-    Ok(Reflex {
+    let reflex = Reflex {
         sprung_mass_kg: r.sprung_mass_kg,
         unsprung_mass_kg: r.unsprung_mass_kg,
         g_m_s2: r.g_m_s2,
         liftoff_load_share: r.liftoff_load_share,
         spool: r.spool,
-        max_wheel_accel_rms_m_s2: max,
-    })
+        max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY),
+    };
+    reflex.check(origin)?;
+    Ok(reflex)
 }
 
 fn matrix<const R: usize, const C: usize>(
@@ -1638,12 +1631,7 @@ mod tests {
             let u = s.update(&g, &rough);
             s.commit(&g, u);
         }
-        let rough_off = LqgInput {
-            wheel_accel_m_s2: -9.81,
-            body_accel_m_s2: -9.81,
-            ..on_road
-        };
-        let u = s.update(&g, &rough_off);
+        let u = s.update(&g, &off);
         assert!(s.airborne() && u != -0.5, "rough: the regulator ({u})");
     }
 
@@ -1680,8 +1668,14 @@ mod tests {
         let with = LqgGains::from_toml_str(&ok, "r.toml").unwrap();
         g.copy_numbers_from(&with);
         assert_eq!(g.reflex, with.reflex);
-        let table = parse_reflex_table(REFLEX, "table").unwrap();
-        assert_eq!(Some(table), with.reflex);
+        // The check on load is the reflex's own, for the design tool too.
+        let r = with.reflex.unwrap();
+        assert!(r.check("r").is_ok());
+        let e = Reflex { spool: 2.0, ..r }
+            .check("r")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("r: reflex.spool = 2"), "{e}");
     }
 
     #[test]

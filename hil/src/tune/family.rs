@@ -21,7 +21,7 @@
 //!   (`reflex.spool` gives it; `reflex.liftoff_load_share` defaults to
 //!   0.05, `reflex.max_wheel_accel_rms_m_s2` to always on).
 use super::TuneError;
-use crate::lqg::{DesignOptions, ReflexOptions, ScheduleOptions};
+use crate::lqg::{DesignOptions, ReflexOptions, ScheduleOptions, REFLEX_WEIGHTS};
 use crate::model::params::PlantParams;
 use hps::config::{Config, RawConfig};
 use hps::control::strategy::Strategy;
@@ -151,13 +151,6 @@ impl Family for Skyhook {
     }
 }
 
-/// The `lqg` family's names of the lift-off reflex's settings.
-pub const REFLEX_WEIGHTS: [&str; 3] = [
-    "reflex.spool",
-    "reflex.liftoff_load_share",
-    "reflex.max_wheel_accel_rms_m_s2",
-];
-
 /// hpsd's LQG strategy; the weights are the design options.
 #[derive(Debug, Clone, Default)]
 pub struct Lqg {
@@ -186,34 +179,24 @@ impl Lqg {
         };
         let mut o = DesignOptions::default();
         let mut schedule = self.schedule.clone();
-        let mut reflex = ReflexOptions {
-            liftoff_load_share: 0.05,
-            spool: f64::NAN,
-            max_wheel_accel_rms_m_s2: f64::INFINITY,
-        };
-        let mut reflex_named = false;
         for (name, &v) in weights {
-            match name.as_str() {
-                "reflex.spool" => reflex.spool = v,
-                "reflex.liftoff_load_share" => reflex.liftoff_load_share = v,
-                "reflex.max_wheel_accel_rms_m_s2" => reflex.max_wheel_accel_rms_m_s2 = v,
-                _ => match (name.strip_prefix("schedule."), schedule.as_mut()) {
-                    (Some(rest), Some(s)) => s.set(rest, v).map_err(err)?,
-                    _ => o.set(name, v).map_err(err)?,
-                },
+            if REFLEX_WEIGHTS.contains(&name.as_str()) {
+                continue;
             }
-            reflex_named |= name.starts_with("reflex.");
+            match (name.strip_prefix("schedule."), schedule.as_mut()) {
+                (Some(rest), Some(s)) => s.set(rest, v).map_err(err)?,
+                _ => o.set(name, v).map_err(err)?,
+            }
         }
-        let reflex = match (reflex_named, reflex.spool.is_nan()) {
-            (false, _) => None,
-            (true, true) => {
+        let reflex = match ReflexOptions::from_weights(weights) {
+            Err(message) => {
                 return Err(TuneError::Family {
                     family: "lqg",
-                    message: "a reflex setting without `reflex.spool`: the reflex needs its spool"
-                        .into(),
+                    message,
                 })
             }
-            (true, false) => Some(crate::lqg::reflex(params, &reflex).map_err(err)?),
+            Ok(None) => None,
+            Ok(Some(ro)) => Some(crate::lqg::reflex(params, &ro).map_err(err)?),
         };
         Ok((o, schedule, reflex))
     }

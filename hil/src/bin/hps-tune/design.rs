@@ -72,7 +72,7 @@ pub struct DesignArgs {
     reflex_spool: Option<f64>,
     /// With --reflex-spool: the share of the static tyre load below which
     /// the tyre is off the road.
-    #[arg(long, default_value_t = 0.05, requires = "reflex_spool")]
+    #[arg(long, default_value_t = lqg::DEFAULT_LIFTOFF_LOAD_SHARE, requires = "reflex_spool")]
     reflex_liftoff_share: f64,
     /// With --reflex-spool: the roughness envelope (wheel-acceleration rms,
     /// m/s²) at and above which the reflex is off (default: always on).
@@ -184,37 +184,36 @@ pub fn run(a: &DesignArgs) -> Result<()> {
     let mut reflex_args = String::new();
     // --reflex-spool, else a tuner candidate's reflex.
     let reflex = match a.reflex_spool {
-        Some(spool) => Some((spool, a.reflex_liftoff_share, a.reflex_max_rms)),
-        None => match result_reflex.get("reflex.spool") {
-            Some(&spool) => Some((
-                spool,
-                result_reflex
-                    .get("reflex.liftoff_load_share")
-                    .copied()
-                    .unwrap_or(0.05),
-                result_reflex
-                    .get("reflex.max_wheel_accel_rms_m_s2")
-                    .copied(),
-            )),
-            None if result_reflex.is_empty() => None,
-            None => bail!("the candidate has reflex settings without reflex.spool"),
-        },
-    };
-    if let Some((spool, share, max_rms)) = reflex {
-        let ro = lqg::ReflexOptions {
-            liftoff_load_share: share,
+        Some(spool) => Some(lqg::ReflexOptions {
+            liftoff_load_share: a.reflex_liftoff_share,
             spool,
-            max_wheel_accel_rms_m_s2: max_rms.unwrap_or(f64::INFINITY),
-        };
+            max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
+        }),
+        None => {
+            if let Some(k) = result_reflex
+                .keys()
+                .find(|k| !lqg::REFLEX_WEIGHTS.contains(&k.as_str()))
+            {
+                bail!("the candidate has a reflex setting {k} this hps-tune does not know");
+            }
+            lqg::ReflexOptions::from_weights(&result_reflex)
+                .map_err(|e| anyhow::anyhow!("the candidate's reflex: {e}"))?
+        }
+    };
+    if let Some(ro) = reflex {
         d.gains.reflex = Some(lqg::reflex(&p, &ro).context("--reflex-spool")?);
+        let max = ro.max_wheel_accel_rms_m_s2;
         reflex_args = format!(
             // `=`: a negative number in exponent form is no flag's value
             // to the parser otherwise.
-            " --reflex-spool={spool:e} --reflex-liftoff-share={share:e}{}",
-            max_rms
-                .filter(|m| m.is_finite())
-                .map(|m| format!(" --reflex-max-rms={m:e}"))
-                .unwrap_or_default()
+            " --reflex-spool={:e} --reflex-liftoff-share={:e}{}",
+            ro.spool,
+            ro.liftoff_load_share,
+            if max.is_finite() {
+                format!(" --reflex-max-rms={max:e}")
+            } else {
+                String::new()
+            }
         );
     }
     let header = format!(
