@@ -598,6 +598,9 @@ pub struct Reach {
     pub evaluations: usize,
     /// The best objective after each generation.
     pub history: Vec<f64>,
+    /// The run under the trajectory found, at every sensor period.
+    #[serde(skip)]
+    pub records: Vec<Record>,
 }
 
 /// Search the best trajectory over `windows` by CMA-ES; `progress` is
@@ -662,6 +665,7 @@ pub fn search(
         metrics,
         evaluations: es.evals,
         history,
+        records,
     })
 }
 

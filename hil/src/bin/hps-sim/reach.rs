@@ -116,7 +116,7 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
             .context("reach: worker threads")?;
     }
     let open = OpenLoop::new(&scenario, &road, &pc, &cfg);
-    let dim: usize = windows.iter().map(|w| w.intervals + 1).sum();
+    let dim = reach::Trajectory::neutral(args.knot_s, windows.clone()).dim();
     eprintln!(
         "reach: {} windows ({}), {dim} knots, {} evaluations",
         windows.len(),
@@ -142,12 +142,11 @@ pub fn run(argv: impl Iterator<Item = String>) -> Result<()> {
         Some(_) => Some(sim::run(&scenario, &road, &pc, &cfg, Variant::HydroLqg)?.metrics),
         None => None,
     };
-    let (_, records) = open.run(&found.trajectory)?;
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let csv_path = args.out.join("reach.csv");
-    output::write_csv(&csv_path, &records)
+    output::write_csv(&csv_path, &found.records)
         .with_context(|| format!("writing {}", csv_path.display()))?;
     let report = json!({
         "scenario": scenario.name,
