@@ -50,19 +50,24 @@ fn pressures() -> Message {
 }
 
 /// `n` cycles at 1 kHz from `k0`: sensor frames (with a 50 ms gap, so the
-/// supervisor goes fail-safe and back, and 20 ms of free fall, so the
-/// LQG's lift-off reflex takes the valve), pressures at 100 Hz, a tick each.
+/// supervisor goes fail-safe and back, 20 ms of free fall, so the LQG's
+/// lift-off reflex takes the valve, and 20 ms of the tyre compressed hard,
+/// so its overload floor's branch runs), pressures at 100 Hz, a tick each.
 /// Returns whether Active, FailSafe and the LQG's reflex were seen.
 fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [bool; 3] {
-    let (mut active, mut failsafe, mut reflex) = (false, false, false);
+    let (mut active, mut failsafe) = (false, false);
+    let (mut airborne_seen, mut overload_seen) = (false, false);
     for k in k0..k0 + n {
         let t = k as f64 * 1e-3;
         let gap = (k % 2_000) >= 1_000 && (k % 2_000) < 1_050;
         if !gap {
             let stroke = 0.01 * (t * 3.0).sin();
             let airborne = (k % 2_000) >= 1_500 && (k % 2_000) < 1_520;
+            let overloaded = (k % 2_000) >= 1_700 && (k % 2_000) < 1_720;
             let (a_s, a_u) = if airborne {
                 (-9.81, -9.81)
+            } else if overloaded {
+                (2.0, 60.0)
             } else {
                 ((t * 7.0).cos(), -3.0 * (t * 7.0).cos())
             };
@@ -77,9 +82,10 @@ fn cycles(core: &mut Core, tx: &mut [AliveCounter; 2], k0: usize, n: usize) -> [
         std::hint::black_box(&tick);
         active |= tick.state == ControllerState::Active;
         failsafe |= tick.state == ControllerState::FailSafe;
-        reflex |= core.lqg_state().airborne();
+        airborne_seen |= core.lqg_state().airborne();
+        overload_seen |= core.lqg_state().overloaded();
     }
-    [active, failsafe, reflex]
+    [active, failsafe, airborne_seen && overload_seen]
 }
 
 #[test]
@@ -134,7 +140,7 @@ fn core_does_not_allocate_with(strategy: Strategy, lqg: LqgGains) {
     assert_eq!(
         seen,
         [true, true, strategy == Strategy::Lqg],
-        "Active, FailSafe and (for the LQG) its lift-off reflex were exercised"
+        "Active, FailSafe and (for the LQG) its lift-off reflex and overload floor were exercised"
     );
     assert_eq!(n, 0, "{n} allocations in 10 000 steady-state cycles");
 }

@@ -1080,6 +1080,11 @@ pub struct ReflexOptions {
     /// Roughness envelope at and above which the reflex is off, m/s²
     /// (infinite: always on).
     pub max_wheel_accel_rms_m_s2: f64,
+    /// The overload floor: share of the static tyre load above which the
+    /// command is at least `overload_spool_min` (infinite: no floor).
+    pub overload_load_share: f64,
+    /// The overload floor's lowest command.
+    pub overload_spool_min: f64,
 }
 
 /// The load share of [`ReflexOptions`] unless one is given.
@@ -1087,20 +1092,27 @@ pub const DEFAULT_LIFTOFF_LOAD_SHARE: f64 = 0.05;
 
 /// The names of [`ReflexOptions`]' settings among a tuner candidate's
 /// weights.
-pub const REFLEX_WEIGHTS: [&str; 3] = [
+pub const REFLEX_WEIGHTS: [&str; 5] = [
     "reflex.spool",
     "reflex.liftoff_load_share",
     "reflex.max_wheel_accel_rms_m_s2",
+    "reflex.overload_load_share",
+    "reflex.overload_spool_min",
 ];
 
 impl ReflexOptions {
     /// The reflex the `reflex.…` entries of `weights` give (other entries
     /// are ignored): none without any; `reflex.spool` is needed, the load
     /// share defaults to [`DEFAULT_LIFTOFF_LOAD_SHARE`], the roughness
-    /// limit to always on. Errs naming the missing spool.
+    /// limit to always on, the overload floor to none (its share and its
+    /// spool go together). Errs naming what is missing.
     pub fn from_weights(weights: &BTreeMap<String, f64>) -> Result<Option<Self>, String> {
         let get = |name: &str| weights.get(name).copied();
         let named = weights.keys().any(|k| REFLEX_WEIGHTS.contains(&k.as_str()));
+        let (overload_load_share, overload_spool_min) = rt::Reflex::overload_floor(
+            get("reflex.overload_load_share"),
+            get("reflex.overload_spool_min"),
+        )?;
         match get("reflex.spool") {
             None if named => {
                 Err("a reflex setting without `reflex.spool`: the reflex needs its spool".into())
@@ -1112,6 +1124,8 @@ impl ReflexOptions {
                 spool,
                 max_wheel_accel_rms_m_s2: get("reflex.max_wheel_accel_rms_m_s2")
                     .unwrap_or(f64::INFINITY),
+                overload_load_share,
+                overload_spool_min,
             })),
         }
     }
@@ -1126,6 +1140,8 @@ pub fn reflex(p: &PlantParams, o: &ReflexOptions) -> Result<rt::Reflex, DesignEr
         liftoff_load_share: o.liftoff_load_share,
         spool: o.spool,
         max_wheel_accel_rms_m_s2: o.max_wheel_accel_rms_m_s2,
+        overload_load_share: o.overload_load_share,
+        overload_spool_min: o.overload_spool_min,
     };
     r.check("the reflex")
         .map_err(|e| DesignError::Refused(e.to_string()))?;
@@ -1144,6 +1160,10 @@ fn reflex_toml(s: &mut String, r: &rt::Reflex) {
             "max_wheel_accel_rms_m_s2 = {:e}",
             r.max_wheel_accel_rms_m_s2
         );
+    }
+    if r.overload_load_share.is_finite() {
+        let _ = writeln!(s, "overload_load_share = {:e}", r.overload_load_share);
+        let _ = writeln!(s, "overload_spool_min = {:e}", r.overload_spool_min);
     }
 }
 

@@ -13,6 +13,7 @@ use hps::config::Config;
 use hps::control::lqg::LqgGains;
 use hps_hil::lqg::{self, DesignOptions, ScheduleOptions};
 use hps_hil::model::params::PlantParams;
+use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
 use std::path::{Path, PathBuf};
@@ -111,6 +112,8 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
             liftoff_load_share: r.liftoff_load_share,
             spool: r.spool,
             max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2,
+            overload_load_share: r.overload_load_share,
+            overload_spool_min: r.overload_spool_min,
         },
     )
     .unwrap();
@@ -147,6 +150,51 @@ fn with_the_reflex_the_paper_road_rides_better_than_hydro_neutral_on_all_three()
     let (_, without) = paper_road(&config_with(g));
     assert!(without.dtl_rms > hn.dtl_rms, "{without:?}");
     assert!(lqg.dtl_rms < without.dtl_rms);
+}
+
+/// Total lift-off time of `cfg`'s LQG and of the passive car on class D at
+/// 10 m/s over seeds 2 to 13 (the shipped scenario and eleven more, 360 s).
+fn class_d_10_liftoff_s(cfg: &Config) -> (f64, f64) {
+    let base = Scenario::load(&repo().join("config/scenarios/iso8608-d-10ms.toml")).unwrap();
+    let p = params();
+    let (mut lqg, mut passive) = (0.0, 0.0);
+    for seed in 2..=13 {
+        let mut s = base.clone();
+        let RoadSpec::Iso8608 { seed: sd, .. } = &mut s.road else {
+            panic!("class D at 10 m/s is an ISO 8608 road");
+        };
+        *sd = seed;
+        lqg += run(&s, &p, cfg, Variant::HydroLqg).liftoff_s;
+        passive += run(&s, &p, cfg, Variant::Passive).liftoff_s;
+    }
+    (lqg, passive)
+}
+
+#[test]
+fn the_overload_floor_cuts_the_lift_off_on_the_class_d_roads_it_was_set_on() {
+    // Seeds 2 to 13 are the roads the floor's share and spool were chosen
+    // on (README "The overload floor"): this pins that choice. On twelve
+    // other seeds (14 to 25) the same file is 1.64x the passive car's.
+    let (lqg, passive) = class_d_10_liftoff_s(&config());
+    assert!(
+        lqg <= 1.1 * passive,
+        "LQG {lqg:.3} s, passive {passive:.3} s"
+    );
+    // Without the floor (the same file, the floor taken out) the comfort
+    // regulator softens the strut through the hard compressions before a
+    // hop: a quarter longer off the road.
+    let mut g = shipped();
+    let r = g.reflex.as_mut().unwrap();
+    assert!(
+        r.overload_load_share.is_finite(),
+        "the shipped reflex has a floor"
+    );
+    r.overload_load_share = f64::INFINITY;
+    let (without, _) = class_d_10_liftoff_s(&config_with(g));
+    assert!(
+        without > 1.2 * passive,
+        "without {without:.3} s, passive {passive:.3} s"
+    );
 }
 
 fn class_c() -> Scenario {

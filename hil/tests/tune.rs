@@ -785,7 +785,8 @@ fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
 /// refused at load.
 #[test]
 fn reflex_weights_reach_the_design_and_the_gains_file() {
-    let axes = "\"reflex.spool\" = [0.0, -0.5]\n\"reflex.max_wheel_accel_rms_m_s2\" = [32.0]";
+    let axes = "\"reflex.spool\" = [0.0, -0.5]\n\"reflex.max_wheel_accel_rms_m_s2\" = [32.0]\n\
+                \"reflex.overload_load_share\" = [1.5]\n\"reflex.overload_spool_min\" = [0.1]";
     let plan = parse(&schedule_plan("", axes)).unwrap();
     assert_eq!(plan.n_candidates(), 2);
     let ev = evaluate_plan(&plan);
@@ -797,6 +798,17 @@ fn reflex_weights_reach_the_design_and_the_gains_file() {
     assert!(e.contains("reflex.spool"), "{e}");
     let e = parse_err(&schedule_plan("", "\"reflex.spool\" = [-2.0]"));
     assert!(e.contains("reflex.spool"), "{e}");
+    let e = parse_err(&schedule_plan(
+        "",
+        "\"reflex.spool\" = [-0.5]\n\"reflex.overload_load_share\" = [1.5]",
+    ));
+    assert!(e.contains("go together"), "{e}");
+    let e = parse_err(&schedule_plan(
+        "",
+        "\"reflex.spool\" = [-0.5]\n\"reflex.overload_load_share\" = [0.5]\n\
+         \"reflex.overload_spool_min\" = [0.1]",
+    ));
+    assert!(e.contains("reflex.overload_load_share"), "{e}");
 
     let dir = tmp("reflex");
     let out = run_plan_file(&dir, &schedule_plan("", axes));
@@ -805,6 +817,7 @@ fn reflex_weights_reach_the_design_and_the_gains_file() {
     let r = g.reflex.expect("the candidate's reflex");
     assert_eq!((r.spool, r.max_wheel_accel_rms_m_s2), (-0.5, 32.0));
     assert_eq!(r.liftoff_load_share, 0.05);
+    assert_eq!((r.overload_load_share, r.overload_spool_min), (1.5, 0.1));
 }
 
 fn evaluate_plan(plan: &Plan) -> Vec<hps_hil::tune::eval::CandidateResult> {

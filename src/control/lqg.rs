@@ -39,6 +39,10 @@
 //!   of the regulator's. The linear design's tyre is a spring that pulls
 //!   as well as pushes; off the road the regulator, seeing the tyre
 //!   "stretched", drives the wheel down hard, and the tyre lands on that.
+//!   With it, optionally an overload floor: while they say the tyre is
+//!   compressed hard (a wheel hop follows), the command is held at or
+//!   above a floor, so the regulator does not soften the strut for comfort
+//!   just as the tyre's stored energy launches the wheel.
 //!
 //! # One period
 //! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
@@ -210,6 +214,17 @@ pub struct LqgGains {
 /// regulator has the tyre, and a reflex at every one of its many short
 /// lift-offs shakes the body (class D at 30 m/s: a 30 % higher peak
 /// acceleration).
+///
+/// The overload floor (`overload_load_share`, `overload_spool_min`; off
+/// when the share is infinite): while the same estimate is above
+/// `overload_load_share` of the static load, the command is at least
+/// `overload_spool_min`, gated by the same envelope. A tyre compressed to
+/// one and a half times its static load stores the energy that throws the
+/// wheel off the road a few tens of milliseconds later (the strut's
+/// blow-off valves cap its damping at the hop's speed); the comfort
+/// regulator asks for a negative spool just then, which drains the
+/// chamber and lets the wheel go. The floor keeps the strut from being
+/// softened through that compression.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reflex {
     /// Sprung mass of the estimate, kg.
@@ -225,6 +240,11 @@ pub struct Reflex {
     /// Roughness envelope (wheel-acceleration rms) at and above which the
     /// reflex is off, m/s² (infinite: always on).
     pub max_wheel_accel_rms_m_s2: f64,
+    /// Share of the static tyre load above which the tyre is overloaded
+    /// (infinite: no overload floor).
+    pub overload_load_share: f64,
+    /// The lowest command while it is.
+    pub overload_spool_min: f64,
 }
 
 impl Reflex {
@@ -262,15 +282,57 @@ impl Reflex {
                 "reflex.max_wheel_accel_rms_m_s2 = {max}: must be above 0 (leave it out: always on)"
             )));
         }
+        let over = self.overload_load_share;
+        if over.is_nan() || over <= 1.0 {
+            return Err(invalid(format!(
+                "reflex.overload_load_share = {over}: must be above 1 (a share of the static tyre load above it)"
+            )));
+        }
+        let min = self.overload_spool_min;
+        if !(min.is_finite() && (-1.0..=1.0).contains(&min)) {
+            return Err(invalid(format!(
+                "reflex.overload_spool_min = {min}: must be −1 to 1"
+            )));
+        }
         Ok(())
+    }
+
+    /// The tyre's load by these accelerations as a share of the static
+    /// load.
+    pub fn load_share(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> f64 {
+        let g = self.g_m_s2;
+        let load = self.sprung_mass_kg * (body_accel_m_s2 + g)
+            + self.unsprung_mass_kg * (wheel_accel_m_s2 + g);
+        load / ((self.sprung_mass_kg + self.unsprung_mass_kg) * g)
     }
 
     /// Whether the tyre is off the road by these accelerations.
     pub fn airborne(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
-        let g = self.g_m_s2;
-        let load = self.sprung_mass_kg * (body_accel_m_s2 + g)
-            + self.unsprung_mass_kg * (wheel_accel_m_s2 + g);
-        load < self.liftoff_load_share * (self.sprung_mass_kg + self.unsprung_mass_kg) * g
+        self.load_share(body_accel_m_s2, wheel_accel_m_s2) < self.liftoff_load_share
+    }
+
+    /// Whether the tyre is overloaded by these accelerations (never without
+    /// an overload floor).
+    pub fn overloaded(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
+        self.load_share(body_accel_m_s2, wheel_accel_m_s2) > self.overload_load_share
+    }
+
+    /// The overload floor's `(overload_load_share, overload_spool_min)`
+    /// from its two optional settings, wherever they come from (a gains
+    /// file, a tuner candidate's weights): both, or neither for no floor
+    /// (an infinite share); one alone is refused with the message returned.
+    pub fn overload_floor(
+        share: Option<f64>,
+        spool_min: Option<f64>,
+    ) -> Result<(f64, f64), &'static str> {
+        match (share, spool_min) {
+            (Some(share), Some(min)) => Ok((share, min)),
+            (None, None) => Ok((f64::INFINITY, 0.0)),
+            _ => Err(
+                "reflex.overload_load_share and reflex.overload_spool_min go together \
+                      (the overload floor needs both)",
+            ),
+        }
     }
 }
 
@@ -438,6 +500,10 @@ struct RawReflex {
     spool: f64,
     #[serde(default)]
     max_wheel_accel_rms_m_s2: Option<f64>,
+    #[serde(default)]
+    overload_load_share: Option<f64>,
+    #[serde(default)]
+    overload_spool_min: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -489,6 +555,13 @@ struct RawRegulator {
 }
 
 fn parse_reflex(origin: &str, r: &RawReflex) -> Result<Reflex, LqgError> {
+    let (overload_load_share, overload_spool_min) =
+        Reflex::overload_floor(r.overload_load_share, r.overload_spool_min).map_err(|what| {
+            LqgError::Invalid {
+                origin: origin.into(),
+                what: what.into(),
+            }
+        })?;
     let reflex = Reflex {
         sprung_mass_kg: r.sprung_mass_kg,
         unsprung_mass_kg: r.unsprung_mass_kg,
@@ -496,6 +569,8 @@ fn parse_reflex(origin: &str, r: &RawReflex) -> Result<Reflex, LqgError> {
         liftoff_load_share: r.liftoff_load_share,
         spool: r.spool,
         max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY),
+        overload_load_share,
+        overload_spool_min,
     };
     reflex.check(origin)?;
     Ok(reflex)
@@ -1015,6 +1090,8 @@ pub struct LqgState {
     prev_sent: f64,
     /// The reflex judged the tyre off the road at the last sample.
     airborne: bool,
+    /// The reflex judged the tyre overloaded at the last sample.
+    overloaded: bool,
 }
 
 impl Default for LqgState {
@@ -1029,6 +1106,7 @@ impl Default for LqgState {
             au2_m2_s4: None,
             prev_sent: 0.0,
             airborne: false,
+            overloaded: false,
         }
     }
 }
@@ -1123,7 +1201,10 @@ impl LqgState {
             self.x += g.l[phase] * e;
             self.track_roughness(g, y.wheel_accel_m_s2);
             if let Some(r) = &g.reflex {
-                self.airborne = r.airborne(y.body_accel_m_s2, y.wheel_accel_m_s2);
+                // One estimate of the tyre's load for both judgements.
+                let share = r.load_share(y.body_accel_m_s2, y.wheel_accel_m_s2);
+                self.airborne = share < r.liftoff_load_share;
+                self.overloaded = share > r.overload_load_share;
             }
         }
         let d = self.x[LOAD_STATE];
@@ -1135,6 +1216,9 @@ impl LqgState {
         });
         self.requested = match &g.reflex {
             Some(r) if self.reflex_active(r) => r.spool,
+            Some(r) if self.overloaded && self.road_not_rough(r) => {
+                self.command(g).max(r.overload_spool_min)
+            }
             _ => self.command(g),
         };
         self.requested
@@ -1143,16 +1227,25 @@ impl LqgState {
     /// Whether the reflex has the valve this period: the tyre is off the
     /// road and the road is not rough (see [`Reflex`]).
     fn reflex_active(&self, r: &Reflex) -> bool {
-        self.airborne
-            && self
-                .wheel_accel_rms_m_s2()
-                .is_none_or(|rms| rms < r.max_wheel_accel_rms_m_s2)
+        self.airborne && self.road_not_rough(r)
+    }
+
+    /// Whether the roughness envelope is below the reflex's limit (always,
+    /// without a schedule).
+    fn road_not_rough(&self, r: &Reflex) -> bool {
+        self.wheel_accel_rms_m_s2()
+            .is_none_or(|rms| rms < r.max_wheel_accel_rms_m_s2)
     }
 
     /// Whether the lift-off reflex judged the tyre off the road at the last
     /// sample.
     pub fn airborne(&self) -> bool {
         self.airborne
+    }
+
+    /// Whether the reflex judged the tyre overloaded at the last sample.
+    pub fn overloaded(&self) -> bool {
+        self.overloaded
     }
 
     /// [`LqgState::commit`] without the stroke integral (which stays 0):
@@ -1636,6 +1729,78 @@ mod tests {
     }
 
     #[test]
+    fn the_overload_floor_holds_the_command_up_while_the_tyre_is_compressed_hard() {
+        const FLOOR: &str = "overload_load_share = 1.5\noverload_spool_min = 0.1\n";
+        let g =
+            LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX + FLOOR), "f.toml").unwrap();
+        let plain = LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX), "r.toml").unwrap();
+        let r = g.reflex.unwrap();
+        // The Newton estimate: 1.72 of the static load with the wheel at
+        // 60 m/s² up, 1.49 at 41.
+        assert!(r.overloaded(0.0, 60.0) && !r.overloaded(0.0, 41.0));
+        assert!(
+            !plain.reflex.unwrap().overloaded(0.0, 1e3),
+            "no floor: never"
+        );
+        let y = |stroke_error_m: f64, wheel_accel_m_s2: f64| LqgInput {
+            stroke_error_m,
+            wheel_accel_m_s2,
+            sensors_fresh: true,
+            p_b_pa: 68e5,
+            p_a_pa: 15e5,
+            ..LqgInput::default()
+        };
+        // Whatever the regulator asks below the floor while overloaded is
+        // raised to it; above it, and while not overloaded, it is the
+        // regulator's own (the same state, the file without the floor).
+        let mut s = LqgState::default();
+        let mut raised = 0;
+        for i in 0..400 {
+            let a_u = if (i / 20) % 2 == 1 { 60.0 } else { 0.0 };
+            let input = y(if i < 200 { 0.01 } else { -0.01 }, a_u);
+            let own = {
+                let mut c = s;
+                c.update(&plain, &input)
+            };
+            let u = s.update(&g, &input);
+            assert_eq!(s.overloaded(), a_u > 0.0);
+            if s.overloaded() {
+                assert_eq!(u, own.max(0.1), "period {i}");
+                raised += usize::from(own < 0.1);
+            } else {
+                assert_eq!(u, own, "period {i}");
+            }
+            s.commit(&g, u);
+        }
+        assert!(raised > 20, "the floor acted in {raised} periods");
+        // With a schedule, off at and above max_wheel_accel_rms_m_s2, as the
+        // lift-off reflex.
+        let gated =
+            scheduled_text(10.0, 30.0, "") + REFLEX + FLOOR + "max_wheel_accel_rms_m_s2 = 20.0\n";
+        let g = LqgGains::from_toml_str(&gated, "r.toml").unwrap();
+        let mut s = LqgState::default();
+        for _ in 0..300 {
+            let u = s.update(&g, &y(0.0, 80.0));
+            s.commit(&g, u);
+        }
+        assert!(s.wheel_accel_rms_m_s2().unwrap() > 20.0);
+        let mut ungated = g.clone();
+        ungated.reflex = plain.reflex;
+        assert!(s.overloaded());
+        let mut below = 0;
+        for e in [0.01, -0.01] {
+            let own = {
+                let mut c = s;
+                c.update(&ungated, &y(e, 80.0))
+            };
+            let mut c = s;
+            assert_eq!(c.update(&g, &y(e, 80.0)), own, "rough: the regulator");
+            below += usize::from(own < 0.1);
+        }
+        assert!(below > 0, "a command the floor would have raised");
+    }
+
+    #[test]
     fn bad_reflexes_are_refused_and_a_reload_takes_the_reflex() {
         let ok = toml_text(0.9, 10.0) + REFLEX;
         for (text, want) in [
@@ -1658,6 +1823,16 @@ mod tests {
                 "unknown field",
             ),
             (ok.replace("spool = -0.5\n", ""), "spool"),
+            (
+                ok.clone() + "overload_load_share = 0.9\noverload_spool_min = 0.1\n",
+                "reflex.overload_load_share = 0.9",
+            ),
+            (
+                ok.clone() + "overload_load_share = 1.5\noverload_spool_min = 1.5\n",
+                "reflex.overload_spool_min = 1.5",
+            ),
+            (ok.clone() + "overload_load_share = 1.5\n", "go together"),
+            (ok.clone() + "overload_spool_min = 0.1\n", "go together"),
         ] {
             let e = LqgGains::from_toml_str(&text, "g.toml")
                 .unwrap_err()

@@ -19,7 +19,9 @@
 //!   its pressure schedule the plant's (`[bench] pressure_every`). The
 //!   names [`REFLEX_WEIGHTS`] add the lift-off reflex to the design
 //!   (`reflex.spool` gives it; `reflex.liftoff_load_share` defaults to
-//!   0.05, `reflex.max_wheel_accel_rms_m_s2` to always on).
+//!   0.05, `reflex.max_wheel_accel_rms_m_s2` to always on; the overload
+//!   floor, `reflex.overload_load_share` with `reflex.overload_spool_min`,
+//!   to none).
 use super::TuneError;
 use crate::lqg::{DesignOptions, ReflexOptions, ScheduleOptions, REFLEX_WEIGHTS};
 use crate::model::params::PlantParams;

@@ -6,7 +6,7 @@
 //!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
 //!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
 //!     [--schedule FILE] [--reflex-spool S [--reflex-liftoff-share F]
-//!     [--reflex-max-rms R]]
+//!     [--reflex-max-rms R] [--reflex-overload-share X --reflex-overload-spool U]]
 //! ```
 //! The control period is the config's (`cycle.rate_hz`), the pressure
 //! schedule the plant's (`[bench] pressure_every`, or `--pressure-every`:
@@ -22,7 +22,8 @@
 //! `[[point]]` per further regulator, its `wheel_accel_rms_m_s2` and the
 //! regulator weights it changes), written to the file's `[schedule]`.
 //! `--reflex-spool S` adds the lift-off reflex (`[reflex]`, the plant's
-//! masses; `--reflex-liftoff-share`, `--reflex-max-rms`).
+//! masses; `--reflex-liftoff-share`, `--reflex-max-rms`; the overload floor
+//! `--reflex-overload-share`, `--reflex-overload-spool`).
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hps::config::Config;
@@ -78,6 +79,20 @@ pub struct DesignArgs {
     /// m/s²) at and above which the reflex is off (default: always on).
     #[arg(long, requires = "reflex_spool", value_name = "M_S2")]
     reflex_max_rms: Option<f64>,
+    /// With --reflex-spool: the overload floor's share of the static tyre
+    /// load (above 1), above which the command is at least
+    /// --reflex-overload-spool (default: no floor).
+    #[arg(long, requires_all = ["reflex_spool", "reflex_overload_spool"], value_name = "SHARE")]
+    reflex_overload_share: Option<f64>,
+    /// With --reflex-overload-share: the overload floor's lowest command
+    /// (−1 to 1).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        requires = "reflex_overload_share",
+        value_name = "SPOOL"
+    )]
+    reflex_overload_spool: Option<f64>,
 }
 
 /// Parse `--options`, a result's weights and `--set`s over the defaults;
@@ -184,11 +199,21 @@ pub fn run(a: &DesignArgs) -> Result<()> {
     let mut reflex_args = String::new();
     // --reflex-spool, else a tuner candidate's reflex.
     let reflex = match a.reflex_spool {
-        Some(spool) => Some(lqg::ReflexOptions {
-            liftoff_load_share: a.reflex_liftoff_share,
-            spool,
-            max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
-        }),
+        Some(spool) => {
+            let (overload_load_share, overload_spool_min) =
+                hps::control::lqg::Reflex::overload_floor(
+                    a.reflex_overload_share,
+                    a.reflex_overload_spool,
+                )
+                .map_err(anyhow::Error::msg)?;
+            Some(lqg::ReflexOptions {
+                liftoff_load_share: a.reflex_liftoff_share,
+                spool,
+                max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
+                overload_load_share,
+                overload_spool_min,
+            })
+        }
         None => {
             if let Some(k) = result_reflex
                 .keys()
@@ -206,11 +231,19 @@ pub fn run(a: &DesignArgs) -> Result<()> {
         reflex_args = format!(
             // `=`: a negative number in exponent form is no flag's value
             // to the parser otherwise.
-            " --reflex-spool={:e} --reflex-liftoff-share={:e}{}",
+            " --reflex-spool={:e} --reflex-liftoff-share={:e}{}{}",
             ro.spool,
             ro.liftoff_load_share,
             if max.is_finite() {
                 format!(" --reflex-max-rms={max:e}")
+            } else {
+                String::new()
+            },
+            if ro.overload_load_share.is_finite() {
+                format!(
+                    " --reflex-overload-share={:e} --reflex-overload-spool={:e}",
+                    ro.overload_load_share, ro.overload_spool_min
+                )
             } else {
                 String::new()
             }
