@@ -57,22 +57,36 @@ if [ "$recheck" -eq 0 ]; then
 fi
 
 # -p hps, --test-workspace=false: mutants of the root package, tested with
-# that package's whole test set (unit, integration, bin, example and doc
-# tests), not the HIL crate's.
+# that package's tests (those below), not the HIL crate's.
 # --profile mutants: the dev build without debug info (Cargo.toml); each
 # mutant rebuilds only the hps crate and relinks its test binaries, so
 # optimisation would cost more than the tests gain.
 # -j 2: two build directories on the 2-core machine, so one mutant builds
-# while the other's tests run (the unit tests take 1.2 s, mostly waiting on
-# the clock in the rt tests). 128 mutants, each built and tested: 6.3 min
-# measured on the 2 cores mostly idle, 9.5-10 min with two other builds on
-# them.
+# while the other's tests run (the unit tests wait on the clock in the rt
+# tests). 164 mutants with the whole test set took 18.5-19.4 min in CI;
+# with the test set below, 11.8 min (a fresh clone's tests/run.sh).
 # --gitignore=true: do not copy target/ or out/ into the build directories.
 # The baseline runs (the default): the unmutated tests must pass in the
 # copied tree, and its test time sets the timeout.
 args=(mutants --package hps --test-workspace=false --profile mutants -j 2
     --gitignore=true --no-shuffle --colors never --output "$out")
 for f in "${files[@]}"; do args+=(--file "$f"); done
+# The tests each mutant builds and runs: the library's unit tests and the
+# integration tests that drive the core, the codec or hpsd's command line
+# (no_alloc, car_no_alloc, protocol_props, protocol_dbc, cli), without the
+# tests of parts these three files do not reach: the LQG's design numerics
+# (control::lqg), the journald writer and sd_notify (rt::journal,
+# rt::notify, sd_notify_crate), the config parser's fuzzing (config_props)
+# and the doc tests. The targets go to every cargo call (--cargo-arg), so
+# the build phase does not link the others either; the skips go to the
+# test binaries. Measured: 2.4 s of tests and 2.9 s of build per mutant
+# against 6.0 and 4.0 s with the whole set, the same 153 caught. Each of
+# the left-out tests still runs in `cargo test --workspace`.
+for t in --lib --test=no_alloc --test=car_no_alloc --test=protocol_props \
+    --test=protocol_dbc --test=cli; do
+    args+=("--cargo-arg=$t")
+done
+args+=(-- -- --skip control::lqg:: --skip rt::journal:: --skip rt::notify::)
 rc=0
 if [ "$recheck" -eq 0 ]; then
     echo "tests/mutants.sh: cargo mutants on ${files[*]} (log: $out/cargo-mutants.log)"
