@@ -15,7 +15,9 @@
 //! training set and keeps the Pareto set (`hps-tune`, sharded for a batch
 //! scheduler). [`replay`] feeds a recorded bus log through the controller
 //! core and compares its commands with the recorded ones (`hps-replay`: a
-//! car's log made a regression test).
+//! car's log made a regression test). [`roads`] runs a quarter-car ISO 8608
+//! scenario over many road realisations (seeds) and judges each variant
+//! against the passive car over the ensemble (`hps-sim roads`).
 pub mod bench;
 pub mod bound;
 pub mod cli;
@@ -30,6 +32,7 @@ pub mod plots;
 pub mod reach;
 pub mod replay;
 pub mod road;
+pub mod roads;
 pub mod rtplant;
 pub mod scenario;
 pub mod sim;

@@ -9,7 +9,10 @@
 //! `hps-sim bound SCENARIO` computes the ideal force actuator's bound on the
 //! scenario's ISO 8608 road instead (`bound.rs` beside this file);
 //! `hps-sim reach SCENARIO` searches the best spool trajectory through the
-//! valve on a road of single obstacles (`reach.rs`).
+//! valve on a road of single obstacles (`reach.rs`);
+//! `hps-sim roads SCENARIO --seeds SPEC` runs a quarter-car ISO 8608
+//! scenario over many seeds of its road and compares each variant with the
+//! passive car over the ensemble (`roads.rs`).
 //!
 //! The run lasts the scenario's `duration_s`, or `--duration S`. A road
 //! given with `--road-csv` is driven to its end unless `--duration` says
@@ -76,7 +79,7 @@ struct Args {
     print_car: bool,
 }
 
-/// The controller configuration and plant parameters (also `hps-sim bound`'s).
+/// The controller configuration and plant parameters (also the subcommands').
 #[derive(clap::Args, Debug)]
 struct InputFiles {
     /// hpsd configuration (controller gains, supervisor).
@@ -114,24 +117,27 @@ impl From<VariantArg> for Variant {
 mod bound;
 #[path = "hps-sim/reach.rs"]
 mod reach;
+#[path = "hps-sim/roads.rs"]
+mod roads;
+
+/// A subcommand's arguments: `hps-sim SUB` as its name, then the rest.
+type SubArgs = std::vec::IntoIter<String>;
 
 fn main() -> std::process::ExitCode {
     let mut argv = std::env::args();
-    if std::env::args().nth(1).as_deref() == Some("bound") {
+    let sub: Option<fn(SubArgs) -> Result<()>> = match std::env::args().nth(1).as_deref() {
+        Some("bound") => Some(bound::run),
+        Some("reach") => Some(reach::run),
+        Some("roads") => Some(roads::run),
+        _ => None,
+    };
+    if let Some(run) = sub {
         let name = argv.next().unwrap_or_default();
-        argv.next();
-        return hps_hil::cli::exit_code(
-            "hps-sim bound",
-            bound::run(std::iter::once(format!("{name} bound")).chain(argv)),
-        );
-    }
-    if std::env::args().nth(1).as_deref() == Some("reach") {
-        let name = argv.next().unwrap_or_default();
-        argv.next();
-        return hps_hil::cli::exit_code(
-            "hps-sim reach",
-            reach::run(std::iter::once(format!("{name} reach")).chain(argv)),
-        );
+        let which = argv.next().unwrap_or_default();
+        let args: Vec<String> = std::iter::once(format!("{name} {which}"))
+            .chain(argv)
+            .collect();
+        return hps_hil::cli::exit_code(&format!("hps-sim {which}"), run(args.into_iter()));
     }
     hps_hil::cli::exit_code("hps-sim", run())
 }

@@ -102,7 +102,7 @@ fn run() -> Result<()> {
                 None => Shard::WHOLE,
             };
             let plan = Plan::load(&plan)?;
-            let threads = pool(jobs)?;
+            let threads = hps_hil::cli::pool(jobs)?;
             // Before the runs: a bad --out is found before the work, not after.
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let t0 = Instant::now();
@@ -147,7 +147,7 @@ fn run() -> Result<()> {
         } => {
             let plan = Plan::load(&plan)?;
             let r = result::read_result(&result_path)?;
-            let threads = pool(jobs)?;
+            let threads = hps_hil::cli::pool(jobs)?;
             let t0 = Instant::now();
             let report = threads.install(|| check::check(&plan, &r, candidate))?;
             eprintln!(
@@ -172,17 +172,6 @@ fn run() -> Result<()> {
             }
         }
     }
-}
-
-/// A rayon pool of `jobs` threads (default: rayon's, the CPUs available).
-fn pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
-    if jobs == Some(0) {
-        anyhow::bail!("--jobs 0: at least one thread");
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.unwrap_or(0))
-        .build()
-        .context("starting the worker threads")
 }
 
 /// Write the result's files and print the Pareto set and the chosen one.
