@@ -13,7 +13,6 @@ use hps::config::Config;
 use hps::control::lqg::LqgGains;
 use hps_hil::lqg::{self, DesignOptions, ScheduleOptions};
 use hps_hil::model::params::PlantParams;
-use hps_hil::road::RoadSpec;
 use hps_hil::scenario::{Scenario, Variant};
 use hps_hil::sim;
 use std::path::{Path, PathBuf};
@@ -104,7 +103,7 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
         }
     }
     // The lift-off reflex, with the plant's masses, off from the schedule's
-    // grip regulator up.
+    // first rough-road regulator up (a point above the nominal design's).
     let r = g.reflex.expect("config/lqg-quarter.toml has a [reflex]");
     let again = lqg::reflex(
         &p,
@@ -118,8 +117,13 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
     )
     .unwrap();
     assert_eq!(r, again);
-    let top = shipped_s.wheel_accel_rms_m_s2[shipped_s.len - 1];
-    assert_eq!(r.max_wheel_accel_rms_m_s2, top);
+    let points = &shipped_s.wheel_accel_rms_m_s2[..shipped_s.len];
+    assert!(
+        points.contains(&r.max_wheel_accel_rms_m_s2),
+        "reflex max rms {} is none of the schedule's points {points:?}",
+        r.max_wheel_accel_rms_m_s2
+    );
+    assert!(r.max_wheel_accel_rms_m_s2 > points[shipped_s.nominal]);
 }
 
 /// The paper road's metrics of hydro-neutral and hydro-lqg with `cfg`.
@@ -153,28 +157,28 @@ fn with_the_reflex_the_paper_road_rides_better_than_hydro_neutral_on_all_three()
 }
 
 /// Total lift-off time of `cfg`'s LQG and of the passive car on class D at
-/// 10 m/s over seeds 2 to 13 (the shipped scenario and eleven more, 360 s).
+/// 10 m/s over seeds 2 to 25 (the shipped scenario and 23 more, 720 s):
+/// `hps-sim roads config/scenarios/iso8608-d-10ms.toml --seeds 2-25`.
 fn class_d_10_liftoff_s(cfg: &Config) -> (f64, f64) {
-    let base = Scenario::load(&repo().join("config/scenarios/iso8608-d-10ms.toml")).unwrap();
-    let p = params();
-    let (mut lqg, mut passive) = (0.0, 0.0);
-    for seed in 2..=13 {
-        let mut s = base.clone();
-        let RoadSpec::Iso8608 { seed: sd, .. } = &mut s.road else {
-            panic!("class D at 10 m/s is an ISO 8608 road");
-        };
-        *sd = seed;
-        lqg += run(&s, &p, cfg, Variant::HydroLqg).liftoff_s;
-        passive += run(&s, &p, cfg, Variant::Passive).liftoff_s;
-    }
-    (lqg, passive)
+    let s = Scenario::load(&repo().join("config/scenarios/iso8608-d-10ms.toml")).unwrap();
+    let seeds: hps_hil::roads::SeedSet = "2-25".parse().unwrap();
+    let runs = hps_hil::roads::run(
+        &s,
+        &seeds,
+        &params(),
+        cfg,
+        &[Variant::Passive, Variant::HydroLqg],
+    )
+    .unwrap();
+    let total = |v| -> f64 { runs.iter().map(|r| r.metrics(v).unwrap().liftoff_s).sum() };
+    (total(Variant::HydroLqg), total(Variant::Passive))
 }
 
 #[test]
 fn the_overload_floor_cuts_the_lift_off_on_the_class_d_roads_it_was_set_on() {
-    // Seeds 2 to 13 are the roads the floor's share and spool were chosen
-    // on (README "The overload floor"): this pins that choice. On twelve
-    // other seeds (14 to 25) the same file is 1.64x the passive car's.
+    // Seeds 2 to 25 are the roads the schedule and the floor were chosen
+    // on (README "The overload floor"): this pins that choice. On 24 other
+    // seeds (26 to 49) the same file is 0.96x the passive car's.
     let (lqg, passive) = class_d_10_liftoff_s(&config());
     assert!(
         lqg <= 1.1 * passive,
@@ -182,7 +186,7 @@ fn the_overload_floor_cuts_the_lift_off_on_the_class_d_roads_it_was_set_on() {
     );
     // Without the floor (the same file, the floor taken out) the comfort
     // regulator softens the strut through the hard compressions before a
-    // hop: a quarter longer off the road.
+    // hop: a fifth longer off the road.
     let mut g = shipped();
     let r = g.reflex.as_mut().unwrap();
     assert!(
@@ -192,7 +196,7 @@ fn the_overload_floor_cuts_the_lift_off_on_the_class_d_roads_it_was_set_on() {
     r.overload_load_share = f64::INFINITY;
     let (without, _) = class_d_10_liftoff_s(&config_with(g));
     assert!(
-        without > 1.2 * passive,
+        without > 1.15 * passive,
         "without {without:.3} s, passive {passive:.3} s"
     );
 }

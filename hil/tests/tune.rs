@@ -717,7 +717,7 @@ fn case_limits_and_schedule_axes_are_checked_with_the_key() {
 #[test]
 fn a_limit_decides_feasibility_and_a_scheduled_choice_becomes_a_gains_file() {
     use hps_hil::tune::eval::{evaluate, Metric, METRICS};
-    let axes = "\"schedule.point0.rho_dtl\" = [30.0, 80.0]";
+    let axes = "\"schedule.point2.rho_dtl\" = [30.0, 80.0]";
     // Against the hydro-neutral car, on the metrics the paper-road goal names.
     let limit = "[cases.limit]\nagainst = \"hydro-neutral\"\nratio = 1.05\n\
                  metrics = [\"wk_rms\", \"peak_body_disp\", \"dtl_rms\"]";
