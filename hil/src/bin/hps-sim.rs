@@ -85,8 +85,8 @@ struct InputFiles {
     /// hpsd configuration (controller gains, supervisor).
     #[arg(long, default_value = "config/hpsd.toml")]
     config: PathBuf,
-    /// Plant parameters.
-    #[arg(long, default_value = "config/plant.toml")]
+    /// Plant parameters (`--params` as in `hps-sim SCENARIO`).
+    #[arg(long, visible_alias = "params", default_value = "config/plant.toml")]
     plant: PathBuf,
 }
 
