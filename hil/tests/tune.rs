@@ -27,8 +27,9 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-/// A small plan: `axes` (TOML lines of `[axes]`) on two 2 s cases.
-fn plan_text(axes: &str) -> String {
+/// A skyhook plan: `axes` (TOML lines of `[axes]`), then `cases` (its
+/// `[[cases]]` tables).
+fn plan_with_cases(axes: &str, cases: &str) -> String {
     format!(
         r#"name = "test"
 family = "skyhook"
@@ -38,7 +39,15 @@ dtl_allowance = 1.5
 
 [axes]
 {axes}
+{cases}"#
+    )
+}
 
+/// A small plan: `axes` (TOML lines of `[axes]`) on two 2 s cases.
+fn plan_text(axes: &str) -> String {
+    plan_with_cases(
+        axes,
+        r#"
 [[cases]]
 scenario = "../scenarios/iso8608-c-20ms.toml"
 duration_s = 2.0
@@ -48,7 +57,7 @@ scenario = "../scenarios/paper.toml"
 name = "paper-loaded"
 payload_kg = 50.0
 duration_s = 2.0
-"#
+"#,
     )
 }
 
@@ -824,4 +833,288 @@ fn evaluate_plan(plan: &Plan) -> Vec<hps_hil::tune::eval::CandidateResult> {
     hps_hil::tune::eval::evaluate(plan, Shard::WHOLE, &|_, _| {})
         .unwrap()
         .candidates
+}
+
+/// The shipped class D scenario (its road's seed is 2).
+fn d_scenario() -> PathBuf {
+    repo().join("config/scenarios/iso8608-d-10ms.toml")
+}
+
+/// [`d_scenario`] on `seed`, written into `dir`; its path.
+fn d_road_on_seed(dir: &Path, seed: u64) -> PathBuf {
+    let text = std::fs::read_to_string(d_scenario()).unwrap();
+    assert_eq!(text.matches("\nseed = 2\n").count(), 1, "{text}");
+    let path = dir.join(format!("d-seed{seed}.toml"));
+    std::fs::write(
+        &path,
+        text.replace("\nseed = 2\n", &format!("\nseed = {seed}\n")),
+    )
+    .unwrap();
+    path
+}
+
+/// A `[[cases]]` table on `scenario` at 12 m/s for 2 s, with `extra` lines.
+fn d_case(scenario: &Path, extra: &str) -> String {
+    format!(
+        "\n[[cases]]\nscenario = {:?}\nspeed_m_s = 12.0\nduration_s = 2.0\n{extra}\n",
+        scenario.display().to_string()
+    )
+}
+
+/// The plan of `axes` on one [`d_case`] of the shipped scenario with
+/// `seeds = SEEDS` and `limit`.
+fn ensemble_plan(axes: &str, seeds: &str, limit: &str) -> Plan {
+    let case = d_case(&d_scenario(), &format!("seeds = \"{seeds}\"\n{limit}"));
+    parse(&plan_with_cases(axes, &case)).unwrap()
+}
+
+/// The plan of `axes` on two [`d_case`]s without `seeds`, `seed3` and
+/// `seed5`, on the scenario edited to seed 3 and 5 (files in `dir`), each
+/// with `limit`.
+fn seed_apart_plan(dir: &Path, axes: &str, limit: &str) -> Plan {
+    let cases: String = [3, 5]
+        .iter()
+        .map(|&s| {
+            d_case(
+                &d_road_on_seed(dir, s),
+                &format!("name = \"seed{s}\"\n{limit}"),
+            )
+        })
+        .collect();
+    parse(&plan_with_cases(axes, &cases)).unwrap()
+}
+
+/// Assert `got` is, field by field within 1e-12 relative, the mean of
+/// `runs` (averaged here from their JSON, not by the tuner's code).
+fn assert_mean_of(got: &eval::CaseMetrics, runs: &[&eval::CaseMetrics], what: &str) {
+    let got = serde_json::to_value(got).unwrap();
+    let runs: Vec<serde_json::Value> = runs
+        .iter()
+        .map(|r| serde_json::to_value(r).unwrap())
+        .collect();
+    let fields = got.as_object().unwrap();
+    assert_eq!(fields.len(), 9, "{what}: every field of CaseMetrics");
+    for (key, v) in fields {
+        let want = runs.iter().map(|r| r[key].as_f64().unwrap()).sum::<f64>() / runs.len() as f64;
+        let v = v.as_f64().unwrap();
+        assert!(
+            (v - want).abs() <= 1e-12 * want.abs(),
+            "{what}: {key} = {v}, the mean of the seeds is {want}"
+        );
+    }
+}
+
+const D_LIMIT: &str = "[cases.limit]\nagainst = \"hydro-neutral\"\nratio = 1.05\n\
+                       metrics = [\"wk_rms\", \"peak_body_disp\", \"dtl_rms\"]";
+
+/// `seeds = "3,5"` on the seed-2 scenario: every car's metrics (passive,
+/// hydro-neutral, each candidate, the check's runs) are the means of two
+/// cases on scenario files edited to seed 3 and 5, the speed and duration
+/// overrides on each road; the progress counts a run per seed.
+#[test]
+fn a_case_over_seeds_is_the_mean_of_the_cases_on_each_seed() {
+    let axes = "accel_gain_s2_m = [0.06, 0.24]";
+    let ensemble = ensemble_plan(axes, "3,5", D_LIMIT);
+    let c = &ensemble.cases[0];
+    assert_eq!(c.seeds.as_ref().unwrap().seeds(), [3, 5]);
+    let seeds: Vec<Option<u64>> = c.roads.iter().map(|r| r.seed).collect();
+    assert_eq!(seeds, [Some(3), Some(5)]);
+    for r in &c.roads {
+        assert_eq!((r.scenario.speed_m_s, r.scenario.duration_s), (12.0, 2.0));
+    }
+    let apart = seed_apart_plan(&tmp("seeds-mean"), axes, D_LIMIT);
+
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let totals = std::sync::Mutex::new(std::collections::BTreeSet::new());
+    let ev = eval::evaluate(&ensemble, Shard::WHOLE, &|_, total| {
+        calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        totals.lock().unwrap().insert(total);
+    })
+    .unwrap();
+    // Two seeds, for the passive car and the two candidates.
+    assert_eq!(calls.into_inner(), 6);
+    let totals: Vec<usize> = totals.into_inner().unwrap().into_iter().collect();
+    assert_eq!(totals, [6]);
+    let sep = eval::evaluate(&apart, Shard::WHOLE, &|_, _| {}).unwrap();
+    let (b, s3, s5) = (&ev.baselines[0], &sep.baselines[0], &sep.baselines[1]);
+    assert_ne!(s3.metrics, s5.metrics, "two roads");
+    assert_eq!(b.seeds.as_deref(), Some(&[3, 5][..]));
+    assert_eq!((s3.seeds.as_ref(), s5.seeds.as_ref()), (None, None));
+    assert_mean_of(&b.metrics, &[&s3.metrics, &s5.metrics], "passive");
+    let neutral = |b: &eval::Baseline| b.neutral.clone().expect("the hydro-neutral reference");
+    assert_mean_of(&neutral(b), &[&neutral(s3), &neutral(s5)], "hydro-neutral");
+    for (e, a) in ev.candidates.iter().zip(&sep.candidates) {
+        let what = format!("candidate {}", e.index);
+        let m = &e.cases[0].metrics;
+        assert_mean_of(m, &[&a.cases[0].metrics, &a.cases[1].metrics], &what);
+        // The ratios are of the ensemble means.
+        let wk = m.wk_rms_m_s2 / b.metrics.wk_rms_m_s2;
+        assert!((e.cases[0].wk_ratio - wk).abs() <= 1e-12 * wk, "{what}");
+        assert!(e.cases[0].wk_ratio != a.cases[0].wk_ratio, "{what}");
+    }
+
+    // The check runs each case through the same path: its nominal row is
+    // the evaluation's runs, bit for bit.
+    let r = merged(vec![shard_file(&ensemble, Shard::WHOLE)]).unwrap();
+    assert_eq!(r.baselines[0].seeds.as_deref(), Some(&[3, 5][..]));
+    let chk = check::check(&ensemble, &r, Some(1)).unwrap();
+    assert_eq!(chk.rows[0].cases[0].passive, b.metrics);
+    assert_eq!(
+        chk.rows[0].cases[0].active,
+        ev.candidates[1].cases[0].metrics
+    );
+}
+
+/// `seeds = "2"` on a scenario whose own seed is 2 evaluates bit for bit
+/// as the case without `seeds`; only the identity and the baseline's
+/// `seeds` differ. A plan without `seeds` has the key nowhere, and its
+/// result (as one written before `seeds` existed) reads back.
+#[test]
+fn the_scenarios_own_seed_as_seeds_changes_no_result() {
+    let axes = "accel_gain_s2_m = [0.06, 0.24]";
+    let plain = parse(&plan_with_cases(axes, &d_case(&d_scenario(), D_LIMIT))).unwrap();
+    let seeded = ensemble_plan(axes, "2", D_LIMIT);
+    assert_eq!(plain.cases[0].roads.len(), 1);
+    assert_eq!(plain.cases[0].roads[0].seed, None);
+    assert_eq!(seeded.cases[0].roads[0].seed, Some(2));
+    assert!(plain.cases[0].seeds.is_none());
+    assert_ne!(plain.hash, seeded.hash, "the seeds are in the identity");
+    assert!(!plain.identity().to_string().contains("seeds"));
+    let p = eval::evaluate(&plain, Shard::WHOLE, &|_, _| {}).unwrap();
+    let s = eval::evaluate(&seeded, Shard::WHOLE, &|_, _| {}).unwrap();
+    assert_eq!(
+        result::to_json(&p.candidates),
+        result::to_json(&s.candidates)
+    );
+    assert_eq!(p.baselines[0].metrics, s.baselines[0].metrics);
+    assert_eq!(p.baselines[0].neutral, s.baselines[0].neutral);
+    assert_eq!(s.baselines[0].seeds.as_deref(), Some(&[2][..]));
+    let json = result::to_json(&merged(vec![shard_file(&plain, Shard::WHOLE)]).unwrap());
+    assert!(!json.contains("seeds"), "{json}");
+    let file = tmp("seeds-old").join("result.json");
+    std::fs::write(&file, &json).unwrap();
+    let back = result::read_result(&file).unwrap();
+    assert_eq!(back.baselines[0].seeds, None);
+    assert_eq!(result::to_json(&back), json);
+    let with = result::to_json(&merged(vec![shard_file(&seeded, Shard::WHOLE)]).unwrap());
+    assert!(with.contains("\"seeds\": [\n        2\n      ]"), "{with}");
+}
+
+#[test]
+fn seeds_are_refused_off_an_iso8608_road_and_when_malformed() {
+    let on_c = |seeds: &str| {
+        plan_text(AXES_2X3).replacen(
+            "duration_s = 2.0\n",
+            &format!("duration_s = 2.0\nseeds = {seeds}\n"),
+            1,
+        )
+    };
+    let c = "iso8608-c-20ms";
+    for (plan, key, case, why) in [
+        (
+            plan_text(AXES_2X3).replace("payload_kg = 50.0", "payload_kg = 50.0\nseeds = \"2-5\""),
+            "cases[1].seeds = \"2-5\" is not allowed",
+            "paper-loaded",
+            "is `paper`, not `iso8608`",
+        ),
+        (
+            on_c("\"5-3\""),
+            "cases[0].seeds = \"5-3\" is not allowed",
+            c,
+            "seed range `5-3` is reversed",
+        ),
+        (
+            on_c("\"2,x\""),
+            "cases[0].seeds = \"2,x\" is not allowed",
+            c,
+            "seed item `x` is not a seed",
+        ),
+        (
+            on_c("2.5"),
+            "cases[0].seeds = 2.5 is not allowed",
+            c,
+            "as a string",
+        ),
+        (
+            on_c("\"0-1000\""),
+            "cases[0].seeds = \"0-1000\" is not allowed",
+            c,
+            "at most 1000 seeds per case (1001 given)",
+        ),
+        (
+            on_c("\"0-200000\""),
+            "cases[0].seeds = \"0-200000\" is not allowed",
+            c,
+            "at most 1000 seeds per case (200001 or more given)",
+        ),
+    ] {
+        let e = parse_err(&plan);
+        assert!(e.contains(key), "{key:?} not in {e}");
+        assert!(e.contains(&format!("(case `{case}`)")), "{e}");
+        assert!(e.contains(why), "{why:?} not in {e}");
+    }
+    // One seed may be written as an integer.
+    let p = parse(&on_c("7")).unwrap();
+    assert_eq!(p.cases[0].seeds.as_ref().unwrap().seeds(), [7]);
+    assert_eq!(p.runs_per_car(), 2);
+}
+
+/// A limit on an ensemble case is decided by the ensemble's means: a ratio
+/// between the means' worst ratio and the worst single seed's makes the
+/// candidate feasible though one seed alone is not within it.
+#[test]
+fn a_limit_over_seeds_is_decided_by_the_means() {
+    let dir = tmp("seeds-limit");
+    let axes = "accel_gain_s2_m = [0.06]";
+    let at = |ratio: f64| D_LIMIT.replace("ratio = 1.05", &format!("ratio = {ratio}"));
+    let apart = evaluate_plan(&seed_apart_plan(&dir, axes, D_LIMIT));
+    let worst_seed = apart[0]
+        .cases
+        .iter()
+        .map(|c| c.limit.as_ref().unwrap().worst_ratio)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ev = evaluate_plan(&ensemble_plan(axes, "3,5", D_LIMIT));
+    let mean = ev[0].cases[0].limit.as_ref().unwrap().worst_ratio;
+    // A ratio of sums lies between the seeds' ratios.
+    assert!(mean < worst_seed, "{mean} against {worst_seed}");
+    assert_eq!(ev[0].aggregate.stop_contact_s, 0.0);
+    let between = (mean + worst_seed) / 2.0;
+    let ev = evaluate_plan(&ensemble_plan(axes, "3,5", &at(between)));
+    let lr = ev[0].cases[0].limit.as_ref().unwrap();
+    assert!(lr.within && ev[0].aggregate.feasible, "{lr:?}");
+    assert_eq!(lr.worst_ratio, mean);
+    let apart = evaluate_plan(&seed_apart_plan(&dir, axes, &at(between)));
+    assert!(!apart[0].aggregate.feasible, "one seed alone is beyond it");
+    // Below the means' ratio: infeasible.
+    let tight = evaluate_plan(&ensemble_plan(axes, "3,5", &at(mean * 0.99)));
+    assert!(!tight[0].aggregate.feasible);
+}
+
+/// Every plan shipped in config/tune loads (its scenarios, overrides, seeds,
+/// limits and axes all valid); the schedule file beside them is not a plan.
+#[test]
+fn every_shipped_plan_loads() {
+    let dir = repo().join("config/tune");
+    let mut plans = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        if !text.lines().any(|l| l.starts_with("family = ")) {
+            assert!(
+                text.contains("[[point]]"),
+                "{} is neither a plan nor a schedule",
+                path.display()
+            );
+            continue;
+        }
+        let plan = Plan::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(plan.n_candidates() > 0, "{}", path.display());
+        plans.push(plan.name.clone());
+    }
+    plans.sort();
+    assert!(plans.len() >= 8, "{plans:?}");
+    assert!(plans.contains(&"lqg-rough-seeds".to_string()), "{plans:?}");
 }

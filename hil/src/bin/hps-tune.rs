@@ -113,11 +113,12 @@ fn run() -> Result<()> {
             let n = evaluation.candidates.len();
             let shard_file = ShardFile::new(&plan, shard, evaluation);
             eprintln!(
-                "hps-tune: plan `{}` (hash {}), shard {shard}: {n} candidate(s) x {} case(s) + {} passive run(s) in {:.2} s on {} thread(s)",
+                "hps-tune: plan `{}` (hash {}), shard {shard}: {n} candidate(s) x {} case(s) ({} road run(s) per car) + {} passive run(s) in {:.2} s on {} thread(s)",
                 plan.name,
                 plan.hash,
                 plan.cases.len(),
-                plan.cases.len(),
+                plan.runs_per_car(),
+                plan.runs_per_car(),
                 t0.elapsed().as_secs_f64(),
                 threads.current_num_threads()
             );

@@ -10,7 +10,9 @@
 //!
 //! Per perturbation, on every case of the plan, the candidate and the
 //! passive car under the **same** perturbation (the passive car has no
-//! accumulator, so a precharge perturbation leaves it as it is):
+//! accumulator, so a precharge perturbation leaves it as it is); a case with
+//! `seeds` runs all its roads and its metrics are the means over them, as
+//! in the search ([`run_case`]):
 //!
 //! - **stable**: every run finished with finite metrics, no stop contact,
 //!   and the stroke peak below the travel to the nearer stop;
@@ -224,8 +226,8 @@ pub fn check(
             let (pi, ci) = (pair / n_cases, pair % n_cases);
             let (case, plant) = (&plan.cases[ci], &plants[pi][ci]);
             Ok((
-                run_case(case, plant, &controller, Variant::Active)?,
-                run_case(case, plant, &plan.controller, Variant::Passive)?,
+                run_case(case, plant, &controller, Variant::Active, &|| {})?,
+                run_case(case, plant, &plan.controller, Variant::Passive, &|| {})?,
             ))
         })
         .collect();

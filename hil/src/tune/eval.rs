@@ -2,12 +2,17 @@
 //! nonlinear lockstep simulation, in parallel, and the passive car once per
 //! case as the reference of the ratios.
 //!
+//! A case with `seeds` runs every one of its roads, in seed order, and its
+//! metrics are the mean over the seeds of each field ([`run_case`], the one
+//! path every car of a case goes through: candidates, baselines and the
+//! robustness check).
+//!
 //! Each run is sequential and deterministic; rayon only spreads the runs
 //! over threads and the results are collected in (candidate, case) order,
 //! so a result does not depend on the thread count or on the shard it was
 //! evaluated in. Non-finite metrics (a run that blew up) are stored as NaN
 //! (`null` in JSON) and make the candidate infeasible.
-use super::plan::{Candidate, Case, Plan};
+use super::plan::{Candidate, Case, CaseRoad, Plan};
 use super::TuneError;
 use crate::bench::Record;
 use crate::scenario::Variant;
@@ -90,6 +95,52 @@ impl CaseMetrics {
     /// Whether every value is finite.
     pub fn finite(&self) -> bool {
         METRICS.iter().all(|m| m.of(self).is_finite()) && self.stop_contact_s.is_finite()
+    }
+
+    /// Every field, mutably (destructured, so a new field is a compile
+    /// error here rather than a field [`CaseMetrics::mean`] forgets).
+    fn fields_mut(&mut self) -> [&mut f64; 9] {
+        let CaseMetrics {
+            wk_rms_m_s2,
+            dtl_rms,
+            stroke_peak_m,
+            stop_contact_s,
+            liftoff_s,
+            peak_body_accel_m_s2,
+            vdv_m_s175,
+            peak_body_disp_m,
+            rms_body_disp_m,
+        } = self;
+        [
+            wk_rms_m_s2,
+            dtl_rms,
+            stroke_peak_m,
+            stop_contact_s,
+            liftoff_s,
+            peak_body_accel_m_s2,
+            vdv_m_s175,
+            peak_body_disp_m,
+            rms_body_disp_m,
+        ]
+    }
+
+    /// The mean of each field over `runs`, summed in their order (NaN where
+    /// a run's value is NaN); one run's mean is that run, bit for bit.
+    /// `None` if `runs` is empty.
+    pub fn mean(runs: &[CaseMetrics]) -> Option<CaseMetrics> {
+        let (first, rest) = runs.split_first()?;
+        let mut sum = first.clone();
+        for r in rest {
+            let mut r = r.clone();
+            for (s, v) in sum.fields_mut().into_iter().zip(r.fields_mut()) {
+                *s += *v;
+            }
+        }
+        let n = runs.len() as f64;
+        for s in sum.fields_mut() {
+            *s = finite_or_nan(*s / n);
+        }
+        Some(sum)
     }
 }
 
@@ -313,6 +364,10 @@ pub struct CandidateResult {
 pub struct Baseline {
     /// The case's name.
     pub case: String,
+    /// The case's seeds (`seeds = "..."`), whose mean the metrics are;
+    /// absent for a case without (one road, the scenario's own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<Vec<u64>>,
     /// The passive car's metrics.
     pub metrics: CaseMetrics,
     /// The hydro-neutral car's, for a case whose limit is against it.
@@ -399,17 +454,47 @@ pub fn stop_contact_s(records: &[Record], dt_s: f64, s_min_m: f64, s_max_m: f64)
 }
 
 /// Run `case` with `variant` under `controller` on `plant` (the case's own
-/// plant or a perturbed one).
+/// plant or a perturbed one): every road of the case in order, sequentially,
+/// calling `tick` after each; the metrics are the mean over the roads of
+/// each field ([`CaseMetrics::mean`]; a case without `seeds` has one road,
+/// whose metrics they are).
 pub fn run_case(
     case: &Case,
     plant: &crate::model::params::PlantParams,
     controller: &Config,
     variant: Variant,
+    tick: &dyn Fn(),
 ) -> Result<CaseMetrics, TuneError> {
-    let r = sim::run(&case.scenario, &case.road, plant, controller, variant).map_err(|e| {
+    let runs = case
+        .roads
+        .iter()
+        .map(|r| {
+            let m = run_road(case, r, plant, controller, variant);
+            tick();
+            m
+        })
+        .collect::<Result<Vec<CaseMetrics>, TuneError>>()?;
+    CaseMetrics::mean(&runs).ok_or_else(|| TuneError::Run {
+        case: case.name.clone(),
+        message: "the case has no road".into(),
+    })
+}
+
+/// One run of `case` on its road `road`.
+fn run_road(
+    case: &Case,
+    road: &CaseRoad,
+    plant: &crate::model::params::PlantParams,
+    controller: &Config,
+    variant: Variant,
+) -> Result<CaseMetrics, TuneError> {
+    let r = sim::run(&road.scenario, &road.road, plant, controller, variant).map_err(|e| {
         TuneError::Run {
             case: case.name.clone(),
-            message: e.to_string(),
+            message: match road.seed {
+                Some(seed) => format!("seed {seed}: {e}"),
+                None => e.to_string(),
+            },
         }
     })?;
     let m = &r.metrics;
@@ -432,7 +517,8 @@ pub fn run_case(
 }
 
 /// The passive car on every case, checked to be a usable reference (Wk and
-/// DTL finite and > 0); `tick` is called after each run.
+/// DTL finite and > 0); `tick` is called after each of its runs (one per
+/// road of a case; the hydro-neutral reference's runs do not tick).
 pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>, TuneError> {
     type Runs = (
         Result<CaseMetrics, TuneError>,
@@ -442,13 +528,12 @@ pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>,
         .cases
         .par_iter()
         .map(|c| {
-            let r = run_case(c, &c.plant, &plan.controller, Variant::Passive);
-            tick();
+            let r = run_case(c, &c.plant, &plan.controller, Variant::Passive, tick);
             let neutral = c
                 .limit
                 .as_ref()
                 .filter(|l| l.against == "hydro-neutral")
-                .map(|_| run_case(c, &c.plant, &plan.controller, Variant::HydroNeutral));
+                .map(|_| run_case(c, &c.plant, &plan.controller, Variant::HydroNeutral, &|| {}));
             (r, neutral)
         })
         .collect();
@@ -470,6 +555,7 @@ pub fn baselines(plan: &Plan, tick: &(dyn Fn() + Sync)) -> Result<Vec<Baseline>,
             }
             Ok(Baseline {
                 case: c.name.clone(),
+                seeds: c.seeds.as_ref().map(|s| s.seeds().to_vec()),
                 metrics: m,
                 neutral,
             })
@@ -528,8 +614,9 @@ pub fn candidate_result(
 }
 
 /// Evaluate `shard` of `plan` on the current rayon pool. `progress(done,
-/// total)` is called after every run (from any thread); `total` counts the
-/// passive runs too.
+/// total)` is called after every run of a road (from any thread): a case
+/// with 24 seeds is 24 runs; `total` ([`Plan::runs_per_car`] per candidate
+/// and for the passive car) counts the passive runs too.
 pub fn evaluate(
     plan: &Plan,
     shard: Shard,
@@ -539,8 +626,7 @@ pub fn evaluate(
         .filter(|&i| shard.holds(i))
         .map(|i| plan.candidate(i))
         .collect();
-    let n_cases = plan.cases.len();
-    let total = n_cases * (candidates.len() + 1);
+    let total = plan.runs_per_car() * (candidates.len() + 1);
     let done = AtomicUsize::new(0);
     let tick = || {
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
@@ -558,11 +644,7 @@ pub fn evaluate(
             let runs = plan
                 .cases
                 .par_iter()
-                .map(|case| {
-                    let r = run_case(case, &case.plant, &cfg, Variant::Active);
-                    tick();
-                    r
-                })
+                .map(|case| run_case(case, &case.plant, &cfg, Variant::Active, &tick))
                 .collect::<Result<Vec<CaseMetrics>, TuneError>>()?;
             Ok(candidate_result(cand, plan, &baselines, runs))
         })
@@ -579,6 +661,50 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Metrics whose field `i` is `base + i`.
+    fn metrics(base: f64) -> CaseMetrics {
+        let mut m = CaseMetrics {
+            wk_rms_m_s2: 0.0,
+            dtl_rms: 0.0,
+            stroke_peak_m: 0.0,
+            stop_contact_s: 0.0,
+            liftoff_s: 0.0,
+            peak_body_accel_m_s2: 0.0,
+            vdv_m_s175: 0.0,
+            peak_body_disp_m: 0.0,
+            rms_body_disp_m: 0.0,
+        };
+        for (i, f) in m.fields_mut().into_iter().enumerate() {
+            *f = base + i as f64;
+        }
+        m
+    }
+
+    #[test]
+    fn the_mean_of_runs_is_field_by_field_and_one_run_is_itself() {
+        assert_eq!(CaseMetrics::mean(&[]), None);
+        let mut one = metrics(0.1);
+        one.liftoff_s = f64::NAN;
+        let m = CaseMetrics::mean(std::slice::from_ref(&one)).unwrap();
+        for (a, b) in m
+            .clone()
+            .fields_mut()
+            .into_iter()
+            .zip(one.clone().fields_mut())
+        {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        let mut m = CaseMetrics::mean(&[metrics(1.0), metrics(2.0), metrics(6.0)]).unwrap();
+        for (i, f) in m.fields_mut().into_iter().enumerate() {
+            assert!((*f - (3.0 + i as f64)).abs() < 1e-12, "field {i}: {f}");
+        }
+        // A run that blew up makes the mean of its field NaN, not the others.
+        let m = CaseMetrics::mean(&[metrics(1.0), one]).unwrap();
+        assert!(m.liftoff_s.is_nan() && !m.finite());
+        assert_eq!(m.wk_rms_m_s2, 0.55);
+        assert_eq!(m.rms_body_disp_m, 8.55);
+    }
 
     #[test]
     fn a_ratio_is_within_its_limit_and_lift_off_has_two_samples_of_slack() {

@@ -19,6 +19,7 @@
 //! speed_m_s = 15.0              # optional: overrides the scenario's speed
 //! payload_kg = 100.0            # optional: added sprung mass (see below)
 //! duration_s = 8.0              # optional: caps the scenario's duration
+//! seeds = "2-25"                # optional: the ISO 8608 road on these seeds (see below)
 //! name = "c-15ms-loaded"        # optional: the case's name in the results
 //! [cases.limit]                 # optional: a candidate beyond it is infeasible
 //! against = "passive"           # or "hydro-neutral": the reference car
@@ -43,10 +44,23 @@
 //! measures the ride of the loaded car, not the levelling transient after a
 //! step, which a scenario's own `[payload]` step still gives.
 //!
+//! **Seeds.** `seeds` (a [`SeedSet`] spec: `"2-25"`, `"2,5,9"`,
+//! `"2-5,14-25"`, or one seed as an integer) makes the case an ensemble of
+//! realisations of its random road: one road per seed, each the scenario's
+//! ISO 8608 road with its seed replaced ([`roads::with_seed`]) at the case's
+//! speed and duration, all built when the plan is loaded. Every car (each
+//! candidate, the passive and hydro-neutral references, the robustness
+//! check's perturbed plants) runs every road, and the case's metrics are the
+//! mean over the seeds of each field ([`super::eval::run_case`]), so limits
+//! and ratios compare ensemble means. Only for a quarter-car ISO 8608
+//! scenario; at most [`MAX_CASE_SEEDS`] seeds. Without it a case has one
+//! road, the scenario's own.
+//!
 //! **Identity.** [`Plan::hash`] is a 64-bit FNV-1a hash of the canonical
 //! JSON of everything that decides the results: the name, family,
 //! allowance, axes' values, every case as resolved (the scenario after its
-//! overrides, its plant parameters) and the base controller configuration.
+//! overrides, its seeds, its plant parameters) and the base controller
+//! configuration.
 //! Shards and results carry it, so a merge or a check refuses files of
 //! another plan (or of the same plan file over changed scenario or
 //! parameter files). It identifies, it does not authenticate.
@@ -55,6 +69,7 @@ use super::family::{self, Family, FAMILIES};
 use super::TuneError;
 use crate::model::params::PlantParams;
 use crate::road::Road;
+use crate::roads::{self, RoadsError, SeedSet};
 use crate::scenario::{Car, Scenario};
 use hps::config::Config;
 use rayon::prelude::*;
@@ -68,6 +83,9 @@ pub const MAX_CANDIDATES: usize = 1_000_000;
 pub const MAX_AXIS_VALUES: usize = 1000;
 /// `dtl_allowance` when the plan does not give one.
 pub const DEFAULT_DTL_ALLOWANCE: f64 = 1.10;
+/// Most seeds a case's `seeds` may give (each is a run of the case for
+/// every candidate and reference car, and a road held in memory).
+pub const MAX_CASE_SEEDS: usize = 1000;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -102,6 +120,9 @@ struct RawCase {
     payload_kg: Option<f64>,
     #[serde(default)]
     duration_s: Option<f64>,
+    /// A seed spec string, or one seed as an integer.
+    #[serde(default)]
+    seeds: Option<toml::Value>,
     #[serde(default)]
     limit: Option<RawLimit>,
 }
@@ -130,15 +151,30 @@ pub struct Axis {
     pub values: Vec<f64>,
 }
 
+/// One road of a case and the scenario that drives it.
+#[derive(Debug, Clone)]
+pub struct CaseRoad {
+    /// The seed of its ISO 8608 road; `None` for the scenario's own road
+    /// (a case without `seeds`).
+    pub seed: Option<u64>,
+    /// The case's scenario with the case's overrides (and the seed).
+    pub scenario: Scenario,
+    /// Its road at the case's speed and duration.
+    pub road: Road,
+}
+
 /// One case of the training set, resolved.
 #[derive(Debug, Clone)]
 pub struct Case {
     /// Its name in results (unique in the plan).
     pub name: String,
-    /// The scenario with the case's overrides applied.
+    /// The scenario with the case's overrides applied (its own seed).
     pub scenario: Scenario,
-    /// The scenario's road at the case's speed and duration.
-    pub road: Road,
+    /// The seeds of `seeds = "..."`, if given.
+    pub seeds: Option<SeedSet>,
+    /// The roads every car runs, the case's metrics being the mean over
+    /// them: the scenario's own road, or one per seed in seed order.
+    pub roads: Vec<CaseRoad>,
     /// Sprung mass added to the plan's plant, kg.
     pub payload_kg: f64,
     /// The plan's plant with the payload.
@@ -386,6 +422,12 @@ impl Plan {
         Ok(plan)
     }
 
+    /// Runs of one car over the training set: the roads of every case (one
+    /// per seed of a case with `seeds`, else one).
+    pub fn runs_per_car(&self) -> usize {
+        self.cases.iter().map(|c| c.roads.len()).sum()
+    }
+
     /// Number of candidates (the product of the axes' lengths).
     pub fn n_candidates(&self) -> usize {
         self.axes.iter().map(|a| a.values.len()).product()
@@ -455,6 +497,9 @@ impl Plan {
         for (i, c) in self.cases.iter().enumerate() {
             if let Some(l) = &c.limit {
                 id["cases"][i]["limit"] = serde_json::json!(l);
+            }
+            if let Some(s) = &c.seeds {
+                id["cases"][i]["seeds"] = serde_json::json!(s);
             }
         }
         if let Some(s) = &self.schedule {
@@ -611,12 +656,41 @@ fn resolve_case(
     name = name.trim().to_string();
     let context = format!("{}: case `{name}`", path.display());
     let plant = with_payload(plant, payload_kg, &context)?;
-    let road = scenario
-        .road(plant.tyre.radius_m)
-        .map_err(|error| TuneError::Road {
-            context: context.clone(),
-            error,
-        })?;
+    let seeds = match &rc.seeds {
+        None => None,
+        Some(v) => Some(
+            case_seeds(v, &scenario)
+                .map_err(|(value, why)| bad("seeds", value, &format!("{why} (case `{name}`)")))?,
+        ),
+    };
+    let build = |seed: Option<u64>, scenario: Scenario| {
+        let road = scenario
+            .road(plant.tyre.radius_m)
+            .map_err(|error| TuneError::Road {
+                context: match seed {
+                    Some(s) => format!("{context}, seed {s}"),
+                    None => context.clone(),
+                },
+                error,
+            })?;
+        Ok(CaseRoad {
+            seed,
+            scenario,
+            road,
+        })
+    };
+    let roads = match &seeds {
+        None => vec![build(None, scenario.clone())?],
+        Some(set) => set
+            .seeds()
+            .par_iter()
+            .map(|&seed| {
+                let s = roads::with_seed(&scenario, seed)
+                    .map_err(|e| bad("seeds", set.to_string(), &format!("{e} (case `{name}`)")))?;
+                build(Some(seed), s)
+            })
+            .collect::<Result<Vec<CaseRoad>, TuneError>>()?,
+    };
     let limit = match &rc.limit {
         None => None,
         Some(l) => {
@@ -659,11 +733,43 @@ fn resolve_case(
     Ok(Case {
         name,
         scenario,
-        road,
+        seeds,
+        roads,
         payload_kg,
         plant,
         limit,
     })
+}
+
+/// The seeds of a case's `seeds = v` on `scenario`; on error, the value as
+/// written and why it is refused.
+fn case_seeds(v: &toml::Value, scenario: &Scenario) -> Result<SeedSet, (String, String)> {
+    let spec = match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Integer(i) => i.to_string(),
+        other => {
+            return Err((
+                other.to_string(),
+                "a seed spec as a string, seeds N or ranges A-B comma-separated (\"2-25\", \"2,5,9\"), or one seed as an integer".into(),
+            ))
+        }
+    };
+    let written = v.to_string();
+    roads::check(scenario).map_err(|e| (written.clone(), e.to_string()))?;
+    let too_many = |count: String| {
+        format!("at most {MAX_CASE_SEEDS} seeds per case ({count} given): each seed is a run of the case for every candidate")
+    };
+    let set = spec.parse::<SeedSet>().map_err(|e| {
+        let why = match e {
+            RoadsError::TooMany { count, .. } => too_many(format!("{count} or more")),
+            e => e.to_string(),
+        };
+        (written.clone(), why)
+    })?;
+    if set.len() > MAX_CASE_SEEDS {
+        return Err((written, too_many(set.len().to_string())));
+    }
+    Ok(set)
 }
 
 /// `plant` carrying `payload_kg` more sprung mass, validated (`context`
