@@ -306,15 +306,26 @@ impl Reflex {
         load / ((self.sprung_mass_kg + self.unsprung_mass_kg) * g)
     }
 
+    /// Both judgements of the tyre by these accelerations, from one
+    /// estimate of its load: `(airborne, overloaded)` (overloaded never
+    /// without an overload floor).
+    pub fn judge(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> (bool, bool) {
+        let share = self.load_share(body_accel_m_s2, wheel_accel_m_s2);
+        (
+            share < self.liftoff_load_share,
+            share > self.overload_load_share,
+        )
+    }
+
     /// Whether the tyre is off the road by these accelerations.
     pub fn airborne(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
-        self.load_share(body_accel_m_s2, wheel_accel_m_s2) < self.liftoff_load_share
+        self.judge(body_accel_m_s2, wheel_accel_m_s2).0
     }
 
     /// Whether the tyre is overloaded by these accelerations (never without
     /// an overload floor).
     pub fn overloaded(&self, body_accel_m_s2: f64, wheel_accel_m_s2: f64) -> bool {
-        self.load_share(body_accel_m_s2, wheel_accel_m_s2) > self.overload_load_share
+        self.judge(body_accel_m_s2, wheel_accel_m_s2).1
     }
 
     /// The overload floor's `(overload_load_share, overload_spool_min)`
@@ -1201,10 +1212,7 @@ impl LqgState {
             self.x += g.l[phase] * e;
             self.track_roughness(g, y.wheel_accel_m_s2);
             if let Some(r) = &g.reflex {
-                // One estimate of the tyre's load for both judgements.
-                let share = r.load_share(y.body_accel_m_s2, y.wheel_accel_m_s2);
-                self.airborne = share < r.liftoff_load_share;
-                self.overloaded = share > r.overload_load_share;
+                (self.airborne, self.overloaded) = r.judge(y.body_accel_m_s2, y.wheel_accel_m_s2);
             }
         }
         let d = self.x[LOAD_STATE];
