@@ -108,8 +108,8 @@ fn run(args: Args) -> Result<ExitCode> {
     );
     if let Some(g) = &cfg.lqg {
         // What the journal should show of the gains file: the schedule's
-        // size and whether the lift-off reflex and its overload floor are
-        // in it.
+        // size and whether the lift-off reflex, its overload floor and its
+        // guards are in it.
         tracing::info!(
             regulators = g.schedule.as_ref().map_or(1, |s| s.len),
             reflex_spool = g.reflex.map(|r| r.spool),
@@ -123,6 +123,18 @@ fn run(args: Args) -> Result<ExitCode> {
                 .reflex
                 .filter(|r| r.overload_load_share.is_finite())
                 .map(|r| r.overload_spool_min),
+            reflex_overload_max_wheel_accel_rms_m_s2 = g
+                .reflex
+                .filter(|r| r.overload_load_share.is_finite())
+                .map(|r| r.overload_max_wheel_accel_rms_m_s2),
+            reflex_rebound_stop_stroke_m = g
+                .reflex
+                .map(|r| r.rebound_stop_stroke_m)
+                .filter(|x| x.is_finite()),
+            reflex_peak_body_accel_m_s2 = g
+                .reflex
+                .map(|r| r.peak_body_accel_m_s2)
+                .filter(|x| x.is_finite()),
             "LQG gains loaded"
         );
     }

@@ -1085,6 +1085,18 @@ pub struct ReflexOptions {
     pub overload_load_share: f64,
     /// The overload floor's lowest command.
     pub overload_spool_min: f64,
+    /// Roughness envelope at and above which the overload floor is off,
+    /// m/s² (infinite: always on).
+    pub overload_max_wheel_accel_rms_m_s2: f64,
+    /// The rebound-stop guard's stroke above the setpoint, m (infinite:
+    /// off), and its highest command.
+    pub rebound_stop_stroke_m: f64,
+    /// The rebound-stop guard's highest command.
+    pub rebound_stop_spool_max: f64,
+    /// The peak guard's body acceleration, m/s² (infinite: off).
+    pub peak_body_accel_m_s2: f64,
+    /// The peak guard's least command against the acceleration.
+    pub peak_spool: f64,
 }
 
 /// The load share of [`ReflexOptions`] unless one is given.
@@ -1092,12 +1104,17 @@ pub const DEFAULT_LIFTOFF_LOAD_SHARE: f64 = 0.05;
 
 /// The names of [`ReflexOptions`]' settings among a tuner candidate's
 /// weights.
-pub const REFLEX_WEIGHTS: [&str; 5] = [
+pub const REFLEX_WEIGHTS: [&str; 10] = [
     "reflex.spool",
     "reflex.liftoff_load_share",
     "reflex.max_wheel_accel_rms_m_s2",
     "reflex.overload_load_share",
     "reflex.overload_spool_min",
+    "reflex.overload_max_wheel_accel_rms_m_s2",
+    "reflex.rebound_stop_stroke_m",
+    "reflex.rebound_stop_spool_max",
+    "reflex.peak_body_accel_m_s2",
+    "reflex.peak_spool",
 ];
 
 impl ReflexOptions {
@@ -1105,7 +1122,9 @@ impl ReflexOptions {
     /// are ignored): none without any; `reflex.spool` is needed, the load
     /// share defaults to [`DEFAULT_LIFTOFF_LOAD_SHARE`], the roughness
     /// limit to always on, the overload floor to none (its share and its
-    /// spool go together). Errs naming what is missing.
+    /// spool go together), its roughness limit to the reflex's, the guards
+    /// to off (each limit and its spool go together). Errs naming what is
+    /// missing.
     pub fn from_weights(weights: &BTreeMap<String, f64>) -> Result<Option<Self>, String> {
         let get = |name: &str| weights.get(name).copied();
         let named = weights.keys().any(|k| REFLEX_WEIGHTS.contains(&k.as_str()));
@@ -1113,6 +1132,14 @@ impl ReflexOptions {
             get("reflex.overload_load_share"),
             get("reflex.overload_spool_min"),
         )?;
+        let (rebound_stop_stroke_m, rebound_stop_spool_max) = rt::Reflex::rebound_stop(
+            get("reflex.rebound_stop_stroke_m"),
+            get("reflex.rebound_stop_spool_max"),
+        )?;
+        let (peak_body_accel_m_s2, peak_spool) =
+            rt::Reflex::peak_guard(get("reflex.peak_body_accel_m_s2"), get("reflex.peak_spool"))?;
+        let max_wheel_accel_rms_m_s2 =
+            get("reflex.max_wheel_accel_rms_m_s2").unwrap_or(f64::INFINITY);
         match get("reflex.spool") {
             None if named => {
                 Err("a reflex setting without `reflex.spool`: the reflex needs its spool".into())
@@ -1122,10 +1149,15 @@ impl ReflexOptions {
                 liftoff_load_share: get("reflex.liftoff_load_share")
                     .unwrap_or(DEFAULT_LIFTOFF_LOAD_SHARE),
                 spool,
-                max_wheel_accel_rms_m_s2: get("reflex.max_wheel_accel_rms_m_s2")
-                    .unwrap_or(f64::INFINITY),
+                max_wheel_accel_rms_m_s2,
                 overload_load_share,
                 overload_spool_min,
+                overload_max_wheel_accel_rms_m_s2: get("reflex.overload_max_wheel_accel_rms_m_s2")
+                    .unwrap_or(max_wheel_accel_rms_m_s2),
+                rebound_stop_stroke_m,
+                rebound_stop_spool_max,
+                peak_body_accel_m_s2,
+                peak_spool,
             })),
         }
     }
@@ -1142,6 +1174,11 @@ pub fn reflex(p: &PlantParams, o: &ReflexOptions) -> Result<rt::Reflex, DesignEr
         max_wheel_accel_rms_m_s2: o.max_wheel_accel_rms_m_s2,
         overload_load_share: o.overload_load_share,
         overload_spool_min: o.overload_spool_min,
+        overload_max_wheel_accel_rms_m_s2: o.overload_max_wheel_accel_rms_m_s2,
+        rebound_stop_stroke_m: o.rebound_stop_stroke_m,
+        rebound_stop_spool_max: o.rebound_stop_spool_max,
+        peak_body_accel_m_s2: o.peak_body_accel_m_s2,
+        peak_spool: o.peak_spool,
     };
     r.check("the reflex")
         .map_err(|e| DesignError::Refused(e.to_string()))?;
@@ -1164,6 +1201,23 @@ fn reflex_toml(s: &mut String, r: &rt::Reflex) {
     if r.overload_load_share.is_finite() {
         let _ = writeln!(s, "overload_load_share = {:e}", r.overload_load_share);
         let _ = writeln!(s, "overload_spool_min = {:e}", r.overload_spool_min);
+    }
+    // The floor's gate only where it is not the reflex's (`inf`: TOML's
+    // infinity, on every road).
+    if r.overload_max_wheel_accel_rms_m_s2 != r.max_wheel_accel_rms_m_s2 {
+        let _ = writeln!(
+            s,
+            "overload_max_wheel_accel_rms_m_s2 = {:e}",
+            r.overload_max_wheel_accel_rms_m_s2
+        );
+    }
+    if r.rebound_stop_stroke_m.is_finite() {
+        let _ = writeln!(s, "rebound_stop_stroke_m = {:e}", r.rebound_stop_stroke_m);
+        let _ = writeln!(s, "rebound_stop_spool_max = {:e}", r.rebound_stop_spool_max);
+    }
+    if r.peak_body_accel_m_s2.is_finite() {
+        let _ = writeln!(s, "peak_body_accel_m_s2 = {:e}", r.peak_body_accel_m_s2);
+        let _ = writeln!(s, "peak_spool = {:e}", r.peak_spool);
     }
 }
 

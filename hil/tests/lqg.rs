@@ -113,6 +113,11 @@ fn the_shipped_gains_are_the_design_of_the_shipped_plant() {
             max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2,
             overload_load_share: r.overload_load_share,
             overload_spool_min: r.overload_spool_min,
+            overload_max_wheel_accel_rms_m_s2: r.overload_max_wheel_accel_rms_m_s2,
+            rebound_stop_stroke_m: r.rebound_stop_stroke_m,
+            rebound_stop_spool_max: r.rebound_stop_spool_max,
+            peak_body_accel_m_s2: r.peak_body_accel_m_s2,
+            peak_spool: r.peak_spool,
         },
     )
     .unwrap();
@@ -156,22 +161,32 @@ fn with_the_reflex_the_paper_road_rides_better_than_hydro_neutral_on_all_three()
     assert!(lqg.dtl_rms < without.dtl_rms);
 }
 
-/// Total lift-off time of `cfg`'s LQG and of the passive car on class D at
-/// 10 m/s over seeds 2 to 25 (the shipped scenario and 23 more, 720 s):
-/// `hps-sim roads config/scenarios/iso8608-d-10ms.toml --seeds 2-25`.
-fn class_d_10_liftoff_s(cfg: &Config) -> (f64, f64) {
-    let s = Scenario::load(&repo().join("config/scenarios/iso8608-d-10ms.toml")).unwrap();
+/// The runs of `cfg`'s LQG and of the passive car on the class D scenario
+/// `name` (`iso8608-d-10ms`, …) over seeds 2 to 25 (the shipped scenario
+/// and 23 more): `hps-sim roads config/scenarios/NAME.toml --seeds 2-25`.
+fn class_d_roads(name: &str, cfg: &Config) -> Vec<hps_hil::roads::SeedRun> {
+    let s = Scenario::load(&repo().join(format!("config/scenarios/{name}.toml"))).unwrap();
     let seeds: hps_hil::roads::SeedSet = "2-25".parse().unwrap();
-    let runs = hps_hil::roads::run(
+    hps_hil::roads::run(
         &s,
         &seeds,
         &params(),
         cfg,
         &[Variant::Passive, Variant::HydroLqg],
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// Total lift-off time of the LQG and of the passive car in `runs`.
+fn liftoff_s(runs: &[hps_hil::roads::SeedRun]) -> (f64, f64) {
     let total = |v| -> f64 { runs.iter().map(|r| r.metrics(v).unwrap().liftoff_s).sum() };
     (total(Variant::HydroLqg), total(Variant::Passive))
+}
+
+/// Total lift-off time of `cfg`'s LQG and of the passive car on class D at
+/// 10 m/s over seeds 2 to 25 (720 s).
+fn class_d_10_liftoff_s(cfg: &Config) -> (f64, f64) {
+    liftoff_s(&class_d_roads("iso8608-d-10ms", cfg))
 }
 
 #[test]
@@ -198,6 +213,53 @@ fn the_overload_floor_cuts_the_lift_off_on_the_class_d_roads_it_was_set_on() {
     assert!(
         without > 1.15 * passive,
         "without {without:.3} s, passive {passive:.3} s"
+    );
+}
+
+#[test]
+fn the_floor_on_every_road_and_the_guards_hold_class_d_at_30() {
+    // The rough road where the hydropneumatic strut lifts off most (its
+    // hydro-neutral car 1.43x the passive car's over these seeds): the
+    // overload floor on every road keeps the tyre down, the rebound-stop
+    // guard keeps the strut off its stop, the peak guard keeps the body's
+    // peaks below the passive car's (README "The guards").
+    let peak = |runs: &[hps_hil::roads::SeedRun], seed: u64| {
+        let r = runs.iter().find(|r| r.seed == seed).unwrap();
+        let m = |v| r.metrics(v).unwrap().peak_body_accel_m_s2;
+        m(Variant::HydroLqg) / m(Variant::Passive)
+    };
+    let runs = class_d_roads("iso8608-d-30ms", &config());
+    let (lqg, passive) = liftoff_s(&runs);
+    assert!(
+        lqg <= 1.1 * passive,
+        "LQG {lqg:.3} s, passive {passive:.3} s"
+    );
+    for seed in 2..=25 {
+        assert!(
+            peak(&runs, seed) <= 1.1,
+            "seed {seed}: peak {:.3}",
+            peak(&runs, seed)
+        );
+    }
+    // The floor on every road without the guards: the regulator, putting
+    // the wheel back into a dip after a hop, drives the strut into its
+    // rebound stop (the scenario's own road, seed 2).
+    let mut g = shipped();
+    let r = g.reflex.as_mut().unwrap();
+    assert!(r.overload_max_wheel_accel_rms_m_s2.is_infinite());
+    assert!(r.rebound_stop_stroke_m.is_finite() && r.peak_body_accel_m_s2.is_finite());
+    r.rebound_stop_stroke_m = f64::INFINITY;
+    r.peak_body_accel_m_s2 = f64::INFINITY;
+    let bare = class_d_roads("iso8608-d-30ms", &config_with(g.clone()));
+    assert!(peak(&bare, 2) > 1.5, "seed 2: peak {:.3}", peak(&bare, 2));
+    // And the floor gated as the reflex (the file before the guards): the
+    // tyre is off the road longer than the passive car's by more than 10 %.
+    let r = g.reflex.as_mut().unwrap();
+    r.overload_max_wheel_accel_rms_m_s2 = r.max_wheel_accel_rms_m_s2;
+    let (gated, _) = liftoff_s(&class_d_roads("iso8608-d-30ms", &config_with(g)));
+    assert!(
+        gated > 1.1 * passive,
+        "gated {gated:.3} s, passive {passive:.3} s"
     );
 }
 

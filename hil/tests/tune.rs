@@ -1118,3 +1118,34 @@ fn every_shipped_plan_loads() {
     assert!(plans.len() >= 8, "{plans:?}");
     assert!(plans.contains(&"lqg-rough-seeds".to_string()), "{plans:?}");
 }
+
+#[test]
+fn the_shipped_gains_files_regenerate_from_their_own_headers() {
+    // Each shipped gains file says how it was made (its `# Regenerate:`
+    // line: every option and every reflex setting, the guards included):
+    // running that line gives the same file, byte for byte, but for the
+    // path it is written to.
+    for name in ["lqg-quarter.toml", "lqg-fullcar.toml"] {
+        let shipped = std::fs::read_to_string(repo().join("config").join(name)).unwrap();
+        let line = shipped
+            .lines()
+            .find_map(|l| l.strip_prefix("# Regenerate: hps-tune "))
+            .unwrap_or_else(|| panic!("{name} has no Regenerate line"));
+        let target = format!("config/{name}");
+        let out = tmp(name).join(name).display().to_string();
+        let args: Vec<&str> = line
+            .split(' ')
+            .map(|a| if a == target { out.as_str() } else { a })
+            .collect();
+        let o = tune(&args);
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let again = std::fs::read_to_string(&out)
+            .unwrap()
+            .replace(&out, &target);
+        assert!(again == shipped, "{name}: regenerated differently");
+    }
+}

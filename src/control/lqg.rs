@@ -42,7 +42,12 @@
 //!   With it, optionally an overload floor: while they say the tyre is
 //!   compressed hard (a wheel hop follows), the command is held at or
 //!   above a floor, so the regulator does not soften the strut for comfort
-//!   just as the tyre's stored energy launches the wheel.
+//!   just as the tyre's stored energy launches the wheel. And optionally
+//!   two guards of the strut's limits after all of that: a rebound-stop
+//!   guard (no command that extends the strut further while it extends
+//!   near its rebound stop) and a peak guard (while the body's
+//!   acceleration is beyond a limit, a command at least that large against
+//!   it).
 //!
 //! # One period
 //! [`LqgState::update`]: if a new corner-sensor sample arrived, correct the
@@ -224,7 +229,34 @@ pub struct LqgGains {
 /// blow-off valves cap its damping at the hop's speed); the comfort
 /// regulator asks for a negative spool just then, which drains the
 /// chamber and lets the wheel go. The floor keeps the strut from being
-/// softened through that compression.
+/// softened through that compression. Its own roughness gate,
+/// `overload_max_wheel_accel_rms_m_s2`, is the reflex's unless the file
+/// gives one (`inf`: on every road).
+///
+/// The guards ([`Reflex::guard`]) act on the command after the reflex and
+/// the floor, on every road, each off while its limit is infinite:
+/// - the rebound-stop guard (`rebound_stop_stroke_m`,
+///   `rebound_stop_spool_max`): while the stroke is more than
+///   `rebound_stop_stroke_m` above its setpoint and the estimate says the
+///   strut extends, the command is at most `rebound_stop_spool_max`. A
+///   positive spool fills the bore side and extends the strut; on a wheel
+///   that drops into a dip just after a lift-off the regulator asks for it
+///   (to put the tyre back on the road) and drives the strut into its
+///   rebound stop (class D at 30 m/s with the floor on: a body peak twice
+///   the passive car's at the stop);
+/// - the peak guard (`peak_body_accel_m_s2`, `peak_spool`): while the
+///   body's measured acceleration is below −`peak_body_accel_m_s2`, the
+///   command is at least `peak_spool` (fill the bore side, vent the
+///   annulus: the strut pushes the body up), above it at most
+///   −`peak_spool`. The strut's orifices and blow-off valves set the
+///   body's peaks on a rough road (the annulus at 12 MPa in a fast rebound
+///   pulls the body down at 12 m/s²); the regulator, weighing the tyre
+///   there, may ask for a spool that adds to them.
+///
+/// The rebound-stop guard has the last word: pushing the body up while the
+/// strut extends near its stop drives it into the stop (class D at 30 m/s
+/// with the peak guard first: a peak 1.5 to 1.7 times the passive car's
+/// there, at a guard of 6.5 to 8 m/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reflex {
     /// Sprung mass of the estimate, kg.
@@ -245,6 +277,19 @@ pub struct Reflex {
     pub overload_load_share: f64,
     /// The lowest command while it is.
     pub overload_spool_min: f64,
+    /// Roughness envelope at and above which the overload floor is off,
+    /// m/s² (infinite: always on).
+    pub overload_max_wheel_accel_rms_m_s2: f64,
+    /// Stroke above its setpoint beyond which, while the strut extends,
+    /// the command is at most `rebound_stop_spool_max`, m (infinite: off).
+    pub rebound_stop_stroke_m: f64,
+    /// The highest command while it is.
+    pub rebound_stop_spool_max: f64,
+    /// Body acceleration beyond which the command is at least `peak_spool`
+    /// against it, m/s² (infinite: off).
+    pub peak_body_accel_m_s2: f64,
+    /// The least command against the acceleration while it is.
+    pub peak_spool: f64,
 }
 
 impl Reflex {
@@ -288,13 +333,66 @@ impl Reflex {
                 "reflex.overload_load_share = {over}: must be above 1 (a share of the static tyre load above it)"
             )));
         }
-        let min = self.overload_spool_min;
-        if !(min.is_finite() && (-1.0..=1.0).contains(&min)) {
+        for (key, v, range) in [
+            ("overload_spool_min", self.overload_spool_min, -1.0..=1.0),
+            (
+                "rebound_stop_spool_max",
+                self.rebound_stop_spool_max,
+                -1.0..=1.0,
+            ),
+        ] {
+            if !(v.is_finite() && range.contains(&v)) {
+                return Err(invalid(format!("reflex.{key} = {v}: must be −1 to 1")));
+            }
+        }
+        if !(self.peak_spool.is_finite() && (0.0..=1.0).contains(&self.peak_spool)) {
             return Err(invalid(format!(
-                "reflex.overload_spool_min = {min}: must be −1 to 1"
+                "reflex.peak_spool = {}: must be 0 to 1 (the command against the acceleration)",
+                self.peak_spool
             )));
         }
+        for (key, v) in [
+            (
+                "overload_max_wheel_accel_rms_m_s2",
+                self.overload_max_wheel_accel_rms_m_s2,
+            ),
+            ("rebound_stop_stroke_m", self.rebound_stop_stroke_m),
+            ("peak_body_accel_m_s2", self.peak_body_accel_m_s2),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(invalid(format!(
+                    "reflex.{key} = {v}: must be above 0 (inf: {})",
+                    if key.starts_with("overload") {
+                        "on every road"
+                    } else {
+                        "off"
+                    }
+                )));
+            }
+        }
         Ok(())
+    }
+
+    /// The command `spool` through the guards, for the stroke's error from
+    /// its setpoint, its rate (extending: positive) and the body's
+    /// measured acceleration (see [`Reflex`]).
+    pub fn guard(
+        &self,
+        spool: f64,
+        stroke_error_m: f64,
+        stroke_rate_m_s: f64,
+        body_accel_m_s2: f64,
+    ) -> f64 {
+        let mut u = spool;
+        if body_accel_m_s2 < -self.peak_body_accel_m_s2 {
+            u = u.max(self.peak_spool);
+        } else if body_accel_m_s2 > self.peak_body_accel_m_s2 {
+            u = u.min(-self.peak_spool);
+        }
+        if stroke_error_m > self.rebound_stop_stroke_m && stroke_rate_m_s > 0.0 {
+            u = u.min(self.rebound_stop_spool_max);
+        }
+        u
     }
 
     /// The tyre's load by these accelerations as a share of the static
@@ -336,14 +434,51 @@ impl Reflex {
         share: Option<f64>,
         spool_min: Option<f64>,
     ) -> Result<(f64, f64), &'static str> {
-        match (share, spool_min) {
-            (Some(share), Some(min)) => Ok((share, min)),
-            (None, None) => Ok((f64::INFINITY, 0.0)),
-            _ => Err(
-                "reflex.overload_load_share and reflex.overload_spool_min go together \
-                      (the overload floor needs both)",
-            ),
-        }
+        together(
+            share,
+            spool_min,
+            "reflex.overload_load_share and reflex.overload_spool_min go together \
+             (the overload floor needs both)",
+        )
+    }
+
+    /// The rebound-stop guard's `(rebound_stop_stroke_m,
+    /// rebound_stop_spool_max)` from its two optional settings, as
+    /// [`Reflex::overload_floor`] (neither: off).
+    pub fn rebound_stop(
+        stroke: Option<f64>,
+        spool_max: Option<f64>,
+    ) -> Result<(f64, f64), &'static str> {
+        together(
+            stroke,
+            spool_max,
+            "reflex.rebound_stop_stroke_m and reflex.rebound_stop_spool_max go together \
+             (the rebound-stop guard needs both)",
+        )
+    }
+
+    /// The peak guard's `(peak_body_accel_m_s2, peak_spool)` from its two
+    /// optional settings, as [`Reflex::overload_floor`] (neither: off).
+    pub fn peak_guard(accel: Option<f64>, spool: Option<f64>) -> Result<(f64, f64), &'static str> {
+        together(
+            accel,
+            spool,
+            "reflex.peak_body_accel_m_s2 and reflex.peak_spool go together \
+             (the peak guard needs both)",
+        )
+    }
+}
+
+/// A limit and its command, both or neither (an infinite limit: off).
+fn together(
+    limit: Option<f64>,
+    spool: Option<f64>,
+    refusal: &'static str,
+) -> Result<(f64, f64), &'static str> {
+    match (limit, spool) {
+        (Some(limit), Some(spool)) => Ok((limit, spool)),
+        (None, None) => Ok((f64::INFINITY, 0.0)),
+        _ => Err(refusal),
     }
 }
 
@@ -515,6 +650,16 @@ struct RawReflex {
     overload_load_share: Option<f64>,
     #[serde(default)]
     overload_spool_min: Option<f64>,
+    #[serde(default)]
+    overload_max_wheel_accel_rms_m_s2: Option<f64>,
+    #[serde(default)]
+    rebound_stop_stroke_m: Option<f64>,
+    #[serde(default)]
+    rebound_stop_spool_max: Option<f64>,
+    #[serde(default)]
+    peak_body_accel_m_s2: Option<f64>,
+    #[serde(default)]
+    peak_spool: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -566,22 +711,33 @@ struct RawRegulator {
 }
 
 fn parse_reflex(origin: &str, r: &RawReflex) -> Result<Reflex, LqgError> {
+    let invalid = |what: &str| LqgError::Invalid {
+        origin: origin.into(),
+        what: what.into(),
+    };
     let (overload_load_share, overload_spool_min) =
-        Reflex::overload_floor(r.overload_load_share, r.overload_spool_min).map_err(|what| {
-            LqgError::Invalid {
-                origin: origin.into(),
-                what: what.into(),
-            }
-        })?;
+        Reflex::overload_floor(r.overload_load_share, r.overload_spool_min).map_err(invalid)?;
+    let (rebound_stop_stroke_m, rebound_stop_spool_max) =
+        Reflex::rebound_stop(r.rebound_stop_stroke_m, r.rebound_stop_spool_max).map_err(invalid)?;
+    let (peak_body_accel_m_s2, peak_spool) =
+        Reflex::peak_guard(r.peak_body_accel_m_s2, r.peak_spool).map_err(invalid)?;
+    let max_wheel_accel_rms_m_s2 = r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY);
     let reflex = Reflex {
         sprung_mass_kg: r.sprung_mass_kg,
         unsprung_mass_kg: r.unsprung_mass_kg,
         g_m_s2: r.g_m_s2,
         liftoff_load_share: r.liftoff_load_share,
         spool: r.spool,
-        max_wheel_accel_rms_m_s2: r.max_wheel_accel_rms_m_s2.unwrap_or(f64::INFINITY),
+        max_wheel_accel_rms_m_s2,
         overload_load_share,
         overload_spool_min,
+        overload_max_wheel_accel_rms_m_s2: r
+            .overload_max_wheel_accel_rms_m_s2
+            .unwrap_or(max_wheel_accel_rms_m_s2),
+        rebound_stop_stroke_m,
+        rebound_stop_spool_max,
+        peak_body_accel_m_s2,
+        peak_spool,
     };
     reflex.check(origin)?;
     Ok(reflex)
@@ -1103,6 +1259,9 @@ pub struct LqgState {
     airborne: bool,
     /// The reflex judged the tyre overloaded at the last sample.
     overloaded: bool,
+    /// The stroke's error and the body's acceleration at the last sample,
+    /// for the reflex's guards.
+    guarded: (f64, f64),
 }
 
 impl Default for LqgState {
@@ -1118,6 +1277,7 @@ impl Default for LqgState {
             prev_sent: 0.0,
             airborne: false,
             overloaded: false,
+            guarded: (0.0, 0.0),
         }
     }
 }
@@ -1213,6 +1373,7 @@ impl LqgState {
             self.track_roughness(g, y.wheel_accel_m_s2);
             if let Some(r) = &g.reflex {
                 (self.airborne, self.overloaded) = r.judge(y.body_accel_m_s2, y.wheel_accel_m_s2);
+                self.guarded = (y.stroke_error_m, y.body_accel_m_s2);
             }
         }
         let d = self.x[LOAD_STATE];
@@ -1223,26 +1384,38 @@ impl LqgState {
             _ => d,
         });
         self.requested = match &g.reflex {
-            Some(r) if self.reflex_active(r) => r.spool,
-            Some(r) if self.overloaded && self.road_not_rough(r) => {
-                self.command(g).max(r.overload_spool_min)
+            Some(r) => {
+                let u = if self.reflex_active(r) {
+                    r.spool
+                } else if self.overloaded && self.below(r.overload_max_wheel_accel_rms_m_s2) {
+                    self.command(g).max(r.overload_spool_min)
+                } else {
+                    self.command(g)
+                };
+                let (stroke_error_m, body_accel_m_s2) = self.guarded;
+                r.guard(u, stroke_error_m, self.stroke_rate_m_s(), body_accel_m_s2)
             }
-            _ => self.command(g),
+            None => self.command(g),
         };
         self.requested
+    }
+
+    /// The estimate's stroke rate (body velocity less wheel velocity;
+    /// extending: positive), m/s.
+    pub fn stroke_rate_m_s(&self) -> f64 {
+        self.x[1] - self.x[3]
     }
 
     /// Whether the reflex has the valve this period: the tyre is off the
     /// road and the road is not rough (see [`Reflex`]).
     fn reflex_active(&self, r: &Reflex) -> bool {
-        self.airborne && self.road_not_rough(r)
+        self.airborne && self.below(r.max_wheel_accel_rms_m_s2)
     }
 
-    /// Whether the roughness envelope is below the reflex's limit (always,
-    /// without a schedule).
-    fn road_not_rough(&self, r: &Reflex) -> bool {
-        self.wheel_accel_rms_m_s2()
-            .is_none_or(|rms| rms < r.max_wheel_accel_rms_m_s2)
+    /// Whether the roughness envelope is below `max_m_s2` (always, without
+    /// a schedule).
+    fn below(&self, max_m_s2: f64) -> bool {
+        self.wheel_accel_rms_m_s2().is_none_or(|rms| rms < max_m_s2)
     }
 
     /// Whether the lift-off reflex judged the tyre off the road at the last
@@ -1806,6 +1979,117 @@ mod tests {
             below += usize::from(own < 0.1);
         }
         assert!(below > 0, "a command the floor would have raised");
+        // Its own gate: `inf`, on every road (the lift-off reflex still
+        // gated at 20).
+        let everywhere = LqgGains::from_toml_str(
+            &(gated.clone() + "overload_max_wheel_accel_rms_m_s2 = inf\n"),
+            "r.toml",
+        )
+        .unwrap();
+        let r = everywhere.reflex.unwrap();
+        assert_eq!(
+            (
+                r.max_wheel_accel_rms_m_s2,
+                r.overload_max_wheel_accel_rms_m_s2
+            ),
+            (20.0, f64::INFINITY)
+        );
+        assert_eq!(g.reflex.unwrap().overload_max_wheel_accel_rms_m_s2, 20.0);
+        for e in [0.01, -0.01] {
+            let own = {
+                let mut c = s;
+                c.update(&ungated, &y(e, 80.0))
+            };
+            let mut c = s;
+            assert_eq!(
+                c.update(&everywhere, &y(e, 80.0)),
+                own.max(0.1),
+                "rough, ungated"
+            );
+        }
+    }
+
+    const GUARDS: &str = "rebound_stop_stroke_m = 0.05\nrebound_stop_spool_max = 0.0\n\
+         peak_body_accel_m_s2 = 6.0\npeak_spool = 0.6\n";
+
+    #[test]
+    fn the_guards_bound_the_command_at_the_rebound_stop_and_at_the_bodys_peaks() {
+        let g =
+            LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX + GUARDS), "g.toml").unwrap();
+        let r = g.reflex.unwrap();
+        // The rebound stop: above 50 mm and extending, nothing above 0.
+        assert_eq!(r.guard(0.7, 0.06, 0.3, 0.0), 0.0);
+        assert_eq!(r.guard(-0.4, 0.06, 0.3, 0.0), -0.4);
+        assert_eq!(r.guard(0.7, 0.06, -0.3, 0.0), 0.7, "closing: free");
+        assert_eq!(r.guard(0.7, 0.04, 0.3, 0.0), 0.7, "below 50 mm: free");
+        // The peaks: pulled down beyond 6 m/s², at least 0.6 up; pushed up,
+        // at least 0.6 down; within ±6, free.
+        assert_eq!(r.guard(-0.3, 0.0, 0.0, -6.5), 0.6);
+        assert_eq!(r.guard(0.9, 0.0, 0.0, -6.5), 0.9);
+        assert_eq!(r.guard(0.3, 0.0, 0.0, 6.5), -0.6);
+        assert_eq!(r.guard(-0.9, 0.0, 0.0, 6.5), -0.9);
+        assert_eq!(r.guard(-0.3, 0.0, 0.0, -5.9), -0.3);
+        assert_eq!(r.guard(0.3, 0.0, 0.0, 5.9), 0.3);
+        // Both: the rebound stop has the last word (the peak guard's 0.6
+        // would drive the strut into its stop).
+        assert_eq!(r.guard(0.7, 0.06, 0.3, -7.0), 0.0);
+        assert_eq!(r.guard(-0.7, 0.06, 0.3, -7.0), 0.0);
+        assert_eq!(r.guard(-0.7, 0.04, 0.3, -7.0), 0.6);
+        // Without them (the reflex alone) nothing is bounded.
+        let plain = LqgGains::from_toml_str(&(toml_text(0.9, 10.0) + REFLEX), "r.toml").unwrap();
+        let p = plain.reflex.unwrap();
+        assert_eq!(
+            (p.rebound_stop_stroke_m, p.peak_body_accel_m_s2),
+            (f64::INFINITY, f64::INFINITY)
+        );
+        assert_eq!(p.guard(0.7, 0.08, 1.0, -50.0), 0.7);
+        // In the cycle: the regulator's command (the same state, the file
+        // without the guards) through the guard, on the sample's stroke and
+        // acceleration and the estimate's stroke rate.
+        let mut s = LqgState::default();
+        let mut bounded = 0;
+        for i in 0..400 {
+            let y = LqgInput {
+                stroke_error_m: 0.07 * ((i as f64) * 0.05).sin(),
+                body_accel_m_s2: 9.0 * ((i as f64) * 0.031).sin(),
+                sensors_fresh: true,
+                p_b_pa: 68e5,
+                p_a_pa: 15e5,
+                ..LqgInput::default()
+            };
+            let own = {
+                let mut c = s;
+                c.update(&plain, &y)
+            };
+            let u = s.update(&g, &y);
+            let want = r.guard(
+                own,
+                y.stroke_error_m,
+                s.stroke_rate_m_s(),
+                y.body_accel_m_s2,
+            );
+            assert_eq!(u, want, "period {i}");
+            bounded += usize::from(u != own);
+            s.commit(&g, u);
+        }
+        assert!(bounded > 20, "the guards acted in {bounded} periods");
+        // A stale period keeps the last sample's judgement.
+        let stale = LqgInput {
+            sensors_fresh: false,
+            body_accel_m_s2: 0.0,
+            ..LqgInput::default()
+        };
+        let mut c = s;
+        let pulled = LqgInput {
+            body_accel_m_s2: -8.0,
+            sensors_fresh: true,
+            p_b_pa: 68e5,
+            p_a_pa: 15e5,
+            ..LqgInput::default()
+        };
+        assert!(c.update(&g, &pulled) >= 0.6);
+        c.commit(&g, 0.6);
+        assert!(c.update(&g, &stale) >= 0.6);
     }
 
     #[test]
@@ -1841,6 +2125,34 @@ mod tests {
             ),
             (ok.clone() + "overload_load_share = 1.5\n", "go together"),
             (ok.clone() + "overload_spool_min = 0.1\n", "go together"),
+            (
+                ok.clone() + "overload_max_wheel_accel_rms_m_s2 = 0.0\n",
+                "reflex.overload_max_wheel_accel_rms_m_s2 = 0",
+            ),
+            (
+                ok.clone() + "rebound_stop_stroke_m = 0.05\n",
+                "reflex.rebound_stop_stroke_m and reflex.rebound_stop_spool_max go together",
+            ),
+            (
+                ok.clone() + "peak_spool = 0.5\n",
+                "reflex.peak_body_accel_m_s2 and reflex.peak_spool go together",
+            ),
+            (
+                ok.clone() + &GUARDS.replace("stroke_m = 0.05", "stroke_m = -0.01"),
+                "reflex.rebound_stop_stroke_m = -0.01",
+            ),
+            (
+                ok.clone() + &GUARDS.replace("spool_max = 0.0", "spool_max = 1.5"),
+                "reflex.rebound_stop_spool_max = 1.5",
+            ),
+            (
+                ok.clone() + &GUARDS.replace("accel_m_s2 = 6.0", "accel_m_s2 = nan"),
+                "reflex.peak_body_accel_m_s2 = NaN",
+            ),
+            (
+                ok.clone() + &GUARDS.replace("peak_spool = 0.6", "peak_spool = -0.2"),
+                "reflex.peak_spool = -0.2",
+            ),
         ] {
             let e = LqgGains::from_toml_str(&text, "g.toml")
                 .unwrap_err()

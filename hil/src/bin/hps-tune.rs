@@ -40,7 +40,7 @@ mod design;
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Write the LQG gains file hpsd's strategy = "lqg" loads.
-    Design(design::DesignArgs),
+    Design(Box<design::DesignArgs>),
     /// Evaluate the plan (or one shard of it).
     Run {
         /// Plan file (TOML), e.g. config/tune/skyhook.toml.

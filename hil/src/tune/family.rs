@@ -21,7 +21,10 @@
 //!   (`reflex.spool` gives it; `reflex.liftoff_load_share` defaults to
 //!   0.05, `reflex.max_wheel_accel_rms_m_s2` to always on; the overload
 //!   floor, `reflex.overload_load_share` with `reflex.overload_spool_min`,
-//!   to none).
+//!   to none, its gate `reflex.overload_max_wheel_accel_rms_m_s2` to the
+//!   reflex's; the guards, `reflex.rebound_stop_stroke_m` with
+//!   `reflex.rebound_stop_spool_max` and `reflex.peak_body_accel_m_s2` with
+//!   `reflex.peak_spool`, to off).
 use super::TuneError;
 use crate::lqg::{DesignOptions, ReflexOptions, ScheduleOptions, REFLEX_WEIGHTS};
 use crate::model::params::PlantParams;

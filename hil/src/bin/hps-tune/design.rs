@@ -6,7 +6,9 @@
 //!     [--config config/hpsd.toml] [--options FILE] [--set NAME=VALUE]...
 //!     [--from-result RESULT.json [--candidate I]] [--pressure-every N]
 //!     [--schedule FILE] [--reflex-spool S [--reflex-liftoff-share F]
-//!     [--reflex-max-rms R] [--reflex-overload-share X --reflex-overload-spool U]]
+//!     [--reflex-max-rms R] [--reflex-overload-share X --reflex-overload-spool U
+//!     [--reflex-overload-max-rms R]] [--reflex-rebound-stop M --reflex-rebound-spool U]
+//!     [--reflex-peak-accel A --reflex-peak-spool U]]
 //! ```
 //! The control period is the config's (`cycle.rate_hz`), the pressure
 //! schedule the plant's (`[bench] pressure_every`, or `--pressure-every`:
@@ -23,7 +25,10 @@
 //! regulator weights it changes), written to the file's `[schedule]`.
 //! `--reflex-spool S` adds the lift-off reflex (`[reflex]`, the plant's
 //! masses; `--reflex-liftoff-share`, `--reflex-max-rms`; the overload floor
-//! `--reflex-overload-share`, `--reflex-overload-spool`).
+//! `--reflex-overload-share`, `--reflex-overload-spool` and its own gate
+//! `--reflex-overload-max-rms`, `inf` for every road; the rebound-stop
+//! guard `--reflex-rebound-stop`, `--reflex-rebound-spool`; the peak guard
+//! `--reflex-peak-accel`, `--reflex-peak-spool`).
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hps::config::Config;
@@ -93,6 +98,33 @@ pub struct DesignArgs {
         value_name = "SPOOL"
     )]
     reflex_overload_spool: Option<f64>,
+    /// With --reflex-overload-share: the roughness envelope at and above
+    /// which the overload floor is off (`inf`: on every road; default:
+    /// --reflex-max-rms).
+    #[arg(long, requires = "reflex_overload_share", value_name = "M_S2")]
+    reflex_overload_max_rms: Option<f64>,
+    /// With --reflex-spool: the rebound-stop guard's stroke above the
+    /// setpoint (m), beyond which, while the strut extends, the command is
+    /// at most --reflex-rebound-spool (default: no guard).
+    #[arg(long, requires_all = ["reflex_spool", "reflex_rebound_spool"], value_name = "M")]
+    reflex_rebound_stop: Option<f64>,
+    /// With --reflex-rebound-stop: its highest command (−1 to 1).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        requires = "reflex_rebound_stop",
+        value_name = "SPOOL"
+    )]
+    reflex_rebound_spool: Option<f64>,
+    /// With --reflex-spool: the peak guard's body acceleration (m/s²),
+    /// beyond which the command is at least --reflex-peak-spool against it
+    /// (default: no guard).
+    #[arg(long, requires_all = ["reflex_spool", "reflex_peak_spool"], value_name = "M_S2")]
+    reflex_peak_accel: Option<f64>,
+    /// With --reflex-peak-accel: its least command against the
+    /// acceleration (0 to 1).
+    #[arg(long, requires = "reflex_peak_accel", value_name = "SPOOL")]
+    reflex_peak_spool: Option<f64>,
 }
 
 /// Parse `--options`, a result's weights and `--set`s over the defaults;
@@ -200,18 +232,30 @@ pub fn run(a: &DesignArgs) -> Result<()> {
     // --reflex-spool, else a tuner candidate's reflex.
     let reflex = match a.reflex_spool {
         Some(spool) => {
+            use hps::control::lqg::Reflex;
             let (overload_load_share, overload_spool_min) =
-                hps::control::lqg::Reflex::overload_floor(
-                    a.reflex_overload_share,
-                    a.reflex_overload_spool,
-                )
-                .map_err(anyhow::Error::msg)?;
+                Reflex::overload_floor(a.reflex_overload_share, a.reflex_overload_spool)
+                    .map_err(anyhow::Error::msg)?;
+            let (rebound_stop_stroke_m, rebound_stop_spool_max) =
+                Reflex::rebound_stop(a.reflex_rebound_stop, a.reflex_rebound_spool)
+                    .map_err(anyhow::Error::msg)?;
+            let (peak_body_accel_m_s2, peak_spool) =
+                Reflex::peak_guard(a.reflex_peak_accel, a.reflex_peak_spool)
+                    .map_err(anyhow::Error::msg)?;
+            let max_wheel_accel_rms_m_s2 = a.reflex_max_rms.unwrap_or(f64::INFINITY);
             Some(lqg::ReflexOptions {
                 liftoff_load_share: a.reflex_liftoff_share,
                 spool,
-                max_wheel_accel_rms_m_s2: a.reflex_max_rms.unwrap_or(f64::INFINITY),
+                max_wheel_accel_rms_m_s2,
                 overload_load_share,
                 overload_spool_min,
+                overload_max_wheel_accel_rms_m_s2: a
+                    .reflex_overload_max_rms
+                    .unwrap_or(max_wheel_accel_rms_m_s2),
+                rebound_stop_stroke_m,
+                rebound_stop_spool_max,
+                peak_body_accel_m_s2,
+                peak_spool,
             })
         }
         None => {
@@ -241,13 +285,34 @@ pub fn run(a: &DesignArgs) -> Result<()> {
             },
             if ro.overload_load_share.is_finite() {
                 format!(
-                    " --reflex-overload-share={:e} --reflex-overload-spool={:e}",
-                    ro.overload_load_share, ro.overload_spool_min
+                    " --reflex-overload-share={:e} --reflex-overload-spool={:e}{}",
+                    ro.overload_load_share,
+                    ro.overload_spool_min,
+                    if ro.overload_max_wheel_accel_rms_m_s2 != max {
+                        format!(
+                            " --reflex-overload-max-rms={:e}",
+                            ro.overload_max_wheel_accel_rms_m_s2
+                        )
+                    } else {
+                        String::new()
+                    }
                 )
             } else {
                 String::new()
             }
         );
+        if ro.rebound_stop_stroke_m.is_finite() {
+            reflex_args += &format!(
+                " --reflex-rebound-stop={:e} --reflex-rebound-spool={:e}",
+                ro.rebound_stop_stroke_m, ro.rebound_stop_spool_max
+            );
+        }
+        if ro.peak_body_accel_m_s2.is_finite() {
+            reflex_args += &format!(
+                " --reflex-peak-accel={:e} --reflex-peak-spool={:e}",
+                ro.peak_body_accel_m_s2, ro.peak_spool
+            );
+        }
     }
     let header = format!(
         "LQG gains for hpsd (strategy = \"lqg\"), written by hps-tune design.\n\
