@@ -1198,9 +1198,32 @@ fn reflex_toml(s: &mut String, r: &rt::Reflex) {
             r.max_wheel_accel_rms_m_s2
         );
     }
-    if r.overload_load_share.is_finite() {
-        let _ = writeln!(s, "overload_load_share = {:e}", r.overload_load_share);
-        let _ = writeln!(s, "overload_spool_min = {:e}", r.overload_spool_min);
+    // Each limit with its command, where the limit is on (finite).
+    let pairs = [
+        (
+            "overload_load_share",
+            r.overload_load_share,
+            "overload_spool_min",
+            r.overload_spool_min,
+        ),
+        (
+            "rebound_stop_stroke_m",
+            r.rebound_stop_stroke_m,
+            "rebound_stop_spool_max",
+            r.rebound_stop_spool_max,
+        ),
+        (
+            "peak_body_accel_m_s2",
+            r.peak_body_accel_m_s2,
+            "peak_spool",
+            r.peak_spool,
+        ),
+    ];
+    for (limit_key, limit, spool_key, spool) in pairs {
+        if limit.is_finite() {
+            let _ = writeln!(s, "{limit_key} = {limit:e}");
+            let _ = writeln!(s, "{spool_key} = {spool:e}");
+        }
     }
     // The floor's gate only where it is not the reflex's (`inf`: TOML's
     // infinity, on every road).
@@ -1210,14 +1233,6 @@ fn reflex_toml(s: &mut String, r: &rt::Reflex) {
             "overload_max_wheel_accel_rms_m_s2 = {:e}",
             r.overload_max_wheel_accel_rms_m_s2
         );
-    }
-    if r.rebound_stop_stroke_m.is_finite() {
-        let _ = writeln!(s, "rebound_stop_stroke_m = {:e}", r.rebound_stop_stroke_m);
-        let _ = writeln!(s, "rebound_stop_spool_max = {:e}", r.rebound_stop_spool_max);
-    }
-    if r.peak_body_accel_m_s2.is_finite() {
-        let _ = writeln!(s, "peak_body_accel_m_s2 = {:e}", r.peak_body_accel_m_s2);
-        let _ = writeln!(s, "peak_spool = {:e}", r.peak_spool);
     }
 }
 
