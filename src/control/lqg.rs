@@ -255,8 +255,8 @@ pub struct LqgGains {
 ///
 /// The rebound-stop guard has the last word: pushing the body up while the
 /// strut extends near its stop drives it into the stop (class D at 30 m/s
-/// with the peak guard first: a peak 1.5 to 1.7 times the passive car's
-/// there, at a guard of 6.5 to 8 m/s²).
+/// with the peak guard last: a peak 1.5 to 1.9 times the passive car's
+/// there, at a guard of 6.5 to 7 m/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reflex {
     /// Sprung mass of the estimate, kg.
