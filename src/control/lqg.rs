@@ -315,33 +315,18 @@ impl Reflex {
                 "reflex.liftoff_load_share = {share}: must be 0 to below 1 (a share of the static tyre load)"
             )));
         }
-        if !(self.spool.is_finite() && (-1.0..=1.0).contains(&self.spool)) {
-            return Err(invalid(format!(
-                "reflex.spool = {}: must be −1 to 1",
-                self.spool
-            )));
-        }
-        let max = self.max_wheel_accel_rms_m_s2;
-        if max.is_nan() || max <= 0.0 {
-            return Err(invalid(format!(
-                "reflex.max_wheel_accel_rms_m_s2 = {max}: must be above 0 (leave it out: always on)"
-            )));
-        }
         let over = self.overload_load_share;
         if over.is_nan() || over <= 1.0 {
             return Err(invalid(format!(
                 "reflex.overload_load_share = {over}: must be above 1 (a share of the static tyre load above it)"
             )));
         }
-        for (key, v, range) in [
-            ("overload_spool_min", self.overload_spool_min, -1.0..=1.0),
-            (
-                "rebound_stop_spool_max",
-                self.rebound_stop_spool_max,
-                -1.0..=1.0,
-            ),
+        for (key, v) in [
+            ("spool", self.spool),
+            ("overload_spool_min", self.overload_spool_min),
+            ("rebound_stop_spool_max", self.rebound_stop_spool_max),
         ] {
-            if !(v.is_finite() && range.contains(&v)) {
+            if !(v.is_finite() && (-1.0..=1.0).contains(&v)) {
                 return Err(invalid(format!("reflex.{key} = {v}: must be −1 to 1")));
             }
         }
@@ -351,22 +336,32 @@ impl Reflex {
                 self.peak_spool
             )));
         }
-        for (key, v) in [
+        // The limits: above 0, or infinite (what that means in the hint).
+        for (key, v, infinite) in [
+            (
+                "max_wheel_accel_rms_m_s2",
+                self.max_wheel_accel_rms_m_s2,
+                "leave it out: always on",
+            ),
             (
                 "overload_max_wheel_accel_rms_m_s2",
                 self.overload_max_wheel_accel_rms_m_s2,
+                "inf: on every road",
             ),
-            ("rebound_stop_stroke_m", self.rebound_stop_stroke_m),
-            ("peak_body_accel_m_s2", self.peak_body_accel_m_s2),
+            (
+                "rebound_stop_stroke_m",
+                self.rebound_stop_stroke_m,
+                "inf: off",
+            ),
+            (
+                "peak_body_accel_m_s2",
+                self.peak_body_accel_m_s2,
+                "inf: off",
+            ),
         ] {
             if v.is_nan() || v <= 0.0 {
                 return Err(invalid(format!(
-                    "reflex.{key} = {v}: must be above 0 (inf: {})",
-                    if key.starts_with("overload") {
-                        "on every road"
-                    } else {
-                        "off"
-                    }
+                    "reflex.{key} = {v}: must be above 0 ({infinite})"
                 )));
             }
         }
