@@ -272,46 +272,45 @@ pub fn run(a: &DesignArgs) -> Result<()> {
     if let Some(ro) = reflex {
         d.gains.reflex = Some(lqg::reflex(&p, &ro).context("--reflex-spool")?);
         let max = ro.max_wheel_accel_rms_m_s2;
+        // `=`: a negative number in exponent form is no flag's value to
+        // the parser otherwise.
         reflex_args = format!(
-            // `=`: a negative number in exponent form is no flag's value
-            // to the parser otherwise.
-            " --reflex-spool={:e} --reflex-liftoff-share={:e}{}{}",
-            ro.spool,
-            ro.liftoff_load_share,
-            if max.is_finite() {
-                format!(" --reflex-max-rms={max:e}")
-            } else {
-                String::new()
-            },
-            if ro.overload_load_share.is_finite() {
-                format!(
-                    " --reflex-overload-share={:e} --reflex-overload-spool={:e}{}",
-                    ro.overload_load_share,
-                    ro.overload_spool_min,
-                    if ro.overload_max_wheel_accel_rms_m_s2 != max {
-                        format!(
-                            " --reflex-overload-max-rms={:e}",
-                            ro.overload_max_wheel_accel_rms_m_s2
-                        )
-                    } else {
-                        String::new()
-                    }
-                )
-            } else {
-                String::new()
-            }
+            " --reflex-spool={:e} --reflex-liftoff-share={:e}",
+            ro.spool, ro.liftoff_load_share
         );
-        if ro.rebound_stop_stroke_m.is_finite() {
-            reflex_args += &format!(
-                " --reflex-rebound-stop={:e} --reflex-rebound-spool={:e}",
-                ro.rebound_stop_stroke_m, ro.rebound_stop_spool_max
-            );
+        if max.is_finite() {
+            reflex_args += &format!(" --reflex-max-rms={max:e}");
         }
-        if ro.peak_body_accel_m_s2.is_finite() {
-            reflex_args += &format!(
-                " --reflex-peak-accel={:e} --reflex-peak-spool={:e}",
-                ro.peak_body_accel_m_s2, ro.peak_spool
-            );
+        // Each limit with its command, where the limit is on (finite).
+        for (limit_flag, limit, spool_flag, spool) in [
+            (
+                "overload-share",
+                ro.overload_load_share,
+                "overload-spool",
+                ro.overload_spool_min,
+            ),
+            (
+                "rebound-stop",
+                ro.rebound_stop_stroke_m,
+                "rebound-spool",
+                ro.rebound_stop_spool_max,
+            ),
+            (
+                "peak-accel",
+                ro.peak_body_accel_m_s2,
+                "peak-spool",
+                ro.peak_spool,
+            ),
+        ] {
+            if limit.is_finite() {
+                reflex_args +=
+                    &format!(" --reflex-{limit_flag}={limit:e} --reflex-{spool_flag}={spool:e}");
+            }
+        }
+        // The floor's gate, with the floor, where it is not the reflex's.
+        let gate = ro.overload_max_wheel_accel_rms_m_s2;
+        if ro.overload_load_share.is_finite() && gate != max {
+            reflex_args += &format!(" --reflex-overload-max-rms={gate:e}");
         }
     }
     let header = format!(
