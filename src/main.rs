@@ -110,23 +110,16 @@ fn run(args: Args) -> Result<ExitCode> {
         // What the journal should show of the gains file: the schedule's
         // size and whether the lift-off reflex, its overload floor and its
         // guards are in it.
+        let floor = g.reflex.filter(|r| r.overload_load_share.is_finite());
         tracing::info!(
             regulators = g.schedule.as_ref().map_or(1, |s| s.len),
             reflex_spool = g.reflex.map(|r| r.spool),
             reflex_liftoff_load_share = g.reflex.map(|r| r.liftoff_load_share),
             reflex_max_wheel_accel_rms_m_s2 = g.reflex.map(|r| r.max_wheel_accel_rms_m_s2),
-            reflex_overload_load_share = g
-                .reflex
-                .map(|r| r.overload_load_share)
-                .filter(|x| x.is_finite()),
-            reflex_overload_spool_min = g
-                .reflex
-                .filter(|r| r.overload_load_share.is_finite())
-                .map(|r| r.overload_spool_min),
-            reflex_overload_max_wheel_accel_rms_m_s2 = g
-                .reflex
-                .filter(|r| r.overload_load_share.is_finite())
-                .map(|r| r.overload_max_wheel_accel_rms_m_s2),
+            reflex_overload_load_share = floor.map(|r| r.overload_load_share),
+            reflex_overload_spool_min = floor.map(|r| r.overload_spool_min),
+            reflex_overload_max_wheel_accel_rms_m_s2 =
+                floor.map(|r| r.overload_max_wheel_accel_rms_m_s2),
             reflex_rebound_stop_stroke_m = g
                 .reflex
                 .map(|r| r.rebound_stop_stroke_m)
